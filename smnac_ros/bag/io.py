@@ -1,0 +1,451 @@
+"""Read and validate rosbag2 bags, and convert QoS profiles to and from bag metadata.
+
+Pure helpers on top of :mod:`rosbags`: nothing here needs a running ROS graph, and
+:mod:`rclpy` is imported only by the two QoS functions that produce or take an rclpy
+:class:`~rclpy.qos.QoSProfile`.
+
+Every problem a user can cause (missing directory, no ``metadata.yaml``, truncated or corrupt
+storage file, a directory that is not a rosbag2 bag, a missing topic) is raised as
+:class:`smnac_ros.core.errors.BagError` with a one-line message that names the file.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields, is_dataclass
+import os
+from pathlib import Path
+import sqlite3
+from typing import Any, Iterable, Iterator, Sequence
+
+import numpy as np
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.interfaces import (
+    Connection,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import ReaderError
+from rosbags.serde import SerdeError
+from rosbags.typesys import get_typestore, Stores
+from rosbags.typesys.store import Typestore
+
+from smnac_ros.core.errors import BagError
+
+__all__ = [
+    'BagInfo',
+    'TopicMeta',
+    'RawMessage',
+    'jazzy_typestore',
+    'resolve_bag_path',
+    'bag_info',
+    'open_reader',
+    'iter_raw',
+    'read_messages',
+    'read_topic',
+    'to_plain',
+    'qos_from_rclpy',
+    'qos_to_rclpy',
+    'adapt_qos',
+    'qos_is_transient_local',
+    'message_class',
+]
+
+_NS_INFINITE = 2**63 - 1
+_TYPESTORE: Typestore | None = None
+
+
+def jazzy_typestore() -> Typestore:
+    """Return the (shared, lazily built) rosbags typestore of ROS 2 Jazzy."""
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+    return _TYPESTORE
+
+
+@dataclass(frozen=True)
+class TopicMeta:
+    """One topic of a bag: name, type, message count and the QoS its publishers offered."""
+
+    name: str
+    msgtype: str
+    message_count: int
+    offered_qos: tuple[Qos, ...] = ()
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """Summary of a bag, from its metadata and storage file."""
+
+    path: Path
+    storage: str
+    start_ns: int
+    end_ns: int
+    message_count: int
+    topics: dict[str, TopicMeta] = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        """Return the time between the first and the last message, in seconds."""
+        if self.message_count == 0:
+            return 0.0
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    """A serialized (CDR) message as stored in a bag."""
+
+    topic: str
+    msgtype: str
+    timestamp_ns: int
+    data: bytes
+
+
+def resolve_bag_path(path: str | os.PathLike[str]) -> Path:
+    """Check that ``path`` looks like a rosbag2 bag directory and return it as a Path.
+
+    A path to the storage file inside a bag directory (``*.mcap``, ``*.db3``) is accepted and
+    resolved to its directory.
+
+    Raises:
+        BagError: the path is missing, is not a directory, has no ``metadata.yaml`` or names
+            storage files that are missing.
+
+    """
+    if str(path) == '':
+        raise BagError('no bag given: pass the path of a rosbag2 bag directory')
+    bag = Path(path).expanduser()
+    if bag.is_file() and bag.suffix in {'.mcap', '.db3'} and (
+            bag.parent / 'metadata.yaml').is_file():
+        bag = bag.parent
+    if not bag.exists():
+        raise BagError(f'{bag}: no such bag directory')
+    if not bag.is_dir():
+        raise BagError(f'{bag}: not a rosbag2 bag (expected a directory holding metadata.yaml)')
+    meta = bag / 'metadata.yaml'
+    if not meta.is_file():
+        storage = sorted(p.name for p in bag.iterdir() if p.suffix in {'.mcap', '.db3'})
+        if storage:
+            raise BagError(
+                f'{meta}: missing, so {bag} was not closed properly (recorder killed?); '
+                f'its storage file(s) {", ".join(storage)} may be partly readable with the '
+                'mcap or sqlite3 tools')
+        raise BagError(f'{bag}: not a rosbag2 bag (no metadata.yaml)')
+    return bag
+
+
+def _bag_error(bag: Path, exc: BaseException) -> BagError:
+    """Turn a rosbags / sqlite3 / parsing exception into a one-line BagError naming the file."""
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    storage = sorted(p.name for p in bag.iterdir() if p.suffix in {'.mcap', '.db3'}) \
+        if bag.is_dir() else []
+    where = bag / storage[0] if len(storage) == 1 else bag
+    if isinstance(exc, (sqlite3.DatabaseError, OSError)) or 'magic' in text.lower() \
+            or 'truncat' in text.lower() or 'footer' in text.lower():
+        return BagError(f'{where}: truncated or corrupt bag storage file ({text})')
+    return BagError(f'{where}: cannot read bag ({text})')
+
+
+@contextmanager
+def open_reader(path: str | os.PathLike[str]) -> Iterator[AnyReader]:
+    """Open a bag with rosbags' AnyReader (Jazzy typestore as fallback) as a context manager.
+
+    Raises:
+        BagError: the bag is missing, foreign, truncated or corrupt.
+
+    """
+    bag = resolve_bag_path(path)
+    reader = AnyReader([bag], default_typestore=jazzy_typestore())
+    try:
+        reader.open()
+    except (AnyReaderError, ReaderError, sqlite3.Error, OSError, KeyError, ValueError,
+            TypeError, IndexError, AssertionError, FileNotFoundError) as exc:
+        raise _bag_error(bag, exc) from None
+    try:
+        yield reader
+    except (ReaderError, sqlite3.Error, OSError, AssertionError, IndexError,
+            ValueError) as exc:
+        raise _bag_error(bag, exc) from None
+    finally:
+        try:
+            reader.close()
+        except Exception:  # noqa: B902 - closing a broken reader must not mask the error
+            pass
+
+
+def _connection_qos(conn: Connection) -> tuple[Qos, ...]:
+    """Return the offered QoS profiles recorded for a connection (empty when unknown)."""
+    ext = conn.ext
+    profiles = getattr(ext, 'offered_qos_profiles', None) or []
+    return tuple(profiles)
+
+
+def bag_info(path: str | os.PathLike[str]) -> BagInfo:
+    """Return a summary of the bag at ``path`` (topics, types, counts, QoS, time span).
+
+    Raises:
+        BagError: the bag is missing, foreign, truncated or corrupt.
+
+    """
+    with open_reader(path) as reader:
+        topics: dict[str, TopicMeta] = {}
+        for conn in reader.connections:
+            old = topics.get(conn.topic)
+            qos = _connection_qos(conn)
+            if old is None:
+                topics[conn.topic] = TopicMeta(conn.topic, conn.msgtype, conn.msgcount, qos)
+            else:
+                topics[conn.topic] = TopicMeta(
+                    conn.topic, old.msgtype, old.message_count + conn.msgcount,
+                    old.offered_qos + qos)
+        storage = 'unknown'
+        for name in reader.paths[0].iterdir():
+            if name.suffix == '.mcap':
+                storage = 'mcap'
+            elif name.suffix == '.db3':
+                storage = 'sqlite3'
+        return BagInfo(
+            path=Path(reader.paths[0]),
+            storage=storage,
+            start_ns=reader.start_time if reader.message_count else 0,
+            end_ns=reader.end_time if reader.message_count else 0,
+            message_count=reader.message_count,
+            topics=topics,
+        )
+
+
+def _normalize_topics(reader: AnyReader, topics: Iterable[str] | None) -> list[Connection]:
+    """Select the connections of ``topics`` (names with or without leading '/')."""
+    conns = list(reader.connections)
+    if topics is None:
+        return conns
+    wanted = {t if t.startswith('/') else '/' + t for t in topics}
+    present = {c.topic for c in conns}
+    missing = sorted(wanted - present)
+    if missing:
+        raise BagError(
+            f'{reader.paths[0]}: topic(s) {", ".join(missing)} not in bag '
+            f'(it has: {", ".join(sorted(present)) or "no topics"})')
+    return [c for c in conns if c.topic in wanted]
+
+
+def iter_raw(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
+             start_ns: int | None = None) -> Iterator[RawMessage]:
+    """Yield the serialized messages of ``topics`` (all when None) in timestamp order.
+
+    Args:
+        path: bag directory.
+        topics: topic names (a leading '/' is optional); None for all topics.
+        start_ns: skip messages stamped before this bag time (ns since epoch).
+
+    Raises:
+        BagError: the bag is unreadable, or a requested topic is not in it.
+
+    """
+    with open_reader(path) as reader:
+        conns = _normalize_topics(reader, topics)
+        if not conns:
+            return
+        for conn, stamp, data in reader.messages(connections=conns, start=start_ns):
+            yield RawMessage(conn.topic, conn.msgtype, stamp, bytes(data))
+
+
+def to_plain(msg: Any) -> Any:
+    """Convert a deserialized rosbags message into plain python values.
+
+    Messages become dicts (field name -> value), sequences of messages become lists, numeric
+    arrays stay numpy arrays, and scalars stay python/numpy scalars.
+    """
+    if is_dataclass(msg) and not isinstance(msg, type):
+        return {f.name: to_plain(getattr(msg, f.name)) for f in fields(msg)
+                if not f.name.startswith('__')}
+    if isinstance(msg, np.ndarray):
+        return msg
+    if isinstance(msg, (list, tuple)):
+        return [to_plain(x) for x in msg]
+    return msg
+
+
+def read_messages(path: str | os.PathLike[str], topics: Sequence[str] | None = None,
+                  plain: bool = True) -> dict[str, list[tuple[int, Any]]]:
+    """Read and deserialize messages, grouped by topic.
+
+    Args:
+        path: bag directory.
+        topics: topic names (a leading '/' is optional); None for all topics. Keys of the
+            result are the names as given (or the bag's names when None).
+        plain: True to return :func:`to_plain` dicts, False for rosbags message objects.
+
+    Returns:
+        ``{topic: [(timestamp_ns, message), ...]}`` in timestamp order.
+
+    Raises:
+        BagError: the bag is unreadable, a topic is missing, or a message does not decode.
+
+    """
+    with open_reader(path) as reader:
+        conns = _normalize_topics(reader, topics)
+        alias = {}
+        for name in topics or [c.topic for c in conns]:
+            alias[name if name.startswith('/') else '/' + name] = name
+        out: dict[str, list[tuple[int, Any]]] = {alias[c.topic]: [] for c in conns}
+        for conn, stamp, data in reader.messages(connections=conns):
+            try:
+                msg = reader.deserialize(data, conn.msgtype)
+            except (SerdeError, KeyError, ValueError, IndexError, AssertionError) as exc:
+                raise BagError(
+                    f'{reader.paths[0]}: message on {conn.topic} at {stamp} ns does not decode '
+                    f'as {conn.msgtype} ({exc})') from None
+            out[alias[conn.topic]].append((stamp, to_plain(msg) if plain else msg))
+        return out
+
+
+def read_topic(path: str | os.PathLike[str], topic: str,
+               msgtype: str | None = None) -> list[tuple[int, Any]]:
+    """Read one topic as ``[(timestamp_ns, plain message dict), ...]``.
+
+    Raises:
+        BagError: the bag is unreadable, the topic is missing or has another type than
+            ``msgtype`` (e.g. ``'nav_msgs/msg/Odometry'``) when that is given.
+
+    """
+    if msgtype is not None:
+        info = bag_info(path)
+        name = topic if topic.startswith('/') else '/' + topic
+        meta = info.topics.get(name)
+        if meta is not None and meta.msgtype != msgtype:
+            raise BagError(
+                f'{info.path}: topic {name} has type {meta.msgtype}, expected {msgtype}')
+    return read_messages(path, [topic])[topic]
+
+
+# --- QoS ------------------------------------------------------------------------------------
+
+def _time_from_ns(nanoseconds: int) -> QosTime:
+    """Split nanoseconds into a rosbags QosTime (sec, nsec)."""
+    return QosTime(int(nanoseconds // 1_000_000_000), int(nanoseconds % 1_000_000_000))
+
+
+def _enum_by_name(enum_cls: Any, name: str, default: Any) -> Any:
+    """Return the member of ``enum_cls`` called ``name`` (case-insensitive), else default."""
+    return enum_cls.__members__.get(name.upper(), default)
+
+
+def qos_from_rclpy(profile: Any) -> Qos:
+    """Convert an rclpy QoSProfile (e.g. from ``get_publishers_info_by_topic``) to rosbags Qos."""
+    return Qos(
+        history=_enum_by_name(QosHistory, profile.history.name, QosHistory.UNKNOWN),
+        depth=int(profile.depth),
+        reliability=_enum_by_name(QosReliability, profile.reliability.name,
+                                  QosReliability.UNKNOWN),
+        durability=_enum_by_name(QosDurability, profile.durability.name,
+                                 QosDurability.UNKNOWN),
+        deadline=_time_from_ns(profile.deadline.nanoseconds),
+        lifespan=_time_from_ns(profile.lifespan.nanoseconds),
+        liveliness=_enum_by_name(QosLiveliness, profile.liveliness.name, QosLiveliness.UNKNOWN),
+        liveliness_lease_duration=_time_from_ns(profile.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def qos_is_transient_local(profiles: Sequence[Qos]) -> bool:
+    """Return True when every offered profile is transient-local (and there is at least one)."""
+    return bool(profiles) and all(
+        p.durability == QosDurability.TRANSIENT_LOCAL for p in profiles)
+
+
+def adapt_qos(profiles: Sequence[Qos], default_depth: int = 10) -> Qos:
+    """Choose one profile compatible with all offered ``profiles``, as ``ros2 bag`` does.
+
+    Reliable only if every publisher is reliable, transient-local only if every publisher is
+    transient-local; keep-last with the largest offered depth (at least 1, ``default_depth``
+    when nothing is known). Deadline, lifespan and liveliness are left at their defaults so
+    that the result never conflicts with a publisher or subscriber.
+    """
+    reliable = bool(profiles) and all(
+        p.reliability == QosReliability.RELIABLE for p in profiles)
+    depths = [p.depth for p in profiles if p.depth > 0]
+    return Qos(
+        history=QosHistory.KEEP_LAST,
+        depth=max(depths) if depths else default_depth,
+        reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        durability=(QosDurability.TRANSIENT_LOCAL if qos_is_transient_local(profiles)
+                    else QosDurability.VOLATILE),
+        deadline=QosTime(0, 0),
+        lifespan=QosTime(0, 0),
+        liveliness=QosLiveliness.SYSTEM_DEFAULT,
+        liveliness_lease_duration=QosTime(0, 0),
+        avoid_ros_namespace_conventions=False,
+    )
+
+
+def qos_to_rclpy(qos: Qos, depth: int | None = None) -> Any:
+    """Convert a rosbags Qos into an rclpy QoSProfile (``depth`` overrides the depth).
+
+    Unknown or ``best_available`` history/reliability/durability become the ROS defaults
+    (keep-last, reliable, volatile); zero or infinite times become 'unspecified'.
+    """
+    from rclpy.duration import Duration
+    from rclpy.qos import (
+        DurabilityPolicy,
+        HistoryPolicy,
+        LivelinessPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
+
+    def duration(t: QosTime) -> Duration:
+        ns = t.sec * 1_000_000_000 + t.nsec
+        if ns <= 0 or ns >= _NS_INFINITE or t.sec >= 9223372036:
+            return Duration(nanoseconds=0)
+        return Duration(nanoseconds=ns)
+
+    history = {QosHistory.KEEP_ALL: HistoryPolicy.KEEP_ALL}.get(
+        qos.history, HistoryPolicy.KEEP_LAST)
+    reliability = {QosReliability.BEST_EFFORT: ReliabilityPolicy.BEST_EFFORT}.get(
+        qos.reliability, ReliabilityPolicy.RELIABLE)
+    durability = {QosDurability.TRANSIENT_LOCAL: DurabilityPolicy.TRANSIENT_LOCAL}.get(
+        qos.durability, DurabilityPolicy.VOLATILE)
+    liveliness = {
+        QosLiveliness.AUTOMATIC: LivelinessPolicy.AUTOMATIC,
+        QosLiveliness.MANUAL_BY_TOPIC: LivelinessPolicy.MANUAL_BY_TOPIC,
+    }.get(qos.liveliness, LivelinessPolicy.SYSTEM_DEFAULT)
+    depth = depth if depth is not None else qos.depth
+    return QoSProfile(
+        history=history,
+        depth=max(1, int(depth)),
+        reliability=reliability,
+        durability=durability,
+        deadline=duration(qos.deadline),
+        lifespan=duration(qos.lifespan),
+        liveliness=liveliness,
+        liveliness_lease_duration=duration(qos.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions,
+    )
+
+
+def message_class(msgtype: str) -> type:
+    """Import the rclpy message class of ``msgtype`` (e.g. ``'nav_msgs/msg/Odometry'``).
+
+    Raises:
+        BagError: the type name is malformed or its python package is not installed.
+
+    """
+    parts = msgtype.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise BagError(f'malformed message type name {msgtype!r} (expected pkg/msg/Type)')
+    import importlib
+    try:
+        module = importlib.import_module(f'{parts[0]}.{parts[1]}')
+        return getattr(module, parts[2])
+    except (ImportError, AttributeError):
+        raise BagError(
+            f'message type {msgtype} is not installed (no python module {parts[0]}.{parts[1]}'
+            f' with {parts[2]})') from None

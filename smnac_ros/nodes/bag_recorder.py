@@ -1,0 +1,325 @@
+"""bag_recorder: record ROS 2 topics into a rosbag2 bag (MCAP by default, sqlite3 on request).
+
+Subscriptions are raw (serialized CDR), so no message is decoded or re-encoded. Each topic is
+written with its type, message definition and the QoS its publishers offer, so a replay
+re-latches transient-local topics such as ``smnac_controller/sw1_state``.
+
+Run::
+
+    bag_recorder --ros-args -p output:=run1 -p storage:=mcap
+    bag_recorder --ros-args -p output:=run1 -p "topics:=[odom, cmd_vel]"
+
+SIGINT (Ctrl-C) and SIGTERM stop it cleanly: messages still queued are taken and written,
+then the bag is closed (footer, index and ``metadata.yaml``).
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from typing import Any, Callable
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+from smnac_ros.bag.io import (
+    adapt_qos,
+    jazzy_typestore,
+    message_class,
+    qos_from_rclpy,
+    qos_is_transient_local,
+    qos_to_rclpy,
+)
+from smnac_ros.core.errors import BagError, ConfigError, SmnacError
+
+__all__ = ['BagRecorder', 'main', 'string_list_param', 'install_stop_handlers']
+
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+
+
+def string_list_param(node: Node, name: str) -> list[str]:
+    """Return a dynamically typed string-list parameter as a list of non-empty strings.
+
+    Accepts a string array, an empty array (which ROS types as byte array or unset) and a
+    single string with comma-separated names.
+
+    Raises:
+        ConfigError: the parameter has another type.
+
+    """
+    param = node.get_parameter(name)
+    value = param.value
+    if param.type_ in (Parameter.Type.NOT_SET, Parameter.Type.BYTE_ARRAY) and not value:
+        return []
+    if param.type_ == Parameter.Type.STRING:
+        return [v.strip() for v in value.split(',') if v.strip()]
+    if param.type_ == Parameter.Type.STRING_ARRAY:
+        return [v.strip() for v in value if v.strip()]
+    raise ConfigError(
+        f'parameter {name!r} must be a list of topic names such as "[odom, cmd_vel]", '
+        f'got {value!r}')
+
+
+def install_stop_handlers(callback: Callable[[int], None]) -> None:
+    """Make SIGINT and SIGTERM call ``callback(signum)`` instead of killing the process."""
+    def handler(signum: int, _frame: Any) -> None:
+        callback(signum)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+class BagRecorder(Node):
+    """Record topics of the graph into a new rosbag2 bag."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare and validate parameters, then create the bag; raises SmnacError if bad."""
+        super().__init__('bag_recorder', **kwargs)
+        self._writer: Writer | None = None
+        self._stop_requested = False
+        self._subs: dict[str, Any] = {}
+        self._conns: dict[str, Any] = {}
+        self._counts: dict[str, int] = {}
+        self._skipped: set[str] = set()
+        self._written = 0
+        self._warned_zero_time = False
+
+        self.declare_parameter('output', '', ParameterDescriptor(
+            description='bag directory to create; must not exist yet'))
+        self.declare_parameter('storage', 'mcap', ParameterDescriptor(
+            description='storage format of the bag: mcap or sqlite3'))
+        self.declare_parameter('topics', [], ParameterDescriptor(
+            description='topics to record (relative names resolve in the node namespace); '
+                        'empty = every topic of the graph, including topics appearing later',
+            dynamic_typing=True))
+        self.declare_parameter('exclude', ['/rosout', '/parameter_events'], ParameterDescriptor(
+            description='topics never recorded when recording every topic', dynamic_typing=True))
+        self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
+            description='seconds between two scans of the graph for new topics',
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0)]))
+        self.declare_parameter('status_period', 5.0, ParameterDescriptor(
+            description='seconds between two "messages written" log lines (0 = never)',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
+            description='seconds between two flushes of written messages to disk, so that '
+                        'a killed recorder loses at most this much (0 = only on close)',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
+            description='depth of each recording subscription',
+            integer_range=[IntegerRange(from_value=1, to_value=100000)]))
+
+        output = self.get_parameter('output').value
+        if not isinstance(output, str) or not output.strip():
+            raise ConfigError('parameter output is required: the bag directory to create, '
+                              'e.g. -p output:=run1')
+        storage = self.get_parameter('storage').value
+        if storage not in STORAGES:
+            raise ConfigError(f'parameter storage must be mcap or sqlite3, got {storage!r}')
+        self._storage = storage
+        self._explicit = [self._resolve(t) for t in string_list_param(self, 'topics')]
+        self._exclude = {self._resolve(t) for t in string_list_param(self, 'exclude')}
+        self._queue_depth = int(self.get_parameter('queue_depth').value)
+
+        self._writer = Writer(output, version=9, storage_plugin=STORAGES[storage])
+        try:
+            self._writer.open()
+        except WriterError as exc:
+            self._writer = None
+            raise BagError(f'{output}: refusing to record, the output path already exists; '
+                           'choose a new directory' if 'exists' in str(exc)
+                           else f'{output}: cannot create bag ({exc})') from None
+        except OSError as exc:
+            self._writer = None
+            raise BagError(f'{output}: cannot create bag ({exc.strerror})') from None
+        self._output = output
+        self._typestore = jazzy_typestore()
+
+        self.create_timer(self.get_parameter('discovery_period').value, self._on_discovery)
+        status = self.get_parameter('status_period').value
+        if status > 0:
+            self.create_timer(status, self._on_status)
+        flush = self.get_parameter('flush_period').value
+        if flush > 0:
+            self.create_timer(flush, self._on_flush)
+        what = ', '.join(self._explicit) if self._explicit else 'every topic'
+        self.get_logger().info(f'recording {what} to {output} ({storage})')
+        self._on_discovery()
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def _resolve(self, name: str) -> str:
+        """Return the fully qualified name of a topic name; ConfigError if invalid."""
+        try:
+            return self.resolve_topic_name(name)
+        except Exception as exc:  # noqa: B902 - rclpy raises several types for bad names
+            raise ConfigError(f'invalid topic name {name!r}: {exc}') from None
+
+    @property
+    def message_count(self) -> int:
+        """Return how many messages have been written so far."""
+        return self._written
+
+    @property
+    def stop_requested(self) -> bool:
+        """Return True once SIGINT/SIGTERM (or request_stop) asked the recorder to stop."""
+        return self._stop_requested
+
+    def request_stop(self, signum: int = 0) -> None:
+        """Ask the recorder to stop (called from the signal handler)."""
+        self._stop_requested = True
+
+    def _subscribe(self, topic: str, types: list[str]) -> None:
+        """Subscribe to ``topic`` if it has publishers and a recordable type."""
+        if topic in self._subs or topic in self._skipped:
+            return
+        pubs = self.get_publishers_info_by_topic(topic)
+        if not pubs:
+            return
+        msgtype = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(
+                f'{topic} has several types {types}; recording only {msgtype}')
+        try:
+            cls = message_class(msgtype)
+            if msgtype not in self._typestore.types:
+                raise BagError(f'{msgtype} has no message definition in the ROS 2 Jazzy '
+                               'typestore of rosbags')
+        except BagError as exc:
+            self._skipped.add(topic)
+            self.get_logger().warning(f'not recording {topic}: {exc}')
+            return
+        offered = [qos_from_rclpy(p.qos_profile) for p in pubs if p.topic_type == msgtype]
+        conn = self._writer.add_connection(
+            topic, msgtype, typestore=self._typestore, serialization_format='cdr',
+            offered_qos_profiles=offered)
+        qos = qos_to_rclpy(adapt_qos(offered), depth=self._queue_depth)
+        self._conns[topic] = conn
+        self._counts[topic] = 0
+        self._subs[topic] = self.create_subscription(
+            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+        latched = ' (transient-local)' if qos_is_transient_local(offered) else ''
+        self.get_logger().info(f'recording {topic} [{msgtype}]{latched}')
+
+    # -- callbacks ------------------------------------------------------------------------------
+
+    def _on_discovery(self) -> None:
+        """Subscribe to topics that appeared in the graph since the last scan."""
+        if self._writer is None:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if self._explicit:
+                if topic not in self._explicit:
+                    continue
+            elif topic in self._exclude:
+                continue
+            self._subscribe(topic, types)
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        """Write one serialized message, stamped with the node clock (sim time aware)."""
+        if self._writer is None:
+            return
+        stamp = self.get_clock().now().nanoseconds
+        if stamp == 0 and not self._warned_zero_time:
+            self._warned_zero_time = True
+            self.get_logger().warning('use_sim_time is set but no /clock received yet: '
+                                      'messages are stamped 0 until it arrives')
+        self._writer.write(self._conns[topic], stamp, data)
+        self._counts[topic] += 1
+        self._written += 1
+
+    def _on_status(self) -> None:
+        """Log how many messages have been written."""
+        self.get_logger().info(
+            f'{self._written} messages written on {len(self._conns)} topics to {self._output}')
+
+    def _on_flush(self) -> None:
+        """Push written messages to disk so that a SIGKILL loses as little as possible."""
+        storage = getattr(self._writer, 'storage', None)
+        if storage is None:
+            return
+        try:
+            conn = getattr(storage, 'conn', None)
+            if conn is not None:  # sqlite3: commit the open transaction
+                conn.commit()
+            elif hasattr(storage, 'close_chunk'):  # mcap: write the pending chunk
+                if storage.chunk.bio.tell():
+                    storage.close_chunk()
+                storage.bio.flush()
+        except Exception as exc:  # noqa: B902 - flushing is best effort, close still works
+            self.get_logger().warning(f'flush failed: {exc}')
+
+    # -- run / close ----------------------------------------------------------------------------
+
+    def spin_until_stopped(self, executor: Any, drain_timeout: float = 2.0) -> None:
+        """Spin until a stop is requested, then take and write every queued message."""
+        while rclpy.ok(context=self.context) and not self._stop_requested:
+            executor.spin_once(timeout_sec=0.1)
+        # Drain: keep taking messages until nothing arrived for 0.2 s (bounded).
+        deadline = time.monotonic() + drain_timeout
+        last_count, last_change = self._written, time.monotonic()
+        while rclpy.ok(context=self.context) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            if self._written != last_count:
+                last_count, last_change = self._written, time.monotonic()
+            elif time.monotonic() - last_change > 0.2:
+                break
+
+    def close_bag(self) -> None:
+        """Close the bag (idempotent): writes index/footer and metadata.yaml."""
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        writer.close()
+        per_topic = ', '.join(f'{t}: {n}' for t, n in sorted(self._counts.items()))
+        self.get_logger().info(
+            f'bag closed: {self._output}, {self._written} messages ({per_topic or "none"})')
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        self.close_bag()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the recorder; return 0 on a clean stop, 2 on bad parameters or output path."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    stop = {'requested': False}
+
+    def on_signal(signum: int) -> None:
+        stop['requested'] = True
+        if node is not None:
+            node.request_stop(signum)
+
+    install_stop_handlers(on_signal)
+    try:
+        node = BagRecorder()
+        if stop['requested']:
+            node.request_stop()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.spin_until_stopped(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SmnacError as exc:
+        print(f'bag_recorder: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
