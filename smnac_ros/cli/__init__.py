@@ -1,4 +1,5 @@
-"""The ``smnac`` command line: ``smnac sim|demo|report|switch|bench``.
+"""
+The ``smnac`` command line: ``smnac sim|demo|report|switch|bench``.
 
 Each sub-command lives in its own module of this package and exposes ``add_parser(subparsers)``
 (which registers its options and sets ``func``) and a ``run(args) -> int``.

@@ -1,0 +1,31 @@
+# Copyright 2024 smnac_ros maintainers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""ament_pep257 (docstring style, ament convention) over the whole package."""
+
+from pathlib import Path
+
+from ament_pep257.main import main
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LINTED = ('setup.py', 'smnac_ros', 'test', 'bench', 'launch')
+
+
+@pytest.mark.linter
+@pytest.mark.pep257
+def test_pep257():
+    paths = [str(ROOT / p) for p in LINTED if (ROOT / p).exists()]
+    rc = main(argv=paths)
+    assert rc == 0, 'Found code style errors / warnings'
