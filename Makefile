@@ -38,6 +38,8 @@ PKG_FILES := setup.py setup.cfg package.xml resource/smnac_ros \
 venv: $(PKG_STAMP)
 
 $(BIN)/python:
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
+	  { echo 'smnac_ros needs Python 3.11 or newer as $(PYTHON) (make PYTHON=python3.X ...)' >&2; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 
 $(DEPS_STAMP): Makefile | $(BIN)/python
@@ -52,7 +54,7 @@ $(PKG_STAMP): $(DEPS_STAMP) $(PKG_FILES)
 	touch $@
 
 test: venv
-	$(BIN)/python -m pytest -q --timeout=$(TEST_TIMEOUT) $(PYTEST_ARGS) test
+	SMNAC_TEST_STRICT=1 $(BIN)/python -m pytest -q --timeout=$(TEST_TIMEOUT) $(PYTEST_ARGS) test
 
 demo: venv
 	rm -rf $(DEMO_OUT)

@@ -19,7 +19,7 @@ setup(
         ('share/' + package_name + '/config', sorted(glob('config/*.yaml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
-    python_requires='>=3.10',
+    python_requires='>=3.11',
     install_requires=['setuptools', 'numpy', 'rosbags', 'matplotlib'],
     zip_safe=True,
     maintainer='smnac_ros maintainers',
