@@ -8,6 +8,7 @@ __all__ = [
     'TrajectoryFileError',
     'StateFileError',
     'BagError',
+    'SampleError',
 ]
 
 
@@ -29,3 +30,7 @@ class StateFileError(SmnacError):
 
 class BagError(SmnacError):
     """A rosbag2 bag is missing, truncated, foreign, or lacks a topic that is needed."""
+
+
+class SampleError(SmnacError, ValueError):
+    """A measurement or reference sample was rejected (non-finite, or its time went back)."""

@@ -1,0 +1,173 @@
+"""The offline closed loop of Fig. 2: reference, kinematic controller, Sw1, dynamic controller,
+robot model; no middleware.
+
+At every control instant ``t_k = k T`` the loop reads the robot's odometry, evaluates the
+reference of point h at ``t_k``, computes ``x_ref`` (Eq. 4), lets :class:`~smnac_ros.core.
+switch.Sw1` choose between ``x_ref`` and the dynamic controller's command, and holds that
+command on the model for one control period ``T`` (0.1 s for a real Pioneer). The ROS nodes
+call the same objects, one method per message.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
+from smnac_ros.core.errors import ConfigError
+from smnac_ros.core.kinematic import KinematicController
+from smnac_ros.core.metrics import distance_error, summarize
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, point_h, Theta
+from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.switch import Sw1
+from smnac_ros.core.trajectory import figure8, Trajectory
+
+__all__ = ['CONTROLLERS', 'Scenario', 'SimResult', 'make_controller', 'simulate']
+
+#: names of the dynamic controllers ``smnac sim --controller`` accepts
+CONTROLLERS = ('kinematic', 'smnac', 'inverse-dynamics', 'adaptive-dynamics')
+
+
+def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
+                    smnac: SmnacConfig | None = None, adapt: bool = True,
+                    initial_state_file: str | None = None) -> Any:
+    """Return the dynamic controller called ``name`` (one of :data:`CONTROLLERS`)."""
+    cfg = smnac or SmnacConfig()
+    limits = {'max_linear_speed': cfg.max_linear_speed,
+              'max_angular_speed': cfg.max_angular_speed}
+    if name == 'kinematic':
+        return KinematicOnly(**limits)
+    if name == 'smnac':
+        ctrl = Smnac(cfg, nominal_theta, adapt=adapt)
+        if initial_state_file:
+            ctrl.load_state(initial_state_file)
+        return ctrl
+    if name == 'inverse-dynamics':
+        return InverseDynamics(nominal_theta, **limits)
+    if name == 'adaptive-dynamics':
+        return AdaptiveDynamics(nominal_theta, **limits)
+    raise ConfigError(f'unknown controller {name!r}; choose one of {", ".join(CONTROLLERS)}')
+
+
+@dataclass
+class Scenario:
+    """Everything one offline run needs; defaults are the paper's figure eight on a 2DX."""
+
+    controller: str = 'smnac'
+    trajectory: Trajectory = field(default_factory=figure8)
+    robot_theta: Theta = PIONEER_2DX
+    nominal_theta: Theta = PIONEER_2DX
+    a: float = 0.2
+    duration: float = 160.0
+    control_period: float = 0.1
+    #: Sw1 goes on at this time (0: the dynamic controller is in the loop from the start)
+    switch_at: float = 0.0
+    seed: int = 0
+    initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    load_change_time: float | None = None
+    loaded_theta: Theta | None = None
+    smnac: SmnacConfig = field(default_factory=SmnacConfig)
+    kinematic: KinematicController | None = None
+    adapt: bool = True
+    initial_state_file: str | None = None
+    blend_time: float = 1.0
+    max_linear_speed: float = 0.75
+    max_angular_speed: float = 1.75
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` for a duration, period or switch time out of range."""
+        if not (math.isfinite(self.duration) and self.duration > 0.0):
+            raise ConfigError(f'duration must be a positive number of seconds, '
+                              f'got {self.duration}')
+        if not (math.isfinite(self.control_period) and 0.001 <= self.control_period <= 1.0):
+            raise ConfigError(f'control period must be in [0.001, 1] s, '
+                              f'got {self.control_period}')
+        if not (math.isfinite(self.switch_at) and self.switch_at >= 0.0):
+            raise ConfigError(f'switch time must be >= 0 s, got {self.switch_at}')
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f'unknown controller {self.controller!r}; '
+                              f'choose one of {", ".join(CONTROLLERS)}')
+
+
+@dataclass
+class SimResult:
+    """Time series of a run (one row per control instant) and its metrics."""
+
+    t: np.ndarray
+    pose: np.ndarray      # x, y, psi of the axle (ground truth)
+    x: np.ndarray         # measured u, omega
+    x_ref: np.ndarray     # kinematic controller's u_ref, omega_ref
+    cmd: np.ndarray       # command sent to the robot
+    h: np.ndarray         # point h (ground truth)
+    h_ref: np.ndarray     # reference of point h
+    error: np.ndarray     # |h_ref - h|
+    sw1: np.ndarray       # Sw1 state at each instant
+    S: np.ndarray         # sliding surface (nan while the SMNAC is out of the loop)
+    g_hat: np.ndarray     # SMNAC g^ (nan elsewhere)
+    weight_norm: np.ndarray
+    finite: bool
+    metrics: dict[str, Any]
+    switch_step: float | None = None   # command step at the Sw1 switch (norm)
+
+
+def simulate(scn: Scenario) -> SimResult:
+    """Run the closed loop of ``scn``; never raises on divergence (``finite`` says)."""
+    scn.validate()
+    model = PioneerModel(theta=scn.robot_theta, a=scn.a,
+                         max_linear_speed=scn.max_linear_speed,
+                         max_angular_speed=scn.max_angular_speed,
+                         disturbance=scn.disturbance, load_change_time=scn.load_change_time,
+                         loaded_theta=scn.loaded_theta, seed=scn.seed)
+    model.reset(*scn.initial_pose)
+    kin = scn.kinematic or KinematicController(a=scn.a)
+    dyn = make_controller(scn.controller, scn.nominal_theta, scn.smnac, scn.adapt,
+                          scn.initial_state_file)
+    kinematic_only = scn.controller == 'kinematic'
+    sw1 = Sw1(dyn, scn.blend_time, on=(scn.switch_at == 0.0 and not kinematic_only))
+    T = scn.control_period
+    n = int(math.floor(scn.duration / T + 1e-9)) + 1
+    rows = np.full((n, 20), np.nan)
+    finite = True
+    switch_step = None
+    k_used = n
+    for k in range(n):
+        t = k * T
+        if not sw1.on and not kinematic_only and t >= scn.switch_at - 1e-9:
+            prev = sw1.last
+            sw1.set(True, t)
+        else:
+            prev = None
+        m = model.measure()
+        ref = scn.trajectory.sample(t)
+        u_ref, w_ref, _, _ = kin.compute(m.x, m.y, m.psi, ref.x, ref.y, ref.vx, ref.vy)
+        out = sw1.step(t, (m.u, m.omega), (u_ref, w_ref))
+        if prev is not None and k > 0:
+            switch_step = float(math.hypot(out.u1 - prev[0], out.u2 - prev[1]))
+        s = model.state
+        hx, hy = point_h(s.x, s.y, s.psi, scn.a)
+        inner = out.inner
+        S = inner.S if inner is not None and hasattr(inner, 'S') else (np.nan, np.nan)
+        g = inner.g_hat if inner is not None and hasattr(inner, 'g_hat') else (np.nan, np.nan)
+        wn = inner.weight_norm if inner is not None and hasattr(inner, 'weight_norm') else np.nan
+        rows[k] = (t, s.x, s.y, s.psi, m.u, m.omega, u_ref, w_ref, out.u1, out.u2,
+                   hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn)
+        if not np.all(np.isfinite(rows[k, :15])):
+            finite = False
+            k_used = k + 1
+            break
+        model.step(out.u1, out.u2, T)
+    rows = rows[:k_used]
+    h, h_ref = rows[:, 10:12], rows[:, 12:14]
+    err = distance_error(h_ref, h)
+    switch_time = None if kinematic_only else scn.switch_at
+    metrics = summarize(rows[:, 0], err, rows[:, 8:10], switch_time)
+    metrics['finite'] = bool(finite and np.all(np.isfinite(err)))
+    metrics['command_step_at_switch'] = switch_step
+    return SimResult(t=rows[:, 0], pose=rows[:, 1:4], x=rows[:, 4:6], x_ref=rows[:, 6:8],
+                     cmd=rows[:, 8:10], h=h, h_ref=h_ref, error=err, sw1=rows[:, 14] > 0.5,
+                     S=rows[:, 15:17], g_hat=rows[:, 17:19], weight_norm=rows[:, 19],
+                     finite=metrics['finite'], metrics=metrics, switch_step=switch_step)

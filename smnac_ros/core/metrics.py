@@ -1,0 +1,85 @@
+"""Tracking metrics of a run: the distance error of Fig. 7 and what summarises it.
+
+The distance error is ``|h_ref(t) - h(t)|``, the instantaneous distance between the
+reference and the robot's point h (Rossomando, Soria, Carelli 2013, Sect. 5, Fig. 7).
+Integrals use the trapezoidal rule over the sample times.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ['distance_error', 'rms', 'iae', 'summarize']
+
+
+def distance_error(h_ref: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Return ``|h_ref - h|`` row by row for arrays of shape ``(N, 2)``."""
+    d = np.asarray(h_ref, dtype=float) - np.asarray(h, dtype=float)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> float:
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def rms(t: np.ndarray, err: np.ndarray) -> float:
+    """Time-weighted RMS of ``err`` over ``t``; ``nan`` for fewer than two samples."""
+    t = np.asarray(t, dtype=float)
+    if len(t) < 2 or t[-1] <= t[0]:
+        return float('nan')
+    return float(np.sqrt(_trapz(np.asarray(err, dtype=float) ** 2, t) / (t[-1] - t[0])))
+
+
+def iae(t: np.ndarray, err: np.ndarray) -> float:
+    """Integral of the absolute error (m s)."""
+    return _trapz(np.abs(np.asarray(err, dtype=float)), np.asarray(t, dtype=float))
+
+
+def summarize(t: np.ndarray, err: np.ndarray, cmd: np.ndarray | None = None,
+              switch_time: float | None = None) -> dict[str, Any]:
+    """Return the metrics of a run as a JSON-ready dict.
+
+    ``t`` (s) and ``err`` (m, the distance error) are the samples; ``cmd`` an ``(N, 2)``
+    array of the commands sent (u1 in m/s, u2 in rad/s); ``switch_time`` the time Sw1 went on.
+    Keys: ``rms_error_m``, ``steady_rms_error_m`` (final half), ``max_error_m``, ``iae_m_s``,
+    ``rms_error_before_switch_m``, ``rms_error_after_switch_m``, ``control_effort``
+    (time-mean of ``u1^2 + u2^2``), ``chattering`` (time-mean of ``|du1/dt| + |du2/dt|``),
+    ``switch_time_s``, ``duration_s``, ``samples``.
+    """
+    t = np.asarray(t, dtype=float)
+    err = np.asarray(err, dtype=float)
+    out: dict[str, Any] = {
+        'samples': int(len(t)),
+        'duration_s': float(t[-1] - t[0]) if len(t) else 0.0,
+        'rms_error_m': rms(t, err),
+        'max_error_m': float(np.max(err)) if len(err) else float('nan'),
+        'iae_m_s': iae(t, err),
+        'switch_time_s': switch_time,
+    }
+    if len(t):
+        half = t >= t[0] + 0.5 * (t[-1] - t[0])
+        out['steady_rms_error_m'] = rms(t[half], err[half])
+    else:
+        out['steady_rms_error_m'] = float('nan')
+    if switch_time is None:
+        out['rms_error_before_switch_m'] = None
+        out['rms_error_after_switch_m'] = out['rms_error_m']
+    else:
+        before, after = t < switch_time, t >= switch_time
+        out['rms_error_before_switch_m'] = rms(t[before], err[before])
+        out['rms_error_after_switch_m'] = rms(t[after], err[after])
+    if cmd is not None and len(t) >= 2:
+        cmd = np.asarray(cmd, dtype=float)
+        duration = t[-1] - t[0]
+        out['control_effort'] = _trapz(np.sum(cmd ** 2, axis=1), t) / duration
+        rate = np.abs(np.diff(cmd, axis=0)) / np.diff(t)[:, None]
+        out['chattering'] = float(np.sum(rate * np.diff(t)[:, None]) / duration)
+    else:
+        out['control_effort'] = None
+        out['chattering'] = None
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+            for k, v in out.items()}

@@ -1,0 +1,439 @@
+"""The sliding mode neuro-adaptive controller (SMNAC), Eqs. 12-31, 44 and 51-55.
+
+One :class:`Smnac` object is one dynamic controller: a node (or the offline loop) holds it and
+calls :meth:`Smnac.update` once per sample with the measured velocities ``x = (u, omega)`` and
+the kinematic controller's references ``x_ref``; it answers the velocity command for the
+robot's servos.
+
+The control law (Eq. 28)::
+
+    e   = x - x_ref                                   (12)
+    S   = e + Lambda int(e)                           (13)
+    S_D = S - Phi sat(S / Phi)                        (44)
+    u   = g^^-1 (-f^(x) - Lambda e - delta^(S) + dx_ref/dt - eta sat(S / Phi))
+
+with the RBF network ``f^ = theta_f xi(x)`` (Eqs. 26, 29), the adaptive input gain
+``g^ = diag(theta_g)`` (Eq. 30) and the adaptive PI term ``delta^ = kP S + kI int(S)``
+(Eq. 31). Adaptation follows Eqs. 51-55 with the sign that makes the Lyapunov function of
+Eq. 43 decrease (the paper's minus signs belong to its tilde convention; see
+``shared/design/equations.md``)::
+
+    d theta_f,i / dt = gamma1 S_D,i xi(x)
+    d theta_g,i / dt = gamma2 S_D,i u_i
+    d [kP_i, kI_i] / dt = gamma3 S_D,i [S_i, int(S_i)]
+    d c_j / dt    = gamma4 sum_i S_D,i theta_f,ij dxi_j/dc_j
+    d zeta_j / dt = gamma5 sum_i S_D,i theta_f,ij dxi_j/dzeta_j
+
+What the paper assumes and this implementation enforces: ``g_min <= g^ <= g_max`` (projection;
+``g^`` is inverted), ``zeta_min <= zeta`` (spreads stay positive), ``|theta_f| <= weight_max``
+and bounded PI gains (projection, against drift under noise), clamped integrals with
+conditional integration while the command saturates (anti-windup), no adaptation from a
+sample that arrives after a gap longer than ``max_sample_gap`` or while the command saturates.
+``dx_ref/dt`` is not measured: it is the difference quotient of ``x_ref`` over the sample
+times through a first-order low-pass filter of time constant ``derivative_time_constant``
+(cut-off ``1 / (2 pi tau)``, 0.8 Hz by default).
+
+Before the first sample the network is *warm-started* from the nominal model: its weights are
+the least-squares fit of the nominal ``f(x)`` of Eq. 9 over the speed limits, and ``g^`` is the
+nominal ``g``. :meth:`Smnac.reset` returns to that start; a learned state saved with
+:meth:`Smnac.save_state` (the paper trains on an ellipse first) can be loaded instead.
+
+References
+----------
+Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 43-44, 51-55.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from smnac_ros.core import rbf
+from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
+from smnac_ros.core.filters import FilteredDerivative
+from smnac_ros.core.model import PIONEER_2DX, Theta
+
+__all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'default_centres', 'STATE_FORMAT']
+
+#: ``format`` field of a learned-state file
+STATE_FORMAT = 'smnac_ros/learned_state/1'
+
+Pair = tuple[float, float]
+
+
+def default_centres(m: int, max_linear_speed: float = 0.75,
+                    max_angular_speed: float = 1.75) -> np.ndarray:
+    """Return ``m`` RBF centres in the velocity plane ``(u, omega)``.
+
+    For m = 5 (the paper's size): the origin and one centre on each half-axis at 2/3 of the
+    speed limits, so that pairs of Gaussians span the linear part of ``f(x)``. Other sizes
+    put the centres on an ellipse of those half-axes around the origin.
+    """
+    cu, cw = 2.0 / 3.0 * max_linear_speed, 2.0 / 3.0 * max_angular_speed
+    if m == 5:
+        return np.array([[0.0, 0.0], [cu, 0.0], [-cu, 0.0], [0.0, cw], [0.0, -cw]])
+    phi = 2.0 * np.pi * np.arange(m) / m
+    return np.stack([cu * np.cos(phi), cw * np.sin(phi)], axis=1)
+
+
+def _pair(value: Any, name: str, positive: bool = True, allow_zero: bool = False) -> Pair:
+    """Coerce a scalar or two numbers into a pair and check its sign."""
+    if isinstance(value, (int, float)):
+        value = (value, value)
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ConfigError(f'{name} must be one number or two numbers, got {value!r}') from None
+    for v in (a, b):
+        if not math.isfinite(v):
+            raise ConfigError(f'{name} must be finite, got {value!r}')
+        if positive and (v < 0.0 or (v == 0.0 and not allow_zero)):
+            raise ConfigError(f'{name} must be {">=" if allow_zero else ">"} 0, got {value!r}')
+    return (a, b)
+
+
+@dataclass(frozen=True)
+class SmnacConfig:
+    """Gains and limits of the SMNAC; units follow x: m/s for u, rad/s for omega.
+
+    Defaults are tuned for a Pioneer at a 0.1 s control period (a real Pioneer's) and work
+    at 0.01-0.02 s too; ``config/smnac_controller.yaml`` carries the same values.
+    """
+
+    #: Lambda of the sliding surface, Eq. 13 (1/s)
+    lambda_: Pair = (2.0, 2.0)
+    #: boundary-layer thickness Phi of Eq. 44
+    boundary_layer: Pair = (0.02, 0.05)
+    #: robust gain eta of u_s = -eta sat(S/Phi), Eq. 28
+    eta: Pair = (0.02, 0.05)
+    #: adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, spreads)
+    gamma: tuple[float, float, float, float, float] = (20.0, 20.0, 5.0, 0.5, 0.5)
+    #: number m of RBF neurons, Eq. 26
+    neurons: int = 5
+    #: initial spread zeta of every neuron (1 / velocity unit)
+    spread: float = 1.0
+    #: initial PI gains kP, kI of Eq. 31
+    kp0: Pair = (1.0, 1.0)
+    ki0: Pair = (0.5, 0.5)
+    #: projection bounds
+    g_min: float = 0.5
+    g_max: float = 20.0
+    weight_max: float = 50.0
+    zeta_min: float = 0.1
+    zeta_max: float = 10.0
+    kp_max: float = 3.0
+    ki_max: float = 3.0
+    #: anti-windup clamps of int(e) and int(S)
+    integral_limit: Pair = (0.5, 1.0)
+    #: time constant tau of the dx_ref/dt filter (s)
+    derivative_time_constant: float = 0.2
+    #: command saturation (the robot's limits)
+    max_linear_speed: float = 0.75
+    max_angular_speed: float = 1.75
+    #: a sample after a longer gap restarts the integrators and filter, and is not learned
+    max_sample_gap: float = 0.5
+
+    def __post_init__(self) -> None:
+        """Check every gain and bound; raise :class:`ConfigError` naming the bad one."""
+        for name in ('lambda_', 'boundary_layer'):
+            object.__setattr__(self, name, _pair(getattr(self, name), name.rstrip('_')))
+        for name in ('eta', 'kp0', 'ki0'):
+            object.__setattr__(self, name, _pair(getattr(self, name), name, allow_zero=True))
+        object.__setattr__(self, 'integral_limit', _pair(self.integral_limit, 'integral_limit'))
+        gamma = tuple(float(g) for g in self.gamma)
+        if len(gamma) != 5 or not all(math.isfinite(g) and g >= 0.0 for g in gamma):
+            raise ConfigError(f'gamma needs five numbers >= 0 (gamma1..gamma5), got {gamma}')
+        object.__setattr__(self, 'gamma', gamma)
+        if not (isinstance(self.neurons, int) and 1 <= self.neurons <= 100):
+            raise ConfigError(f'neurons must be an integer in 1..100, got {self.neurons!r}')
+        positive = ('spread', 'g_min', 'g_max', 'weight_max', 'zeta_min', 'zeta_max',
+                    'derivative_time_constant', 'max_linear_speed', 'max_angular_speed',
+                    'max_sample_gap')
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ConfigError(f'{name} must be a positive number, got {v!r}')
+        for name in ('kp_max', 'ki_max'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ConfigError(f'{name} must be a number >= 0, got {v!r}')
+        if self.g_min >= self.g_max:
+            raise ConfigError(f'g_min ({self.g_min}) must be below g_max ({self.g_max})')
+        if self.zeta_min >= self.zeta_max:
+            raise ConfigError(f'zeta_min ({self.zeta_min}) must be below zeta_max')
+        if not self.zeta_min <= self.spread <= self.zeta_max:
+            raise ConfigError(f'spread {self.spread} must lie in [zeta_min, zeta_max]')
+        if max(self.kp0) > self.kp_max or max(self.ki0) > self.ki_max:
+            raise ConfigError('kp0 / ki0 must not exceed kp_max / ki_max')
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> SmnacConfig:
+        """Build from a mapping; ``lambda`` is accepted for ``lambda_``; unknown keys fail."""
+        values = dict(values)
+        if 'lambda' in values:
+            values['lambda_'] = values.pop('lambda')
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(f'unknown SMNAC setting(s): {", ".join(unknown)}')
+        for key in ('gamma', 'lambda_', 'boundary_layer', 'eta', 'kp0', 'ki0',
+                    'integral_limit'):
+            if key in values and isinstance(values[key], list):
+                values[key] = tuple(values[key])
+        return cls(**values)
+
+
+class SmnacOutput(NamedTuple):
+    """What one :meth:`Smnac.update` gives: the command and the internals to plot."""
+
+    u1: float
+    u2: float
+    S: tuple[float, float]
+    e: tuple[float, float]
+    S_D: tuple[float, float]
+    f_hat: tuple[float, float]
+    g_hat: tuple[float, float]
+    weight_norm: float
+    saturated: bool
+    adapted: bool
+
+
+@dataclass
+class _Learned:
+    """The adapted quantities: what reset forgets and save_state writes."""
+
+    theta_f: np.ndarray
+    c: np.ndarray
+    zeta: np.ndarray
+    theta_g: np.ndarray
+    kp: np.ndarray
+    ki: np.ndarray
+
+    def copy(self) -> _Learned:
+        return _Learned(*(np.array(getattr(self, f.name)) for f in fields(self)))
+
+
+@dataclass
+class Smnac:
+    """The SMNAC dynamic controller; see the module docstring for the equations."""
+
+    config: SmnacConfig = field(default_factory=SmnacConfig)
+    nominal_theta: Theta = PIONEER_2DX
+    adapt: bool = True
+
+    def __post_init__(self) -> None:
+        """Warm-start the network from the nominal model and clear the integrators."""
+        cfg = self.config
+        self._lam = np.array(cfg.lambda_)
+        self._phi = np.array(cfg.boundary_layer)
+        self._eta = np.array(cfg.eta)
+        self._limit = np.array([cfg.max_linear_speed, cfg.max_angular_speed])
+        self._int_limit = np.array(cfg.integral_limit)
+        self._initial = self.nominal_start()
+        self.learned = self._initial.copy()
+        self.reset_integrators()
+
+    # -- state -------------------------------------------------------------------------------
+
+    def nominal_start(self) -> _Learned:
+        """Return the warm start: weights fitted to the nominal f(x), g^ = nominal g."""
+        cfg = self.config
+        c = default_centres(cfg.neurons, cfg.max_linear_speed, cfg.max_angular_speed)
+        zeta = np.full(cfg.neurons, cfg.spread)
+        u = np.linspace(-0.3 * cfg.max_linear_speed, cfg.max_linear_speed, 21)
+        w = np.linspace(-cfg.max_angular_speed, cfg.max_angular_speed, 21)
+        uu, ww = (a.ravel() for a in np.meshgrid(u, w))
+        t1, t2, t3, t4, t5, t6 = self.nominal_theta.as_tuple()
+        f = np.stack([(t3 * ww * ww - t4 * uu) / t1, (-t5 * uu * ww - t6 * ww) / t2])
+        xi = np.exp(-(zeta[None, :] ** 2)
+                    * ((uu[:, None] - c[None, :, 0]) ** 2 + (ww[:, None] - c[None, :, 1]) ** 2))
+        ridge = 1e-6 * np.eye(cfg.neurons)
+        theta_f = np.linalg.solve(xi.T @ xi + ridge, xi.T @ f.T).T
+        theta_f = np.clip(theta_f, -cfg.weight_max, cfg.weight_max)
+        g = np.clip(np.array(self.nominal_theta.g), cfg.g_min, cfg.g_max)
+        return _Learned(theta_f=theta_f, c=c, zeta=zeta, theta_g=g,
+                        kp=np.array(cfg.kp0), ki=np.array(cfg.ki0))
+
+    def reset_integrators(self) -> None:
+        """Clear int(e), int(S), the derivative filter and the time of the last sample."""
+        self._int_e = np.zeros(2)
+        self._int_S = np.zeros(2)
+        self._xref_dot = FilteredDerivative(self.config.derivative_time_constant,
+                                            self.config.max_sample_gap)
+        self._t_prev: float | None = None
+        self._u_prev = np.zeros(2)
+
+    def reset(self) -> None:
+        """Forget what was learned (back to the warm start) and clear the integrators."""
+        self.learned = self._initial.copy()
+        self.reset_integrators()
+
+    def state_dict(self) -> dict[str, Any]:
+        """Return the learned state as plain lists (JSON-ready)."""
+        d = {f.name: getattr(self.learned, f.name).tolist() for f in fields(_Learned)}
+        return {'format': STATE_FORMAT, 'neurons': self.config.neurons, **d,
+                'config': {k: list(v) if isinstance(v, tuple) else v
+                           for k, v in asdict(self.config).items()}}
+
+    def load_state_dict(self, d: dict[str, Any], source: str = 'state') -> None:
+        """Install a learned state from :meth:`state_dict`; checks shapes, bounds, finiteness."""
+        if not isinstance(d, dict) or d.get('format') != STATE_FORMAT:
+            raise StateFileError(f'{source}: not a learned-state file (format {STATE_FORMAT})')
+        m = self.config.neurons
+        shapes = {'theta_f': (2, m), 'c': (m, 2), 'zeta': (m,), 'theta_g': (2,),
+                  'kp': (2,), 'ki': (2,)}
+        arrays = {}
+        for name, shape in shapes.items():
+            try:
+                a = np.array(d[name], dtype=float)
+            except KeyError:
+                raise StateFileError(f'{source}: missing {name!r}') from None
+            except (TypeError, ValueError):
+                raise StateFileError(f'{source}: {name!r} is not an array of numbers') from None
+            if a.shape != shape:
+                raise StateFileError(
+                    f'{source}: {name!r} has shape {a.shape}, this controller needs {shape} '
+                    f'(neurons = {m})')
+            if not np.all(np.isfinite(a)):
+                raise StateFileError(f'{source}: {name!r} holds a non-finite value')
+            arrays[name] = a
+        cfg = self.config
+        if np.any(arrays['theta_g'] < cfg.g_min) or np.any(arrays['theta_g'] > cfg.g_max):
+            raise StateFileError(
+                f'{source}: theta_g {arrays["theta_g"].tolist()} outside '
+                f'[g_min, g_max] = [{cfg.g_min}, {cfg.g_max}]')
+        if np.any(arrays['zeta'] <= 0.0):
+            raise StateFileError(f'{source}: spreads zeta must be > 0')
+        self.learned = _Learned(**arrays)
+        self._project()
+
+    def save_state(self, path: str | Path) -> None:
+        """Write the learned state to ``path`` as JSON (atomically: a temporary file renamed)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + '.tmp')
+        try:
+            tmp.write_text(json.dumps(self.state_dict(), indent=1) + '\n')
+            tmp.replace(path)
+        except OSError as exc:
+            raise StateFileError(f'{path}: cannot write learned state ({exc})') from None
+
+    def load_state(self, path: str | Path) -> None:
+        """Load a learned state written by :meth:`save_state`."""
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise StateFileError(f'{path}: no such learned-state file') from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise StateFileError(f'{path}: cannot read learned state ({exc})') from None
+        self.load_state_dict(d, str(path))
+
+    @property
+    def weight_norm(self) -> float:
+        """Frobenius norm of the network weights theta_f."""
+        return float(np.linalg.norm(self.learned.theta_f))
+
+    # -- control -----------------------------------------------------------------------------
+
+    def engage(self, t: float, command: tuple[float, float]) -> None:
+        """Sw1 on at time ``t``, the robot having last received ``command``.
+
+        Restarts the integrals so that the surface starts from the current error; the
+        derivative filter keeps running when :meth:`observe` fed it while Sw1 was off.
+        """
+        self._int_e[:] = 0.0
+        self._int_S[:] = 0.0
+        self._u_prev = np.array(command, dtype=float)
+
+    def observe(self, t: float, x_ref: tuple[float, float]) -> None:
+        """Feed a reference while the SMNAC is out of the loop (Sw1 off): filter only."""
+        xr = self._check(t, x_ref, x_ref)[1]
+        self._xref_dot.update(t, xr)
+        self._t_prev = float(t)
+
+    def _check(self, t: float, x: Any, x_ref: Any) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(x, dtype=float)
+        xr = np.asarray(x_ref, dtype=float)
+        if not (math.isfinite(t) and np.all(np.isfinite(x)) and np.all(np.isfinite(xr))):
+            raise SampleError(f'non-finite sample rejected at t={t}: x={x}, x_ref={xr}')
+        if self._t_prev is not None and t <= self._t_prev:
+            raise SampleError(
+                f'sample time {t} is not after the previous one ({self._t_prev}): rejected')
+        return x, xr
+
+    def update(self, t: float, x: tuple[float, float],
+               x_ref: tuple[float, float]) -> SmnacOutput:
+        """One control step: measured ``x = (u, omega)`` and reference ``x_ref`` at time ``t``.
+
+        Raises :class:`SampleError` (and changes nothing) for a non-finite sample or a time
+        that does not advance. Returns the saturated command and the internals.
+        """
+        x, xr = self._check(t, x, x_ref)
+        cfg = self.config
+        L = self.learned
+        dt = self._xref_dot.update(t, xr)
+        if dt == 0.0:  # first sample or after a gap: restart the integrals
+            self._int_e[:] = 0.0
+            self._int_S[:] = 0.0
+        e = x - xr
+        int_e = np.clip(self._int_e + e * dt, -self._int_limit, self._int_limit)
+        S = e + self._lam * int_e
+        sat = np.clip(S / self._phi, -1.0, 1.0)
+        S_D = S - self._phi * sat
+        xi = rbf.activations(x, L.c, L.zeta)
+        f_hat = L.theta_f @ xi
+        int_S = np.clip(self._int_S + S * dt, -self._int_limit, self._int_limit)
+        delta_hat = L.kp * S + L.ki * int_S
+        v = -f_hat - self._lam * e - delta_hat + self._xref_dot.value - self._eta * sat
+        u = v / L.theta_g
+        u_sat = np.clip(u, -self._limit, self._limit)
+        saturated = bool(np.any(u_sat != u))
+        # anti-windup: a saturated channel keeps its integrals
+        free = u_sat == u
+        self._int_e = np.where(free, int_e, self._int_e)
+        self._int_S = np.where(free, int_S, self._int_S)
+        adapted = self.adapt and dt > 0.0 and not saturated
+        if adapted:
+            self._adapt(dt, x, S, S_D, int_S, xi)
+        cmd = u_sat
+        self._u_prev = cmd
+        self._t_prev = float(t)
+        g = L.theta_g
+        return SmnacOutput(float(cmd[0]), float(cmd[1]), (float(S[0]), float(S[1])),
+                           (float(e[0]), float(e[1])), (float(S_D[0]), float(S_D[1])),
+                           (float(f_hat[0]), float(f_hat[1])), (float(g[0]), float(g[1])),
+                           self.weight_norm, saturated, adapted)
+
+    def _adapt(self, dt: float, x: np.ndarray, S: np.ndarray, S_D: np.ndarray,
+               int_S: np.ndarray, xi: np.ndarray) -> None:
+        """Eqs. 51-55 integrated over ``dt``, then projected onto the bounds."""
+        if not np.any(S_D):
+            return
+        g1, g2, g3, g4, g5 = self.config.gamma
+        L = self.learned
+        dxi_dc, dxi_dzeta = rbf.gradients(x, L.c, L.zeta, xi)
+        s = L.theta_f.T @ S_D  # sum_i S_D,i theta_f,ij
+        L.theta_f = L.theta_f + dt * g1 * np.outer(S_D, xi)
+        L.theta_g = L.theta_g + dt * g2 * S_D * self._u_prev
+        L.kp = L.kp + dt * g3 * S_D * S
+        L.ki = L.ki + dt * g3 * S_D * int_S
+        L.c = L.c + dt * g4 * s[:, None] * dxi_dc
+        L.zeta = L.zeta + dt * g5 * s * dxi_dzeta
+        self._project()
+
+    def _project(self) -> None:
+        """Keep g^ in [g_min, g_max], zeta in [zeta_min, zeta_max], weights and gains bounded."""
+        cfg = self.config
+        L = self.learned
+        L.theta_g = np.clip(L.theta_g, cfg.g_min, cfg.g_max)
+        L.zeta = np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max)
+        L.theta_f = np.clip(L.theta_f, -cfg.weight_max, cfg.weight_max)
+        L.kp = np.clip(L.kp, 0.0, cfg.kp_max)
+        L.ki = np.clip(L.ki, 0.0, cfg.ki_max)
+        bound = 1.5 * self._limit
+        L.c = np.clip(L.c, -bound, bound)

@@ -1,0 +1,84 @@
+"""Sw1 of Fig. 2: kinematic-only control or the dynamic controller, switched without a kick.
+
+With Sw1 off the robot gets the kinematic velocity references unchanged (``cmd = x_ref``);
+with Sw1 on it gets the dynamic controller's command. Either way, the command blends linearly
+from what the robot last received to the new source over ``blend_time`` seconds, so a switch
+never steps the servos' set-point. The offline loop and the ``smnac_controller`` node both use
+this class, so they switch identically.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+from smnac_ros.core.errors import ConfigError, SampleError
+
+__all__ = ['Sw1', 'Sw1Output']
+
+
+class Sw1Output(NamedTuple):
+    """The command sent to the robot, and the dynamic controller's output when it ran."""
+
+    u1: float
+    u2: float
+    on: bool
+    blending: bool
+    inner: Any
+
+
+class Sw1:
+    """Select kinematic-only control or ``controller``; blend at every switch."""
+
+    def __init__(self, controller: Any, blend_time: float = 1.0, on: bool = False) -> None:
+        """``controller`` has ``update(t, x, x_ref)`` and optionally ``observe``/``engage``."""
+        if not (math.isfinite(blend_time) and blend_time >= 0.0):
+            raise ConfigError(f'switch blend time must be a number >= 0, got {blend_time}')
+        self.controller = controller
+        self.blend_time = float(blend_time)
+        self.on = bool(on)
+        self.last = (0.0, 0.0)
+        self._blend_from: tuple[float, float] | None = None
+        self._blend_start = 0.0
+        self._pending_engage = self.on
+
+    def set(self, on: bool, t: float) -> str:
+        """Switch at time ``t``; return a sentence saying what happened."""
+        on = bool(on)
+        if on == self.on:
+            return f'Sw1 already {"on" if on else "off"}'
+        self.on = on
+        if self.blend_time > 0.0:
+            self._blend_from = self.last
+            self._blend_start = float(t)
+        self._pending_engage = on
+        what = 'SMNAC in the loop' if on else 'kinematic-only control'
+        return f'Sw1 {"on" if on else "off"}: {what}, blending over {self.blend_time:g} s'
+
+    def step(self, t: float, x: tuple[float, float],
+             x_ref: tuple[float, float]) -> Sw1Output:
+        """Return the command for time ``t`` (raises :class:`SampleError` on a bad sample)."""
+        if not (math.isfinite(t) and all(math.isfinite(v) for v in (*x, *x_ref))):
+            raise SampleError(f'non-finite sample rejected at t={t}')
+        inner = None
+        if self.on:
+            if self._pending_engage and hasattr(self.controller, 'engage'):
+                self.controller.engage(t, self.last)
+            self._pending_engage = False
+            inner = self.controller.update(t, x, x_ref)
+            target = (inner.u1, inner.u2)
+        else:
+            if hasattr(self.controller, 'observe'):
+                self.controller.observe(t, x_ref)
+            target = (float(x_ref[0]), float(x_ref[1]))
+        blending = False
+        if self._blend_from is not None:
+            r = (t - self._blend_start) / self.blend_time
+            if r >= 1.0 or r < 0.0:
+                self._blend_from = None
+            else:
+                blending = True
+                b = self._blend_from
+                target = (b[0] + r * (target[0] - b[0]), b[1] + r * (target[1] - b[1]))
+        self.last = target
+        return Sw1Output(target[0], target[1], self.on, blending, inner)

@@ -1,0 +1,247 @@
+"""Reference trajectories of point h: figure eight (Eq. 57), ellipse, circle, CSV file.
+
+Every trajectory answers :meth:`Trajectory.sample` with the desired position, velocity and
+acceleration of point h in the odom frame. ``time_scale`` k runs a trajectory k times faster:
+``p_k(t) = p(k t)``.
+
+References
+----------
+Rossomando, Soria, Carelli (2013), Eq. 57 (figure eight) and Sect. 5 (training on an ellipse;
+the paper gives no ellipse parameters, the ones here are this package's choice).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from smnac_ros.core.errors import ConfigError, TrajectoryFileError
+
+__all__ = [
+    'Sample',
+    'Trajectory',
+    'Lissajous',
+    'figure8',
+    'ellipse',
+    'circle',
+    'SampledTrajectory',
+    'load_csv',
+    'make_trajectory',
+    'TRAJECTORIES',
+]
+
+
+class Sample(NamedTuple):
+    """Desired state of point h at one time: position, velocity, acceleration (odom frame)."""
+
+    x: float
+    y: float
+    vx: float
+    vy: float
+    ax: float
+    ay: float
+
+
+class Trajectory:
+    """A reference for point h: ``sample(t)`` gives a :class:`Sample`."""
+
+    #: run ``time_scale`` times faster than the nominal trajectory
+    time_scale: float = 1.0
+
+    def sample(self, t: float) -> Sample:  # pragma: no cover - interface
+        """Return the desired position, velocity and acceleration at time ``t``."""
+        raise NotImplementedError
+
+    def sample_many(self, t: np.ndarray) -> np.ndarray:
+        """Return an ``(N, 6)`` array of samples at the times ``t``."""
+        return np.array([self.sample(float(ti)) for ti in np.asarray(t, dtype=float)])
+
+
+def _check_scale(time_scale: float) -> float:
+    if not (math.isfinite(time_scale) and time_scale > 0.0):
+        raise ConfigError(f'time_scale must be a positive number, got {time_scale}')
+    return float(time_scale)
+
+
+@dataclass(frozen=True)
+class Lissajous(Trajectory):
+    """``x = x0 + Ax sin(wx k t + px)``, ``y = y0 + Ay sin(wy k t + py)``: eight, ellipse, circle."""
+
+    ax_: float
+    wx: float
+    ay_: float
+    wy: float
+    px: float = 0.0
+    py: float = 0.0
+    x0: float = 0.0
+    y0: float = 0.0
+    time_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        """Validate the time scale."""
+        _check_scale(self.time_scale)
+
+    def sample(self, t: float) -> Sample:
+        """Closed-form position, velocity and acceleration at time ``t``."""
+        k = self.time_scale
+        wx, wy = self.wx * k, self.wy * k
+        sx, cx = math.sin(wx * t + self.px), math.cos(wx * t + self.px)
+        sy, cy = math.sin(wy * t + self.py), math.cos(wy * t + self.py)
+        return Sample(self.x0 + self.ax_ * sx, self.y0 + self.ay_ * sy,
+                      self.ax_ * wx * cx, self.ay_ * wy * cy,
+                      -self.ax_ * wx * wx * sx, -self.ay_ * wy * wy * sy)
+
+
+def figure8(time_scale: float = 1.0) -> Lissajous:
+    """Figure eight of Eq. 57: ``x = 1.5 sin(0.025 pi t)``, ``y = 0.4 sin(0.05 pi t)`` (80 s)."""
+    return Lissajous(1.5, 0.025 * math.pi, 0.4, 0.05 * math.pi, time_scale=time_scale)
+
+
+def ellipse(time_scale: float = 1.0) -> Lissajous:
+    """Training ellipse (semi-axes 1.5 m and 0.8 m, 80 s a lap) through the origin at t = 0."""
+    w = 2.0 * math.pi / 80.0
+    return Lissajous(1.5, w, 0.8, w, py=-0.5 * math.pi, y0=0.8, time_scale=time_scale)
+
+
+def circle(time_scale: float = 1.0, radius: float = 1.0, period: float = 60.0) -> Lissajous:
+    """Circle of ``radius`` through the origin at t = 0, counter-clockwise, ``period`` s a lap."""
+    if not (radius > 0.0 and period > 0.0):
+        raise ConfigError(f'circle radius and period must be > 0, got {radius}, {period}')
+    w = 2.0 * math.pi / period
+    return Lissajous(radius, w, radius, w, py=-0.5 * math.pi, y0=radius, time_scale=time_scale)
+
+
+class SampledTrajectory(Trajectory):
+    """A trajectory given at sample times: positions interpolated linearly, velocities too.
+
+    Before the first sample it holds the first position, after the last it holds the last
+    position with zero velocity. Velocities are derived by central differences when not given;
+    accelerations always are.
+    """
+
+    def __init__(self, t: np.ndarray, x: np.ndarray, y: np.ndarray,
+                 vx: np.ndarray | None = None, vy: np.ndarray | None = None,
+                 time_scale: float = 1.0, source: str = 'samples') -> None:
+        """Build from arrays of equal length with strictly increasing, finite times."""
+        self.time_scale = _check_scale(time_scale)
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.size < 2:
+            raise TrajectoryFileError(f'{source}: a trajectory needs at least two samples')
+        arrays = [np.asarray(a, dtype=float) for a in (x, y)]
+        if vx is not None or vy is not None:
+            if vx is None or vy is None:
+                raise TrajectoryFileError(f'{source}: give both vx and vy, or neither')
+            arrays += [np.asarray(vx, dtype=float), np.asarray(vy, dtype=float)]
+        if any(a.shape != t.shape for a in arrays):
+            raise TrajectoryFileError(f'{source}: columns have different lengths')
+        if not all(np.all(np.isfinite(a)) for a in [t, *arrays]):
+            raise TrajectoryFileError(f'{source}: every value must be a finite number')
+        if np.any(np.diff(t) <= 0.0):
+            bad = int(np.argmax(np.diff(t) <= 0.0)) + 1
+            raise TrajectoryFileError(
+                f'{source}: times must increase strictly (sample {bad + 1}: '
+                f't = {t[bad]} after {t[bad - 1]})')
+        self.t = t
+        self.x, self.y = arrays[0], arrays[1]
+        if len(arrays) == 4:
+            self.vx, self.vy = arrays[2], arrays[3]
+        else:
+            self.vx = np.gradient(self.x, t)
+            self.vy = np.gradient(self.y, t)
+        self.ax = np.gradient(self.vx, t)
+        self.ay = np.gradient(self.vy, t)
+        self.source = source
+
+    @property
+    def duration(self) -> float:
+        """Length of the trajectory in (scaled) seconds."""
+        return float(self.t[-1] - self.t[0]) / self.time_scale
+
+    def sample(self, t: float) -> Sample:
+        """Interpolated sample at (scaled) time ``t``."""
+        k = self.time_scale
+        tau = t * k
+        ts = self.t
+        if tau <= ts[0]:
+            return Sample(float(self.x[0]), float(self.y[0]), 0.0, 0.0, 0.0, 0.0)
+        if tau >= ts[-1]:
+            return Sample(float(self.x[-1]), float(self.y[-1]), 0.0, 0.0, 0.0, 0.0)
+        i = int(np.searchsorted(ts, tau, side='right')) - 1
+        r = (tau - ts[i]) / (ts[i + 1] - ts[i])
+
+        def lerp(a: np.ndarray) -> float:
+            return float(a[i] + r * (a[i + 1] - a[i]))
+
+        return Sample(lerp(self.x), lerp(self.y), k * lerp(self.vx), k * lerp(self.vy),
+                      k * k * lerp(self.ax), k * k * lerp(self.ay))
+
+
+def load_csv(path: str | Path, time_scale: float = 1.0) -> SampledTrajectory:
+    """Load a CSV trajectory with header ``t,x,y`` and optional ``vx,vy`` columns.
+
+    Raises :class:`TrajectoryFileError` naming the file (and line) when it is missing, has no
+    such header, holds a non-number, or its times do not increase.
+    """
+    path = Path(path)
+    try:
+        with path.open(newline='') as fh:
+            rows = list(csv.reader(fh))
+    except FileNotFoundError:
+        raise TrajectoryFileError(f'{path}: no such trajectory file') from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrajectoryFileError(f'{path}: cannot read trajectory file ({exc})') from None
+    rows = [r for r in rows if r and any(c.strip() for c in r) and not r[0].startswith('#')]
+    if not rows:
+        raise TrajectoryFileError(f'{path}: empty trajectory file (need a header t,x,y)')
+    header = [c.strip().lower() for c in rows[0]]
+    for col in ('t', 'x', 'y'):
+        if col not in header:
+            raise TrajectoryFileError(
+                f'{path}: header must name columns t,x,y (optional vx,vy), got {",".join(header)}')
+    has_v = 'vx' in header or 'vy' in header
+    if has_v and not ('vx' in header and 'vy' in header):
+        raise TrajectoryFileError(f'{path}: give both vx and vy columns, or neither')
+    cols = ['t', 'x', 'y'] + (['vx', 'vy'] if has_v else [])
+    index = [header.index(c) for c in cols]
+    data = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise TrajectoryFileError(
+                f'{path}: line {lineno} has {len(row)} fields, the header has {len(header)}')
+        try:
+            values = [float(row[i]) for i in index]
+        except ValueError:
+            raise TrajectoryFileError(
+                f'{path}: line {lineno} holds a value that is not a number: {",".join(row)}'
+            ) from None
+        if not all(math.isfinite(v) for v in values):
+            raise TrajectoryFileError(f'{path}: line {lineno} holds a non-finite value')
+        data.append(values)
+    if len(data) < 2:
+        raise TrajectoryFileError(f'{path}: a trajectory needs at least two rows of samples')
+    arr = np.array(data)
+    return SampledTrajectory(arr[:, 0], arr[:, 1], arr[:, 2],
+                             arr[:, 3] if has_v else None, arr[:, 4] if has_v else None,
+                             time_scale=time_scale, source=str(path))
+
+
+#: named trajectories for the command line and the reference_publisher parameter
+TRAJECTORIES = {'figure8': figure8, 'ellipse': ellipse, 'circle': circle}
+
+
+def make_trajectory(name: str, time_scale: float = 1.0,
+                    trajectory_file: str | Path | None = None) -> Trajectory:
+    """Return the trajectory called ``name`` (``figure8``, ``ellipse``, ``circle`` or ``file``)."""
+    if name == 'file':
+        if not trajectory_file:
+            raise ConfigError('trajectory "file" needs a trajectory_file (CSV with t,x,y)')
+        return load_csv(trajectory_file, time_scale)
+    if name not in TRAJECTORIES:
+        raise ConfigError(
+            f'unknown trajectory {name!r}; choose one of {", ".join([*TRAJECTORIES, "file"])}')
+    return TRAJECTORIES[name](time_scale)
