@@ -53,6 +53,7 @@ __all__ = [
     'adapt_qos',
     'qos_is_transient_local',
     'message_class',
+    'write_bag',
 ]
 
 _NS_INFINITE = 2**63 - 1
@@ -213,7 +214,7 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
             path=Path(reader.paths[0]),
             storage=storage,
             start_ns=reader.start_time if reader.message_count else 0,
-            end_ns=reader.end_time if reader.message_count else 0,
+            end_ns=reader.end_time - 1 if reader.message_count else 0,  # rosbags: exclusive
             message_count=reader.message_count,
             topics=topics,
         )
@@ -449,3 +450,50 @@ def message_class(msgtype: str) -> type:
         raise BagError(
             f'message type {msgtype} is not installed (no python module {parts[0]}.{parts[1]}'
             f' with {parts[2]})') from None
+
+
+def write_bag(path: str | os.PathLike[str],
+              messages: Iterable[tuple[str, str, int, Any]],
+              storage: str = 'mcap',
+              qos: dict[str, Sequence[Qos]] | None = None) -> Path:
+    """Write a new rosbag2 (version 9) bag, e.g. for tests or converted data.
+
+    Args:
+        path: bag directory to create (must not exist).
+        messages: ``(topic, msgtype, timestamp_ns, message)`` where message is a rosbags
+            message object of the Jazzy typestore or already serialized CDR ``bytes``.
+        storage: ``'mcap'`` or ``'sqlite3'``.
+        qos: offered QoS profiles per topic (default: none recorded).
+
+    Raises:
+        BagError: the path exists, or storage or a message type is unknown.
+
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+    plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+    if storage not in plugins:
+        raise BagError(f'unknown bag storage {storage!r}: use mcap or sqlite3')
+    store = jazzy_typestore()
+    qos = qos or {}
+    try:
+        writer = Writer(path, version=9, storage_plugin=plugins[storage])
+        writer.open()
+    except WriterError as exc:
+        raise BagError(f'{path}: cannot create bag ({exc})') from None
+    conns: dict[tuple[str, str], Connection] = {}
+    try:
+        for topic, msgtype, stamp, msg in messages:
+            key = (topic, msgtype)
+            if key not in conns:
+                if msgtype not in store.types:
+                    raise BagError(f'{path}: unknown message type {msgtype}')
+                conns[key] = writer.add_connection(
+                    topic, msgtype, typestore=store,
+                    offered_qos_profiles=list(qos.get(topic, ())))
+            data = msg if isinstance(msg, (bytes, bytearray, memoryview)) \
+                else store.serialize_cdr(msg, msgtype)
+            writer.write(conns[key], int(stamp), bytes(data))
+    finally:
+        writer.close()
+    return Path(path)

@@ -24,6 +24,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
@@ -38,9 +39,35 @@ from smnac_ros.bag.io import (
 )
 from smnac_ros.core.errors import BagError, ConfigError, SmnacError
 
-__all__ = ['BagRecorder', 'main', 'string_list_param', 'install_stop_handlers']
+__all__ = ['BagRecorder', 'main', 'declare', 'string_list_param', 'install_stop_handlers']
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+
+
+def declare(node: Node, name: str, default: Any, description: str, *,
+            float_range: tuple[float, float] | None = None,
+            int_range: tuple[int, int] | None = None, dynamic: bool = False) -> Any:
+    """Declare a parameter with a descriptor and return its value.
+
+    Raises:
+        ConfigError: the value given on the command line or in a params file has the wrong
+            type or is out of range (the message names the parameter and what is allowed).
+
+    """
+    desc = ParameterDescriptor(description=description, dynamic_typing=dynamic)
+    allowed = ''
+    if float_range is not None:
+        desc.floating_point_range = [
+            FloatingPointRange(from_value=float(float_range[0]), to_value=float(float_range[1]))]
+        allowed = f'; allowed: a decimal number in [{float_range[0]}, {float_range[1]}]'
+    if int_range is not None:
+        desc.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1],
+                                           step=1)]
+        allowed = f'; allowed: an integer in [{int_range[0]}, {int_range[1]}]'
+    try:
+        return node.declare_parameter(name, default, desc).value
+    except ParameterException as exc:
+        raise ConfigError(f'parameter {name} ({description}): {exc}{allowed}') from None
 
 
 def string_list_param(node: Node, name: str) -> list[str]:
@@ -90,44 +117,37 @@ class BagRecorder(Node):
         self._written = 0
         self._warned_zero_time = False
 
-        self.declare_parameter('output', '', ParameterDescriptor(
-            description='bag directory to create; must not exist yet'))
-        self.declare_parameter('storage', 'mcap', ParameterDescriptor(
-            description='storage format of the bag: mcap or sqlite3'))
-        self.declare_parameter('topics', [], ParameterDescriptor(
-            description='topics to record (relative names resolve in the node namespace); '
-                        'empty = every topic of the graph, including topics appearing later',
-            dynamic_typing=True))
-        self.declare_parameter('exclude', ['/rosout', '/parameter_events'], ParameterDescriptor(
-            description='topics never recorded when recording every topic', dynamic_typing=True))
-        self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
-            description='seconds between two scans of the graph for new topics',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0)]))
-        self.declare_parameter('status_period', 5.0, ParameterDescriptor(
-            description='seconds between two "messages written" log lines (0 = never)',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
-        self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
-            description='seconds between two flushes of written messages to disk, so that '
-                        'a killed recorder loses at most this much (0 = only on close)',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
-        self.declare_parameter('queue_depth', 1000, ParameterDescriptor(
-            description='depth of each recording subscription',
-            integer_range=[IntegerRange(from_value=1, to_value=100000)]))
-
-        output = self.get_parameter('output').value
+        output = declare(self, 'output', '', 'bag directory to create; must not exist yet')
+        storage = declare(self, 'storage', 'mcap', 'storage format of the bag: mcap or sqlite3')
+        declare(self, 'topics', [], 'topics to record (relative names resolve in the node '
+                'namespace); empty = every topic of the graph, including topics appearing later',
+                dynamic=True)
+        declare(self, 'exclude', ['/rosout', '/parameter_events'],
+                'topics never recorded when recording every topic', dynamic=True)
+        discovery = declare(self, 'discovery_period', 0.5,
+                            'seconds between two scans of the graph for new topics',
+                            float_range=(0.05, 60.0))
+        status = declare(self, 'status_period', 5.0,
+                         'seconds between two "messages written" log lines (0 = never)',
+                         float_range=(0.0, 3600.0))
+        flush = declare(self, 'flush_period', 1.0,
+                        'seconds between two flushes of written messages to disk, so that a '
+                        'killed recorder loses at most this much (0 = only on close)',
+                        float_range=(0.0, 3600.0))
+        self._queue_depth = declare(self, 'queue_depth', 1000,
+                                    'depth of each recording subscription',
+                                    int_range=(1, 100000))
         if not isinstance(output, str) or not output.strip():
             raise ConfigError('parameter output is required: the bag directory to create, '
                               'e.g. -p output:=run1')
-        storage = self.get_parameter('storage').value
         if storage not in STORAGES:
             raise ConfigError(f'parameter storage must be mcap or sqlite3, got {storage!r}')
         self._storage = storage
         self._explicit = [self._resolve(t) for t in string_list_param(self, 'topics')]
         self._exclude = {self._resolve(t) for t in string_list_param(self, 'exclude')}
-        self._queue_depth = int(self.get_parameter('queue_depth').value)
 
-        self._writer = Writer(output, version=9, storage_plugin=STORAGES[storage])
         try:
+            self._writer = Writer(output, version=9, storage_plugin=STORAGES[storage])
             self._writer.open()
         except WriterError as exc:
             self._writer = None
@@ -140,11 +160,9 @@ class BagRecorder(Node):
         self._output = output
         self._typestore = jazzy_typestore()
 
-        self.create_timer(self.get_parameter('discovery_period').value, self._on_discovery)
-        status = self.get_parameter('status_period').value
+        self.create_timer(discovery, self._on_discovery)
         if status > 0:
             self.create_timer(status, self._on_status)
-        flush = self.get_parameter('flush_period').value
         if flush > 0:
             self.create_timer(flush, self._on_flush)
         what = ', '.join(self._explicit) if self._explicit else 'every topic'
