@@ -118,8 +118,8 @@ class AdaptiveDynamics(InverseDynamics):
     """Martins et al. (2008): inverse dynamics with ``theta^`` adapted with leakage."""
 
     def __init__(self, theta: Theta = PIONEER_2DX, K: tuple[float, float] = (1.0, 1.0),
-                 gamma_inv: float | tuple[float, ...] = 0.5,
-                 leakage: float | tuple[float, ...] = 0.01, **kwargs) -> None:
+                 gamma_inv: float | tuple[float, ...] = 5.0,
+                 leakage: float | tuple[float, ...] = 1e-4, **kwargs) -> None:
         """``gamma_inv``: adaptation gains (diagonal of gamma^-1); ``leakage``: Gamma."""
         super().__init__(theta, K, **kwargs)
         self.theta0 = self.theta_hat.copy()

@@ -33,10 +33,15 @@ sample that arrives after a gap longer than ``max_sample_gap`` or while the comm
 times through a first-order low-pass filter of time constant ``derivative_time_constant``
 (cut-off ``1 / (2 pi tau)``, 0.8 Hz by default).
 
-Before the first sample the network is *warm-started* from the nominal model: its weights are
-the least-squares fit of the nominal ``f(x)`` of Eq. 9 over the speed limits, and ``g^`` is the
-nominal ``g``. :meth:`Smnac.reset` returns to that start; a learned state saved with
-:meth:`Smnac.save_state` (the paper trains on an ellipse first) can be loaded instead.
+The network learns on top of a nominal model: with ``model_prior`` (the default)
+``f^(x) = f_nom(x) + theta_f xi(x)``, where ``f_nom`` is Eq. 9 with ``nominal_theta``, and
+``g^`` starts at the nominal ``g``; the weights start at zero, so before any learning the SMNAC
+is model-based compensation plus the PI and robust terms, and what it learns is the residual
+of the real robot. The gradients of Eqs. 51-55 are unchanged, since ``f_nom`` has no adapted
+parameter. ``model_prior: false`` is the paper's network alone (Eq. 29); it needs the paper's
+training run first (a learned state saved on the ellipse and loaded with
+:meth:`Smnac.load_state`), because untrained zero weights leave the servos' damping
+uncompensated. :meth:`Smnac.reset` returns to the start.
 
 References
 ----------
@@ -106,15 +111,19 @@ class SmnacConfig:
     """
 
     #: Lambda of the sliding surface, Eq. 13 (1/s)
-    lambda_: Pair = (2.0, 2.0)
+    lambda_: Pair = (4.0, 4.0)
     #: boundary-layer thickness Phi of Eq. 44
-    boundary_layer: Pair = (0.02, 0.05)
+    boundary_layer: Pair = (0.02, 0.1)
     #: robust gain eta of u_s = -eta sat(S/Phi), Eq. 28
-    eta: Pair = (0.02, 0.05)
+    eta: Pair = (0.02, 0.1)
     #: adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, spreads)
-    gamma: tuple[float, float, float, float, float] = (20.0, 20.0, 5.0, 0.5, 0.5)
+    gamma: tuple[float, float, float, float, float] = (10.0, 5.0, 5.0, 0.5, 0.5)
+    #: leakage sigma of the weights and of g^ towards their start (1/s; sigma-modification)
+    leakage: float = 0.1
     #: number m of RBF neurons, Eq. 26
     neurons: int = 5
+    #: f^ = nominal f(x) + network (True), or the network alone as in the paper (False)
+    model_prior: bool = True
     #: initial spread zeta of every neuron (1 / velocity unit)
     spread: float = 1.0
     #: initial PI gains kP, kI of Eq. 31
@@ -158,7 +167,7 @@ class SmnacConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise ConfigError(f'{name} must be a positive number, got {v!r}')
-        for name in ('kp_max', 'ki_max'):
+        for name in ('kp_max', 'ki_max', 'leakage'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ConfigError(f'{name} must be a number >= 0, got {v!r}')
@@ -234,6 +243,7 @@ class Smnac:
         self._eta = np.array(cfg.eta)
         self._limit = np.array([cfg.max_linear_speed, cfg.max_angular_speed])
         self._int_limit = np.array(cfg.integral_limit)
+        self._nominal = self.nominal_theta.as_tuple()
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
         self.reset_integrators()
@@ -241,23 +251,21 @@ class Smnac:
     # -- state -------------------------------------------------------------------------------
 
     def nominal_start(self) -> _Learned:
-        """Return the warm start: weights fitted to the nominal f(x), g^ = nominal g."""
+        """Return the start of learning: zero network weights, g^ = the nominal g."""
         cfg = self.config
         c = default_centres(cfg.neurons, cfg.max_linear_speed, cfg.max_angular_speed)
         zeta = np.full(cfg.neurons, cfg.spread)
-        u = np.linspace(-0.3 * cfg.max_linear_speed, cfg.max_linear_speed, 21)
-        w = np.linspace(-cfg.max_angular_speed, cfg.max_angular_speed, 21)
-        uu, ww = (a.ravel() for a in np.meshgrid(u, w))
-        t1, t2, t3, t4, t5, t6 = self.nominal_theta.as_tuple()
-        f = np.stack([(t3 * ww * ww - t4 * uu) / t1, (-t5 * uu * ww - t6 * ww) / t2])
-        xi = np.exp(-(zeta[None, :] ** 2)
-                    * ((uu[:, None] - c[None, :, 0]) ** 2 + (ww[:, None] - c[None, :, 1]) ** 2))
-        ridge = 1e-6 * np.eye(cfg.neurons)
-        theta_f = np.linalg.solve(xi.T @ xi + ridge, xi.T @ f.T).T
-        theta_f = np.clip(theta_f, -cfg.weight_max, cfg.weight_max)
         g = np.clip(np.array(self.nominal_theta.g), cfg.g_min, cfg.g_max)
-        return _Learned(theta_f=theta_f, c=c, zeta=zeta, theta_g=g,
+        return _Learned(theta_f=np.zeros((2, cfg.neurons)), c=c, zeta=zeta, theta_g=g,
                         kp=np.array(cfg.kp0), ki=np.array(cfg.ki0))
+
+    def f_prior(self, x: np.ndarray) -> np.ndarray:
+        """Nominal ``f(x)`` of Eq. 9 when ``model_prior`` is on, else zero."""
+        if not self.config.model_prior:
+            return np.zeros(2)
+        t1, t2, t3, t4, t5, t6 = self._nominal
+        u, w = x
+        return np.array([(t3 * w * w - t4 * u) / t1, (-t5 * u * w - t6 * w) / t2])
 
     def reset_integrators(self) -> None:
         """Clear int(e), int(S), the derivative filter and the time of the last sample."""
@@ -386,7 +394,7 @@ class Smnac:
         sat = np.clip(S / self._phi, -1.0, 1.0)
         S_D = S - self._phi * sat
         xi = rbf.activations(x, L.c, L.zeta)
-        f_hat = L.theta_f @ xi
+        f_hat = self.f_prior(x) + L.theta_f @ xi
         int_S = np.clip(self._int_S + S * dt, -self._int_limit, self._int_limit)
         delta_hat = L.kp * S + L.ki * int_S
         v = -f_hat - self._lam * e - delta_hat + self._xref_dot.value - self._eta * sat
@@ -418,8 +426,10 @@ class Smnac:
         L = self.learned
         dxi_dc, dxi_dzeta = rbf.gradients(x, L.c, L.zeta, xi)
         s = L.theta_f.T @ S_D  # sum_i S_D,i theta_f,ij
-        L.theta_f = L.theta_f + dt * g1 * np.outer(S_D, xi)
-        L.theta_g = L.theta_g + dt * g2 * S_D * self._u_prev
+        sigma = self.config.leakage
+        L.theta_f = L.theta_f + dt * (g1 * np.outer(S_D, xi) - sigma * L.theta_f)
+        L.theta_g = L.theta_g + dt * (g2 * S_D * self._u_prev
+                                      - sigma * (L.theta_g - self._initial.theta_g))
         L.kp = L.kp + dt * g3 * S_D * S
         L.ki = L.ki + dt * g3 * S_D * int_S
         L.c = L.c + dt * g4 * s[:, None] * dxi_dc

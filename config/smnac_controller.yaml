@@ -1,0 +1,37 @@
+# SMNAC dynamic controller (Rossomando, Soria, Carelli 2013, Eqs. 12-31, 44, 51-55).
+# Gains tuned for a Pioneer 2DX at a 0.1 s control period (a real Pioneer's); they hold at
+# 0.01-0.02 s too. `smnac sim` reads this file for its defaults, so the offline loop and the
+# node run the same controller. Units: m/s for the linear channel, rad/s for the angular one.
+smnac_controller:
+  ros__parameters:
+    nominal_theta: [0.3037, 0.2768, -0.0004018, 0.9835, 0.003818, 1.0725]  # Pioneer 2DX
+    lambda: [4.0, 4.0]            # sliding surface S = e + lambda int(e), Eq. 13 (1/s)
+    boundary_layer: [0.02, 0.1]   # Phi of Eq. 44
+    eta: [0.02, 0.1]              # robust term u_s = -eta sat(S / Phi)
+    gamma: [10.0, 5.0, 5.0, 0.5, 0.5]  # gamma1..gamma5: weights, g^, PI gains, centres, spreads
+    leakage: 0.1                  # sigma-modification of weights and g^ (1/s)
+    neurons: 5                    # m of Eq. 26
+    spread: 1.0                   # initial zeta of every neuron
+    model_prior: true             # f^ = nominal f(x) + network; false: the network alone
+    kp0: [1.0, 1.0]               # initial PI gains of Eq. 31
+    ki0: [0.5, 0.5]
+    g_min: 0.5                    # projection bounds of g^ (Eq. 30 is inverted)
+    g_max: 20.0
+    weight_max: 50.0
+    zeta_min: 0.1
+    zeta_max: 10.0
+    kp_max: 3.0
+    ki_max: 3.0
+    integral_limit: [0.5, 1.0]    # anti-windup clamps of int(e) and int(S)
+    derivative_time_constant: 0.2 # filter of d x_ref / dt (s); cut-off 0.8 Hz
+    max_sample_gap: 0.5           # a longer gap restarts integrals and filter, is not learned
+    max_linear_speed: 0.75        # command saturation (m/s)
+    max_angular_speed: 1.75       # (rad/s)
+    switch_blend_time: 1.0        # Sw1 blends the command over this time (s)
+    sw1_initially_on: false
+    adapt: true
+    state_file: ''                # where save_state writes the learned state (JSON)
+    initial_state_file: ''        # learned state to start from
+    cmd_vel_stamped: false        # TwistStamped on cmd_vel (Jazzy diff_drive_controller)
+    odom_timeout: 0.5             # stale odometry: command zero (s)
+    reference_timeout: 0.5        # stale velocity reference: command zero (s)
