@@ -11,10 +11,10 @@ import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosbags.interfaces import QosDurability, QosReliability
-from std_msgs.msg import Bool
-
 from smnac_ros.bag import io
 from smnac_ros.core.errors import BagError
+from std_msgs.msg import Bool
+
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -103,7 +103,7 @@ def test_storage_file_path_is_accepted(tmp_path: Path) -> None:
 
 
 def test_qos_round_trip() -> None:
-    """rclpy QoS -> rosbags Qos -> rclpy QoS keeps reliability, durability and depth."""
+    """Convert rclpy QoS -> rosbags Qos -> rclpy QoS, keeping reliability, durability, depth."""
     qos = io.qos_from_rclpy(LATCHED)
     back = io.qos_to_rclpy(qos)
     assert back.durability == DurabilityPolicy.TRANSIENT_LOCAL

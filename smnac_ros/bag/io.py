@@ -1,4 +1,6 @@
-"""Read and validate rosbag2 bags, and convert QoS profiles to and from bag metadata.
+# noqa: A005 (the design names this module io; import it as smnac_ros.bag.io)
+"""
+Read and validate rosbag2 bags, and convert QoS profiles to and from bag metadata.
 
 Pure helpers on top of :mod:`rosbags`: nothing here needs a running ROS graph, and
 :mod:`rclpy` is imported only by the two QoS functions that produce or take an rclpy
@@ -108,14 +110,17 @@ class RawMessage:
 
 
 def resolve_bag_path(path: str | os.PathLike[str]) -> Path:
-    """Check that ``path`` looks like a rosbag2 bag directory and return it as a Path.
+    """
+    Check that ``path`` looks like a rosbag2 bag directory and return it as a Path.
 
     A path to the storage file inside a bag directory (``*.mcap``, ``*.db3``) is accepted and
     resolved to its directory.
 
-    Raises:
-        BagError: the path is missing, is not a directory, has no ``metadata.yaml`` or names
-            storage files that are missing.
+    Raises
+    ------
+    BagError
+        the path is missing, is not a directory, has no ``metadata.yaml`` or names
+        storage files that are missing.
 
     """
     if str(path) == '':
@@ -154,10 +159,13 @@ def _bag_error(bag: Path, exc: BaseException) -> BagError:
 
 @contextmanager
 def open_reader(path: str | os.PathLike[str]) -> Iterator[AnyReader]:
-    """Open a bag with rosbags' AnyReader (Jazzy typestore as fallback) as a context manager.
+    """
+    Open a bag with rosbags' AnyReader (Jazzy typestore as fallback) as a context manager.
 
-    Raises:
-        BagError: the bag is missing, foreign, truncated or corrupt.
+    Raises
+    ------
+    BagError
+        the bag is missing, foreign, truncated or corrupt.
 
     """
     bag = resolve_bag_path(path)
@@ -187,10 +195,13 @@ def _connection_qos(conn: Connection) -> tuple[Qos, ...]:
 
 
 def bag_info(path: str | os.PathLike[str]) -> BagInfo:
-    """Return a summary of the bag at ``path`` (topics, types, counts, QoS, time span).
+    """
+    Return a summary of the bag at ``path`` (topics, types, counts, QoS, time span).
 
-    Raises:
-        BagError: the bag is missing, foreign, truncated or corrupt.
+    Raises
+    ------
+    BagError
+        the bag is missing, foreign, truncated or corrupt.
 
     """
     with open_reader(path) as reader:
@@ -237,15 +248,22 @@ def _normalize_topics(reader: AnyReader, topics: Iterable[str] | None) -> list[C
 
 def iter_raw(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
              start_ns: int | None = None) -> Iterator[RawMessage]:
-    """Yield the serialized messages of ``topics`` (all when None) in timestamp order.
+    """
+    Yield the serialized messages of ``topics`` (all when None) in timestamp order.
 
-    Args:
-        path: bag directory.
-        topics: topic names (a leading '/' is optional); None for all topics.
-        start_ns: skip messages stamped before this bag time (ns since epoch).
+    Parameters
+    ----------
+    path
+        bag directory.
+    topics
+        topic names (a leading '/' is optional); None for all topics.
+    start_ns
+        skip messages stamped before this bag time (ns since epoch).
 
-    Raises:
-        BagError: the bag is unreadable, or a requested topic is not in it.
+    Raises
+    ------
+    BagError
+        the bag is unreadable, or a requested topic is not in it.
 
     """
     with open_reader(path) as reader:
@@ -257,7 +275,8 @@ def iter_raw(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
 
 
 def to_plain(msg: Any) -> Any:
-    """Convert a deserialized rosbags message into plain python values.
+    """
+    Convert a deserialized rosbags message into plain python values.
 
     Messages become dicts (field name -> value), sequences of messages become lists, numeric
     arrays stay numpy arrays, and scalars stay python/numpy scalars.
@@ -274,19 +293,27 @@ def to_plain(msg: Any) -> Any:
 
 def read_messages(path: str | os.PathLike[str], topics: Sequence[str] | None = None,
                   plain: bool = True) -> dict[str, list[tuple[int, Any]]]:
-    """Read and deserialize messages, grouped by topic.
+    """
+    Read and deserialize messages, grouped by topic.
 
-    Args:
-        path: bag directory.
-        topics: topic names (a leading '/' is optional); None for all topics. Keys of the
-            result are the names as given (or the bag's names when None).
-        plain: True to return :func:`to_plain` dicts, False for rosbags message objects.
+    Parameters
+    ----------
+    path
+        bag directory.
+    topics
+        topic names (a leading '/' is optional); None for all topics. Keys of the
+        result are the names as given (or the bag's names when None).
+    plain
+        True to return :func:`to_plain` dicts, False for rosbags message objects.
 
-    Returns:
-        ``{topic: [(timestamp_ns, message), ...]}`` in timestamp order.
+    Returns
+    -------
+    ``{topic: [(timestamp_ns, message), ...]}`` in timestamp order.
 
-    Raises:
-        BagError: the bag is unreadable, a topic is missing, or a message does not decode.
+    Raises
+    ------
+    BagError
+        the bag is unreadable, a topic is missing, or a message does not decode.
 
     """
     with open_reader(path) as reader:
@@ -308,11 +335,14 @@ def read_messages(path: str | os.PathLike[str], topics: Sequence[str] | None = N
 
 def read_topic(path: str | os.PathLike[str], topic: str,
                msgtype: str | None = None) -> list[tuple[int, Any]]:
-    """Read one topic as ``[(timestamp_ns, plain message dict), ...]``.
+    """
+    Read one topic as ``[(timestamp_ns, plain message dict), ...]``.
 
-    Raises:
-        BagError: the bag is unreadable, the topic is missing or has another type than
-            ``msgtype`` (e.g. ``'nav_msgs/msg/Odometry'``) when that is given.
+    Raises
+    ------
+    BagError
+        the bag is unreadable, the topic is missing or has another type than
+        ``msgtype`` (e.g. ``'nav_msgs/msg/Odometry'``) when that is given.
 
     """
     if msgtype is not None:
@@ -361,7 +391,8 @@ def qos_is_transient_local(profiles: Sequence[Qos]) -> bool:
 
 
 def adapt_qos(profiles: Sequence[Qos], default_depth: int = 10) -> Qos:
-    """Choose one profile compatible with all offered ``profiles``, as ``ros2 bag`` does.
+    """
+    Choose one profile compatible with all offered ``profiles``, as ``ros2 bag`` does.
 
     Reliable only if every publisher is reliable, transient-local only if every publisher is
     transient-local; keep-last with the largest offered depth (at least 1, ``default_depth``
@@ -386,7 +417,8 @@ def adapt_qos(profiles: Sequence[Qos], default_depth: int = 10) -> Qos:
 
 
 def qos_to_rclpy(qos: Qos, depth: int | None = None) -> Any:
-    """Convert a rosbags Qos into an rclpy QoSProfile (``depth`` overrides the depth).
+    """
+    Convert a rosbags Qos into an rclpy QoSProfile (``depth`` overrides the depth).
 
     Unknown or ``best_available`` history/reliability/durability become the ROS defaults
     (keep-last, reliable, volatile); zero or infinite times become 'unspecified'.
@@ -431,10 +463,13 @@ def qos_to_rclpy(qos: Qos, depth: int | None = None) -> Any:
 
 
 def message_class(msgtype: str) -> type:
-    """Import the rclpy message class of ``msgtype`` (e.g. ``'nav_msgs/msg/Odometry'``).
+    """
+    Import the rclpy message class of ``msgtype`` (e.g. ``'nav_msgs/msg/Odometry'``).
 
-    Raises:
-        BagError: the type name is malformed or its python package is not installed.
+    Raises
+    ------
+    BagError
+        the type name is malformed or its python package is not installed.
 
     """
     parts = msgtype.split('/')
@@ -456,17 +491,25 @@ def write_bag(path: str | os.PathLike[str],
               messages: Iterable[tuple[str, str, int, Any]],
               storage: str = 'mcap',
               qos: dict[str, Sequence[Qos]] | None = None) -> Path:
-    """Write a new rosbag2 (version 9) bag, e.g. for tests or converted data.
+    """
+    Write a new rosbag2 (version 9) bag, e.g. for tests or converted data.
 
-    Args:
-        path: bag directory to create (must not exist).
-        messages: ``(topic, msgtype, timestamp_ns, message)`` where message is a rosbags
-            message object of the Jazzy typestore or already serialized CDR ``bytes``.
-        storage: ``'mcap'`` or ``'sqlite3'``.
-        qos: offered QoS profiles per topic (default: none recorded).
+    Parameters
+    ----------
+    path
+        bag directory to create (must not exist).
+    messages
+        ``(topic, msgtype, timestamp_ns, message)`` where message is a rosbags
+        message object of the Jazzy typestore or already serialized CDR ``bytes``.
+    storage
+        ``'mcap'`` or ``'sqlite3'``.
+    qos
+        offered QoS profiles per topic (default: none recorded).
 
-    Raises:
-        BagError: the path exists, or storage or a message type is unknown.
+    Raises
+    ------
+    BagError
+        the path exists, or storage or a message type is unknown.
 
     """
     from rosbags.rosbag2 import StoragePlugin, Writer, WriterError

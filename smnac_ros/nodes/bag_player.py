@@ -1,4 +1,5 @@
-"""bag_player: replay a rosbag2 bag into the ROS graph with its recorded timing.
+"""
+bag_player: replay a rosbag2 bag into the ROS graph with its recorded timing.
 
 Messages are published as the serialized bytes stored in the bag (nothing is decoded), each
 topic with the QoS recorded in the bag metadata, so transient-local topics such as
@@ -16,6 +17,7 @@ SIGINT or SIGTERM).
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
 from typing import Any
@@ -62,7 +64,7 @@ class BagPlayer(Node):
                                float_range=(0.0, 1e9))
         self._publish_clock = declare(
             self, 'publish_clock', False,
-            'publish rosgraph_msgs/Clock on /clock from the bag time (the bag\'s own /clock is '
+            "publish rosgraph_msgs/Clock on /clock from the bag time (the bag's own /clock is "
             'then not replayed)')
         self._clock_rate = declare(self, 'clock_rate', 50.0,
                                    'how often /clock is published, in Hz of wall time',
@@ -187,9 +189,11 @@ class BagPlayer(Node):
                 for topic, data in last.items():
                     self._pubs[topic].publish(data)
                     self.published += 1
+            messages = iter_raw(self._bag, topics, start_ns=begin)
+            first = next(messages, None)  # opens the bag: do it before starting the clock
             wall0 = time.monotonic()
             self._next_clock = wall0
-            for msg in iter_raw(self._bag, topics, start_ns=begin):
+            for msg in itertools.chain([first] if first else [], messages):
                 target = wall0 + (msg.timestamp_ns - begin) / 1e9 / self._rate
                 self._wait_until(executor, target, wall0, begin)
                 if self._stop_requested:

@@ -1,4 +1,5 @@
-"""bag_recorder: record ROS 2 topics into a rosbag2 bag (MCAP by default, sqlite3 on request).
+"""
+bag_recorder: record ROS 2 topics into a rosbag2 bag (MCAP by default, sqlite3 on request).
 
 Subscriptions are raw (serialized CDR), so no message is decoded or re-encoded. Each topic is
 written with its type, message definition and the QoS its publishers offer, so a replay
@@ -22,9 +23,9 @@ from typing import Any, Callable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
@@ -47,11 +48,14 @@ STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 def declare(node: Node, name: str, default: Any, description: str, *,
             float_range: tuple[float, float] | None = None,
             int_range: tuple[int, int] | None = None, dynamic: bool = False) -> Any:
-    """Declare a parameter with a descriptor and return its value.
+    """
+    Declare a parameter with a descriptor and return its value.
 
-    Raises:
-        ConfigError: the value given on the command line or in a params file has the wrong
-            type or is out of range (the message names the parameter and what is allowed).
+    Raises
+    ------
+    ConfigError
+        the value given on the command line or in a params file has the wrong
+        type or is out of range (the message names the parameter and what is allowed).
 
     """
     desc = ParameterDescriptor(description=description, dynamic_typing=dynamic)
@@ -71,13 +75,16 @@ def declare(node: Node, name: str, default: Any, description: str, *,
 
 
 def string_list_param(node: Node, name: str) -> list[str]:
-    """Return a dynamically typed string-list parameter as a list of non-empty strings.
+    """
+    Return a dynamically typed string-list parameter as a list of non-empty strings.
 
     Accepts a string array, an empty array (which ROS types as byte array or unset) and a
     single string with comma-separated names.
 
-    Raises:
-        ConfigError: the parameter has another type.
+    Raises
+    ------
+    ConfigError
+        the parameter has another type.
 
     """
     param = node.get_parameter(name)
