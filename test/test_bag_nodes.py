@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -27,8 +28,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosbags.interfaces import QosDurability
+from rosbags.rosbag2 import Reader, ReaderError
 from rosgraph_msgs.msg import Clock
 from smnac_ros.bag import io
+from smnac_ros.core.errors import BagError
 from std_msgs.msg import Bool
 
 
@@ -338,3 +341,54 @@ def test_player_bad_bag(tmp_path: Path, what: str) -> None:
     lines = (tmp_path / 'bag_player.log').read_text().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('bag_player: error: '), lines
     assert expect in lines[0] and str(bag) in lines[0]
+
+
+def _flushed_count(bag: Path, storage: str) -> int:
+    """Count the messages that are on disk in a bag that is still being written."""
+    if storage == 'sqlite3':
+        db3 = bag / f'{bag.name}.db3'
+        if not db3.exists():
+            return 0
+        try:
+            with sqlite3.connect(f'file:{db3}?mode=ro', uri=True) as conn:
+                return conn.execute('SELECT COUNT(*) FROM messages').fetchone()[0]
+        except sqlite3.Error:
+            return 0
+    return sum(1 for _ in io._recover_mcap(bag / f'{bag.name}.mcap'))
+
+
+@pytest.mark.parametrize('storage,domain', [('mcap', 50), ('sqlite3', 51)])
+def test_sigkill_survival_and_recovery(tmp_path: Path, peer_factory: Callable[[int], Peer],
+                                       storage: str, domain: int) -> None:
+    """After SIGKILL: no metadata.yaml; what was flushed is recovered by recover_bag."""
+    n_odom = 30
+    peer = peer_factory(domain)
+    odom = peer.node.create_publisher(Odometry, 'odom', 10)
+    bag = tmp_path / 'bag'
+    proc = start('bag_recorder', domain, tmp_path, output=str(bag), storage=storage,
+                 topics='[odom]', flush_period='0.2', discovery_period='0.1')
+    try:
+        peer.wait_for(lambda: odom.get_subscription_count() > 0, 20.0, 'recorder subscription')
+        for i in range(n_odom):
+            odom.publish(odom_msg(i))
+        assert odom.wait_for_all_acked(Duration(seconds=5))
+        peer.wait_for(lambda: _flushed_count(bag, storage) == n_odom, 10.0, 'periodic flush')
+        proc.send_signal(signal.SIGKILL)
+        assert finish(proc) == -signal.SIGKILL
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(BagError, match='not closed properly'):
+        io.bag_info(bag)
+    if storage == 'mcap':
+        with pytest.raises(ReaderError, match='end magic'):  # no footer: rosbags refuses
+            with Reader(bag / 'bag.mcap'):
+                pass
+    else:
+        with Reader(bag / 'bag.db3') as reader:  # committed rows are readable as a raw file
+            assert reader.message_count == n_odom
+    assert io.recover_bag(bag, tmp_path / 'fixed') == n_odom
+    data = io.read_messages(tmp_path / 'fixed', ['odom'])['odom']
+    assert [m['pose']['pose']['position']['x'] for _, m in data] == [
+        float(i) for i in range(n_odom)]

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields, is_dataclass
 import os
 from pathlib import Path
 import sqlite3
+from struct import error as struct_error
 from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
@@ -56,6 +57,7 @@ __all__ = [
     'qos_is_transient_local',
     'message_class',
     'write_bag',
+    'recover_bag',
 ]
 
 _NS_INFINITE = 2**63 - 1
@@ -540,3 +542,113 @@ def write_bag(path: str | os.PathLike[str],
     finally:
         writer.close()
     return Path(path)
+
+
+def _recover_connections_sqlite(db3: Path) -> Iterator[tuple[Connection, int, bytes]]:
+    """Yield (connection, timestamp, data) of the committed rows of a raw .db3 file."""
+    from rosbags.rosbag2 import Reader
+
+    with Reader(db3) as reader:
+        for conn, stamp, data in reader.messages():
+            yield conn, stamp, bytes(data)
+
+
+def _recover_mcap(mcap_file: Path) -> Iterator[tuple[str, str, str, str, int, bytes]]:
+    """Yield (topic, msgtype, msgdef, qos_yaml, timestamp, data) of the complete records."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    with open(mcap_file, 'rb') as stream:
+        try:
+            for rec in StreamReader(stream, skip_magic=False).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message) and rec.channel_id in channels:
+                    chan = channels[rec.channel_id]
+                    schema = schemas.get(chan.schema_id)
+                    if schema is None:
+                        continue
+                    yield (chan.topic, schema.name, schema.data.decode(),
+                           chan.metadata.get('offered_qos_profiles', ''), rec.log_time, rec.data)
+        except (McapError, EOFError, ValueError, struct_error):
+            return  # the truncated tail (the part that was never flushed) ends the scan
+
+
+def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int:
+    """
+    Copy what survives of a bag whose recorder was killed (no metadata.yaml) into a new bag.
+
+    MCAP: every complete record up to the truncated tail is read with the ``mcap`` library's
+    stream reader (the file has no footer or summary, so seeking readers and rosbags refuse
+    it). sqlite3: the committed rows are read (an open transaction is rolled back by SQLite).
+    The original is left untouched; ``dst`` is written in the same storage format.
+
+    Parameters
+    ----------
+    src
+        the damaged bag directory (or its storage file).
+    dst
+        the bag directory to create.
+
+    Returns
+    -------
+    The number of messages recovered.
+
+    Raises
+    ------
+    BagError
+        nothing to recover from, or ``dst`` exists.
+
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+    from rosbags.rosbag2.metadata import parse_qos
+    from rosbags.typesys import get_types_from_msg
+
+    src = Path(src)
+    bag = src.parent if src.is_file() else src
+    files = sorted(bag.glob('*.mcap')) + sorted(bag.glob('*.db3')) if bag.is_dir() else []
+    if not files:
+        raise BagError(f'{src}: no .mcap or .db3 storage file to recover from')
+    storage = files[0]
+    try:
+        writer = Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP
+                        if storage.suffix == '.mcap' else StoragePlugin.SQLITE3)
+        writer.open()
+    except WriterError as exc:
+        raise BagError(f'{dst}: cannot create bag ({exc})') from None
+    conns: dict[tuple[str, str], Connection] = {}
+    count = 0
+
+    def connection(topic: str, msgtype: str, msgdef: str, qos: list[Qos]) -> Connection:
+        key = (topic, msgtype)
+        if key not in conns:
+            store = jazzy_typestore()
+            if msgtype not in store.types:
+                store = get_typestore(Stores.EMPTY)
+                store.register(get_types_from_msg(msgdef, msgtype))
+            conns[key] = writer.add_connection(topic, msgtype, typestore=store,
+                                               offered_qos_profiles=qos)
+        return conns[key]
+
+    try:
+        if storage.suffix == '.mcap':
+            for topic, msgtype, msgdef, qos_yaml, stamp, data in _recover_mcap(storage):
+                qos = parse_qos(qos_yaml) if qos_yaml else []
+                writer.write(connection(topic, msgtype, msgdef, qos), stamp, data)
+                count += 1
+        else:
+            for conn, stamp, data in _recover_connections_sqlite(storage):
+                qos = list(getattr(conn.ext, 'offered_qos_profiles', []) or [])
+                writer.write(connection(conn.topic, conn.msgtype, conn.msgdef.data, qos),
+                             stamp, data)
+                count += 1
+    except (ReaderError, sqlite3.Error, OSError) as exc:
+        writer.close()
+        raise BagError(f'{storage}: cannot recover ({exc})') from None
+    writer.close()
+    return count
