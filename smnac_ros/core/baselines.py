@@ -1,4 +1,5 @@
-"""Baseline dynamic controllers of the same model family, to compare the SMNAC against.
+"""
+Baseline dynamic controllers of the same model family, to compare the SMNAC against.
 
 - :class:`KinematicOnly`: ``cmd = x_ref`` (the paper's run before Sw1).
 - :class:`InverseDynamics`: De La Cruz & Carelli's model-based compensation with fixed
@@ -18,6 +19,7 @@ C. De La Cruz, R. Carelli, "Dynamic modeling and centralized formation control o
 robots", IECON 2006. F. N. Martins, W. C. Celeste, R. Carelli, M. Sarcinelli-Filho,
 T. F. Bastos-Filho, "An adaptive dynamic controller for autonomous mobile robot trajectory
 tracking", Control Eng. Practice 16 (2008) 1354-1363.
+
 """
 
 from __future__ import annotations

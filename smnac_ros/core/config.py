@@ -1,4 +1,5 @@
-"""Default parameters of the package: the ``config/*.yaml`` parameter files.
+"""
+Default parameters of the package: the ``config/*.yaml`` parameter files.
 
 The nodes load these files with ``--ros-args --params-file``; ``smnac sim`` reads the same files
 through :func:`load_params`, so the offline loop and the ROS graph use one set of defaults.
@@ -6,14 +7,13 @@ through :func:`load_params`, so the offline loop and the ROS graph use one set o
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
+import sys
 from typing import Any
-
-import yaml
 
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.smnac import SmnacConfig
+import yaml
 
 __all__ = ['config_dir', 'config_file', 'load_params', 'smnac_config']
 
@@ -44,7 +44,8 @@ def config_file(node: str) -> Path:
 
 
 def load_params(node: str, path: str | Path | None = None) -> dict[str, Any]:
-    """Return the ``ros__parameters`` of ``node`` in a ROS 2 parameter file.
+    """
+    Return the ``ros__parameters`` of ``node`` in a ROS 2 parameter file.
 
     ``path`` defaults to the package's ``config/<node>.yaml``; wildcard sections (``/**``)
     apply too, the node's own section overrides them.
@@ -68,7 +69,7 @@ def load_params(node: str, path: str | Path | None = None) -> dict[str, Any]:
 
 def smnac_config(params: dict[str, Any]) -> SmnacConfig:
     """Build a :class:`SmnacConfig` from ``smnac_controller`` parameters (others ignored)."""
-    names = {f for f in SmnacConfig.__dataclass_fields__}
+    names = set(SmnacConfig.__dataclass_fields__)
     values = {}
     for key, value in params.items():
         name = 'lambda_' if key == 'lambda' else key

@@ -1,4 +1,5 @@
-"""Filtered derivative of the velocity reference, dx_ref/dt of Eq. 28.
+"""
+Filtered derivative of the velocity reference, dx_ref/dt of Eq. 28.
 
 x_ref is not measured with its derivative: it is differentiated over its sample times and
 smoothed by a first-order low-pass filter of time constant ``tau`` (cut-off 1 / (2 pi tau)),

@@ -1,14 +1,16 @@
-"""Kinematic controller of point h, Eqs. 4-8.
+"""
+Kinematic controller of point h, Eqs. 4-8.
 
 References
 ----------
 Rossomando, Soria, Carelli (2013), Eqs. 4-8; gains kx = ky = 0.7 from Sect. 5.
+
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 from smnac_ros.core.errors import ConfigError
 
@@ -17,7 +19,8 @@ __all__ = ['KinematicController']
 
 @dataclass(frozen=True)
 class KinematicController:
-    """``x_ref = H^-1 (dh_d/dt + L(h~))`` (Eqs. 4-6) with saturating gains L of tanh form.
+    """
+    ``x_ref = H^-1 (dh_d/dt + L(h~))`` (Eqs. 4-6) with saturating gains L of tanh form.
 
     ``kx, ky`` (1/s) are the small-error gains, ``lx, ly`` (m/s) bound the corrective velocity
     (the paper gives no values for them: 0.3 m/s is this package's default). Under perfect
@@ -39,7 +42,8 @@ class KinematicController:
 
     def compute(self, x: float, y: float, psi: float, xd: float, yd: float,
                 vxd: float, vyd: float) -> tuple[float, float, float, float]:
-        """Return ``(u_ref, omega_ref, h~x, h~y)`` for axle pose ``(x, y, psi)``.
+        """
+        Return ``(u_ref, omega_ref, h~x, h~y)`` for axle pose ``(x, y, psi)``.
 
         ``(xd, yd)`` is the desired position of point h and ``(vxd, vyd)`` its velocity, both
         in the odom frame.

@@ -1,5 +1,7 @@
-"""The offline closed loop of Fig. 2: reference, kinematic controller, Sw1, dynamic controller,
-robot model; no middleware.
+"""
+The offline closed loop of Fig. 2, no middleware.
+
+Reference, kinematic controller, Sw1, dynamic controller and robot model in one loop.
 
 At every control instant ``t_k = k T`` the loop reads the robot's odometry, evaluates the
 reference of point h at ``t_k``, computes ``x_ref`` (Eq. 4), lets :class:`~smnac_ros.core.
@@ -10,8 +12,8 @@ call the same objects, one method per message.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Any
 
 import numpy as np
@@ -112,10 +114,25 @@ class SimResult:
     finite: bool
     metrics: dict[str, Any]
     switch_step: float | None = None   # command step at the Sw1 switch (norm)
+    controller: Any = None             # the dynamic controller, when asked to keep it
 
 
-def simulate(scn: Scenario) -> SimResult:
-    """Run the closed loop of ``scn``; never raises on divergence (``finite`` says)."""
+def _switch_step(t: np.ndarray, cmd: np.ndarray, switch_time: float | None,
+                 window: float) -> float | None:
+    """Largest command change between two control instants from Sw1 on to ``window`` after."""
+    if switch_time is None or switch_time <= 0.0 or len(t) < 2:
+        return None
+    steps = np.hypot(*np.diff(cmd, axis=0).T)
+    near = (t[1:] >= switch_time - 1e-9) & (t[1:] <= switch_time + window + 1e-9)
+    return float(np.max(steps[near])) if np.any(near) else None
+
+
+def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
+    """
+    Run the closed loop of ``scn``; never raises on divergence (``finite`` says).
+
+    With ``keep_controller`` the result holds the dynamic controller (to save what it learned).
+    """
     scn.validate()
     model = PioneerModel(theta=scn.robot_theta, a=scn.a,
                          max_linear_speed=scn.max_linear_speed,
@@ -132,21 +149,15 @@ def simulate(scn: Scenario) -> SimResult:
     n = int(math.floor(scn.duration / T + 1e-9)) + 1
     rows = np.full((n, 20), np.nan)
     finite = True
-    switch_step = None
     k_used = n
     for k in range(n):
         t = k * T
         if not sw1.on and not kinematic_only and t >= scn.switch_at - 1e-9:
-            prev = sw1.last
             sw1.set(True, t)
-        else:
-            prev = None
         m = model.measure()
         ref = scn.trajectory.sample(t)
         u_ref, w_ref, _, _ = kin.compute(m.x, m.y, m.psi, ref.x, ref.y, ref.vx, ref.vy)
         out = sw1.step(t, (m.u, m.omega), (u_ref, w_ref))
-        if prev is not None and k > 0:
-            switch_step = float(math.hypot(out.u1 - prev[0], out.u2 - prev[1]))
         s = model.state
         hx, hy = point_h(s.x, s.y, s.psi, scn.a)
         inner = out.inner
@@ -166,8 +177,10 @@ def simulate(scn: Scenario) -> SimResult:
     switch_time = None if kinematic_only else scn.switch_at
     metrics = summarize(rows[:, 0], err, rows[:, 8:10], switch_time)
     metrics['finite'] = bool(finite and np.all(np.isfinite(err)))
+    switch_step = _switch_step(rows[:, 0], rows[:, 8:10], switch_time, scn.blend_time + T)
     metrics['command_step_at_switch'] = switch_step
     return SimResult(t=rows[:, 0], pose=rows[:, 1:4], x=rows[:, 4:6], x_ref=rows[:, 6:8],
                      cmd=rows[:, 8:10], h=h, h_ref=h_ref, error=err, sw1=rows[:, 14] > 0.5,
                      S=rows[:, 15:17], g_hat=rows[:, 17:19], weight_norm=rows[:, 19],
-                     finite=metrics['finite'], metrics=metrics, switch_step=switch_step)
+                     finite=metrics['finite'], metrics=metrics, switch_step=switch_step,
+                     controller=dyn if keep_controller else None)

@@ -1,4 +1,5 @@
-"""Tracking metrics of a run: the distance error of Fig. 7 and what summarises it.
+"""
+Tracking metrics of a run: the distance error of Fig. 7 and what summarises it.
 
 The distance error is ``|h_ref(t) - h(t)|``, the instantaneous distance between the
 reference and the robot's point h (Rossomando, Soria, Carelli 2013, Sect. 5, Fig. 7).
@@ -41,7 +42,8 @@ def iae(t: np.ndarray, err: np.ndarray) -> float:
 
 def summarize(t: np.ndarray, err: np.ndarray, cmd: np.ndarray | None = None,
               switch_time: float | None = None) -> dict[str, Any]:
-    """Return the metrics of a run as a JSON-ready dict.
+    """
+    Return the metrics of a run as a JSON-ready dict.
 
     ``t`` (s) and ``err`` (m, the distance error) are the samples; ``cmd`` an ``(N, 2)``
     array of the commands sent (u1 in m/s, u2 in rad/s); ``switch_time`` the time Sw1 went on.

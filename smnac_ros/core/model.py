@@ -1,4 +1,5 @@
-"""The Pioneer model of Eqs. 1-2: kinematics of point h and the velocity-servo dynamics.
+"""
+The Pioneer model of Eqs. 1-2: kinematics of point h and the velocity-servo dynamics.
 
 The model takes velocity commands ``(u1, u2)`` (what ``cmd_vel`` carries: the robot's own
 velocity servos are part of the dynamics) and evolves the axle pose ``(x, y, psi)`` and the
@@ -8,12 +9,13 @@ References
 ----------
 Rossomando, Soria, Carelli (2013), Eqs. 1-3 and 9. Parameter sets: De La Cruz & Carelli (2006)
 for the Pioneer 2DX, Martins et al., Control Eng. Practice 16 (2008) for the Pioneer 3DX.
+
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
+import math
 from typing import Sequence
 
 import numpy as np
@@ -36,7 +38,8 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Theta:
-    """Identified dynamic parameters theta1..theta6 of Eq. 2.
+    """
+    Identified dynamic parameters theta1..theta6 of Eq. 2.
 
     theta1 and theta2 are mass and inertia terms (a payload raises them), theta3 and theta5
     couple the two velocities, theta4 and theta6 are the servos' damping. Eq. 9 follows with
@@ -114,7 +117,8 @@ def parse_theta(value: str | Sequence[float], name: str = 'theta') -> Theta:
 
 def velocity_derivative(theta: Theta, u: float, omega: float, u1: float, u2: float,
                         delta_x1: float = 0.0, delta_x2: float = 0.0) -> tuple[float, float]:
-    """Return ``(du/dt, domega/dt)`` of the dynamic model, Eq. 2.
+    """
+    Return ``(du/dt, domega/dt)`` of the dynamic model, Eq. 2.
 
     ``du/dt = theta3/theta1 omega^2 - theta4/theta1 u + u1/theta1 + delta_x1`` and
     ``domega/dt = -theta5/theta2 u omega - theta6/theta2 omega + u2/theta2 + delta_x2``.
@@ -132,7 +136,8 @@ def point_h(x: float, y: float, psi: float, a: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class Disturbance:
-    """Disturbances of Eqs. 1-2 and measurement noise.
+    """
+    Disturbances of Eqs. 1-2 and measurement noise.
 
     ``delta_r`` (m/s) adds to dh/dt (slip, Eq. 1); ``delta_x`` (m/s^2, rad/s^2) adds to the
     velocity derivatives (Eq. 2); ``process_std`` is the standard deviation of a white
@@ -174,7 +179,8 @@ class RobotState:
 
 @dataclass
 class PioneerModel:
-    """Simulated Pioneer: Eqs. 1-2 integrated by RK4 at ``internal_step``, command held.
+    """
+    Simulated Pioneer: Eqs. 1-2 integrated by RK4 at ``internal_step``, command held.
 
     Commands are saturated at ``max_linear_speed`` / ``max_angular_speed`` as the robot's
     firmware does. At ``load_change_time`` the robot's parameters switch from ``theta`` to
@@ -225,7 +231,8 @@ class PioneerModel:
         return min(max(u1, -vmax), vmax), min(max(u2, -wmax), wmax)
 
     def step(self, u1: float, u2: float, duration: float) -> RobotState:
-        """Hold command ``(u1, u2)`` for ``duration`` seconds; return the new state.
+        """
+        Hold command ``(u1, u2)`` for ``duration`` seconds; return the new state.
 
         The interval is split into equal RK4 steps no longer than ``internal_step``; a payload
         change inside the interval takes effect from the next internal step.

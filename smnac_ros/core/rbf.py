@@ -1,10 +1,12 @@
-"""Gaussian radial basis functions of the SMNAC network, Eqs. 26, 29 and 38-39.
+"""
+Gaussian radial basis functions of the SMNAC network, Eqs. 26, 29 and 38-39.
 
 References
 ----------
 Rossomando, Soria, Carelli (2013): activation ``xi_j(x) = exp(-zeta_j^2 |x - c_j|^2)``
 (Eq. 26), network output ``f^ = theta_f^T xi(x)`` (Eq. 29), derivatives ``Xi`` and ``Phi`` of
 ``xi`` with respect to the centres and spreads (Eq. 39).
+
 """
 
 from __future__ import annotations
@@ -15,7 +17,8 @@ __all__ = ['activations', 'output', 'gradients']
 
 
 def activations(x: np.ndarray, c: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-    """Return ``xi`` (shape ``(m,)``): ``xi_j = exp(-zeta_j^2 |x - c_j|^2)``, Eq. 26.
+    """
+    Return ``xi`` (shape ``(m,)``): ``xi_j = exp(-zeta_j^2 |x - c_j|^2)``, Eq. 26.
 
     ``x`` has shape ``(n,)``, the centres ``c`` shape ``(m, n)``, the spreads ``zeta``
     shape ``(m,)``.
@@ -31,7 +34,8 @@ def output(theta_f: np.ndarray, xi: np.ndarray) -> np.ndarray:
 
 def gradients(x: np.ndarray, c: np.ndarray, zeta: np.ndarray,
               xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``(dxi/dc, dxi/dzeta)`` of Eq. 39 at ``x``.
+    """
+    Return ``(dxi/dc, dxi/dzeta)`` of Eq. 39 at ``x``.
 
     ``dxi_j/dc_j = 2 zeta_j^2 (x - c_j) xi_j`` (shape ``(m, n)``) and
     ``dxi_j/dzeta_j = -2 zeta_j |x - c_j|^2 xi_j`` (shape ``(m,)``); ``xi`` is

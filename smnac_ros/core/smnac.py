@@ -1,4 +1,5 @@
-"""The sliding mode neuro-adaptive controller (SMNAC), Eqs. 12-31, 44 and 51-55.
+"""
+The sliding mode neuro-adaptive controller (SMNAC), Eqs. 12-31, 44 and 51-55.
 
 One :class:`Smnac` object is one dynamic controller: a node (or the offline loop) holds it and
 calls :meth:`Smnac.update` once per sample with the measured velocities ``x = (u, omega)`` and
@@ -46,13 +47,14 @@ uncompensated. :meth:`Smnac.reset` returns to the start.
 References
 ----------
 Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 43-44, 51-55.
+
 """
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass, field, fields
 import json
 import math
-from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -73,7 +75,8 @@ Pair = tuple[float, float]
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
                     max_angular_speed: float = 1.75) -> np.ndarray:
-    """Return ``m`` RBF centres in the velocity plane ``(u, omega)``.
+    """
+    Return ``m`` RBF centres in the velocity plane ``(u, omega)``.
 
     For m = 5 (the paper's size): the origin and one centre on each half-axis at 2/3 of the
     speed limits, so that pairs of Gaussians span the linear part of ``f(x)``. Other sizes
@@ -104,7 +107,8 @@ def _pair(value: Any, name: str, positive: bool = True, allow_zero: bool = False
 
 @dataclass(frozen=True)
 class SmnacConfig:
-    """Gains and limits of the SMNAC; units follow x: m/s for u, rad/s for omega.
+    """
+    Gains and limits of the SMNAC; units follow x: m/s for u, rad/s for omega.
 
     Defaults are tuned for a Pioneer at a 0.1 s control period (a real Pioneer's) and work
     at 0.01-0.02 s too; ``config/smnac_controller.yaml`` carries the same values.
@@ -349,7 +353,8 @@ class Smnac:
     # -- control -----------------------------------------------------------------------------
 
     def engage(self, t: float, command: tuple[float, float]) -> None:
-        """Sw1 on at time ``t``, the robot having last received ``command``.
+        """
+        Sw1 on at time ``t``, the robot having last received ``command``.
 
         Restarts the integrals so that the surface starts from the current error; the
         derivative filter keeps running when :meth:`observe` fed it while Sw1 was off.
@@ -376,13 +381,13 @@ class Smnac:
 
     def update(self, t: float, x: tuple[float, float],
                x_ref: tuple[float, float]) -> SmnacOutput:
-        """One control step: measured ``x = (u, omega)`` and reference ``x_ref`` at time ``t``.
+        """
+        One control step: measured ``x = (u, omega)`` and reference ``x_ref`` at time ``t``.
 
         Raises :class:`SampleError` (and changes nothing) for a non-finite sample or a time
         that does not advance. Returns the saturated command and the internals.
         """
         x, xr = self._check(t, x, x_ref)
-        cfg = self.config
         L = self.learned
         dt = self._xref_dot.update(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals

@@ -1,4 +1,5 @@
-"""Sw1 of Fig. 2: kinematic-only control or the dynamic controller, switched without a kick.
+"""
+Sw1 of Fig. 2: kinematic-only control or the dynamic controller, switched without a kick.
 
 With Sw1 off the robot gets the kinematic velocity references unchanged (``cmd = x_ref``);
 with Sw1 on it gets the dynamic controller's command. Either way, the command blends linearly
@@ -31,7 +32,7 @@ class Sw1:
     """Select kinematic-only control or ``controller``; blend at every switch."""
 
     def __init__(self, controller: Any, blend_time: float = 1.0, on: bool = False) -> None:
-        """``controller`` has ``update(t, x, x_ref)`` and optionally ``observe``/``engage``."""
+        """Wrap ``controller`` (``update(t, x, x_ref)``; optional ``observe``, ``engage``)."""
         if not (math.isfinite(blend_time) and blend_time >= 0.0):
             raise ConfigError(f'switch blend time must be a number >= 0, got {blend_time}')
         self.controller = controller
@@ -42,7 +43,7 @@ class Sw1:
         self._blend_start = 0.0
         self._pending_engage = self.on
 
-    def set(self, on: bool, t: float) -> str:
+    def set(self, on: bool, t: float) -> str:  # noqa: A003
         """Switch at time ``t``; return a sentence saying what happened."""
         on = bool(on)
         if on == self.on:

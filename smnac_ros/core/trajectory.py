@@ -1,4 +1,5 @@
-"""Reference trajectories of point h: figure eight (Eq. 57), ellipse, circle, CSV file.
+"""
+Reference trajectories of point h: figure eight (Eq. 57), ellipse, circle, CSV file.
 
 Every trajectory answers :meth:`Trajectory.sample` with the desired position, velocity and
 acceleration of point h in the odom frame. ``time_scale`` k runs a trajectory k times faster:
@@ -8,13 +9,14 @@ References
 ----------
 Rossomando, Soria, Carelli (2013), Eq. 57 (figure eight) and Sect. 5 (training on an ellipse;
 the paper gives no ellipse parameters, the ones here are this package's choice).
+
 """
 
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import NamedTuple
 
@@ -70,7 +72,7 @@ def _check_scale(time_scale: float) -> float:
 
 @dataclass(frozen=True)
 class Lissajous(Trajectory):
-    """``x = x0 + Ax sin(wx k t + px)``, ``y = y0 + Ay sin(wy k t + py)``: eight, ellipse, circle."""
+    """Sinusoids ``x = x0 + Ax sin(wx k t + px)``, ``y = y0 + Ay sin(wy k t + py)``."""
 
     ax_: float
     wx: float
@@ -103,7 +105,7 @@ def figure8(time_scale: float = 1.0) -> Lissajous:
 
 
 def ellipse(time_scale: float = 1.0) -> Lissajous:
-    """Training ellipse (semi-axes 1.5 m and 0.8 m, 80 s a lap) through the origin at t = 0."""
+    """Return the training ellipse: semi-axes 1.5 m and 0.8 m, 80 s a lap, origin at t = 0."""
     w = 2.0 * math.pi / 80.0
     return Lissajous(1.5, w, 0.8, w, py=-0.5 * math.pi, y0=0.8, time_scale=time_scale)
 
@@ -117,7 +119,8 @@ def circle(time_scale: float = 1.0, radius: float = 1.0, period: float = 60.0) -
 
 
 class SampledTrajectory(Trajectory):
-    """A trajectory given at sample times: positions interpolated linearly, velocities too.
+    """
+    A trajectory given at sample times: positions interpolated linearly, velocities too.
 
     Before the first sample it holds the first position, after the last it holds the last
     position with zero velocity. Velocities are derived by central differences when not given;
@@ -182,7 +185,8 @@ class SampledTrajectory(Trajectory):
 
 
 def load_csv(path: str | Path, time_scale: float = 1.0) -> SampledTrajectory:
-    """Load a CSV trajectory with header ``t,x,y`` and optional ``vx,vy`` columns.
+    """
+    Load a CSV trajectory with header ``t,x,y`` and optional ``vx,vy`` columns.
 
     Raises :class:`TrajectoryFileError` naming the file (and line) when it is missing, has no
     such header, holds a non-number, or its times do not increase.

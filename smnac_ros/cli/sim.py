@@ -1,0 +1,180 @@
+"""
+``smnac sim``: the offline closed loop of Fig. 2, no middleware.
+
+Gains come from the package's ``config/smnac_controller.yaml`` and
+``config/kinematic_controller.yaml`` (the files the nodes load), or from ``--params-file``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from typing import Any
+
+from smnac_ros.core.config import load_params, smnac_config
+from smnac_ros.core.errors import ConfigError
+from smnac_ros.core.kinematic import KinematicController
+from smnac_ros.core.loop import CONTROLLERS, Scenario, simulate
+from smnac_ros.core.model import Disturbance, parse_theta, ROBOTS
+from smnac_ros.core.trajectory import load_csv, make_trajectory, TRAJECTORIES
+
+__all__ = ['add_parser', 'run', 'scenario_from_args']
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f'must be a positive number, got {text!r}')
+    return value
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f'must be a number >= 0, got {text!r}')
+    return value
+
+
+def _pair(text: str) -> tuple[float, float]:
+    parts = [p for p in text.replace(' ', ',').split(',') if p]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'needs two numbers A,B, got {text!r}') from None
+    if len(values) == 1:
+        values = values * 2
+    if len(values) != 2 or not all(math.isfinite(v) and v >= 0 for v in values):
+        raise argparse.ArgumentTypeError(f'needs two numbers >= 0 as A,B, got {text!r}')
+    return values  # type: ignore[return-value]
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register ``smnac sim`` and its options."""
+    robots = ', '.join(sorted(ROBOTS))
+    p = subparsers.add_parser(
+        'sim', help='run the closed loop offline (no ROS middleware)',
+        description='Simulate the Pioneer under kinematic control plus a dynamic controller '
+                    '(Fig. 2 of the paper) and print tracking metrics.')
+    p.add_argument('--controller', choices=CONTROLLERS, default='smnac',
+                   help='dynamic controller after the Sw1 switch (default: smnac)')
+    src = p.add_mutually_exclusive_group()
+    src.add_argument('--trajectory', choices=sorted(TRAJECTORIES), default='figure8',
+                     help='reference of point h (default: figure8, Eq. 57)')
+    src.add_argument('--trajectory-file', metavar='PATH.csv',
+                     help='CSV reference with header t,x,y and optional vx,vy')
+    p.add_argument('--robot-theta', default='pioneer2dx', metavar='T1,...,T6',
+                   help=f'the simulated robot: six numbers or one of {robots}')
+    p.add_argument('--nominal-theta', default=None, metavar='T1,...,T6',
+                   help='what the controller believes (default: nominal_theta of the '
+                        'params file, the Pioneer 2DX)')
+    p.add_argument('--time-scale', type=_positive, default=1.0, metavar='K',
+                   help='run the trajectory K times faster (default 1)')
+    p.add_argument('--duration', type=_positive, default=None, metavar='S',
+                   help='simulated seconds (default 160: two laps; a CSV file: its length)')
+    p.add_argument('--control-period', type=_positive, default=0.1, metavar='S',
+                   help='control period (default 0.1 s, a real Pioneer; 0.01-0.02 for 50-100 Hz)')
+    p.add_argument('--switch-at', type=_non_negative, default=0.0, metavar='S',
+                   help='time Sw1 puts the dynamic controller in the loop (default 0)')
+    p.add_argument('--seed', type=int, default=0, help='seed of the noise generator')
+    p.add_argument('--velocity-noise', type=_pair, default=(0.0, 0.0), metavar='SU,SW',
+                   help='odometry velocity noise std (m/s, rad/s); default none')
+    p.add_argument('--load-change-time', type=_non_negative, default=None, metavar='S',
+                   help='the robot picks up a payload at this time (theta1, theta2 x2)')
+    p.add_argument('--no-adapt', action='store_true', help='freeze the SMNAC adaptation')
+    p.add_argument('--params-file', default=None, metavar='YAML',
+                   help='ROS 2 parameter file with smnac_controller / kinematic_controller '
+                        'sections (default: the package config/)')
+    p.add_argument('--initial-state', default=None, metavar='FILE',
+                   help='start the SMNAC from a learned state file')
+    p.add_argument('--save-state', default=None, metavar='FILE',
+                   help='write the SMNAC learned state at the end (e.g. after the ellipse)')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.set_defaults(func=run)
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """Build the :class:`Scenario` the options describe (raises ConfigError on bad input)."""
+    smnac_params = load_params('smnac_controller', args.params_file)
+    kin_params = load_params('kinematic_controller', args.params_file)
+    robot = parse_theta(args.robot_theta, '--robot-theta')
+    nominal_src = args.nominal_theta or smnac_params.get('nominal_theta', 'pioneer2dx')
+    nominal = parse_theta(nominal_src, '--nominal-theta')
+    if args.trajectory_file:
+        trajectory = load_csv(args.trajectory_file, args.time_scale)
+        duration = args.duration or trajectory.duration
+    else:
+        trajectory = make_trajectory(args.trajectory, args.time_scale)
+        duration = args.duration or 160.0
+    kin_keys = ('a', 'kx', 'ky', 'lx', 'ly')
+    kinematic = KinematicController(**{k: float(kin_params[k]) for k in kin_keys
+                                       if k in kin_params})
+    cfg = smnac_config(smnac_params)
+    load = {}
+    if args.load_change_time is not None:
+        load = {'load_change_time': args.load_change_time, 'loaded_theta': robot.loaded(2.0)}
+    if args.switch_at >= duration:
+        raise ConfigError(f'--switch-at {args.switch_at} is not inside the run '
+                          f'(--duration {duration:g})')
+    return Scenario(
+        controller=args.controller, trajectory=trajectory, robot_theta=robot,
+        nominal_theta=nominal, a=kinematic.a, duration=duration,
+        control_period=args.control_period, switch_at=args.switch_at, seed=args.seed,
+        disturbance=Disturbance(velocity_noise_std=args.velocity_noise), smnac=cfg,
+        kinematic=kinematic, adapt=not args.no_adapt, initial_state_file=args.initial_state,
+        blend_time=float(smnac_params.get('switch_blend_time', 1.0)),
+        max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
+        **load)
+
+
+def _fmt(value: Any, scale: float = 1.0, unit: str = '') -> str:
+    if value is None:
+        return '-'
+    return f'{value * scale:.4g}{unit}'
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the scenario; print metrics (JSON or a summary); 1 when the loop diverged."""
+    scn = scenario_from_args(args)
+    wall = time.perf_counter()
+    res = simulate(scn, keep_controller=True)
+    wall = time.perf_counter() - wall
+    if args.save_state:
+        if scn.controller != 'smnac':
+            raise ConfigError('--save-state needs --controller smnac')
+        res.controller.save_state(args.save_state)
+    m = dict(res.metrics)
+    m.update({'controller': scn.controller, 'control_period_s': scn.control_period,
+              'time_scale': scn.trajectory.time_scale,
+              'robot_theta': list(scn.robot_theta.as_tuple()),
+              'nominal_theta': list(scn.nominal_theta.as_tuple()),
+              'wall_time_s': round(wall, 3)})
+    if args.json:
+        json.dump(m, sys.stdout)
+        sys.stdout.write('\n')
+    else:
+        mm = 1000.0
+        print(f'smnac sim: {scn.controller} on {args.trajectory_file or args.trajectory}, '
+              f'{scn.duration:g} s at T = {scn.control_period:g} s '
+              f'(Sw1 at {scn.switch_at:g} s), {wall:.2f} s wall')
+        print(f'  distance error  RMS {_fmt(m["rms_error_m"], mm, " mm")}, '
+              f'steady RMS {_fmt(m["steady_rms_error_m"], mm, " mm")}, '
+              f'max {_fmt(m["max_error_m"], mm, " mm")}, IAE {_fmt(m["iae_m_s"], 1, " m s")}')
+        print(f'  RMS before Sw1 {_fmt(m["rms_error_before_switch_m"], mm, " mm")}, '
+              f'after {_fmt(m["rms_error_after_switch_m"], mm, " mm")}; '
+              f'command step at Sw1 {_fmt(m["command_step_at_switch"])}')
+        print(f'  control effort {_fmt(m["control_effort"])}, '
+              f'chattering {_fmt(m["chattering"])}, finite: {m["finite"]}')
+    if not m['finite']:
+        print('smnac sim: error: the closed loop diverged (a state or command became '
+              'non-finite)', file=sys.stderr)
+        return 1
+    return 0

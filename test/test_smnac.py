@@ -1,0 +1,174 @@
+"""SMNAC, Eqs. 12-31, 44, 51-55: one step by hand, boundary layer, projection, adaptation sign."""
+
+import json
+
+import numpy as np
+import pytest
+
+from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.model import PIONEER_2DX
+from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.trajectory import figure8
+
+FROZEN = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_first_step_by_hand():
+    # first sample: dt = 0, integrals zero, dx_ref/dt = 0, weights zero, so
+    # u = (-f_nom(x) - lambda e - kP S - eta sat(S / Phi)) / g, with S = e
+    cfg = SmnacConfig(lambda_=(2.0, 3.0), boundary_layer=(0.1, 0.1), eta=(0.05, 0.05),
+                      kp0=(1.0, 0.5), ki0=(0.0, 0.0))
+    ctrl = Smnac(cfg, PIONEER_2DX)
+    x, x_ref = (0.2, 0.1), (0.25, 0.0)
+    out = ctrl.update(0.0, x, x_ref)
+    t1, t2, t3, t4, t5, t6 = PIONEER_2DX.as_tuple()
+    f1 = (t3 * 0.1 ** 2 - t4 * 0.2) / t1
+    f2 = (-t5 * 0.2 * 0.1 - t6 * 0.1) / t2
+    e1, e2 = -0.05, 0.1
+    u1 = (-f1 - 2.0 * e1 - 1.0 * e1 - 0.05 * (e1 / 0.1)) * t1
+    u2 = (-f2 - 3.0 * e2 - 0.5 * e2 - 0.05 * 1.0) * t2
+    assert out.e == pytest.approx((e1, e2), abs=1e-15)
+    assert out.S == pytest.approx((e1, e2), abs=1e-15)
+    assert out.S_D == pytest.approx((0.0, 0.0), abs=1e-15)   # |S| <= Phi
+    assert (out.u1, out.u2) == pytest.approx((u1, u2), abs=1e-12)
+    assert not out.adapted   # nothing is learned from a first sample (dt = 0)
+
+
+def test_boundary_layer_distance():
+    ctrl = Smnac(SmnacConfig(boundary_layer=(0.1, 0.1)))
+    out = ctrl.update(0.0, (0.5, 0.0), (0.2, 0.05))
+    # S = e = (0.3, -0.05): S_D = S - Phi sat(S/Phi) = (0.2, 0)
+    assert out.S_D == pytest.approx((0.2, 0.0), abs=1e-12)
+
+
+def test_adaptation_moves_f_hat_toward_the_error():
+    # S_D > 0 persists when f > f^: Eq. 51 with the right sign raises f^ at x
+    ctrl = Smnac(SmnacConfig(gamma=(10.0, 0.0, 0.0, 0.0, 0.0), leakage=0.0,
+                             boundary_layer=(0.01, 0.01)))
+    x = (0.1, 0.0)
+    ctrl.update(0.0, x, (0.0, 0.0))
+    before = ctrl.update(0.1, x, (0.0, 0.0))   # S_D = 0.09 > 0: learns after computing u
+    assert before.adapted and before.S_D[0] > 0.0
+    after = ctrl.update(0.2, x, (0.0, 0.0))
+    assert after.f_hat[0] > before.f_hat[0]
+    assert ctrl.learned.theta_f[0].sum() > 0.0
+
+
+def test_saturation_freezes_adaptation_and_integrals():
+    ctrl = Smnac(SmnacConfig(max_linear_speed=0.1))
+    ctrl.update(0.0, (0.0, 0.0), (0.5, 0.0))
+    out = ctrl.update(0.1, (0.0, 0.0), (0.5, 0.0))
+    assert out.saturated and abs(out.u1) == pytest.approx(0.1)
+    assert not out.adapted
+    assert ctrl._int_e[0] == 0.0
+
+
+def test_projection_keeps_bounds_under_forced_adaptation():
+    cfg = SmnacConfig(gamma=(1e4, 1e4, 1e4, 1e4, 1e4), weight_max=2.0, g_min=1.0, g_max=4.0,
+                      zeta_min=0.5, zeta_max=2.0, kp_max=1.5, ki_max=1.0, leakage=0.0,
+                      max_linear_speed=1e6, max_angular_speed=1e6)
+    ctrl = Smnac(cfg)
+    rng = np.random.default_rng(0)
+    t = 0.0
+    for _ in range(200):
+        t += 0.1
+        ctrl.update(t, rng.normal(0, 0.5, 2), rng.normal(0, 0.5, 2))
+        L = ctrl.learned
+        assert np.all(np.abs(L.theta_f) <= 2.0)
+        assert np.all((L.theta_g >= 1.0) & (L.theta_g <= 4.0))
+        assert np.all((L.zeta >= 0.5) & (L.zeta <= 2.0))
+        assert np.all((L.kp >= 0.0) & (L.kp <= 1.5)) and np.all(L.ki <= 1.0)
+        assert np.all(np.abs(ctrl._int_e) <= np.array(cfg.integral_limit))
+
+
+def test_bad_sample_changes_nothing():
+    ctrl = Smnac()
+    ctrl.update(0.0, (0.1, 0.0), (0.1, 0.0))
+    ctrl.update(0.1, (0.1, 0.0), (0.2, 0.1))
+    before = json.dumps(ctrl.state_dict())
+    int_e = ctrl._int_e.copy()
+    for bad in [((float('nan'), 0.0), (0.1, 0.0)), ((0.1, 0.0), (float('inf'), 0.0))]:
+        with pytest.raises(SampleError, match='non-finite'):
+            ctrl.update(0.2, *bad)
+    with pytest.raises(SampleError, match='not after the previous'):
+        ctrl.update(0.1, (0.1, 0.0), (0.2, 0.0))
+    assert json.dumps(ctrl.state_dict()) == before
+    assert np.array_equal(ctrl._int_e, int_e)
+    out = ctrl.update(0.2, (0.1, 0.0), (0.2, 0.1))
+    assert np.isfinite([out.u1, out.u2]).all()
+
+
+def test_save_load_reset_round_trip(tmp_path):
+    ctrl = Smnac(SmnacConfig(gamma=(50.0, 5.0, 5.0, 1.0, 1.0)))
+    t = 0.0
+    for k in range(50):
+        t += 0.1
+        ctrl.update(t, (0.1, 0.2 * np.sin(k)), (0.15, 0.0))
+    path = tmp_path / 'state.json'
+    ctrl.save_state(path)
+    other = Smnac(ctrl.config)
+    other.load_state(path)
+    for name in ('theta_f', 'c', 'zeta', 'theta_g', 'kp', 'ki'):
+        assert np.array_equal(getattr(other.learned, name), getattr(ctrl.learned, name))
+    ctrl.reset()
+    fresh = Smnac(ctrl.config)
+    assert np.array_equal(ctrl.learned.theta_f, fresh.learned.theta_f)
+    assert np.array_equal(ctrl.learned.theta_g, fresh.learned.theta_g)
+
+
+def test_state_file_errors(tmp_path):
+    ctrl = Smnac()
+    with pytest.raises(StateFileError, match='no such learned-state file'):
+        ctrl.load_state(tmp_path / 'missing.json')
+    bad = tmp_path / 'bad.json'
+    bad.write_text('{not json')
+    with pytest.raises(StateFileError, match='cannot read'):
+        ctrl.load_state(bad)
+    d = ctrl.state_dict()
+    d['theta_f'] = [[0.0] * 4, [0.0] * 4]
+    bad.write_text(json.dumps(d))
+    with pytest.raises(StateFileError, match="'theta_f' has shape"):
+        ctrl.load_state(bad)
+    d = ctrl.state_dict()
+    d['theta_g'] = [100.0, 1.0]
+    bad.write_text(json.dumps(d))
+    with pytest.raises(StateFileError, match='outside'):
+        ctrl.load_state(bad)
+
+
+def test_config_validation():
+    with pytest.raises(ConfigError, match='gamma needs five'):
+        SmnacConfig(gamma=(1.0, 2.0, 3.0, 4.0))
+    with pytest.raises(ConfigError, match='boundary_layer must be > 0'):
+        SmnacConfig(boundary_layer=(0.0, 0.1))
+    with pytest.raises(ConfigError, match='g_min'):
+        SmnacConfig(g_min=5.0, g_max=1.0)
+    with pytest.raises(ConfigError, match='unknown SMNAC setting'):
+        SmnacConfig.from_dict({'lamda': 1.0})
+
+
+def _steady(controller='smnac', **kw):
+    scn = Scenario(controller=controller, **kw)
+    res = simulate(scn)
+    assert res.finite
+    return res.metrics['steady_rms_error_m']
+
+
+def test_adaptation_beats_frozen_on_a_mismatched_robot():
+    # the loaded 2DX (theta1, theta2 x2) on the figure eight four times faster: adaptation on
+    # must track better than the same controller frozen (the sign of Eqs. 51-55)
+    common = {'robot_theta': PIONEER_2DX.loaded(2.0), 'trajectory': figure8(4.0), 'duration': 40.0}
+    adaptive = _steady(**common)
+    frozen = _steady(adapt=False, **common)
+    assert adaptive < 0.5 * frozen, (adaptive, frozen)
+
+
+def test_the_network_alone_learns_what_the_nominal_model_would_give():
+    # model_prior off (the paper's pure network, zero initial weights): frozen, the servos'
+    # damping is not compensated at all; learning must recover most of it
+    cfg = SmnacConfig(model_prior=False)
+    common = {'robot_theta': PIONEER_2DX, 'duration': 80.0}
+    adaptive = _steady(smnac=cfg, **common)
+    frozen = _steady(smnac=cfg, adapt=False, **common)
+    assert adaptive < 0.5 * frozen, (adaptive, frozen)
