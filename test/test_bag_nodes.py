@@ -266,6 +266,30 @@ def test_replay_then_rerecord(tmp_path: Path, rate: float, domain: int,
         QosDurability.TRANSIENT_LOCAL
 
 
+def test_rerecord_with_sim_time(tmp_path: Path) -> None:
+    """With use_sim_time the recorder stamps messages with the player's /clock (bag time)."""
+    src = player_bag(tmp_path / 'src', duration=1.0)
+    rec = start('bag_recorder', 52, tmp_path, output=str(tmp_path / 'copy'), topics='[odom]',
+                discovery_period='0.1', use_sim_time='true')
+    try:
+        play = start('bag_player', 52, tmp_path, bag=str(src), publish_clock='true',
+                     clock_rate='100.0', topics='[odom]', wait_for_subscribers='1',
+                     wait_timeout='20.0')
+        assert finish(play, timeout=30) == 0, (tmp_path / 'bag_player.log').read_text()
+        assert finish(rec, signal.SIGINT) == 0
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+    orig = list(io.iter_raw(src, ['odom']))
+    copy = list(io.iter_raw(tmp_path / 'copy'))
+    assert [m.data for m in copy] == [m.data for m in orig]
+    # The sim clock advances in 10 ms steps (clock_rate 100 Hz): stamps lag by < 1 step + jitter.
+    lags = [(o.timestamp_ns - c.timestamp_ns) / 1e9 for o, c in zip(orig, copy)]
+    print(f'sim time: {len(copy)} messages, stamp lag {min(lags) * 1e3:.1f}..'
+          f'{max(lags) * 1e3:.1f} ms behind the bag time')
+    assert all(-0.005 < lag < 0.030 for lag in lags), lags
+
+
 def test_player_relatches_and_publishes_clock(tmp_path: Path,
                                               peer_factory: Callable[[int], Peer]) -> None:
     """A late transient-local subscriber gets the last sw1_state; /clock follows bag time."""

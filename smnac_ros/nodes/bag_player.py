@@ -71,7 +71,7 @@ class BagPlayer(Node):
                                    float_range=(1.0, 1000.0))
         self._wait_subs = declare(
             self, 'wait_for_subscribers', 0,
-            'before playing, wait until every topic has at least this many subscribers',
+            'before playing, wait until every topic (and /clock) has this many subscribers',
             int_range=(0, 1000))
         self._wait_timeout = declare(self, 'wait_timeout', 10.0,
                                      'give up waiting for subscribers after this many seconds',
@@ -162,8 +162,10 @@ class BagPlayer(Node):
             return
         deadline = time.monotonic() + self._wait_timeout
         while not self._stop_requested:
-            lacking = [t for t, p in self._pubs.items()
-                       if p.get_subscription_count() < self._wait_subs]
+            pubs = dict(self._pubs)
+            if self._clock_pub is not None:
+                pubs['/clock'] = self._clock_pub
+            lacking = [t for t, p in pubs.items() if p.get_subscription_count() < self._wait_subs]
             if not lacking:
                 return
             if time.monotonic() > deadline:

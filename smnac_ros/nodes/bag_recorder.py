@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -167,11 +168,13 @@ class BagRecorder(Node):
         self._output = output
         self._typestore = jazzy_typestore()
 
-        self.create_timer(discovery, self._on_discovery)
+        # Wall-clock (steady) timers: with use_sim_time they must run before /clock starts.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(discovery, self._on_discovery, clock=steady)
         if status > 0:
-            self.create_timer(status, self._on_status)
+            self.create_timer(status, self._on_status, clock=steady)
         if flush > 0:
-            self.create_timer(flush, self._on_flush)
+            self.create_timer(flush, self._on_flush, clock=steady)
         what = ', '.join(self._explicit) if self._explicit else 'every topic'
         self.get_logger().info(f'recording {what} to {output} ({storage})')
         self._on_discovery()
