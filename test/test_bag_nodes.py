@@ -240,7 +240,7 @@ def test_replay_then_rerecord(tmp_path: Path, rate: float, domain: int,
     rec = start('bag_recorder', domain, tmp_path, output=str(tmp_path / 'copy'),
                 topics=f'[odom, {SW1}]', discovery_period='0.1')
     try:
-        play = start('bag_player', domain, tmp_path, bag=str(src), rate=str(rate),
+        play = start('bag_player', domain, tmp_path, bag=str(src), rate=f'{rate:g}',  # int ok
                      wait_for_subscribers='1', wait_timeout='20.0')
         assert finish(play, timeout=30) == 0, (tmp_path / 'bag_player.log').read_text()
         assert finish(rec, signal.SIGINT) == 0
@@ -340,9 +340,9 @@ def test_player_start_offset_and_subset(tmp_path: Path,
     assert sws == [False]
 
 
-@pytest.mark.parametrize('what', ['missing', 'truncated', 'foreign', 'topic'])
+@pytest.mark.parametrize('what', ['missing', 'truncated', 'foreign', 'topic', 'rate'])
 def test_player_bad_bag(tmp_path: Path, what: str) -> None:
-    """A missing, truncated or foreign bag, or a missing topic: one error line, exit 2."""
+    """A missing, truncated or foreign bag, a missing topic, a bad rate: one line, exit 2."""
     bag = tmp_path / 'bag'
     params = {'bag': str(bag)}
     if what == 'truncated':
@@ -358,13 +358,17 @@ def test_player_bad_bag(tmp_path: Path, what: str) -> None:
         player_bag(bag)
         params['topics'] = '[cmd_vel]'
         expect = 'topic(s) /cmd_vel not in bag'
+    elif what == 'rate':
+        player_bag(bag)
+        params['rate'] = '-1.0'
+        expect = 'parameter rate (playback speed'
     else:
         expect = 'no such bag directory'
     proc = start('bag_player', 47, tmp_path, **params)
     assert finish(proc) == 2
     lines = (tmp_path / 'bag_player.log').read_text().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('bag_player: error: '), lines
-    assert expect in lines[0] and str(bag) in lines[0]
+    assert expect in lines[0] and (what == 'rate' or str(bag) in lines[0])
 
 
 def _flushed_count(bag: Path, storage: str) -> int:

@@ -24,7 +24,7 @@ from typing import Any, Callable
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -71,8 +71,20 @@ def declare(node: Node, name: str, default: Any, description: str, *,
         allowed = f'; allowed: an integer in [{int_range[0]}, {int_range[1]}]'
     try:
         return node.declare_parameter(name, default, desc).value
+    except InvalidParameterTypeException as exc:
+        if float_range is None:
+            raise ConfigError(f'parameter {name} ({description}): {exc}{allowed}') from None
+        error = exc
     except ParameterException as exc:
         raise ConfigError(f'parameter {name} ({description}): {exc}{allowed}') from None
+    # A double parameter given as an integer (rate:=2): accept it as 2.0, check the range.
+    value = node.declare_parameter(
+        name, default, ParameterDescriptor(description=description, dynamic_typing=True)).value
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f'parameter {name} ({description}): {error}{allowed}')
+    if not float_range[0] <= value <= float_range[1]:
+        raise ConfigError(f'parameter {name} ({description}): {value} is out of range{allowed}')
+    return float(value)
 
 
 def string_list_param(node: Node, name: str) -> list[str]:
