@@ -55,3 +55,16 @@ def test_bad_input_is_one_line_and_exit_2(args, message):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], proc.stderr
     assert 'Traceback' not in proc.stderr
+
+
+def test_output_writes_a_bag_and_its_report(tmp_path):
+    out = tmp_path / 'run'
+    proc = _run('--duration', '30', '--switch-at', '10', '--output', str(out), '--json')
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout)
+    summary = json.loads((out / 'report' / 'summary.json').read_text())
+    assert summary['rms_error_after_switch_m'] == pytest.approx(m['rms_error_after_switch_m'])
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert (out / 'report' / 'fig7_error.png').is_file()
+    again = _run('--duration', '30', '--output', str(out))
+    assert again.returncode == 2 and 'exists' in again.stderr

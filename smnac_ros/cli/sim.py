@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from pathlib import Path
 import sys
 import time
 from typing import Any
@@ -97,6 +98,9 @@ def add_parser(subparsers: Any) -> None:
                    help='start the SMNAC from a learned state file')
     p.add_argument('--save-state', default=None, metavar='FILE',
                    help='write the SMNAC learned state at the end (e.g. after the ellipse)')
+    p.add_argument('--output', default=None, metavar='DIR',
+                   help='also write the run as a rosbag2 bag (DIR/bag) and its report '
+                        '(DIR/report: summary.json, Figs. 5-7); DIR must not exist')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.set_defaults(func=run)
 
@@ -144,6 +148,8 @@ def _fmt(value: Any, scale: float = 1.0, unit: str = '') -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the scenario; print metrics (JSON or a summary); 1 when the loop diverged."""
     scn = scenario_from_args(args)
+    if args.output and Path(args.output).exists():
+        raise ConfigError(f'--output {args.output} exists; give a new directory')
     wall = time.perf_counter()
     res = simulate(scn, keep_controller=True)
     wall = time.perf_counter() - wall
@@ -157,6 +163,13 @@ def run(args: argparse.Namespace) -> int:
               'robot_theta': list(scn.robot_theta.as_tuple()),
               'nominal_theta': list(scn.nominal_theta.as_tuple()),
               'wall_time_s': round(wall, 3)})
+    if args.output:
+        from smnac_ros.report import make_report
+        from smnac_ros.report.simbag import write_sim_bag
+        out = Path(args.output)
+        write_sim_bag(res, out / 'bag', a=scn.a)
+        make_report(out / 'bag', out / 'report', a=scn.a)
+        m['output'] = str(out)
     if args.json:
         json.dump(m, sys.stdout)
         sys.stdout.write('\n')
@@ -173,6 +186,8 @@ def run(args: argparse.Namespace) -> int:
               f'command step at Sw1 {_fmt(m["command_step_at_switch"])}')
         print(f'  control effort {_fmt(m["control_effort"])}, '
               f'chattering {_fmt(m["chattering"])}, finite: {m["finite"]}')
+        if args.output:
+            print(f'  bag and report written to {args.output}/bag, {args.output}/report')
     if not m['finite']:
         print('smnac sim: error: the closed loop diverged (a state or command became '
               'non-finite)', file=sys.stderr)

@@ -1,0 +1,254 @@
+"""
+Extract a run from a rosbag2 bag into arrays, and compute its metrics.
+
+The report needs only what a real robot's run records: ``odom`` (nav_msgs/Odometry),
+``reference_trajectory`` (trajectory_msgs/MultiDOFJointTrajectory), ``cmd_vel`` (Twist or
+TwistStamped) and ``smnac_controller/sw1_state`` (std_msgs/Bool). It uses, when present,
+``pioneer_sim/ground_truth`` (the noise-free pose, preferred for the error),
+``velocity_reference`` and ``smnac_controller/state``.
+
+Time base: odometry and references by their header stamps (the kinematic controller evaluates
+the reference at the odometry stamp, so does the report); topics without a header by the
+bag's receive time. Sim-time runs keep their clock; wall-clock (epoch) runs are shifted so that
+the first odometry message is at 0 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from smnac_ros.bag.io import bag_info, read_messages
+from smnac_ros.core.errors import BagError
+from smnac_ros.core.metrics import distance_error, summarize
+from smnac_ros.core.trajectory import SampledTrajectory
+
+__all__ = ['RunData', 'load_run', 'analyse', 'REQUIRED_TOPICS', 'EPOCH_THRESHOLD_S']
+
+#: topics a bag must hold (relative names; a namespace is prepended)
+REQUIRED_TOPICS = {
+    'odom': 'nav_msgs/msg/Odometry',
+    'reference_trajectory': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    'cmd_vel': ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped'),
+    'smnac_controller/sw1_state': 'std_msgs/msg/Bool',
+}
+OPTIONAL_TOPICS = {
+    'pioneer_sim/ground_truth': 'nav_msgs/msg/Odometry',
+    'velocity_reference': 'geometry_msgs/msg/TwistStamped',
+    'smnac_controller/state': 'std_msgs/msg/Float64MultiArray',
+}
+#: stamps above this many seconds are wall-clock (epoch) time
+EPOCH_THRESHOLD_S = 1e6
+
+
+@dataclass
+class RunData:
+    """A recorded run as arrays; times in seconds on the run's clock."""
+
+    t: np.ndarray            # pose samples
+    pose: np.ndarray         # x, y, yaw of base_link
+    twist: np.ndarray        # u, omega (odometry)
+    ref_t: np.ndarray        # reference point times
+    ref_xy: np.ndarray
+    ref_v: np.ndarray | None
+    cmd_t: np.ndarray
+    cmd: np.ndarray
+    sw1_t: np.ndarray
+    sw1: np.ndarray
+    vref_t: np.ndarray | None = None
+    vref: np.ndarray | None = None
+    state_t: np.ndarray | None = None
+    state: dict[str, np.ndarray] = field(default_factory=dict)
+    pose_source: str = 'odom'
+    t0: float = 0.0          # subtracted from every stamp (0 for sim time)
+    path: str = ''
+
+
+def _stamp(header: dict[str, Any]) -> float:
+    s = header['stamp']
+    return float(s['sec']) + 1e-9 * float(s['nanosec'])
+
+
+def _yaw(q: dict[str, Any]) -> float:
+    return math.atan2(2.0 * (q['w'] * q['z'] + q['x'] * q['y']),
+                      1.0 - 2.0 * (q['y'] ** 2 + q['z'] ** 2))
+
+
+def _odometry(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t, pose, twist = [], [], []
+    for _, m in msgs:
+        p = m['pose']['pose']
+        v = m['twist']['twist']
+        row = (p['position']['x'], p['position']['y'], _yaw(p['orientation']))
+        vel = (v['linear']['x'], v['angular']['z'])
+        if not all(math.isfinite(float(x)) for x in (*row, *vel)):
+            continue  # the report, like the controllers, skips a non-finite sample
+        t.append(_stamp(m['header']))
+        pose.append(row)
+        twist.append(vel)
+    return np.array(t), np.array(pose).reshape(-1, 3), np.array(twist).reshape(-1, 2)
+
+
+def _references(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    points: dict[float, tuple[float, float, float, float]] = {}
+    has_v = True
+    for _, m in msgs:
+        base = _stamp(m['header'])
+        for pt in m['points']:
+            if not pt['transforms']:
+                continue
+            tf = pt['time_from_start']
+            tp = base + float(tf['sec']) + 1e-9 * float(tf['nanosec'])
+            tr = pt['transforms'][0]['translation']
+            if pt['velocities']:
+                lin = pt['velocities'][0]['linear']
+                v = (float(lin['x']), float(lin['y']))
+            else:
+                has_v, v = False, (math.nan, math.nan)
+            row = (float(tr['x']), float(tr['y']), *v)
+            if all(math.isfinite(x) for x in row[:2]):
+                points[round(tp, 9)] = row  # a later message re-plans the same instant
+    if len(points) < 2:
+        raise BagError('the bag holds fewer than two reference points on reference_trajectory')
+    times = np.array(sorted(points))
+    arr = np.array([points[k] for k in times])
+    return times, arr[:, :2], (arr[:, 2:4] if has_v else None)
+
+
+def _twists(msgs: list[tuple[int, Any]], stamped: bool) -> tuple[np.ndarray, np.ndarray]:
+    t, v = [], []
+    for stamp_ns, m in msgs:
+        tw = m['twist'] if stamped else m
+        t.append(_stamp(m['header']) if stamped else stamp_ns * 1e-9)
+        v.append((tw['linear']['x'], tw['angular']['z']))
+    return np.array(t), np.array(v, dtype=float).reshape(-1, 2)
+
+
+def _state(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
+    """Parse Float64MultiArray state messages whose layout labels name the fields."""
+    if not msgs:
+        return None, {}
+    dims = msgs[0][1]['layout']['dim']
+    labels: list[str] = []
+    if len(dims) == 1 and ',' in dims[0]['label']:
+        labels = [s.strip() for s in dims[0]['label'].split(',')]
+    elif dims:
+        labels = [d['label'] for d in dims]
+    n = len(np.asarray(msgs[0][1]['data']))
+    if len(labels) != n:
+        labels = [f'x{i}' for i in range(n)]
+    t = np.array([s * 1e-9 for s, _ in msgs])
+    data = np.array([np.asarray(m['data'], dtype=float) for _, m in msgs
+                     if len(m['data']) == n])
+    if len(data) != len(t):
+        return None, {}
+    return t, {name: data[:, i] for i, name in enumerate(labels)}
+
+
+def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
+    """
+    Read a run from the bag at ``path``; topics under ``namespace`` (e.g. ``/robot1``).
+
+    Raises
+    ------
+    BagError
+        the bag is unreadable, a required topic is missing or has another type.
+
+    """
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    info = bag_info(path)
+
+    def full(name: str) -> str:
+        return f'{ns}/{name}'
+
+    wanted = []
+    for name, types in REQUIRED_TOPICS.items():
+        meta = info.topics.get(full(name))
+        types = types if isinstance(types, tuple) else (types,)
+        if meta is None:
+            raise BagError(f'{info.path}: no topic {full(name)} in the bag (a report needs '
+                           f'{", ".join(full(n) for n in REQUIRED_TOPICS)})')
+        if meta.msgtype not in types:
+            raise BagError(f'{info.path}: topic {full(name)} has type {meta.msgtype}, '
+                           f'expected {" or ".join(types)}')
+        wanted.append(full(name))
+    for name, msgtype in OPTIONAL_TOPICS.items():
+        meta = info.topics.get(full(name))
+        if meta is not None and meta.msgtype == msgtype:
+            wanted.append(full(name))
+    msgs = read_messages(path, wanted)
+    gt = msgs.get(full('pioneer_sim/ground_truth'))
+    source = 'pioneer_sim/ground_truth' if gt else 'odom'
+    t, pose, twist = _odometry(gt if gt else msgs[full('odom')])
+    if len(t) < 2:
+        raise BagError(f'{info.path}: fewer than two finite odometry messages on {full(source)}')
+    if gt:  # velocities as the controllers saw them
+        t_odom, _, tw = _odometry(msgs[full('odom')])
+        if len(t_odom) >= 2:
+            twist = np.stack([np.interp(t, t_odom, tw[:, i]) for i in range(2)], axis=1)
+    ref_t, ref_xy, ref_v = _references(msgs[full('reference_trajectory')])
+    stamped = info.topics[full('cmd_vel')].msgtype.endswith('TwistStamped')
+    cmd_t, cmd = _twists(msgs[full('cmd_vel')], stamped)
+    if len(cmd_t) == 0:
+        raise BagError(f'{info.path}: no message on {full("cmd_vel")}')
+    sw = msgs[full('smnac_controller/sw1_state')]
+    sw1_t = np.array([s * 1e-9 for s, _ in sw])
+    sw1 = np.array([bool(m['data']) for _, m in sw], dtype=bool)
+    vref_t = vref = None
+    if msgs.get(full('velocity_reference')):
+        vref_t, vref = _twists(msgs[full('velocity_reference')], True)
+    state_t, state = _state(msgs.get(full('smnac_controller/state'), []))
+    t0 = float(t[0]) if t[0] > EPOCH_THRESHOLD_S else 0.0
+    shift = (lambda a: None if a is None else a - t0)
+    return RunData(t=t - t0, pose=pose, twist=twist, ref_t=ref_t - t0, ref_xy=ref_xy,
+                   ref_v=ref_v, cmd_t=cmd_t - t0, cmd=cmd, sw1_t=sw1_t - t0, sw1=sw1,
+                   vref_t=shift(vref_t), vref=vref, state_t=shift(state_t), state=state,
+                   pose_source=source, t0=t0, path=str(info.path))
+
+
+def switch_time(run: RunData) -> float | None:
+    """Return when Sw1 went on (first True after a False, or the first True), else None."""
+    prev = None
+    for t, on in zip(run.sw1_t, run.sw1):
+        if on and prev is not True:
+            return float(t)
+        prev = bool(on)
+    return None
+
+
+def analyse(run: RunData, a: float = 0.2) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """
+    Return the summary (the keys of :func:`smnac_ros.core.metrics.summarize`) and the series.
+
+    The distance error is ``|h_ref(t) - h(t)|`` at each pose stamp, with ``h`` the point
+    ``a`` ahead of the axle and ``h_ref`` interpolated from the reference points (Fig. 7).
+    The command is held from each ``cmd_vel`` message to the next.
+    """
+    traj = SampledTrajectory(run.ref_t, run.ref_xy[:, 0], run.ref_xy[:, 1],
+                             None if run.ref_v is None else run.ref_v[:, 0],
+                             None if run.ref_v is None else run.ref_v[:, 1],
+                             source=run.path or 'reference_trajectory')
+    keep = (run.t >= run.ref_t[0]) & (run.t <= run.ref_t[-1])
+    if keep.sum() < 2:
+        raise BagError(f'{run.path}: odometry and reference do not overlap in time')
+    t = run.t[keep]
+    pose = run.pose[keep]
+    h = np.stack([pose[:, 0] + a * np.cos(pose[:, 2]), pose[:, 1] + a * np.sin(pose[:, 2])],
+                 axis=1)
+    h_ref = traj.sample_many(t)[:, :2]
+    err = distance_error(h_ref, h)
+    # the command in force at t: the last one received up to t (1 us slack for stamp rounding)
+    idx = np.searchsorted(run.cmd_t, t + 1e-6, side='right') - 1
+    cmd = np.where(idx[:, None] >= 0, run.cmd[np.clip(idx, 0, None)], 0.0)
+    ts = switch_time(run)
+    summary = summarize(t, err, cmd, ts)
+    summary['pose_source'] = run.pose_source
+    summary['a_m'] = a
+    summary['finite'] = bool(np.all(np.isfinite(err)))
+    series = {'t': t, 'h': h, 'h_ref': h_ref, 'error': err, 'cmd': cmd,
+              'twist': run.twist[keep]}
+    return summary, series

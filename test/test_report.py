@@ -1,0 +1,113 @@
+"""``smnac report``: numbers equal the core's for the same run; one-line errors on bad bags."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from smnac_ros.bag.io import write_bag
+from smnac_ros.core.errors import BagError
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.model import PIONEER_2DX
+from smnac_ros.report import make_report
+from smnac_ros.report.data import load_run
+from smnac_ros.report.simbag import write_sim_bag
+
+KEYS = ('rms_error_m', 'steady_rms_error_m', 'max_error_m', 'iae_m_s',
+        'rms_error_before_switch_m', 'rms_error_after_switch_m', 'control_effort',
+        'chattering', 'switch_time_s')
+
+
+@pytest.fixture(scope='module')
+def sim_run():
+    return simulate(Scenario(robot_theta=PIONEER_2DX.loaded(2.0), switch_at=20.0,
+                             duration=60.0))
+
+
+@pytest.fixture(scope='module')
+def sim_bag(sim_run, tmp_path_factory):
+    return write_sim_bag(sim_run, tmp_path_factory.mktemp('bags') / 'bag')
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_report_equals_core_metrics(sim_run, tmp_path, storage):
+    bag = write_sim_bag(sim_run, tmp_path / 'bag', storage=storage)
+    summary = make_report(bag, tmp_path / 'report')
+    for key in KEYS:
+        assert summary[key] == pytest.approx(sim_run.metrics[key], rel=1e-9, abs=1e-12), key
+    on_disk = json.loads((tmp_path / 'report' / 'summary.json').read_text())
+    for key in ('rms_error_before_switch_m', 'rms_error_after_switch_m', 'max_error_m',
+                'switch_time_s'):
+        assert on_disk[key] == pytest.approx(sim_run.metrics[key], rel=1e-9)
+    for name in ('fig5_velocities.png', 'fig6_path.png', 'fig7_error.png'):
+        png = (tmp_path / 'report' / name).read_bytes()
+        assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 10_000
+
+
+def test_run_data_holds_the_recorded_series(sim_run, sim_bag):
+    run = load_run(sim_bag)
+    assert run.pose_source == 'pioneer_sim/ground_truth'
+    assert np.allclose(run.t, sim_run.t) and np.allclose(run.pose, sim_run.pose)
+    assert np.array_equal(run.sw1, [False, True])
+    assert run.sw1_t[1] == pytest.approx(20.0)
+
+
+def _report_cli(*args):
+    return subprocess.run([sys.executable, '-m', 'smnac_ros.cli', 'report', *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_cli_prints_summary_and_json(sim_bag, tmp_path):
+    proc = _report_cli(str(sim_bag), '--output', str(tmp_path / 'r'), '--json',
+                       '--no-figures')
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)['switch_time_s'] == pytest.approx(20.0)
+    proc = _report_cli(str(sim_bag), '--output', str(tmp_path / 'r2'), '--no-figures')
+    assert proc.returncode == 0 and 'RMS before' in proc.stdout
+
+
+def _one_line_error(proc, *fragments):
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert 'Traceback' not in proc.stderr
+    for f in fragments:
+        assert f in lines[0], lines[0]
+
+
+def test_missing_bag(tmp_path):
+    _one_line_error(_report_cli(str(tmp_path / 'nope')), str(tmp_path / 'nope'))
+
+
+def test_corrupt_bag(sim_bag, tmp_path):
+    import shutil
+    bad = tmp_path / 'corrupt'
+    shutil.copytree(sim_bag, bad)
+    storage = next(p for p in bad.iterdir() if p.suffix == '.mcap')
+    data = storage.read_bytes()
+    storage.write_bytes(data[: len(data) // 2])
+    _one_line_error(_report_cli(str(bad), '--no-figures'), str(bad))
+
+
+def test_missing_topic(tmp_path):
+    from std_msgs.msg import Bool
+    from rclpy.serialization import serialize_message
+    bag = write_bag(tmp_path / 'only_sw1', [
+        ('/smnac_controller/sw1_state', 'std_msgs/msg/Bool', 0, serialize_message(Bool()))])
+    _one_line_error(_report_cli(str(bag), '--no-figures'), 'no topic /odom')
+
+
+def test_wrong_message_type(tmp_path):
+    from std_msgs.msg import Bool
+    from rclpy.serialization import serialize_message
+    data = serialize_message(Bool())
+    msgs = [(f'/{name}', 'std_msgs/msg/Bool', 0, data)
+            for name in ('odom', 'reference_trajectory', 'cmd_vel',
+                         'smnac_controller/sw1_state')]
+    bag = write_bag(tmp_path / 'wrong', msgs)
+    _one_line_error(_report_cli(str(bag), '--no-figures'),
+                    '/odom has type std_msgs/msg/Bool', 'nav_msgs/msg/Odometry')
+    with pytest.raises(BagError, match='expected nav_msgs/msg/Odometry'):
+        load_run(bag)
