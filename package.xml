@@ -21,10 +21,13 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (pure-Python rosbag2 reader/writer) has no Debian package on Ubuntu 24.04, so it
        is a pip rosdep key in the rosdistro "python3-NAME-pip" style. If your rosdep sources do
        not resolve it, install it by hand: `pip install rosbags`. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- mcap is needed only by smnac_ros.bag.io.recover_bag for MCAP files (pip install mcap). -->
+  <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

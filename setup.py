@@ -20,7 +20,7 @@ setup(
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     python_requires='>=3.11',
-    install_requires=['setuptools', 'numpy', 'rosbags', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'rosbags', 'matplotlib', 'mcap'],
     zip_safe=True,
     maintainer='smnac_ros maintainers',
     maintainer_email='smnac-ros@example.com',
