@@ -111,3 +111,25 @@ def test_wrong_message_type(tmp_path):
                     '/odom has type std_msgs/msg/Bool', 'nav_msgs/msg/Odometry')
     with pytest.raises(BagError, match='expected nav_msgs/msg/Odometry'):
         load_run(bag)
+
+
+def test_recorded_reference_replays_as_a_trajectory(sim_run, sim_bag):
+    from smnac_ros.core.trajectory import figure8
+    from smnac_ros.report.data import load_reference
+    traj = load_reference(sim_bag)
+    fig8 = figure8()
+    for t in (0.0, 7.3, 33.35, 59.9):
+        s, ref = traj.sample(t), fig8.sample(t)
+        assert (s.x, s.y) == pytest.approx((ref.x, ref.y), abs=2e-4)   # linear between 0.1 s
+        assert (s.vx, s.vy) == pytest.approx((ref.vx, ref.vy), abs=1e-3)  # derived
+    assert traj.duration == pytest.approx(60.0)
+    with pytest.raises(BagError, match='no topic /robot1/reference_trajectory'):
+        load_reference(sim_bag, namespace='robot1')
+
+
+def test_sim_reruns_a_recorded_reference(sim_bag):
+    proc = subprocess.run([sys.executable, '-m', 'smnac_ros.cli', 'sim', '--trajectory-bag',
+                           str(sim_bag), '--json'], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout)
+    assert m['duration_s'] == pytest.approx(60.0) and m['steady_rms_error_m'] < 0.005

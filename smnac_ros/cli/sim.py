@@ -72,6 +72,9 @@ def add_parser(subparsers: Any) -> None:
                      help='reference of point h (default: figure8, Eq. 57)')
     src.add_argument('--trajectory-file', metavar='PATH.csv',
                      help='CSV reference with header t,x,y and optional vx,vy')
+    src.add_argument('--trajectory-bag', metavar='BAG',
+                     help='the reference_trajectory recorded in a rosbag2 bag (re-run a '
+                          'recorded run against this controller)')
     p.add_argument('--robot-theta', default='pioneer2dx', metavar='T1,...,T6',
                    help=f'the simulated robot: six numbers or one of {robots}')
     p.add_argument('--nominal-theta', default=None, metavar='T1,...,T6',
@@ -114,6 +117,10 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     nominal = parse_theta(nominal_src, '--nominal-theta')
     if args.trajectory_file:
         trajectory = load_csv(args.trajectory_file, args.time_scale)
+        duration = args.duration or trajectory.duration
+    elif args.trajectory_bag:
+        from smnac_ros.report.data import load_reference
+        trajectory = load_reference(args.trajectory_bag, time_scale=args.time_scale)
         duration = args.duration or trajectory.duration
     else:
         trajectory = make_trajectory(args.trajectory, args.time_scale)
@@ -175,7 +182,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write('\n')
     else:
         mm = 1000.0
-        print(f'smnac sim: {scn.controller} on {args.trajectory_file or args.trajectory}, '
+        source = args.trajectory_file or args.trajectory_bag or args.trajectory
+        print(f'smnac sim: {scn.controller} on {source}, '
               f'{scn.duration:g} s at T = {scn.control_period:g} s '
               f'(Sw1 at {scn.switch_at:g} s), {wall:.2f} s wall')
         print(f'  distance error  RMS {_fmt(m["rms_error_m"], mm, " mm")}, '

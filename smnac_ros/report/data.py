@@ -27,7 +27,8 @@ from smnac_ros.core.errors import BagError
 from smnac_ros.core.metrics import distance_error, summarize
 from smnac_ros.core.trajectory import SampledTrajectory
 
-__all__ = ['RunData', 'load_run', 'analyse', 'REQUIRED_TOPICS', 'EPOCH_THRESHOLD_S']
+__all__ = ['RunData', 'load_run', 'load_reference', 'analyse', 'switch_time', 'REQUIRED_TOPICS',
+           'EPOCH_THRESHOLD_S']
 
 #: topics a bag must hold (relative names; a namespace is prepended)
 REQUIRED_TOPICS = {
@@ -208,6 +209,36 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
                    ref_v=ref_v, cmd_t=cmd_t - t0, cmd=cmd, sw1_t=sw1_t - t0, sw1=sw1,
                    vref_t=shift(vref_t), vref=vref, state_t=shift(state_t), state=state,
                    pose_source=source, t0=t0, path=str(info.path))
+
+
+def load_reference(path: str | os.PathLike[str], namespace: str = '',
+                   time_scale: float = 1.0) -> SampledTrajectory:
+    """
+    Return the reference recorded on ``reference_trajectory`` as a trajectory starting at 0 s.
+
+    This is how a run recorded on a real robot is re-run in simulation: the reference points
+    (header stamp + time_from_start) are shifted so that the first point is at t = 0, and
+    interpolated as a :class:`~smnac_ros.core.trajectory.SampledTrajectory`.
+
+    Raises
+    ------
+    BagError
+        the bag is unreadable, or has no reference_trajectory of the right type.
+
+    """
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    topic = f'{ns}/reference_trajectory'
+    info = bag_info(path)
+    meta = info.topics.get(topic)
+    want = REQUIRED_TOPICS['reference_trajectory']
+    if meta is None:
+        raise BagError(f'{info.path}: no topic {topic} in the bag')
+    if meta.msgtype != want:
+        raise BagError(f'{info.path}: topic {topic} has type {meta.msgtype}, expected {want}')
+    t, xy, v = _references(read_messages(path, [topic])[topic])
+    return SampledTrajectory(t - t[0], xy[:, 0], xy[:, 1],
+                             None if v is None else v[:, 0], None if v is None else v[:, 1],
+                             time_scale=time_scale, source=f'{info.path}:{topic}')
 
 
 def switch_time(run: RunData) -> float | None:
