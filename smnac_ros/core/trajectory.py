@@ -170,11 +170,11 @@ class SampledTrajectory(Trajectory):
         k = self.time_scale
         tau = t * k
         ts = self.t
-        if tau <= ts[0]:
+        if tau < ts[0]:
             return Sample(float(self.x[0]), float(self.y[0]), 0.0, 0.0, 0.0, 0.0)
-        if tau >= ts[-1]:
+        if tau > ts[-1]:
             return Sample(float(self.x[-1]), float(self.y[-1]), 0.0, 0.0, 0.0, 0.0)
-        i = int(np.searchsorted(ts, tau, side='right')) - 1
+        i = min(int(np.searchsorted(ts, tau, side='right')) - 1, len(ts) - 2)
         r = (tau - ts[i]) / (ts[i + 1] - ts[i])
 
         def lerp(a: np.ndarray) -> float:
