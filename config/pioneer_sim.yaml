@@ -1,18 +1,32 @@
 # Simulated Pioneer 2DX, Eqs. 1-2 (parameters: De La Cruz & Carelli 2006).
+#   pioneer_sim --ros-args --params-file config/pioneer_sim.yaml [-p profile:=pioneer2dx_real]
+# Lockstep sim time (the graph runs as fast as it answers, repeatably):
+#   -p publish_clock:=true -p lockstep:=true -p cmd_vel_stamped:=true, other nodes use_sim_time:=true
 pioneer_sim:
   ros__parameters:
+    profile: ideal                  # ideal or pioneer2dx_real (10 Hz, quantised, 30 ms delay)
+    # The profile gives the defaults of these; set them here or with -p to override it:
+    #   odom_rate (Hz; ideal 50, pioneer2dx_real 10), transport_delay (s; 0 / 0.03),
+    #   position_resolution (m; 0 / 0.001), yaw_resolution (rad; 0 / 2 pi / 4096),
+    #   linear_velocity_resolution (m/s; 0 / 0.001), angular_velocity_resolution (rad/s)
     theta: [0.3037, 0.2768, -0.0004018, 0.9835, 0.003818, 1.0725]
     a: 0.2
     initial_pose: [0.0, 0.0, 0.0]   # x, y, yaw of the axle in odom
-    odom_rate: 50.0                 # Hz
     internal_step: 0.005            # RK4 step (s)
     max_linear_speed: 0.75
     max_angular_speed: 1.75
     cmd_timeout: 0.5                # no cmd_vel for this long: the robot stops (s)
     velocity_noise_std: [0.0, 0.0]  # odometry noise on u (m/s) and omega (rad/s)
+    process_noise_std: [0.0, 0.0]   # white acceleration disturbance on u, omega
     delta_r: [0.0, 0.0]             # slip disturbance of Eq. 1 (m/s)
     delta_x: [0.0, 0.0]             # dynamic disturbance of Eq. 2
     load_change_time: -1.0          # < 0: no payload change
     loaded_theta: [0.6074, 0.5536, -0.0004018, 0.9835, 0.003818, 1.0725]
-    publish_clock: false
-    lockstep: false
+    publish_clock: false            # publish /clock (sim time from 0)
+    lockstep: false                 # one control_period per command (needs publish_clock)
+    control_period: 0.1             # lockstep step (s)
+    lockstep_timeout: 1.0           # lockstep: no command for this long (wall s): step anyway
+    cmd_vel_stamped: false          # cmd_vel as TwistStamped (stamps match steps in lockstep)
+    seed: 0
+    odom_frame: odom
+    base_frame: base_link

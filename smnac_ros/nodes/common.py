@@ -1,0 +1,436 @@
+"""
+Helpers shared by the smnac_ros nodes: parameters, diagnostics, QoS, message conversions.
+
+- :class:`Param` tables declared by :func:`declare_params` (every parameter with a
+  ``ParameterDescriptor``: description, range, read-only), and :func:`validate_updates`, the
+  pattern every node uses for runtime updates: the candidate values are checked by the same core
+  constructors that check the start-up values; a refusal names the reason and changes nothing,
+  an accepted update is applied in a post-set callback.
+- :class:`Diagnostics`: counters and a ``/diagnostics`` publisher on the steady clock (so health
+  keeps flowing while sim time stands still).
+- conversions between messages and the core's types: ``nav_msgs/Odometry`` <->
+  :class:`~smnac_ros.core.model.RobotState`, ``trajectory_msgs/MultiDOFJointTrajectory`` <->
+  :class:`~smnac_ros.core.reference.Reference` / lists of
+  :class:`~smnac_ros.core.trajectory.Sample`. Every conversion from a message raises
+  :class:`~smnac_ros.core.errors.SampleError` on a non-finite or malformed message.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Iterable, NamedTuple, Sequence
+
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Quaternion, Transform, Twist, Vector3
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
+from smnac_ros.core.model import RobotState
+from smnac_ros.core.reference import Reference
+from smnac_ros.core.trajectory import Sample
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+__all__ = [
+    'NS',
+    'DATA_QOS',
+    'LATCHED_QOS',
+    'CLOCK_QOS',
+    'Param',
+    'declare_params',
+    'validate_updates',
+    'steady_clock',
+    'Diagnostics',
+    'time_to_ns',
+    'ns_to_time',
+    'ns_to_duration',
+    'yaw_to_quaternion',
+    'quaternion_to_yaw',
+    'odometry_to_state',
+    'state_to_odometry',
+    'twist_to_pair',
+    'trajectory_to_reference',
+    'samples_to_trajectory',
+    'all_finite',
+    'current_params',
+]
+
+#: nanoseconds per second
+NS = 1_000_000_000
+
+#: odometry, references, commands: reliable (lockstep must not lose a step), a short queue
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: latched state such as ``smnac_controller/sw1_state``: a late subscriber gets the last value
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: ``/clock``: reliable keep-last 1 (compatible with rclpy's best-effort time source)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+# -- parameters ------------------------------------------------------------------------------
+
+
+class Param(NamedTuple):
+    """
+    One row of a node's parameter table.
+
+    ``limits`` is ``(low, high)`` (inclusive) for a scalar number; ``read_only`` parameters can
+    only be given at start (``--ros-args -p`` or ``--params-file``); ``constraints`` is shown
+    to a user as the descriptor's ``additional_constraints``.
+    """
+
+    name: str
+    default: Any
+    description: str
+    limits: tuple[float, float] | None = None
+    read_only: bool = False
+    constraints: str = ''
+
+
+def _descriptor(p: Param) -> ParameterDescriptor:
+    desc = ParameterDescriptor(name=p.name, description=p.description, read_only=p.read_only,
+                               additional_constraints=p.constraints)
+    if p.limits is not None:
+        lo, hi = p.limits
+        if isinstance(p.default, bool):
+            pass
+        elif isinstance(p.default, int):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        elif isinstance(p.default, float):
+            desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                            to_value=float(hi), step=0.0)]
+    return desc
+
+
+def _type_hint(default: Any) -> str:
+    if isinstance(default, bool):
+        return 'true or false'
+    if isinstance(default, int):
+        return 'an integer'
+    if isinstance(default, float):
+        return 'a decimal number such as 1.0'
+    if isinstance(default, str):
+        return 'a string'
+    if isinstance(default, (list, tuple)):
+        if default and isinstance(default[0], float):
+            return 'a list of decimal numbers such as [1.0, 2.0]'
+        return 'a list'
+    return type(default).__name__
+
+
+def declare_params(node: Node, table: Sequence[Param]) -> dict[str, Any]:
+    """
+    Declare every parameter of ``table`` with its descriptor; return ``{name: value}``.
+
+    Raises
+    ------
+    ConfigError
+        a value given at start has the wrong type or lies outside its range (the message
+        names the parameter, the value and what is allowed).
+
+    """
+    values = {}
+    for p in table:
+        try:
+            values[p.name] = node.declare_parameter(p.name, p.default, _descriptor(p)).value
+        except ParameterException as exc:
+            allowed = _type_hint(p.default)
+            if p.limits is not None:
+                allowed += f' in [{p.limits[0]}, {p.limits[1]}]'
+            raise ConfigError(f'parameter {p.name} ({p.description}): {exc}; expected '
+                              f'{allowed}') from None
+    return values
+
+
+def current_params(node: Node, names: Iterable[str]) -> dict[str, Any]:
+    """Return the current values of the parameters ``names``."""
+    return {n: node.get_parameter(n).value for n in names}
+
+
+def validate_updates(node: Node, names: Iterable[str],
+                     check: Callable[[dict[str, Any], set[str]], None],
+                     apply: Callable[[dict[str, Any], set[str]], None]) -> None:
+    """
+    Install the runtime-update pattern for the parameters ``names``.
+
+    ``check(candidate, changed)`` gets every parameter's value as it would be after the update
+    and the set of names that change; it raises a :class:`SmnacError` (usually ConfigError)
+    to refuse the update, whose message becomes the reason returned to the caller, and then
+    nothing changes. ``apply(values, changed)`` runs after an accepted update.
+    """
+    names = list(names)
+
+    def on_set(params: list[Parameter]) -> SetParametersResult:
+        candidate = current_params(node, names)
+        changed = set()
+        for p in params:
+            if p.name in candidate:
+                candidate[p.name] = p.value
+                changed.add(p.name)
+        if not changed:
+            return SetParametersResult(successful=True)
+        try:
+            check(candidate, changed)
+        except SmnacError as exc:
+            node.get_logger().warning(f'refused parameter update of {", ".join(sorted(changed))}'
+                                      f': {exc}')
+            return SetParametersResult(successful=False, reason=str(exc))
+        except (TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=f'invalid value: {exc}')
+        return SetParametersResult(successful=True)
+
+    def on_post_set(params: list[Parameter]) -> None:
+        changed = {p.name for p in params if p.name in names}
+        if changed:
+            apply(current_params(node, names), changed)
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(on_post_set)
+
+
+def steady_clock() -> Clock:
+    """Return a steady (monotonic wall) clock for timers that must run while sim time stops."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+# -- diagnostics -----------------------------------------------------------------------------
+
+
+class Diagnostics:
+    """
+    Health of one node on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), about 1 Hz.
+
+    ``counters`` are published as key-values (``rejected_odometry``, ...); ``report()`` of the
+    node returns ``(level, message, extra key-values)`` at each publication. The timer runs on
+    the steady clock: diagnostics keep coming while sim time stands still.
+    """
+
+    OK = DiagnosticStatus.OK
+    WARN = DiagnosticStatus.WARN
+    ERROR = DiagnosticStatus.ERROR
+
+    def __init__(self, node: Node, report: Callable[[], tuple[int, str, dict[str, Any]]],
+                 period: float = 1.0) -> None:
+        """Publish the node's ``report()`` every ``period`` seconds (steady clock)."""
+        self._node = node
+        self._report = report
+        self.counters: dict[str, int] = {}
+        self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._timer = node.create_timer(period, self.publish, clock=steady_clock())
+
+    def count(self, key: str, n: int = 1) -> int:
+        """Add ``n`` to counter ``key``; return the new value."""
+        self.counters[key] = self.counters.get(key, 0) + n
+        return self.counters[key]
+
+    def publish(self) -> None:
+        """Publish one DiagnosticArray with this node's status."""
+        level, message, extra = self._report()
+        node = self._node
+        status = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
+                                  name=f'{node.get_fully_qualified_name().lstrip("/")}',
+                                  message=message, hardware_id='smnac_ros')
+        values = {**dict(sorted(self.counters.items())), **extra}
+        status.values = [KeyValue(key=str(k), value=_kv(v)) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = node.get_clock().now().to_msg()
+        self._pub.publish(msg)
+
+
+def _kv(v: Any) -> str:
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, float):
+        return f'{v:.6g}'
+    return str(v)
+
+
+# -- time ------------------------------------------------------------------------------------
+
+
+def time_to_ns(stamp: Time) -> int:
+    """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def ns_to_time(t_ns: int) -> Time:
+    """Return integer nanoseconds (>= 0) as a ``builtin_interfaces/Time``."""
+    t_ns = int(t_ns)
+    return Time(sec=t_ns // NS, nanosec=t_ns % NS)
+
+
+def ns_to_duration(d_ns: int) -> Duration:
+    """Return integer nanoseconds as a ``builtin_interfaces/Duration``."""
+    d_ns = int(d_ns)
+    return Duration(sec=d_ns // NS, nanosec=d_ns % NS)
+
+
+# -- conversions -----------------------------------------------------------------------------
+
+
+def all_finite(*values: float) -> bool:
+    """Return True when every value is a finite number."""
+    return all(math.isfinite(v) for v in values)
+
+
+def yaw_to_quaternion(psi: float) -> Quaternion:
+    """Return the rotation about z by ``psi`` (rad) as a quaternion."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi), w=math.cos(0.5 * psi))
+
+
+def quaternion_to_yaw(q: Quaternion) -> float:
+    """
+    Return the heading (rad, in (-pi, pi]) of a quaternion; it need not be normalised.
+
+    Raises
+    ------
+    SampleError
+        a non-finite component, or a (near) zero quaternion.
+
+    """
+    x, y, z, w = q.x, q.y, q.z, q.w
+    if not all_finite(x, y, z, w):
+        raise SampleError('orientation quaternion holds a non-finite value')
+    n2 = x * x + y * y + z * z + w * w
+    if n2 < 1e-12:
+        raise SampleError('orientation quaternion is zero (not a rotation)')
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def odometry_to_state(msg: Odometry) -> tuple[int, RobotState]:
+    """
+    Return ``(stamp_ns, state)`` of an Odometry message (pose in odom, twist in base_link).
+
+    Raises
+    ------
+    SampleError
+        a non-finite position, orientation or velocity.
+
+    """
+    p = msg.pose.pose.position
+    v = msg.twist.twist
+    if not all_finite(p.x, p.y, v.linear.x, v.angular.z):
+        raise SampleError(f'odometry rejected: non-finite pose or twist (x={p.x}, y={p.y}, '
+                          f'u={v.linear.x}, omega={v.angular.z})')
+    psi = quaternion_to_yaw(msg.pose.pose.orientation)
+    t_ns = time_to_ns(msg.header.stamp)
+    return t_ns, RobotState(t=t_ns / NS, x=float(p.x), y=float(p.y), psi=psi,
+                            u=float(v.linear.x), omega=float(v.angular.z))
+
+
+def state_to_odometry(state: RobotState, stamp_ns: int, frame_id: str = 'odom',
+                      child_frame_id: str = 'base_link',
+                      pose_variance: Sequence[float] = (0.0, 0.0, 0.0),
+                      twist_variance: Sequence[float] = (0.0, 0.0)) -> Odometry:
+    """
+    Return an Odometry message of ``state`` at ``stamp_ns``.
+
+    ``pose_variance`` is (var x, var y, var yaw), ``twist_variance`` (var u, var omega); all
+    zero gives a zero covariance (ground truth). Otherwise the planar robot's z, roll and
+    pitch (and lateral, vertical, roll and pitch velocities) get a variance of 1e6: not
+    measured.
+    """
+    msg = Odometry()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose.position.x = float(state.x)
+    msg.pose.pose.position.y = float(state.y)
+    msg.pose.pose.orientation = yaw_to_quaternion(state.psi)
+    msg.twist.twist.linear.x = float(state.u)
+    msg.twist.twist.angular.z = float(state.omega)
+    if any(pose_variance) or any(twist_variance):
+        big = 1e6
+        vx, vy, vyaw = pose_variance
+        pc = [0.0] * 36
+        for i, val in enumerate((vx, vy, big, big, big, vyaw)):
+            pc[7 * i] = float(val)
+        tc = [0.0] * 36
+        vu, vw = twist_variance
+        for i, val in enumerate((vu, 1e-6, big, big, big, vw)):
+            tc[7 * i] = float(val)
+        msg.pose.covariance = pc
+        msg.twist.covariance = tc
+    return msg
+
+
+def twist_to_pair(twist: Twist) -> tuple[float, float]:
+    """
+    Return ``(linear.x, angular.z)`` of a Twist.
+
+    Raises
+    ------
+    SampleError
+        either is not finite.
+
+    """
+    u, w = float(twist.linear.x), float(twist.angular.z)
+    if not all_finite(u, w):
+        raise SampleError(f'velocity rejected: non-finite linear.x={u} or angular.z={w}')
+    return u, w
+
+
+def trajectory_to_reference(msg: MultiDOFJointTrajectory) -> Reference:
+    """
+    Return the reference of point h that a MultiDOFJointTrajectory carries.
+
+    Point times are ``header.stamp + time_from_start``; positions ``transforms[0].translation``;
+    velocities ``velocities[0].linear`` when every point has one (else derived from the
+    positions); accelerations likewise.
+
+    Raises
+    ------
+    SampleError
+        no point, a point without a transform, non-finite values, times not increasing.
+
+    """
+    if not msg.points:
+        raise SampleError('reference rejected: the trajectory has no point')
+    t0 = time_to_ns(msg.header.stamp)
+    times, pos, vel, acc = [], [], [], []
+    for i, pt in enumerate(msg.points):
+        if not pt.transforms:
+            raise SampleError(f'reference rejected: point {i} has no transform')
+        tr = pt.transforms[0].translation
+        times.append((t0 + time_to_ns(pt.time_from_start)) / NS)
+        pos.append((tr.x, tr.y))
+        if pt.velocities:
+            vel.append((pt.velocities[0].linear.x, pt.velocities[0].linear.y))
+        if pt.accelerations:
+            acc.append((pt.accelerations[0].linear.x, pt.accelerations[0].linear.y))
+    n = len(times)
+    return Reference(times, pos, vel if len(vel) == n else None,
+                     acc if len(acc) == n and len(vel) == n else None)
+
+
+def samples_to_trajectory(stamp_ns: int, offsets_ns: Sequence[int],
+                          samples: Sequence[Sample], frame_id: str = 'odom',
+                          joint_name: str = 'h') -> MultiDOFJointTrajectory:
+    """Return the samples at ``stamp_ns + offsets_ns[i]`` as a MultiDOFJointTrajectory."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.joint_names = [joint_name]
+    for off, s in zip(offsets_ns, samples):
+        pt = MultiDOFJointTrajectoryPoint()
+        pt.transforms = [Transform(translation=Vector3(x=s.x, y=s.y, z=0.0),
+                                   rotation=Quaternion(w=1.0))]
+        pt.velocities = [Twist(linear=Vector3(x=s.vx, y=s.vy, z=0.0))]
+        pt.accelerations = [Twist(linear=Vector3(x=s.ax, y=s.ay, z=0.0))]
+        pt.time_from_start = ns_to_duration(off)
+        msg.points.append(pt)
+    return msg

@@ -1,0 +1,208 @@
+"""
+kinematic_controller: Eq. 4, odometry and the reference of point h to velocity references.
+
+A thin adapter around :class:`smnac_ros.core.kinematic.KinematicController`. It computes on
+each ``odom`` message (not on a timer): the reference is evaluated at the odometry's stamp
+(a received horizon is interpolated, a single set-point extrapolated with its velocity, see
+:mod:`smnac_ros.core.reference`), so a slower reference stream adds no lag, and the
+``velocity_reference`` (geometry_msgs/TwistStamped: ``linear.x`` = u_ref, ``angular.z`` =
+omega_ref) carries the odometry's stamp.
+
+Safety: a malformed or non-finite message is rejected and counted (``/diagnostics``), never
+used. Until a first reference has come nothing is published. A reference older than
+``reference_timeout`` (by its receipt or by the distance of the odometry stamp from its
+points) gives zero velocity references; so does, on a watchdog, odometry older than
+``odom_timeout``.
+
+Run::
+
+    kinematic_controller --ros-args --params-file config/kinematic_controller.yaml
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from smnac_ros.core.errors import SampleError, SmnacError
+from smnac_ros.core.kinematic import KinematicController
+from smnac_ros.core.reference import Reference
+from smnac_ros.nodes.common import (
+    all_finite,
+    DATA_QOS,
+    declare_params,
+    Diagnostics,
+    NS,
+    ns_to_time,
+    odometry_to_state,
+    Param,
+    trajectory_to_reference,
+    validate_updates,
+)
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+__all__ = ['KinematicControllerNode', 'main', 'PARAMETERS']
+
+#: rate of the stale-odometry watchdog on the node clock (Hz)
+WATCHDOG_RATE = 20.0
+
+PARAMETERS = [
+    Param('a', 0.2, "distance of point h ahead of the axle (m); the robot's value",
+          (0.01, 2.0)),
+    Param('kx', 0.7, 'gain on the x error of point h (1/s), Eq. 4', (0.0, 100.0),
+          constraints='> 0'),
+    Param('ky', 0.7, 'gain on the y error of point h (1/s), Eq. 4', (0.0, 100.0),
+          constraints='> 0'),
+    Param('lx', 0.3, 'saturation of the corrective x velocity (m/s)', (0.0, 10.0),
+          constraints='> 0'),
+    Param('ly', 0.3, 'saturation of the corrective y velocity (m/s)', (0.0, 10.0),
+          constraints='> 0'),
+    Param('odom_timeout', 0.5, 'no odometry for this long: publish zero velocity references '
+          '(s)', (0.01, 60.0)),
+    Param('reference_timeout', 1.0, 'a reference this old, or this far from the odometry '
+          'stamp, is stale: publish zero velocity references (s)', (0.01, 60.0)),
+]
+
+_GAINS = ('a', 'kx', 'ky', 'lx', 'ly')
+
+
+class KinematicControllerNode(Node):
+    """Eq. 4 on every odometry message: ``odom`` + ``reference_trajectory`` -> velocity refs."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare and validate the parameters; ConfigError if a gain is invalid."""
+        super().__init__('kinematic_controller', **kwargs)
+        p = declare_params(self, PARAMETERS)
+        self._kin = KinematicController(**{k: p[k] for k in _GAINS})
+        self._odom_timeout_ns = int(p['odom_timeout'] * NS)
+        self._ref_timeout = p['reference_timeout']
+        self._pub = self.create_publisher(TwistStamped, 'velocity_reference', DATA_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
+                                 self._on_reference, DATA_QOS)
+        self._reference: Reference | None = None
+        self._ref_rx_ns = 0
+        self._odom_rx_ns: int | None = None
+        self._frame = 'base_link'
+        self._state = 'waiting for odometry and reference_trajectory'
+        self._level = Diagnostics.OK
+        self._error = float('nan')
+        self._published = 0
+        self._diag = Diagnostics(self, self._report)
+        validate_updates(self, [q.name for q in PARAMETERS], self._check_update,
+                         self._apply_update)
+        self.create_timer(1.0 / WATCHDOG_RATE, self._watchdog)
+
+    # -- parameters ----------------------------------------------------------------------------
+
+    def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
+        KinematicController(**{k: values[k] for k in _GAINS})
+
+    def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
+        self._kin = KinematicController(**{k: values[k] for k in _GAINS})
+        self._odom_timeout_ns = int(values['odom_timeout'] * NS)
+        self._ref_timeout = values['reference_timeout']
+        self.get_logger().info(f'updated {", ".join(sorted(changed))}')
+
+    # -- inputs --------------------------------------------------------------------------------
+
+    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        try:
+            self._reference = trajectory_to_reference(msg)
+        except SampleError as exc:
+            self._diag.count('rejected_references')
+            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            return
+        self._ref_rx_ns = self.get_clock().now().nanoseconds
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            t_ns, s = odometry_to_state(msg)
+        except SampleError as exc:
+            self._diag.count('rejected_odometry')
+            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            return
+        self._odom_rx_ns = self.get_clock().now().nanoseconds
+        self._frame = msg.child_frame_id or 'base_link'
+        ref = self._reference
+        if ref is None:
+            self._state, self._level = 'no reference_trajectory yet', Diagnostics.WARN
+            self.get_logger().info('waiting for reference_trajectory',
+                                   throttle_duration_sec=10.0)
+            return
+        t = t_ns / NS
+        rx_age = (self._odom_rx_ns - self._ref_rx_ns) / NS
+        gap = ref.age(t)
+        if rx_age > self._ref_timeout or gap > self._ref_timeout:
+            n = self._diag.count('stale_reference')
+            self._state, self._level = (
+                f'reference stale (received {rx_age:.3g} s ago, {gap:.3g} s from the '
+                'odometry stamp): zero velocity references', Diagnostics.WARN)
+            self.get_logger().warning(f'{self._state} ({n} so far)', throttle_duration_sec=5.0)
+            self._publish(t_ns, 0.0, 0.0)
+            return
+        r = ref.evaluate(t)
+        u, w, ex, ey = self._kin.compute(s.x, s.y, s.psi, r.x, r.y, r.vx, r.vy)
+        if not all_finite(u, w):
+            self._diag.count('non_finite_outputs')
+            u, w = 0.0, 0.0
+        self._error = math.hypot(ex, ey)
+        self._state, self._level = 'tracking', Diagnostics.OK
+        self._publish(t_ns, u, w)
+
+    def _publish(self, t_ns: int, u: float, w: float) -> None:
+        msg = TwistStamped()
+        msg.header.stamp = ns_to_time(t_ns)
+        msg.header.frame_id = self._frame
+        msg.twist.linear.x = float(u)
+        msg.twist.angular.z = float(w)
+        self._pub.publish(msg)
+        self._published += 1
+
+    def _watchdog(self) -> None:
+        if self._odom_rx_ns is None:
+            return
+        now = self.get_clock().now().nanoseconds
+        if now - self._odom_rx_ns > self._odom_timeout_ns:
+            if self._state != 'odometry stale: zero velocity references':
+                self._diag.count('stale_odometry')
+                self.get_logger().warning('odometry stale: publishing zero velocity references')
+            self._state, self._level = ('odometry stale: zero velocity references',
+                                        Diagnostics.WARN)
+            self._publish(now, 0.0, 0.0)
+
+    def _report(self) -> tuple[int, str, dict[str, Any]]:
+        extra = {'published': self._published, 'h_error_m': self._error}
+        if self._reference is not None:
+            extra['reference_points'] = len(self._reference)
+        return self._level, self._state, extra
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run kinematic_controller until Ctrl-C; return 2 on an invalid parameter."""
+    rclpy.init(args=args)
+    try:
+        node = KinematicControllerNode()
+    except SmnacError as exc:
+        print(f'kinematic_controller: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,443 @@
+"""
+pioneer_sim: a simulated Pioneer 2DX that takes ``cmd_vel`` and publishes ``odom``.
+
+A thin adapter around :class:`smnac_ros.core.model.PioneerModel` (Eqs. 1-2, RK4 at
+``internal_step``) and :class:`smnac_ros.core.drive.Drive` (transport delay and the firmware's
+command watchdog, ``cmd_timeout``). Two time modes:
+
+- real time (default): a steady-clock timer at ``odom_rate`` advances the model by the wall
+  time elapsed since the last tick and publishes ``odom`` and ``pioneer_sim/ground_truth``,
+  stamped with the node's clock (or with the sim's own time from 0 when ``publish_clock``);
+- lockstep sim time (``publish_clock: true``, ``lockstep: true``): the sim publishes
+  ``/clock`` and the odometry of step k at ``t_k = k control_period``, waits until the
+  command for step k has arrived (a TwistStamped whose stamp is ``t_k``, or with plain Twist the
+  first command after publishing), then advances one ``control_period``. If no command comes
+  within ``lockstep_timeout`` (wall seconds) it advances with the last command and counts it.
+  At t = 0 it waits for the first command (republishing step 0), so the graph may start in any
+  order. A run goes as fast as the graph answers and is exactly repeatable.
+
+``profile`` selects the odometry a robot gives: ``ideal`` (50 Hz, exact) or
+``pioneer2dx_real`` (10 Hz, mm / 1/4096-turn / mm/s quantisation, 30 ms command delay); the
+profile only sets the defaults of ``odom_rate``, ``transport_delay`` and the resolutions, which
+may still be given one by one. Only one lockstep sim may publish ``/clock`` in a ROS domain: a
+second graph must remap it (``-r /clock:=clock`` on each of its nodes).
+
+Run::
+
+    pioneer_sim --ros-args --params-file config/pioneer_sim.yaml -p profile:=pioneer2dx_real
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any
+
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from smnac_ros.core.drive import Drive, NS, PROFILES, quantize_odometry, Resolution
+from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
+from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerModel
+from smnac_ros.nodes.common import (
+    CLOCK_QOS,
+    DATA_QOS,
+    declare_params,
+    Diagnostics,
+    LATCHED_QOS,
+    ns_to_time,
+    Param,
+    state_to_odometry,
+    steady_clock,
+    time_to_ns,
+    twist_to_pair,
+    validate_updates,
+)
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool
+
+__all__ = ['PioneerSim', 'main', 'parameter_table']
+
+#: how often (wall s) the lockstep sim republishes step 0 while it waits for the first command
+STARTUP_REPUBLISH = 0.2
+
+_THETA = list(PIONEER_2DX.as_tuple())
+_LOADED = list(PIONEER_2DX.loaded(2.0).as_tuple())
+
+
+def parameter_table(profile: str) -> list[Param]:
+    """Return the parameters of pioneer_sim; ``profile`` gives the odometry defaults."""
+    pr = PROFILES[profile]
+    return [
+        Param('theta', _THETA, 'true dynamic parameters theta1..theta6 of the robot (Eq. 2)',
+              read_only=True, constraints='six numbers; theta1, theta2, theta4, theta6 > 0'),
+        Param('a', 0.2, 'distance of point h ahead of the axle (m)', (0.01, 2.0), True),
+        Param('initial_pose', [0.0, 0.0, 0.0], 'initial x (m), y (m), yaw (rad) of the axle '
+              'in odom', read_only=True, constraints='three numbers'),
+        Param('odom_rate', pr['odom_rate'], 'odometry rate in real time (Hz); in lockstep the '
+              'odometry comes once per control_period', (0.5, 1000.0), True),
+        Param('internal_step', 0.005, 'RK4 integration step of the model (s)', (1e-4, 0.05),
+              True),
+        Param('max_linear_speed', 0.75, 'the robot saturates u commands here (m/s)',
+              (0.01, 10.0), True),
+        Param('max_angular_speed', 1.75, 'the robot saturates omega commands here (rad/s)',
+              (0.01, 20.0), True),
+        Param('cmd_timeout', 0.5, 'no cmd_vel for this long: the robot stops, as a real '
+              'Pioneer does (s)', (0.01, 60.0)),
+        Param('transport_delay', pr['transport_delay'], 'a command takes effect this long '
+              'after it is received (s); in lockstep it must be below control_period',
+              (0.0, 1.0)),
+        Param('velocity_noise_std', [0.0, 0.0], 'standard deviation of the odometry noise on '
+              'u (m/s) and omega (rad/s)', constraints='two numbers >= 0'),
+        Param('process_noise_std', [0.0, 0.0], 'standard deviation of a white acceleration '
+              'disturbance on u and omega (m/s^2, rad/s^2)', constraints='two numbers >= 0'),
+        Param('delta_r', [0.0, 0.0], 'slip disturbance added to dh/dt, Eq. 1 (m/s)',
+              constraints='two numbers'),
+        Param('delta_x', [0.0, 0.0], 'disturbance added to du/dt, domega/dt, Eq. 2',
+              constraints='two numbers'),
+        Param('load_change_time', -1.0, 'time (s from the start) when a payload is picked '
+              'up and theta becomes loaded_theta; < 0: never', (-1.0, 1e9), True),
+        Param('loaded_theta', _LOADED, 'theta1..theta6 after the payload change',
+              read_only=True, constraints='six numbers'),
+        Param('position_resolution', pr['position_resolution'], 'odometry x, y resolution '
+              '(m; 0 = exact)', (0.0, 1.0), True),
+        Param('yaw_resolution', pr['yaw_resolution'], 'odometry heading resolution (rad; 0 = '
+              'exact)', (0.0, 1.0), True),
+        Param('linear_velocity_resolution', pr['linear_velocity_resolution'], 'odometry u '
+              'resolution (m/s; 0 = exact)', (0.0, 1.0), True),
+        Param('angular_velocity_resolution', pr['angular_velocity_resolution'], 'odometry '
+              'omega resolution (rad/s; 0 = exact)', (0.0, 1.0), True),
+        Param('publish_clock', False, 'publish /clock with the sim time, from 0 (the other '
+              'nodes then run with use_sim_time:=true)', read_only=True),
+        Param('lockstep', False, 'advance one control_period per command (needs '
+              'publish_clock): as fast as the graph answers, repeatable', read_only=True),
+        Param('control_period', 0.1, 'lockstep step (s); a real Pioneer takes a command every '
+              '0.1 s', (0.001, 1.0), True),
+        Param('lockstep_timeout', 1.0, 'lockstep: advance with the last command when none '
+              'comes for this long (wall s)', (0.01, 60.0)),
+        Param('start_paused', False, 'start paused (time stands still) until the service '
+              'pioneer_sim/pause is called with false', read_only=True),
+        Param('pause_at', -1.0, 'pause when the sim time reaches this (s), before publishing '
+              'that step; < 0: never. Resume with pioneer_sim/pause false', (-1.0, 1e9)),
+        Param('cmd_vel_stamped', False, 'subscribe cmd_vel as geometry_msgs/TwistStamped '
+              'instead of Twist', read_only=True),
+        Param('seed', 0, 'seed of the noise generators', (0, 2 ** 31 - 1), True),
+        Param('odom_frame', 'odom', 'frame of the odometry pose', read_only=True),
+        Param('base_frame', 'base_link', 'child frame of the odometry (the axle centre)',
+              read_only=True),
+    ]
+
+
+def _numbers(values: Any, n: int, name: str) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ConfigError(f'{name} must be {n} numbers, got {values!r}') from None
+    if len(out) != n or not all(math.isfinite(v) for v in out):
+        raise ConfigError(f'{name} must be {n} finite numbers, got {list(out)}')
+    return out
+
+
+def disturbance_from(values: dict[str, Any]) -> Disturbance:
+    """Return the :class:`Disturbance` the parameters describe (ConfigError if invalid)."""
+    return Disturbance(delta_r=_numbers(values['delta_r'], 2, 'delta_r'),
+                       delta_x=_numbers(values['delta_x'], 2, 'delta_x'),
+                       process_std=_numbers(values['process_noise_std'], 2,
+                                            'process_noise_std'),
+                       velocity_noise_std=_numbers(values['velocity_noise_std'], 2,
+                                                   'velocity_noise_std'))
+
+
+def model_from(values: dict[str, Any]) -> PioneerModel:
+    """Return the validated :class:`PioneerModel` of the parameters, at its initial pose."""
+    theta = parse_theta(values['theta'], 'theta')
+    loaded = None
+    change = values['load_change_time']
+    if change >= 0.0:
+        loaded = parse_theta(values['loaded_theta'], 'loaded_theta')
+    model = PioneerModel(theta=theta, a=values['a'], max_linear_speed=values['max_linear_speed'],
+                         max_angular_speed=values['max_angular_speed'],
+                         internal_step=values['internal_step'],
+                         disturbance=disturbance_from(values),
+                         load_change_time=change if loaded is not None else None,
+                         loaded_theta=loaded, seed=values['seed'])
+    model.reset(*_numbers(values['initial_pose'], 3, 'initial_pose'))
+    return model
+
+
+class PioneerSim(Node):
+    """Simulated Pioneer: ``cmd_vel`` in; ``odom``, ``~/ground_truth``, ``/clock`` out."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare and validate the parameters, build the model; ConfigError if invalid."""
+        super().__init__('pioneer_sim', **kwargs)
+        profile = declare_params(self, [Param(
+            'profile', 'ideal', 'odometry profile giving the defaults of odom_rate, '
+            'transport_delay and the resolutions: ' + ', '.join(PROFILES), read_only=True)])
+        profile = profile['profile']
+        if profile not in PROFILES:
+            raise ConfigError(f'parameter profile must be one of {", ".join(PROFILES)}, '
+                              f'got {profile!r}')
+        table = parameter_table(profile)
+        p = declare_params(self, table)
+        self._model = model_from(p)
+        self._drive = Drive(p['transport_delay'], p['cmd_timeout'])
+        self._res = Resolution(p['position_resolution'], p['yaw_resolution'],
+                               p['linear_velocity_resolution'],
+                               p['angular_velocity_resolution'])
+        self._lockstep = bool(p['lockstep'])
+        self._publish_clock = bool(p['publish_clock'])
+        if self._lockstep and not self._publish_clock:
+            raise ConfigError('lockstep needs publish_clock: true (in lockstep the sim drives '
+                              'the clock of the whole graph)')
+        self._period_ns = int(round(p['control_period'] * NS))
+        if self._lockstep and self._drive.delay_ns >= self._period_ns:
+            raise ConfigError(f'transport_delay ({p["transport_delay"]} s) must be below '
+                              f'control_period ({p["control_period"]} s) in lockstep')
+        self._lockstep_timeout = p['lockstep_timeout']
+        self._frames = (p['odom_frame'], p['base_frame'])
+        su, sw = self._model.disturbance.velocity_noise_std
+        self._pose_var = (max(self._res.position ** 2 / 12.0, 1e-6),) * 2 + (
+            max(self._res.yaw ** 2 / 12.0, 1e-6),)
+        self._twist_var = (max(su * su + self._res.linear_velocity ** 2 / 12.0, 1e-6),
+                           max(sw * sw + self._res.angular_velocity ** 2 / 12.0, 1e-6))
+
+        self._odom_pub = self.create_publisher(Odometry, 'odom', DATA_QOS)
+        self._truth_pub = self.create_publisher(Odometry, '~/ground_truth', DATA_QOS)
+        self._clock_pub = (self.create_publisher(Clock, '/clock', CLOCK_QOS)
+                           if self._publish_clock else None)
+        if p['cmd_vel_stamped']:
+            self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped, DATA_QOS)
+        else:
+            self.create_subscription(Twist, 'cmd_vel', self._on_cmd, DATA_QOS)
+
+        self._t_ns = 0                   # sim time since the start
+        self._wall_ns = time.monotonic_ns()  # real time: wall time of the last tick
+        self._paused = bool(p['start_paused'])
+        self._pause_at_ns = int(round(p['pause_at'] * NS)) if p['pause_at'] >= 0.0 else None
+        self._paused_pub = self.create_publisher(Bool, '~/paused', LATCHED_QOS)
+        self._paused_pub.publish(Bool(data=self._paused))
+        self._held: tuple[float, float] | None = None  # lockstep: command kept while paused
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self._steps = 0
+        self._started = False            # lockstep: a first command has arrived
+        self._awaiting: int | None = None
+        self._published_wall = 0.0
+        self._cached: tuple[Odometry, Odometry] | None = None
+        self._commands = 0
+        self._diag = Diagnostics(self, self._report)
+        validate_updates(self, ['cmd_timeout', 'transport_delay', 'velocity_noise_std',
+                                'process_noise_std', 'delta_r', 'delta_x', 'lockstep_timeout',
+                                'pause_at'],
+                         self._check_update, self._apply_update)
+        if self._lockstep:
+            self.create_timer(0.01, self._on_lockstep_timer, clock=steady_clock())
+            self._publish_step()
+            self.get_logger().info(
+                f'lockstep sim time, {p["control_period"]} s a step, profile {profile}: '
+                'waiting for the first cmd_vel')
+        else:
+            self.create_timer(1.0 / p['odom_rate'], self._on_tick, clock=steady_clock())
+            self.get_logger().info(f'real time, odometry at {p["odom_rate"]} Hz, profile '
+                                   f'{profile}')
+
+    # -- parameters ----------------------------------------------------------------------------
+
+    def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
+        disturbance_from(values)
+        Drive(values['transport_delay'], values['cmd_timeout'])
+        if self._lockstep and values['transport_delay'] * NS >= self._period_ns:
+            raise ConfigError('transport_delay must stay below control_period in lockstep')
+
+    def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
+        self._model.disturbance = disturbance_from(values)
+        self._drive.configure(values['transport_delay'], values['cmd_timeout'])
+        self._lockstep_timeout = values['lockstep_timeout']
+        self._pause_at_ns = (int(round(values['pause_at'] * NS)) if values['pause_at'] >= 0.0
+                             else None)
+        self.get_logger().info(f'updated {", ".join(sorted(changed))}')
+
+    # -- commands ------------------------------------------------------------------------------
+
+    def _on_cmd(self, msg: Twist) -> None:
+        self._command(msg, None)
+
+    def _on_cmd_stamped(self, msg: TwistStamped) -> None:
+        self._command(msg.twist, time_to_ns(msg.header.stamp))
+
+    def _command(self, twist: Twist, stamp_ns: int | None) -> None:
+        try:
+            u1, u2 = twist_to_pair(twist)
+        except SampleError as exc:
+            self._diag.count('rejected_commands')
+            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            return
+        self._commands += 1
+        if not self._lockstep:
+            self._drive.command(self._now_rt(), u1, u2)
+            return
+        if self._awaiting is None:
+            return
+        if stamp_ns:  # a stamped command belongs to the step with its stamp
+            if stamp_ns < self._awaiting:
+                self._diag.count('late_commands')
+                return
+            if stamp_ns > self._awaiting:
+                self._diag.count('unmatched_commands')
+                return
+        if self._paused:
+            self._held = (u1, u2)
+            self._started = True
+            return
+        self._advance((u1, u2))
+
+    def _now_rt(self) -> int:
+        """Real time: the sim time now (it stands still while paused)."""
+        if self._paused:
+            return self._t_ns
+        return self._t_ns + time.monotonic_ns() - self._wall_ns
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response
+                  ) -> SetBool.Response:
+        pause = bool(request.data)
+        response.success = True
+        if pause == self._paused:
+            response.message = f'already {"paused" if pause else "running"}'
+            return response
+        if not pause and not self._lockstep:
+            self._wall_ns = time.monotonic_ns()
+        self._set_paused(pause)
+        response.message = (f'paused at t={self._t_ns / NS:.3f} s' if pause
+                            else f'running from t={self._t_ns / NS:.3f} s')
+        if not pause and self._lockstep:
+            if self._awaiting is None:  # paused by pause_at before publishing this step
+                self._publish_step()
+            elif self._held is not None:
+                held, self._held = self._held, None
+                self._advance(held)
+        return response
+
+    def _set_paused(self, pause: bool) -> None:
+        self._paused = pause
+        self._paused_pub.publish(Bool(data=pause))
+        self.get_logger().info(f'{"paused" if pause else "running"} at t={self._t_ns / NS:.3f} s')
+
+    # -- stepping ------------------------------------------------------------------------------
+
+    def _advance(self, cmd: tuple[float, float] | None) -> None:
+        """Lockstep: apply the command of the current step (None: keep the last), step once."""
+        t0 = self._t_ns
+        if cmd is not None:
+            self._drive.command(t0, *cmd)
+            self._started = True
+        self._drive.advance(self._model, t0, t0 + self._period_ns)
+        self._t_ns = t0 + self._period_ns
+        self._steps += 1
+        if self._pause_at_ns is not None and self._t_ns >= self._pause_at_ns:
+            self._pause_at_ns = None
+            self._awaiting = None  # publish this step when resumed
+            self._set_paused(True)
+            return
+        self._publish_step()
+
+    def _publish_step(self) -> None:
+        stamp = self._t_ns
+        self._cached = self._messages(stamp)
+        self._awaiting = stamp
+        self._send(stamp)
+
+    def _send(self, stamp: int) -> None:
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=ns_to_time(stamp)))
+        odom, truth = self._cached
+        self._odom_pub.publish(odom)
+        self._truth_pub.publish(truth)
+        self._published_wall = time.monotonic()
+
+    def _messages(self, stamp: int) -> tuple[Odometry, Odometry]:
+        measured = quantize_odometry(self._model.measure(), self._res)
+        odom = state_to_odometry(measured, stamp, *self._frames, self._pose_var,
+                                 self._twist_var)
+        truth = state_to_odometry(self._model.state, stamp, *self._frames)
+        return odom, truth
+
+    def _on_lockstep_timer(self) -> None:
+        waited = time.monotonic() - self._published_wall
+        if not self._started or self._paused:
+            if waited >= STARTUP_REPUBLISH and self._awaiting is not None:
+                self._send(self._awaiting)
+                if not self._started:
+                    self.get_logger().info('waiting for the first cmd_vel',
+                                           throttle_duration_sec=10.0)
+            return
+        if waited >= self._lockstep_timeout:
+            n = self._diag.count('lockstep_timeouts')
+            self.get_logger().warning(
+                f'no cmd_vel for step t={self._t_ns / NS:.3f} s within {self._lockstep_timeout}'
+                f' s: advancing with the last command ({n} so far)', throttle_duration_sec=5.0)
+            self._advance(None)
+
+    def _on_tick(self) -> None:
+        wall = time.monotonic_ns()
+        if not self._paused:
+            now = self._t_ns + wall - self._wall_ns
+            if self._pause_at_ns is not None and now >= self._pause_at_ns:
+                now = max(self._pause_at_ns, self._t_ns)
+                self._pause_at_ns = None
+                self._set_paused(True)
+            if now - self._t_ns > NS:
+                self._diag.count('overruns')
+            self._drive.advance(self._model, self._t_ns, now)
+            self._t_ns = now
+            self._steps += 1
+        self._wall_ns = wall
+        stamp = self._t_ns if self._publish_clock else self.get_clock().now().nanoseconds
+        self._cached = self._messages(stamp)
+        self._send(stamp)
+
+    # -- diagnostics ---------------------------------------------------------------------------
+
+    def _report(self) -> tuple[int, str, dict[str, Any]]:
+        s = self._model.state
+        extra = {'sim_time_s': self._t_ns / NS, 'steps': self._steps,
+                 'commands': self._commands, 'watchdog_stops': self._drive.timeouts,
+                 'theta': list(self._model.active_theta.as_tuple()), 'x': s.x, 'y': s.y,
+                 'u': s.u, 'omega': s.omega}
+        if self._paused:
+            return Diagnostics.OK, f'paused at t={self._t_ns / NS:.3f} s', extra
+        if self._lockstep and not self._started:
+            return Diagnostics.OK, 'lockstep: waiting for the first cmd_vel', extra
+        if self._drive.stopped and self._commands:
+            return (Diagnostics.WARN, 'no cmd_vel within cmd_timeout: the robot is stopped',
+                    extra)
+        if self._diag.counters.get('rejected_commands'):
+            return Diagnostics.WARN, 'non-finite commands were rejected', extra
+        return Diagnostics.OK, 'running', extra
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run pioneer_sim until Ctrl-C; return 2 on an invalid parameter."""
+    rclpy.init(args=args)
+    try:
+        node = PioneerSim()
+    except SmnacError as exc:
+        print(f'pioneer_sim: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

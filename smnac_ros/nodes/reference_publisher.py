@@ -1,0 +1,159 @@
+"""
+reference_publisher: the reference trajectory of point h on ``reference_trajectory``.
+
+A thin adapter around :func:`smnac_ros.core.trajectory.make_trajectory` (figure eight of
+Eq. 57 by default, ellipse, circle, or a CSV file) publishing
+``trajectory_msgs/MultiDOFJointTrajectory`` at ``rate`` on the node's clock, so that it follows
+sim time with ``use_sim_time:=true``. Each point: ``transforms[0].translation`` = (x_d, y_d),
+``velocities[0].linear`` = (vx_d, vy_d), ``accelerations[0].linear``; point time =
+``header.stamp + time_from_start``; ``header.frame_id`` = ``frame_id`` (odom); joint ``h``.
+
+With ``horizon: 0`` each message is one streaming set-point at the current time. With
+``horizon > 0`` it is a horizon: points every ``horizon_step`` seconds on a grid fixed at time
+zero, from two steps before now to ``horizon`` ahead. Because the grid is fixed, successive
+horizons agree point by point, and a controller that interpolates the latest one gets the same
+value whichever message it holds (what makes a lockstep run repeatable).
+
+Time zero of the trajectory is ``start_time`` (s on the node's clock) when it is >= 0, else
+the node's clock at the first publication; in sim time before any ``/clock`` that is 0, the
+time a lockstep ``pioneer_sim`` starts at.
+
+Run::
+
+    reference_publisher --ros-args -p trajectory:=ellipse -p time_scale:=2.0
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from smnac_ros.core.errors import SmnacError
+from smnac_ros.core.trajectory import make_trajectory, TRAJECTORIES
+from smnac_ros.nodes.common import (
+    DATA_QOS,
+    declare_params,
+    Diagnostics,
+    NS,
+    Param,
+    samples_to_trajectory,
+    steady_clock,
+)
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+__all__ = ['ReferencePublisher', 'main', 'PARAMETERS']
+
+#: wall seconds after which the reference is repeated while the node clock stands still
+STANDSTILL_REPEAT = 0.25
+
+PARAMETERS = [
+    Param('trajectory', 'figure8', 'reference of point h: ' + ', '.join(TRAJECTORIES)
+          + ' or file (restart the node to change it)', read_only=True),
+    Param('trajectory_file', '', 'CSV file with header t,x,y and optional vx,vy (for '
+          'trajectory: file)', read_only=True),
+    Param('time_scale', 1.0, 'run the trajectory this many times faster', (0.01, 100.0), True),
+    Param('rate', 20.0, 'publication rate on the node clock (Hz)', (0.1, 1000.0), True),
+    Param('horizon', 1.0, 'how far ahead each message reaches (s); 0: one streaming '
+          'set-point per message', (0.0, 60.0), True),
+    Param('horizon_step', 0.05, 'spacing of the horizon points (s)', (0.001, 10.0), True),
+    Param('start_time', -1.0, 'time zero of the trajectory on the node clock (s); < 0: the '
+          'clock at the first publication', (-1.0, 1e10), True),
+    Param('frame_id', 'odom', 'frame of the reference positions', read_only=True),
+]
+
+
+class ReferencePublisher(Node):
+    """Publish the reference trajectory of point h at ``rate`` on the node's clock."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare the parameters and load the trajectory; ConfigError / file error if bad."""
+        super().__init__('reference_publisher', **kwargs)
+        p = declare_params(self, PARAMETERS)
+        self._trajectory = make_trajectory(p['trajectory'], p['time_scale'],
+                                           p['trajectory_file'] or None)
+        self._name = p['trajectory']
+        self._horizon_ns = int(round(p['horizon'] * NS))
+        self._step_ns = max(1, int(round(p['horizon_step'] * NS)))
+        self._frame = p['frame_id']
+        self._t0_ns: int | None = (int(round(p['start_time'] * NS))
+                                   if p['start_time'] >= 0.0 else None)
+        self._pub = self.create_publisher(MultiDOFJointTrajectory, 'reference_trajectory',
+                                          DATA_QOS)
+        self._published = 0
+        self._last_ns: int | None = None
+        self._diag = Diagnostics(self, self._report)
+        self.create_timer(1.0 / p['rate'], self.publish)
+        # while the clock stands still (sim time before the first step, a paused bag), the
+        # node clock's timer does not fire: repeat the reference on the steady clock
+        self._last_wall = 0.0
+        self.create_timer(STANDSTILL_REPEAT, self._on_standstill, clock=steady_clock())
+        self.get_logger().info(
+            f'{self._name} at time scale {p["time_scale"]}, {p["rate"]} Hz, '
+            + (f'horizon {p["horizon"]} s' if self._horizon_ns else 'streaming set-point'))
+        self.publish()
+
+    def _on_standstill(self) -> None:
+        if time.monotonic() - self._last_wall >= STANDSTILL_REPEAT:
+            self.publish()
+
+    def publish(self) -> None:
+        """Publish the reference around the current time of the node's clock."""
+        self._last_wall = time.monotonic()
+        now = self.get_clock().now().nanoseconds
+        if self._t0_ns is None:
+            self._t0_ns = now
+        if self._last_ns is not None and now < self._last_ns:
+            self._diag.count('clock_jumps_back')
+            self.get_logger().warning('the clock went back: publishing from the new time',
+                                      throttle_duration_sec=5.0)
+        self._last_ns = now
+        t0 = self._t0_ns
+        if self._horizon_ns == 0:
+            stamp, times = now, [now]
+        else:
+            k = max((now - t0) // self._step_ns - 2, 0)
+            n = -(-self._horizon_ns // self._step_ns) + 3
+            times = [t0 + (k + i) * self._step_ns for i in range(n)]
+            stamp = times[0]
+        samples = [self._trajectory.sample((t - t0) / NS) for t in times]
+        if not all(math.isfinite(v) for s in samples for v in s):
+            self._diag.count('non_finite_samples')
+            return
+        self._pub.publish(samples_to_trajectory(stamp, [t - stamp for t in times], samples,
+                                                self._frame))
+        self._published += 1
+
+    def _report(self) -> tuple[int, str, dict[str, Any]]:
+        t = None if self._t0_ns is None or self._last_ns is None else (
+            (self._last_ns - self._t0_ns) / NS)
+        return (Diagnostics.OK, f'publishing {self._name}',
+                {'published': self._published, 'trajectory_time_s': t})
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run reference_publisher until Ctrl-C; return 2 on an invalid parameter or file."""
+    rclpy.init(args=args)
+    try:
+        node = ReferencePublisher()
+    except SmnacError as exc:
+        print(f'reference_publisher: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

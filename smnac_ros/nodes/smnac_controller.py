@@ -1,0 +1,498 @@
+"""
+smnac_controller: the SMNAC dynamic controller of Fig. 2 with the Sw1 switch.
+
+A thin adapter around one :class:`smnac_ros.core.switch.Sw1` holding one
+:class:`smnac_ros.core.smnac.Smnac` (built by :func:`smnac_ros.core.loop.make_controller`
+from :func:`smnac_ros.core.config.smnac_config` of the parameters): the objects the offline
+loop (``smnac sim``) uses. It computes on each ``velocity_reference`` with the odometry of the
+same stamp (it waits for that odometry when the reference comes first), and publishes
+``cmd_vel`` stamped with that stamp. Sw1 off: ``cmd_vel`` is the velocity reference unchanged.
+Sw1 on: the SMNAC command. At each switch the command blends from what the robot last got
+over ``switch_blend_time`` (core.switch does the blend); a switch requested through the service
+takes effect at the next control step, so the first command after it equals the last one.
+
+Topics: ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stamped``),
+``smnac_controller/sw1_state`` (std_msgs/Bool, reliable, transient-local, depth 1: published
+at start and on every change), ``smnac_controller/state`` (std_msgs/Float64MultiArray, one
+element per name of :data:`STATE_FIELDS`; the names, comma-separated, are the label of its
+one layout dimension), ``/diagnostics``.
+Services: ``smnac_controller/sw1`` (std_srvs/SetBool), ``smnac_controller/reset`` and
+``smnac_controller/save_state`` (std_srvs/Trigger; writes to the parameter ``state_file``).
+
+Parameters: every :class:`~smnac_ros.core.smnac.SmnacConfig` field (``lambda``,
+``boundary_layer``, ``eta``, ``gamma``, ...; defaults = SmnacConfig's = config/
+smnac_controller.yaml), ``nominal_theta``, ``switch_blend_time``, ``sw1_initially_on``,
+``adapt``, ``state_file``, ``initial_state_file``, ``cmd_vel_stamped``, ``odom_timeout``,
+``reference_timeout``. A gain changed at runtime is validated by SmnacConfig (a refusal names
+the reason and changes nothing); an accepted change rebuilds the SMNAC with the new gains and
+keeps what it has learned (weights, centres, spreads, g^ clipped into the new bounds, PI
+gains), while its integrators and derivative filter restart. ``neurons`` (the shape of what is
+learned) is read-only.
+
+Safety: a non-finite or malformed message is rejected and counted; a sample the core rejects
+(SampleError) is counted and never learned; stale odometry or references give a zero command
+(on the sample, and on a watchdog while no input comes); a non-finite command is never sent.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import fields
+import math
+import sys
+from typing import Any
+
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from smnac_ros.core.config import smnac_config
+from smnac_ros.core.errors import ConfigError, SampleError, SmnacError, StateFileError
+from smnac_ros.core.loop import make_controller
+from smnac_ros.core.model import parse_theta, PIONEER_2DX
+from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.switch import Sw1
+from smnac_ros.nodes.common import (
+    all_finite,
+    DATA_QOS,
+    declare_params,
+    Diagnostics,
+    LATCHED_QOS,
+    NS,
+    ns_to_time,
+    odometry_to_state,
+    Param,
+    time_to_ns,
+    twist_to_pair,
+    validate_updates,
+)
+from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import SetBool, Trigger
+
+__all__ = ['SmnacControllerNode', 'main', 'parameter_table', 'STATE_FIELDS']
+
+#: names of the elements of ``smnac_controller/state``, in order. ``t``: stamp of the sample
+#: (s); ``sw1``, ``blending``, ``saturated``, ``adapted``: 0 or 1; ``u, omega``: measured
+#: velocities; ``u_ref, omega_ref``: velocity reference; ``u_cmd, omega_cmd``: command sent;
+#: ``e = x - x_ref``; ``S``, ``S_D``, ``f_hat``: NaN while the SMNAC is out of the loop;
+#: ``g_hat`` and ``weight_norm``: what the SMNAC has learned.
+STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_cmd',
+                'omega_cmd', 'e1', 'e2', 'S1', 'S2', 'S_D1', 'S_D2', 'f_hat1', 'f_hat2',
+                'g_hat1', 'g_hat2', 'weight_norm', 'saturated', 'adapted')
+
+#: rate of the stale-input watchdog on the node clock (Hz)
+WATCHDOG_RATE = 20.0
+
+_SMNAC_DOC = {
+    'lambda_': ('Lambda of the sliding surface S = e + Lambda int(e), Eq. 13 (1/s)', None),
+    'boundary_layer': ('boundary-layer thickness Phi of Eq. 44 (u, omega)', None),
+    'eta': ('robust gain eta of u_s = -eta sat(S / Phi), Eq. 28', None),
+    'gamma': ('adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, '
+              'spreads)', None),
+    'leakage': ('leakage (sigma-modification) of the weights and g^ (1/s)', (0.0, 100.0)),
+    'neurons': ('number m of RBF neurons, Eq. 26 (the shape of what is learned)', (1, 100)),
+    'spread': ('initial spread zeta of every neuron', (0.001, 100.0)),
+    'model_prior': ('f^ = nominal f(x) + network (true) or the network alone (false)', None),
+    'kp0': ('initial PI gains kP of Eq. 31', None),
+    'ki0': ('initial PI gains kI of Eq. 31', None),
+    'g_min': ('lower projection bound of g^ (Eq. 30 is inverted)', (1e-6, 1e6)),
+    'g_max': ('upper projection bound of g^', (1e-6, 1e6)),
+    'weight_max': ('bound of the network weights', (1e-6, 1e6)),
+    'zeta_min': ('lower bound of the spreads', (1e-6, 1e6)),
+    'zeta_max': ('upper bound of the spreads', (1e-6, 1e6)),
+    'kp_max': ('bound of the PI gains kP', (0.0, 1e6)),
+    'ki_max': ('bound of the PI gains kI', (0.0, 1e6)),
+    'integral_limit': ('anti-windup clamps of int(e) and int(S)', None),
+    'derivative_time_constant': ('time constant of the d x_ref / dt filter (s)',
+                                 (1e-4, 100.0)),
+    'max_sample_gap': ('a longer gap between samples restarts integrals and filter (s)',
+                       (1e-3, 100.0)),
+    'max_linear_speed': ('command saturation of u (m/s)', (1e-3, 10.0)),
+    'max_angular_speed': ('command saturation of omega (rad/s)', (1e-3, 20.0)),
+}
+
+
+def _ros_value(v: Any) -> Any:
+    return [float(x) for x in v] if isinstance(v, tuple) else v
+
+
+def parameter_table() -> list[Param]:
+    """Return the parameters of smnac_controller (SMNAC gains with SmnacConfig's defaults)."""
+    defaults = SmnacConfig()
+    table = [Param('nominal_theta', list(PIONEER_2DX.as_tuple()),
+                   'theta1..theta6 the controller believes (the nominal model of f^, g^)',
+                   constraints='six numbers; theta1, theta2, theta4, theta6 > 0')]
+    for f in fields(SmnacConfig):
+        desc, limits = _SMNAC_DOC.get(f.name, (f.name, None))
+        name = 'lambda' if f.name == 'lambda_' else f.name
+        table.append(Param(name, _ros_value(getattr(defaults, f.name)), desc, limits,
+                           read_only=f.name == 'neurons'))
+    table += [
+        Param('switch_blend_time', 1.0, 'Sw1 blends the command from the last one over this '
+              'time (s)', (0.0, 60.0)),
+        Param('sw1_initially_on', False, 'start with the SMNAC in the loop', read_only=True),
+        Param('adapt', True, 'adapt (false freezes what was learned)'),
+        Param('state_file', '', 'file that save_state writes the learned state to (JSON)'),
+        Param('initial_state_file', '', 'learned state to start from (written by save_state)',
+              read_only=True),
+        Param('cmd_vel_stamped', False, 'publish cmd_vel as TwistStamped (as the Jazzy '
+              'diff_drive_controller wants) instead of Twist', read_only=True),
+        Param('odom_timeout', 0.5, 'odometry older than this (s) gives a zero command',
+              (0.01, 60.0)),
+        Param('reference_timeout', 0.5, 'no velocity reference for this long (s): zero '
+              'command', (0.01, 60.0)),
+    ]
+    return table
+
+
+_GAIN_NAMES = ['nominal_theta'] + [('lambda' if f.name == 'lambda_' else f.name)
+                                   for f in fields(SmnacConfig) if f.name != 'neurons']
+_RUNTIME = _GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
+                          'reference_timeout']
+
+
+class SmnacControllerNode(Node):
+    """Sw1 + SMNAC: ``velocity_reference`` and ``odom`` in, ``cmd_vel`` out."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare the parameters, build Sw1 and the SMNAC; SmnacError if invalid."""
+        super().__init__('smnac_controller', **kwargs)
+        p = declare_params(self, parameter_table())
+        nominal = parse_theta(p['nominal_theta'], 'nominal_theta')
+        ctrl = make_controller('smnac', nominal, smnac_config(p), p['adapt'],
+                               p['initial_state_file'] or None)
+        self._sw1 = Sw1(ctrl, p['switch_blend_time'], on=p['sw1_initially_on'])
+        self._sw1_requested = bool(p['sw1_initially_on'])
+        self._switch_request: bool | None = None
+        self._odom_timeout_ns = int(p['odom_timeout'] * NS)
+        self._ref_timeout_ns = int(p['reference_timeout'] * NS)
+        self._stamped = bool(p['cmd_vel_stamped'])
+
+        self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
+                                              'cmd_vel', DATA_QOS)
+        self._sw1_pub = self.create_publisher(Bool, '~/sw1_state', LATCHED_QOS)
+        self._state_pub = self.create_publisher(Float64MultiArray, '~/state', DATA_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        self.create_subscription(TwistStamped, 'velocity_reference', self._on_reference,
+                                 DATA_QOS)
+        self.create_service(SetBool, '~/sw1', self._on_sw1)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/save_state', self._on_save_state)
+
+        self._odom: deque[tuple[int, tuple[float, float]]] = deque(maxlen=50)
+        self._odom_rx_ns: int | None = None
+        self._ref_rx_ns: int | None = None
+        self._pending: tuple[int, tuple[float, float], str] | None = None
+        self._last_t_ns: int | None = None
+        self._last_cmd: tuple[float, float] = (0.0, 0.0)
+        self._frame = 'base_link'
+        self._stale = ''
+        self._samples = 0
+        self._saturated = 0
+        self._last_inner: Any = None
+        self._layout = Float64MultiArray().layout
+        self._layout.dim = [MultiArrayDimension(label=','.join(STATE_FIELDS),
+                                                size=len(STATE_FIELDS),
+                                                stride=len(STATE_FIELDS))]
+        self._diag = Diagnostics(self, self._report)
+        validate_updates(self, _RUNTIME, self._check_update, self._apply_update)
+        self.create_timer(1.0 / WATCHDOG_RATE, self._watchdog)
+        self._publish_sw1()
+        src = p['initial_state_file'] or 'the nominal model'
+        self.get_logger().info(f'Sw1 {"on" if self._sw1_requested else "off"}, learning from '
+                               f'{src}, adapt={p["adapt"]}')
+
+    @property
+    def controller(self) -> Smnac:
+        """Return the SMNAC that Sw1 holds."""
+        return self._sw1.controller
+
+    # -- parameters ----------------------------------------------------------------------------
+
+    def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
+        if changed & set(_GAIN_NAMES):
+            parse_theta(values['nominal_theta'], 'nominal_theta')
+            smnac_config({**values, 'neurons': self.controller.config.neurons})
+        if not isinstance(values['state_file'], str):
+            raise ConfigError('state_file must be a path (string)')
+
+    def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
+        if changed & set(_GAIN_NAMES):
+            old = self.controller
+            new = make_controller('smnac', parse_theta(values['nominal_theta']),
+                                  smnac_config({**values, 'neurons': old.config.neurons}),
+                                  values['adapt'])
+            learned = old.state_dict()
+            cfg = new.config
+            learned['theta_g'] = np.clip(learned['theta_g'], cfg.g_min, cfg.g_max).tolist()
+            new.load_state_dict(learned, 'learned state')
+            self._sw1.controller = new
+        self.controller.adapt = bool(values['adapt'])
+        self._sw1.blend_time = float(values['switch_blend_time'])
+        self._odom_timeout_ns = int(values['odom_timeout'] * NS)
+        self._ref_timeout_ns = int(values['reference_timeout'] * NS)
+        what = ', '.join(sorted(changed))
+        if changed & set(_GAIN_NAMES):
+            what += ' (SMNAC rebuilt, learned state kept, integrators restarted)'
+        self.get_logger().info(f'updated {what}')
+
+    # -- inputs --------------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            t_ns, s = odometry_to_state(msg)
+        except SampleError as exc:
+            self._diag.count('rejected_odometry')
+            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            return
+        self._odom_rx_ns = self._now_ns()
+        if self._odom and t_ns <= self._odom[-1][0]:
+            if t_ns == self._odom[-1][0]:
+                return  # the same step again (a lockstep sim waiting for its command)
+            self._diag.count('odometry_time_jumps_back')
+            self._odom.clear()
+        self._odom.append((t_ns, (s.u, s.omega)))
+        if self._pending is not None and t_ns >= self._pending[0]:
+            t_ref, xref, frame = self._pending
+            self._pending = None
+            self._compute(t_ref, xref, frame)
+
+    def _on_reference(self, msg: TwistStamped) -> None:
+        try:
+            xref = twist_to_pair(msg.twist)
+        except SampleError as exc:
+            self._diag.count('rejected_velocity_references')
+            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            return
+        t_ns = time_to_ns(msg.header.stamp)
+        self._ref_rx_ns = self._now_ns()
+        if self._last_t_ns is not None and t_ns <= self._last_t_ns:
+            if t_ns == self._last_t_ns:  # the same step again: answer it again
+                self._diag.count('repeated_steps')
+                self._publish_cmd(t_ns, self._last_cmd)
+                return
+            self._diag.count('out_of_order_velocity_references')
+            self.get_logger().warning(
+                f'velocity reference stamped {t_ns / NS:.3f} s, before the last one '
+                f'({self._last_t_ns / NS:.3f} s): ignored', throttle_duration_sec=5.0)
+            return
+        if self._pending is not None:
+            self._diag.count('unmatched_velocity_references')
+        self._pending = None
+        self._compute(t_ns, xref, msg.header.frame_id or 'base_link')
+
+    def _compute(self, t_ns: int, xref: tuple[float, float], frame: str) -> None:
+        """Compute the command of the sample at ``t_ns`` once its odometry is there."""
+        odom = self._odometry_at(t_ns)
+        if odom is None:
+            self._pending = (t_ns, xref, frame)
+            return
+        self._frame = frame
+        t_odom, x = odom
+        self._last_t_ns = t_ns
+        if abs(t_ns - t_odom) > self._odom_timeout_ns:
+            n = self._diag.count('stale_odometry')
+            self._stale = (f'odometry {abs(t_ns - t_odom) / NS:.3g} s away from the velocity '
+                           'reference: zero command')
+            self.get_logger().warning(f'{self._stale} ({n} so far)', throttle_duration_sec=5.0)
+            self._send(t_ns, (0.0, 0.0))
+            return
+        self._stale = ''
+        t = t_ns / NS
+        if self._switch_request is not None:
+            message = self._sw1.set(self._switch_request, t)
+            self._switch_request = None
+            self.get_logger().info(f'{message} (at t={t:.3f} s)')
+        try:
+            out = self._sw1.step(t, x, xref)
+        except SampleError as exc:
+            self._diag.count('rejected_samples')
+            self.get_logger().warning(f'{exc}: zero command', throttle_duration_sec=5.0)
+            self._send(t_ns, (0.0, 0.0))
+            return
+        cmd = (out.u1, out.u2)
+        if not all_finite(*cmd):
+            self._diag.count('non_finite_commands')
+            cmd = (0.0, 0.0)
+        self._samples += 1
+        inner = out.inner
+        self._last_inner = inner
+        if inner is not None and inner.saturated:
+            self._saturated += 1
+        self._send(t_ns, cmd)
+        self._publish_state(t, x, xref, cmd, out)
+
+    def _odometry_at(self, t_ns: int) -> tuple[int, tuple[float, float]] | None:
+        """Odometry of stamp ``t_ns`` (or the latest before it); None: wait for it."""
+        if not self._odom:
+            return None
+        latest = self._odom[-1]
+        if latest[0] < t_ns:
+            return latest if t_ns - latest[0] > self._odom_timeout_ns else None
+        best = None
+        for o in self._odom:
+            if o[0] <= t_ns:
+                best = o
+        return best or self._odom[0]
+
+    # -- outputs -------------------------------------------------------------------------------
+
+    def _send(self, t_ns: int, cmd: tuple[float, float]) -> None:
+        self._last_cmd = cmd
+        self._publish_cmd(t_ns, cmd)
+
+    def _publish_cmd(self, t_ns: int, cmd: tuple[float, float]) -> None:
+        twist = Twist()
+        twist.linear.x, twist.angular.z = float(cmd[0]), float(cmd[1])
+        if self._stamped:
+            msg = TwistStamped(twist=twist)
+            msg.header.stamp = ns_to_time(t_ns)
+            msg.header.frame_id = self._frame
+            self._cmd_pub.publish(msg)
+        else:
+            self._cmd_pub.publish(twist)
+
+    def _publish_state(self, t: float, x: tuple[float, float], xref: tuple[float, float],
+                       cmd: tuple[float, float], out: Any) -> None:
+        nan = (math.nan, math.nan)
+        inner = out.inner
+        learned = self.controller.learned
+        values = (t, float(out.on), float(out.blending), x[0], x[1], xref[0], xref[1],
+                  cmd[0], cmd[1], x[0] - xref[0], x[1] - xref[1],
+                  *(inner.S if inner is not None else nan),
+                  *(inner.S_D if inner is not None else nan),
+                  *(inner.f_hat if inner is not None else nan),
+                  float(learned.theta_g[0]), float(learned.theta_g[1]),
+                  self.controller.weight_norm,
+                  float(bool(inner is not None and inner.saturated)),
+                  float(bool(inner is not None and inner.adapted)))
+        self._state_pub.publish(Float64MultiArray(layout=self._layout,
+                                                  data=[float(v) for v in values]))
+
+    def _publish_sw1(self) -> None:
+        self._sw1_pub.publish(Bool(data=self._sw1_requested))
+
+    def _watchdog(self) -> None:
+        if self._ref_rx_ns is None:
+            return  # never commanded: leave cmd_vel to others
+        now = self._now_ns()
+        reason = ''
+        if now - self._ref_rx_ns > self._ref_timeout_ns:
+            reason = 'no velocity_reference'
+        elif self._odom_rx_ns is None or now - self._odom_rx_ns > self._odom_timeout_ns:
+            reason = 'no odometry'
+        if not reason:
+            return
+        if not self._stale.startswith(reason):
+            self._diag.count('stale_input_stops')
+            self.get_logger().warning(f'{reason} within the timeout: zero command')
+        self._stale = f'{reason} within the timeout: zero command'
+        self._send(now, (0.0, 0.0))
+
+    # -- services ------------------------------------------------------------------------------
+
+    def _active(self) -> bool:
+        return (self._ref_rx_ns is not None
+                and self._now_ns() - self._ref_rx_ns <= self._ref_timeout_ns)
+
+    def _on_sw1(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        on = bool(request.data)
+        what = 'SMNAC in the loop' if on else 'kinematic-only control (cmd_vel = x_ref)'
+        response.success = True
+        if on == self._sw1_requested:
+            response.message = f'Sw1 already {"on" if on else "off"}: {what}'
+            return response
+        self._sw1_requested = on
+        blend = self._sw1.blend_time
+        if self._active():
+            self._switch_request = on
+            response.message = (f'Sw1 {"on" if on else "off"}: {what} from the next control '
+                                f'step, blending from the last command over {blend:g} s')
+        else:
+            self._switch_request = None
+            t = (self._last_t_ns or 0) / NS
+            self._sw1.set(on, t)
+            response.message = (f'Sw1 {"on" if on else "off"}: {what} (no control step is '
+                                'running: it takes over at the first one)')
+        self.get_logger().info(response.message)
+        self._publish_sw1()
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self.controller.reset()
+        response.success = True
+        response.message = ('forgot what was learned: weights, centres, spreads, g^, PI gains '
+                            'and integrators are back at the start (the nominal model)')
+        if self._sw1.on:
+            response.message += '; Sw1 is on, so the command may change at the next step'
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_save_state(self, request: Trigger.Request, response: Trigger.Response
+                       ) -> Trigger.Response:
+        path = self.get_parameter('state_file').value
+        if not path:
+            response.success = False
+            response.message = ('parameter state_file is empty: set it first, e.g. ros2 param '
+                                f'set {self.get_fully_qualified_name()} state_file '
+                                '/tmp/smnac_state.json')
+            return response
+        try:
+            self.controller.save_state(path)
+        except StateFileError as exc:
+            response.success = False
+            response.message = str(exc)
+            return response
+        response.success = True
+        response.message = f'saved the learned state to {path}'
+        self.get_logger().info(response.message)
+        return response
+
+    # -- diagnostics ---------------------------------------------------------------------------
+
+    def _report(self) -> tuple[int, str, dict[str, Any]]:
+        ctrl = self.controller
+        g = ctrl.learned.theta_g
+        extra = {'sw1': self._sw1_requested, 'adapt': ctrl.adapt, 'samples': self._samples,
+                 'saturated_samples': self._saturated, 'g_hat': [float(g[0]), float(g[1])],
+                 'weight_norm': ctrl.weight_norm}
+        if self._stale:
+            return Diagnostics.WARN, self._stale, extra
+        rejected = sum(v for k, v in self._diag.counters.items() if k.startswith('rejected'))
+        if rejected:
+            return Diagnostics.WARN, f'{rejected} input(s) rejected so far', extra
+        if self._samples and self._saturated > 0.2 * self._samples:
+            return Diagnostics.WARN, 'the command saturates often', extra
+        if not ctrl.adapt:
+            return Diagnostics.OK, 'adaptation frozen (adapt: false)', extra
+        return Diagnostics.OK, 'running', extra
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run smnac_controller until Ctrl-C; return 2 on an invalid parameter or state file."""
+    rclpy.init(args=args)
+    try:
+        node = SmnacControllerNode()
+    except SmnacError as exc:
+        print(f'smnac_controller: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
