@@ -152,8 +152,10 @@ def graph_processes(cfg: GraphConfig) -> list[NodeProcess]:
         sim.update(load_change_time=float(cfg.load_change_time),
                    loaded_theta=list(cfg.robot_theta.loaded(2.0).as_tuple()))
     ref: dict[str, Any] = {'trajectory': cfg.trajectory, 'time_scale': float(cfg.time_scale)}
-    if cfg.lockstep:  # time zero = the sim's; one horizon per control step is plenty
-        ref.update(start_time=0.0, rate=1.0 / float(cfg.control_period))
+    if cfg.lockstep:
+        # time zero = the sim's; a 2 s horizon twice a second of sim time is plenty and
+        # light (the kinematic controller interpolates it at every odometry stamp)
+        ref.update(start_time=0.0, rate=2.0, horizon=2.0)
     params = {
         'reference_publisher': {**sim_time, **ref},
         'kinematic_controller': dict(sim_time),

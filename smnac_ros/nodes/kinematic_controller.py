@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from typing import Any
 
 from geometry_msgs.msg import TwistStamped
@@ -43,6 +44,7 @@ from smnac_ros.nodes.common import (
     ns_to_time,
     odometry_to_state,
     Param,
+    steady_clock,
     trajectory_to_reference,
     validate_updates,
 )
@@ -66,8 +68,12 @@ PARAMETERS = [
           constraints='> 0'),
     Param('odom_timeout', 0.5, 'no odometry for this long: publish zero velocity references '
           '(s)', (0.01, 60.0)),
-    Param('reference_timeout', 1.0, 'a reference this old, or this far from the odometry '
-          'stamp, is stale: publish zero velocity references (s)', (0.01, 60.0)),
+    Param('reference_timeout', 1.0, 'an odometry stamp this far beyond the last point of '
+          'the reference (a set-point: its stamp) finds it stale: zero velocity references (s)',
+          (0.01, 60.0)),
+    Param('horizon_wait', 0.2, 'when an odometry stamp lies beyond the received horizon, wait '
+          'this long (wall s) for the next one before extrapolating; 0: never wait',
+          (0.0, 5.0)),
 ]
 
 _GAINS = ('a', 'kx', 'ky', 'lx', 'ly')
@@ -83,6 +89,8 @@ class KinematicControllerNode(Node):
         self._kin = KinematicController(**{k: p[k] for k in _GAINS})
         self._odom_timeout_ns = int(p['odom_timeout'] * NS)
         self._ref_timeout = p['reference_timeout']
+        self._horizon_wait = p['horizon_wait']
+        self._waiting: tuple[float, int, Any, str] | None = None  # odometry held for a horizon
         self._pub = self.create_publisher(TwistStamped, 'velocity_reference', DATA_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
@@ -99,6 +107,7 @@ class KinematicControllerNode(Node):
         validate_updates(self, [q.name for q in PARAMETERS], self._check_update,
                          self._apply_update)
         self.create_timer(1.0 / WATCHDOG_RATE, self._watchdog)
+        self.create_timer(0.01, self._on_wait_timer, clock=steady_clock())
 
     # -- parameters ----------------------------------------------------------------------------
 
@@ -109,6 +118,7 @@ class KinematicControllerNode(Node):
         self._kin = KinematicController(**{k: values[k] for k in _GAINS})
         self._odom_timeout_ns = int(values['odom_timeout'] * NS)
         self._ref_timeout = values['reference_timeout']
+        self._horizon_wait = values['horizon_wait']
         self.get_logger().info(f'updated {", ".join(sorted(changed))}')
 
     # -- inputs --------------------------------------------------------------------------------
@@ -121,6 +131,18 @@ class KinematicControllerNode(Node):
             self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
             return
         self._ref_rx_ns = self.get_clock().now().nanoseconds
+        if self._waiting is not None and self._reference.end >= self._waiting[1] / NS:
+            self._release()
+
+    def _on_wait_timer(self) -> None:
+        if self._waiting is not None and time.monotonic() >= self._waiting[0]:
+            self._diag.count('late_horizons')
+            self._release()
+
+    def _release(self) -> None:
+        _, t_ns, s, frame = self._waiting
+        self._waiting = None
+        self._compute(t_ns, s, frame)
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -130,7 +152,21 @@ class KinematicControllerNode(Node):
             self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
             return
         self._odom_rx_ns = self.get_clock().now().nanoseconds
-        self._frame = msg.child_frame_id or 'base_link'
+        frame = msg.child_frame_id or 'base_link'
+        if self._waiting is not None:  # a newer odometry: do not wait any longer
+            self._release()
+        ref = self._reference
+        if (ref is not None and len(ref) > 1 and self._horizon_wait > 0.0
+                and t_ns / NS > ref.end):
+            # the horizon does not reach this stamp yet (a lagging reference stream, e.g. in
+            # lockstep sim time): wait a moment for the next one rather than extrapolate
+            self._waiting = (time.monotonic() + self._horizon_wait, t_ns, s, frame)
+            return
+        self._compute(t_ns, s, frame)
+
+    def _compute(self, t_ns: int, s: Any, frame: str) -> None:
+        """Publish the velocity reference of the odometry ``s`` at ``t_ns``."""
+        self._frame = frame
         ref = self._reference
         if ref is None:
             self._state, self._level = 'no reference_trajectory yet', Diagnostics.WARN
@@ -138,13 +174,12 @@ class KinematicControllerNode(Node):
                                    throttle_duration_sec=10.0)
             return
         t = t_ns / NS
-        rx_age = (self._odom_rx_ns - self._ref_rx_ns) / NS
         gap = ref.age(t)
-        if rx_age > self._ref_timeout or gap > self._ref_timeout:
+        if gap > self._ref_timeout:
             n = self._diag.count('stale_reference')
             self._state, self._level = (
-                f'reference stale (received {rx_age:.3g} s ago, {gap:.3g} s from the '
-                'odometry stamp): zero velocity references', Diagnostics.WARN)
+                f'reference stale (its points end {gap:.3g} s before the odometry stamp): '
+                'zero velocity references', Diagnostics.WARN)
             self.get_logger().warning(f'{self._state} ({n} so far)', throttle_duration_sec=5.0)
             self._publish(t_ns, 0.0, 0.0)
             return
