@@ -801,7 +801,8 @@ def run(args: argparse.Namespace) -> int:
         extra.append(recorder_process(out / 'bag', args.storage))
     print(f'smnac demo: ROS domain {opt.domain_id} (localhost only), lockstep sim time at '
           f'{opt.cfg.control_period:g} s, Sw1 on at {opt.switch_at:g} s, {opt.duration:g} s '
-          f'in all; logs in {out / "logs"}', flush=True)
+          f'in all; logs in {out / "logs"}\n  (to switch by hand: ROS_DOMAIN_ID={opt.domain_id} '
+          'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST smnac switch off)', flush=True)
     previous = signal.signal(signal.SIGTERM, _sigterm_to_interrupt)
     progress = _Progress(opt.duration)
     try:

@@ -163,13 +163,15 @@ def merge(references: Sequence[Reference]) -> Reference:
     """
     if not references:
         raise SampleError('no reference was received')
-    points: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    # points are the same when their times agree to a microsecond (stamps are nanoseconds,
+    # a float second of wall-clock time resolves about 0.2 microseconds)
+    points: dict[int, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
     with_v = all(r.velocities_given for r in references)
     with_a = with_v and all(r.accelerations_given for r in references)
     for r in references:
         for i in range(len(r)):
-            points[float(r.t[i])] = (r.p[i], r.v[i], r.a[i])
-    times = sorted(points)
-    return Reference(times, [points[k][0] for k in times],
-                     [points[k][1] for k in times] if with_v else None,
-                     [points[k][2] for k in times] if with_a else None)
+            points[round(float(r.t[i]) * 1e6)] = (float(r.t[i]), r.p[i], r.v[i], r.a[i])
+    rows = [points[k] for k in sorted(points)]
+    return Reference([p[0] for p in rows], [p[1] for p in rows],
+                     [p[2] for p in rows] if with_v else None,
+                     [p[3] for p in rows] if with_a else None)
