@@ -54,6 +54,7 @@ __all__ = [
     'graph_processes',
     'graph_ready',
     'start_graph',
+    'spin_until',
     'recorder_process',
     'ProcessGroup',
     'ros_context',
@@ -366,6 +367,7 @@ def _monitor_class() -> type:
             self.paused_states: list[bool] = []
             self.diagnostics: list[Any] = []
             self.latest_truth_ns: int | None = None
+            self.first_truth_ns: int | None = None
             sub = self.create_subscription
             if 'truth' in topics:
                 sub(Odometry, 'pioneer_sim/ground_truth', self._on_truth, deep)
@@ -402,6 +404,8 @@ def _monitor_class() -> type:
             self.truth[t_ns] = (p.position.x, p.position.y, self._yaw(p.orientation))
             if self.latest_truth_ns is None or t_ns > self.latest_truth_ns:
                 self.latest_truth_ns = t_ns
+            if self.first_truth_ns is None or t_ns < self.first_truth_ns:
+                self.first_truth_ns = t_ns
 
         def _on_odom(self, msg: Any) -> None:
             p, v = msg.pose.pose, msg.twist.twist
@@ -430,6 +434,13 @@ def _monitor_class() -> type:
         def sim_time(self) -> float:
             """Return the latest ground-truth stamp (s), or -1 before the first."""
             return -1.0 if self.latest_truth_ns is None else self.latest_truth_ns / NS
+
+        @property
+        def elapsed(self) -> float:
+            """Return the time from the first to the latest ground truth (s), -1 before."""
+            if self.latest_truth_ns is None:
+                return -1.0
+            return (self.latest_truth_ns - self.first_truth_ns) / NS
 
         def references(self) -> list[Any]:
             """Return the received references as core Reference objects."""
@@ -496,6 +507,20 @@ def graph_ready(monitor: Any, recording: bool = False) -> bool:
     if 'reference' in monitor.topics and not monitor.reference_msgs:
         return False
     return monitor.sw1_client.service_is_ready() and monitor.pause_client.service_is_ready()
+
+
+def spin_until(executor: Any, cond: Callable[[], bool], timeout: float,
+               groups: Sequence[ProcessGroup] = (), what: str = 'a condition') -> None:
+    """
+    Spin ``executor`` until ``cond()`` holds.
+
+    Raises
+    ------
+    DemoError
+        a process of ``groups`` exited, or ``timeout`` wall seconds passed.
+
+    """
+    _wait(executor, groups, cond, time.monotonic() + timeout, what)
 
 
 def _wait(executor: Any, groups: Sequence[ProcessGroup], cond: Callable[[], bool],
@@ -596,17 +621,20 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
             start_graph(group, executor, monitor, specs, recording=bool(extra),
                         timeout=max(1.0, deadline - time.monotonic()))
             start = time.monotonic()
-            while monitor.sim_time < duration - 1e-9:
+            if not cfg.lockstep:  # real time: what came while paused is not part of the run
+                monitor.truth.clear()
+                monitor.first_truth_ns = monitor.latest_truth_ns = None
+            while monitor.elapsed < duration - 1e-9:
                 executor.spin_once(timeout_sec=0.02)
                 group.check()
                 if time.monotonic() > deadline:
                     raise DemoError(f'the run did not finish within {timeout:g} s of wall '
-                                    f'time (sim time {monitor.sim_time:.1f} s)')
+                                    f'time (at {monitor.elapsed:.1f} s of {duration:g} s)')
                 if switch_at is not None and response is None and monitor.paused_again():
                     response = _call(executor, [group], monitor.sw1_client, True, deadline)
                     _call(executor, [group], monitor.pause_client, False, deadline)
                 if progress is not None:
-                    progress(monitor.sim_time)
+                    progress(monitor.elapsed)
             end = time.monotonic()
             if 'cmd' in topics and cfg.stamped:  # the command of the last step
                 last = monitor.latest_truth_ns
@@ -626,13 +654,15 @@ def run_metrics(monitor: Any, a: float, duration: float, switch_time: float | No
     """
     Return the metrics of a collected run (core.metrics.summarize) and what they rest on.
 
-    The distance error is ``|h_ref(t) - h(t)|`` at every ground-truth stamp ``t <= duration``:
+    The distance error is ``|h_ref(t) - h(t)|`` at every ground-truth stamp ``t`` up to
+    ``duration`` after the first one (in lockstep the first is 0):
     ``h`` from the ground truth, ``h_ref`` from the references received, joined
     (core.reference.merge) and evaluated at ``t``; commands are matched by stamp.
     """
     from smnac_ros.core.reference import merge
 
-    stamps = sorted(k for k in monitor.truth if k <= int(round(duration * NS)))
+    first = min(monitor.truth) if monitor.truth else 0
+    stamps = sorted(k for k in monitor.truth if k - first <= int(round(duration * NS)))
     if len(stamps) < 2:
         raise DemoError('fewer than two ground-truth samples were received')
     t = np.array(stamps, dtype=float) / NS

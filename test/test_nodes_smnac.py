@@ -1,0 +1,270 @@
+"""
+smnac_controller as a separate process over real DDS (ROS domain 60).
+
+The test process plays the robot and the kinematic controller: it publishes ``odom`` and
+``velocity_reference`` at 20 Hz and watches ``cmd_vel``, ``sw1_state``, ``state`` and
+``/diagnostics``.
+"""
+
+import json
+import math
+import subprocess
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Bool, Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
+from smnac_ros.core.config import config_file
+from smnac_ros.core.model import RobotState
+from smnac_ros.nodes.common import (
+    DATA_QOS,
+    LATCHED_QOS,
+    ns_to_time,
+    state_to_odometry,
+    steady_clock,
+)
+from smnac_ros.nodes.smnac_controller import STATE_FIELDS
+
+DOMAIN = 60
+XREF = (0.3, 0.25)
+TIMEOUT = 0.3  # odom_timeout and reference_timeout of the controller under test
+
+pytestmark = pytest.mark.timeout(120)
+
+
+class Harness:
+    """The test's node: publishes odometry and references, records what comes back."""
+
+    def __init__(self, ctx):
+        self.node = rclpy.create_node('test_smnac', context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.node)
+        n = self.node
+        self.odom_pub = n.create_publisher(Odometry, 'odom', DATA_QOS)
+        self.ref_pub = n.create_publisher(TwistStamped, 'velocity_reference', DATA_QOS)
+        self.cmds = []
+        self.states = []
+        self.sw1 = []
+        self.diag = {}
+        n.create_subscription(Twist, 'cmd_vel', self.cmds.append, DATA_QOS)
+        n.create_subscription(Float64MultiArray, 'smnac_controller/state', self.states.append,
+                              DATA_QOS)
+        n.create_subscription(Bool, 'smnac_controller/sw1_state',
+                              lambda m: self.sw1.append(m.data), LATCHED_QOS)
+        n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
+        self.sw1_client = n.create_client(SetBool, 'smnac_controller/sw1')
+        self.reset_client = n.create_client(Trigger, 'smnac_controller/reset')
+        self.save_client = n.create_client(Trigger, 'smnac_controller/save_state')
+        self.params = AsyncParameterClient(n, 'smnac_controller')
+        self.send_odom = True
+        self.nan_odom = 0
+        self.nan_ref = 0
+        n.create_timer(0.05, self._publish, clock=steady_clock())
+
+    def _on_diag(self, msg):
+        for s in msg.status:
+            if s.name.endswith('smnac_controller'):
+                self.diag = {kv.key: kv.value for kv in s.values}
+                self.diag['_message'] = s.message
+
+    def _publish(self):
+        stamp = self.node.get_clock().now().nanoseconds
+        if self.send_odom:
+            odom = state_to_odometry(RobotState(u=0.2, omega=0.1), stamp)
+            if self.nan_odom:
+                self.nan_odom -= 1
+                odom.twist.twist.linear.x = math.nan
+            self.odom_pub.publish(odom)
+        ref = TwistStamped()
+        ref.header.stamp = ns_to_time(stamp)
+        ref.twist.linear.x, ref.twist.angular.z = XREF
+        if self.nan_ref:
+            self.nan_ref -= 1
+            ref.twist.angular.z = math.inf
+        self.ref_pub.publish(ref)
+
+    def spin_until(self, cond, timeout=5.0, what='a condition'):
+        spin_until(self.executor, cond, timeout, what=what)
+
+    def spin_for(self, seconds):
+        import time
+        end = time.monotonic() + seconds
+        self.spin_until(lambda: time.monotonic() >= end, seconds + 1.0)
+
+    def call(self, client, request, timeout=5.0):
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f'{client.srv_name}')
+        return future.result()
+
+    def set_param(self, name, value):
+        future = self.params.set_parameters([Parameter(name, value=value)])
+        self.spin_until(future.done, 5.0, 'set_parameters')
+        return future.result().results[0]
+
+    def get_param(self, name):
+        future = self.params.get_parameters([name])
+        self.spin_until(future.done, 5.0, 'get_parameters')
+        return parameter_value_to_python(future.result().values[0])
+
+    def last_cmds(self, n):
+        self.cmds.clear()
+        self.spin_until(lambda: len(self.cmds) >= n, 5.0, f'{n} commands')
+        return [(c.linear.x, c.angular.z) for c in self.cmds[-n:]]
+
+
+@pytest.fixture(scope='module')
+def ros(tmp_path_factory):
+    logs = tmp_path_factory.mktemp('smnac_logs')
+    group = ProcessGroup(graph_env(DOMAIN), logs)
+    with ros_context(DOMAIN) as ctx:
+        h = Harness(ctx)
+        try:
+            group.start(NodeProcess('smnac_controller', 'smnac_controller',
+                                    {'odom_timeout': TIMEOUT, 'reference_timeout': TIMEOUT},
+                                    config_file('smnac_controller')))
+            h.spin_until(lambda: h.sw1_client.service_is_ready() and len(h.cmds) > 5, 20.0,
+                         'smnac_controller to answer')
+            yield h
+        finally:
+            group.stop()
+            h.executor.shutdown()
+            h.node.destroy_node()
+
+
+def test_sw1_off_sends_the_velocity_reference_unchanged(ros):
+    assert ros.sw1 and ros.sw1[-1] is False
+    assert all(c == XREF for c in ros.last_cmds(10))
+
+
+def test_sw1_service_toggles_both_ways_and_sw1_state_is_latched(ros):
+    res = ros.call(ros.sw1_client, SetBool.Request(data=True))
+    assert res.success and res.message.startswith('Sw1 on'), res.message
+    ros.spin_until(lambda: ros.sw1[-1] is True, 2.0, 'sw1_state true')
+    # the SMNAC is in the loop: the first command is the last one (the blend starts there),
+    # then the command is the SMNAC's own, finite, and the state says so
+    ros.spin_for(0.2)
+    cmds = ros.last_cmds(5)
+    assert all(c != XREF and all(math.isfinite(v) for v in c) for c in cmds)
+    ros.states.clear()
+    ros.spin_until(lambda: ros.states, 2.0, 'state')
+    row = dict(zip(ros.states[-1].layout.dim[0].label.split(','), ros.states[-1].data))
+    assert list(row) == list(STATE_FIELDS) and row['sw1'] == 1.0
+    assert math.isfinite(row['S1']) and math.isfinite(row['g_hat1'])
+
+    late = []
+    sub = ros.node.create_subscription(Bool, 'smnac_controller/sw1_state',
+                                       lambda m: late.append(m.data), LATCHED_QOS)
+    ros.spin_until(lambda: late, 5.0, 'the latched sw1_state')
+    assert late == [True]
+    ros.node.destroy_subscription(sub)
+
+    assert 'already on' in ros.call(ros.sw1_client, SetBool.Request(data=True)).message
+    res = ros.call(ros.sw1_client, SetBool.Request(data=False))
+    assert res.success and res.message.startswith('Sw1 off'), res.message
+    ros.spin_until(lambda: ros.sw1[-1] is False, 2.0, 'sw1_state false')
+    late.clear()
+    sub = ros.node.create_subscription(Bool, 'smnac_controller/sw1_state',
+                                       lambda m: late.append(m.data), LATCHED_QOS)
+    ros.spin_until(lambda: late, 5.0, 'the latched sw1_state')
+    assert late == [False]
+    ros.node.destroy_subscription(sub)
+    # after the 1 s blend the kinematic references go through unchanged again
+    ros.spin_until(lambda: ros.cmds and (ros.cmds[-1].linear.x,
+                                         ros.cmds[-1].angular.z) == XREF, 3.0, 'x_ref again')
+
+
+@pytest.mark.parametrize('name,value,reason', [
+    ('lambda', [-1.0, 4.0], 'lambda must be > 0'),
+    ('gamma', [10.0, 5.0, 5.0, 0.5], 'gamma needs five numbers'),
+    ('boundary_layer', [0.0, 0.1], 'boundary_layer must be > 0'),
+    ('g_min', 30.0, 'must be below g_max'),
+    ('nominal_theta', [0.3, -0.2, 0.0, 1.0, 0.0, 1.0], 'theta2 must be > 0'),
+    ('neurons', 7, 'read-only'),
+    ('odom_timeout', -1.0, 'out of range'),
+    ('adapt', 1.0, 'Wrong parameter type'),
+])
+def test_a_refused_update_names_the_reason_and_changes_nothing(ros, name, value, reason):
+    before = ros.get_param(name)
+    res = ros.set_param(name, value)
+    assert not res.successful
+    assert reason in res.reason, res.reason
+    assert ros.get_param(name) == before
+
+
+def test_an_accepted_gain_update_rebuilds_the_smnac_and_keeps_running(ros):
+    assert ros.set_param('leakage', 0.2).successful
+    assert ros.get_param('leakage') == pytest.approx(0.2)
+    assert ros.set_param('lambda', [3.0, 3.0]).successful
+    assert len(ros.last_cmds(3)) == 3
+    assert ros.set_param('leakage', 0.1).successful
+    assert ros.set_param('lambda', [4.0, 4.0]).successful
+
+
+def test_non_finite_inputs_are_rejected_counted_and_never_reach_cmd_vel(ros):
+    ros.call(ros.sw1_client, SetBool.Request(data=True))
+    ros.cmds.clear()
+    ros.nan_odom, ros.nan_ref = 5, 5
+    ros.spin_until(lambda: int(ros.diag.get('rejected_odometry', 0)) >= 5
+                   and int(ros.diag.get('rejected_velocity_references', 0)) >= 5, 5.0,
+                   'the rejections in /diagnostics')
+    ros.spin_until(lambda: len(ros.cmds) > 20, 5.0, 'commands after the bad input')
+    assert all(math.isfinite(c.linear.x) and math.isfinite(c.angular.z) for c in ros.cmds)
+    assert any(c.linear.x != 0.0 for c in ros.cmds[-5:])  # still controlling
+    ros.call(ros.sw1_client, SetBool.Request(data=False))
+
+
+def test_stale_odometry_gives_a_zero_command_within_the_timeout(ros):
+    import time
+    ros.last_cmds(3)
+    ros.send_odom = False
+    t0 = time.monotonic()
+    try:
+        ros.spin_until(lambda: ros.cmds and ros.cmds[-1].linear.x == 0.0
+                       and ros.cmds[-1].angular.z == 0.0, 3.0, 'a zero command')
+        assert time.monotonic() - t0 < TIMEOUT + 0.3
+        ros.spin_until(lambda: 'zero command' in ros.diag.get('_message', ''), 3.0,
+                       'diagnostics to report the stop')
+    finally:
+        ros.send_odom = True
+    ros.spin_until(lambda: ros.cmds and ros.cmds[-1].linear.x == XREF[0], 3.0, 'control again')
+
+
+def test_save_state_and_reset(ros, tmp_path):
+    assert ros.set_param('state_file', '').successful
+    res = ros.call(ros.save_client, Trigger.Request())
+    assert not res.success and 'state_file is empty' in res.message
+    path = tmp_path / 'learned.json'
+    assert ros.set_param('state_file', str(path)).successful
+    res = ros.call(ros.save_client, Trigger.Request())
+    assert res.success, res.message
+    assert json.loads(path.read_text())['format'] == 'smnac_ros/learned_state/1'
+    assert ros.set_param('state_file', str(tmp_path / 'no' / 'such' / 'dir.json')).successful
+    res = ros.call(ros.save_client, Trigger.Request())
+    assert not res.success and 'cannot write' in res.message
+    res = ros.call(ros.reset_client, Trigger.Request())
+    assert res.success and 'forgot what was learned' in res.message
+
+
+@pytest.mark.parametrize('args,expected', [
+    (['-p', 'initial_state_file:=/nonexistent/smnac_state.json'],
+     '/nonexistent/smnac_state.json: no such learned-state file'),
+    (['-p', 'lambda:=[1, 2]'], 'expected a list of decimal numbers'),
+    (['-p', 'gamma:=[1.0, 2.0]'], 'gamma needs five numbers'),
+])
+def test_a_bad_start_up_parameter_is_a_one_line_error(args, expected):
+    proc = subprocess.run([sys.executable, '-m', 'smnac_ros.nodes.smnac_controller',
+                           '--ros-args', *args], env=graph_env(DOMAIN + 1),
+                          capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert lines[-1].startswith('smnac_controller: error: ') and expected in lines[-1], \
+        proc.stderr
