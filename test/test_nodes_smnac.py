@@ -19,8 +19,6 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
-from std_msgs.msg import Bool, Float64MultiArray
-from std_srvs.srv import SetBool, Trigger
 
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
 from smnac_ros.core.config import config_file
@@ -33,6 +31,8 @@ from smnac_ros.nodes.common import (
     steady_clock,
 )
 from smnac_ros.nodes.smnac_controller import STATE_FIELDS
+from std_msgs.msg import Bool, Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
 
 DOMAIN = 60
 XREF = (0.3, 0.25)
