@@ -1,0 +1,273 @@
+"""
+pioneer_sim as a separate process over real DDS (ROS domains 63 and 64).
+
+Real time: odometry format and rate, commands, the cmd_timeout stop, rejected commands,
+parameter updates. Lockstep: the test process plays the controllers and checks that every step
+is exactly the model's step with that command, timeouts, stamps that do not match, pause.
+"""
+
+import math
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+
+from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
+from smnac_ros.core.config import config_file
+from smnac_ros.core.model import PioneerModel
+from smnac_ros.nodes.common import (
+    CLOCK_QOS,
+    DATA_QOS,
+    ns_to_time,
+    odometry_to_state,
+    quaternion_to_yaw,
+    steady_clock,
+    time_to_ns,
+)
+from std_srvs.srv import SetBool
+
+REAL_TIME, LOCKSTEP = 63, 64
+
+pytestmark = pytest.mark.timeout(120)
+
+
+class Harness:
+    """A test node in one domain: records odometry, ground truth, /clock and diagnostics."""
+
+    def __init__(self, ctx, stamped=False):
+        self.node = n = rclpy.create_node('test_sim_stamped' if stamped else 'test_sim',
+                                          context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(n)
+        self.odom, self.truth, self.clock = [], [], []
+        self.diag = {}
+        self.on_odom = None
+        n.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        n.create_subscription(Odometry, 'pioneer_sim/ground_truth', self.truth.append, DATA_QOS)
+        n.create_subscription(Clock, '/clock', self.clock.append, CLOCK_QOS)
+        n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
+        self.cmd_pub = n.create_publisher(TwistStamped if stamped else Twist, 'cmd_vel',
+                                          DATA_QOS)
+        self.pause = n.create_client(SetBool, 'pioneer_sim/pause')
+        self.params = AsyncParameterClient(n, 'pioneer_sim')
+
+    def _on_odom(self, msg):
+        self.odom.append(msg)
+        if self.on_odom is not None:
+            self.on_odom(msg)
+
+    def _on_diag(self, msg):
+        for s in msg.status:
+            if s.name.endswith('pioneer_sim'):
+                self.diag = {kv.key: kv.value for kv in s.values}
+                self.diag['_message'] = s.message
+
+    def spin_until(self, cond, timeout=5.0, what='a condition'):
+        spin_until(self.executor, cond, timeout, what=what)
+
+    def spin_for(self, seconds):
+        end = time.monotonic() + seconds
+        self.spin_until(lambda: time.monotonic() >= end, seconds + 1.0)
+
+    def call(self, client, data):
+        future = client.call_async(SetBool.Request(data=data))
+        self.spin_until(future.done, 5.0, client.srv_name)
+        return future.result()
+
+    def set_param(self, name, value):
+        future = self.params.set_parameters([Parameter(name, value=value)])
+        self.spin_until(future.done, 5.0, 'set_parameters')
+        return future.result().results[0]
+
+    def get_param(self, name):
+        future = self.params.get_parameters([name])
+        self.spin_until(future.done, 5.0, 'get_parameters')
+        return parameter_value_to_python(future.result().values[0])
+
+
+@pytest.fixture(scope='module')
+def real_time(tmp_path_factory):
+    group = ProcessGroup(graph_env(REAL_TIME), tmp_path_factory.mktemp('sim_logs'))
+    with ros_context(REAL_TIME) as ctx:
+        h = Harness(ctx)
+        h.cmd = (0.0, 0.0)
+        h.send = False
+
+        def publish():
+            if h.send:
+                msg = Twist()
+                msg.linear.x, msg.angular.z = h.cmd
+                h.cmd_pub.publish(msg)
+
+        h.node.create_timer(0.05, publish, clock=steady_clock())
+        try:
+            group.start(NodeProcess('pioneer_sim', 'pioneer_sim', {'cmd_timeout': 0.3},
+                                    config_file('pioneer_sim')))
+            h.spin_until(lambda: len(h.odom) > 5 and h.diag, 20.0, 'pioneer_sim to start')
+            yield h
+        finally:
+            group.stop()
+            h.executor.shutdown()
+            h.node.destroy_node()
+
+
+def test_odometry_is_a_planar_robot_in_odom_at_odom_rate(real_time):
+    h = real_time
+    h.odom.clear()
+    h.spin_for(1.0)
+    assert 40 <= len(h.odom) <= 60
+    msg = h.odom[-1]
+    assert (msg.header.frame_id, msg.child_frame_id) == ('odom', 'base_link')
+    cov = msg.pose.covariance
+    assert cov[0] > 0 and cov[7] > 0 and cov[35] > 0 and cov[14] >= 1e3
+    assert msg.twist.covariance[0] > 0 and msg.twist.covariance[35] > 0
+    truth = h.truth[-1]
+    assert all(c == 0.0 for c in truth.pose.covariance)
+    stamps = [time_to_ns(m.header.stamp) for m in h.odom]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_a_command_drives_the_robot_and_cmd_timeout_stops_it(real_time):
+    h = real_time
+    h.cmd, h.send = (0.3, 0.5), True
+    try:
+        h.spin_until(lambda: h.odom[-1].twist.twist.linear.x > 0.28, 4.0, 'u near 0.3 m/s')
+        yaw = quaternion_to_yaw(h.odom[-1].pose.pose.orientation)
+        h.spin_for(0.3)
+        assert quaternion_to_yaw(h.odom[-1].pose.pose.orientation) != yaw
+    finally:
+        h.send = False
+    t0 = time.monotonic()
+    h.spin_until(lambda: abs(h.odom[-1].twist.twist.linear.x) < 0.01, 4.0, 'the robot to stop')
+    assert time.monotonic() - t0 < 0.3 + 2.0
+    h.spin_until(lambda: 'stopped' in h.diag.get('_message', ''), 3.0, 'diagnostics: stopped')
+
+
+def test_non_finite_commands_are_rejected_and_counted(real_time):
+    h = real_time
+    h.cmd, h.send = (math.nan, 0.2), True
+    try:
+        h.spin_until(lambda: int(h.diag.get('rejected_commands', 0)) >= 3, 4.0, 'rejections')
+    finally:
+        h.send = False
+    _, s = odometry_to_state(h.odom[-1])  # raises on a non-finite message
+    assert abs(s.u) < 0.05
+
+
+@pytest.mark.parametrize('name,value,reason', [
+    ('cmd_timeout', -1.0, 'out of range'),
+    ('velocity_noise_std', [-1.0, 0.0], 'velocity_noise_std must be >= 0'),
+    ('delta_r', [0.1, 0.2, 0.3], 'delta_r must be 2 finite numbers'),
+    ('theta', [0.6, 0.5, 0.0, 1.0, 0.0, 1.0], 'read-only'),
+    ('lockstep', True, 'read-only'),
+])
+def test_a_refused_update_names_the_reason_and_changes_nothing(real_time, name, value,
+                                                              reason):
+    before = real_time.get_param(name)
+    res = real_time.set_param(name, value)
+    assert not res.successful and reason in res.reason, res.reason
+    assert real_time.get_param(name) == before
+
+
+def test_a_disturbance_can_be_switched_on_and_off_at_runtime(real_time):
+    h = real_time
+    assert h.set_param('delta_r', [0.1, 0.0]).successful
+    try:
+        x0 = h.truth[-1].pose.pose.position.x
+        h.spin_for(0.5)
+        assert h.truth[-1].pose.pose.position.x - x0 > 0.03  # slips at 0.1 m/s
+    finally:
+        assert h.set_param('delta_r', [0.0, 0.0]).successful
+
+
+@pytest.fixture(scope='module')
+def lockstep(tmp_path_factory):
+    group = ProcessGroup(graph_env(LOCKSTEP), tmp_path_factory.mktemp('lockstep_logs'))
+    params = {'publish_clock': True, 'lockstep': True, 'cmd_vel_stamped': True,
+              'lockstep_timeout': 0.3, 'start_paused': True, 'cmd_timeout': 0.25}
+    with ros_context(LOCKSTEP) as ctx:
+        h = Harness(ctx, stamped=True)
+        try:
+            group.start(NodeProcess('pioneer_sim', 'pioneer_sim', params,
+                                    config_file('pioneer_sim')))
+            h.spin_until(lambda: h.odom and h.pause.service_is_ready(), 20.0, 'the sim')
+            yield h
+        finally:
+            group.stop()
+            h.executor.shutdown()
+            h.node.destroy_node()
+
+
+def _command(k):
+    return (0.02 * (k % 20), 0.3 * math.sin(0.2 * k))
+
+
+def test_lockstep_steps_exactly_the_model_with_each_steps_command(lockstep):
+    h = lockstep
+    # paused at t = 0: step 0 is repeated, nothing advances even when answered
+    h.spin_for(0.5)
+    assert {time_to_ns(m.header.stamp) for m in h.odom} == {0}
+
+    def answer(msg):
+        stamp = time_to_ns(msg.header.stamp)
+        k = stamp // 100_000_000
+        cmd = TwistStamped()
+        cmd.header.stamp = ns_to_time(stamp)
+        cmd.twist.linear.x, cmd.twist.angular.z = _command(k)
+        h.cmd_pub.publish(cmd)
+
+    h.on_odom = answer
+    assert 'running' in h.call(h.pause, False).message
+    h.spin_until(lambda: time_to_ns(h.truth[-1].header.stamp) >= 3 * 10 ** 9, 10.0,
+                 '30 steps')
+    h.on_odom = None
+    model = PioneerModel()
+    truth = {time_to_ns(m.header.stamp): m for m in h.truth}
+    for k in range(31):
+        s = truth[k * 100_000_000].pose.pose
+        assert (s.position.x, s.position.y) == (model.state.x, model.state.y)
+        assert quaternion_to_yaw(s.orientation) == pytest.approx(model.state.psi, abs=1e-15)
+        model.step(*_command(k), 0.1)
+    assert {time_to_ns(c.clock) for c in h.clock} >= {k * 100_000_000 for k in range(1, 30)}
+
+
+def test_lockstep_ignores_a_foreign_stamp_and_advances_after_the_timeout(lockstep):
+    h = lockstep
+    h.spin_for(0.1)
+    start = time_to_ns(h.odom[-1].header.stamp)
+    wrong = TwistStamped()
+    wrong.header.stamp = ns_to_time(start + 10 ** 9)
+    wrong.twist.linear.x = 0.5
+    h.cmd_pub.publish(wrong)
+    h.spin_until(lambda: int(h.diag.get('unmatched_commands', 0)) >= 1, 3.0, 'unmatched')
+    # no answer: one step per lockstep_timeout (0.3 s wall), counted
+    h.spin_until(lambda: int(h.diag.get('lockstep_timeouts', 0)) >= 2, 5.0, 'timeouts')
+    assert time_to_ns(h.odom[-1].header.stamp) >= start + 2 * 10 ** 8
+    # and after cmd_timeout of sim time without commands the robot stops
+    h.spin_until(lambda: abs(h.truth[-1].twist.twist.linear.x) < 0.05, 10.0, 'a stop')
+    assert 'paused' in h.call(h.pause, True).message
+
+
+@pytest.mark.parametrize('args,expected', [
+    (['-p', 'lockstep:=true'], 'lockstep needs publish_clock: true'),
+    (['-p', 'profile:=gazebo'], 'parameter profile must be one of ideal, pioneer2dx_real'),
+    (['-p', 'theta:=[0.3, 0.2, 0.0, 1.0, 0.0]'], 'theta needs six numbers'),
+    (['-p', 'initial_pose:=[1.0, 2.0]'], 'initial_pose must be 3 finite numbers'),
+    (['-p', 'odom_rate:=0.0'], 'odom_rate'),
+])
+def test_a_bad_start_up_parameter_is_a_one_line_error(args, expected):
+    proc = subprocess.run([sys.executable, '-m', 'smnac_ros.nodes.pioneer_sim', '--ros-args',
+                           *args], env=graph_env(REAL_TIME + 20), capture_output=True,
+                          text=True, timeout=30)
+    assert proc.returncode == 2
+    line = proc.stderr.strip().splitlines()[-1]
+    assert line.startswith('pioneer_sim: error: ') and expected in line, proc.stderr
