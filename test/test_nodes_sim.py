@@ -170,8 +170,8 @@ def test_non_finite_commands_are_rejected_and_counted(real_time):
     ('theta', [0.6, 0.5, 0.0, 1.0, 0.0, 1.0], 'read-only'),
     ('lockstep', True, 'read-only'),
 ])
-def test_a_refused_update_names_the_reason_and_changes_nothing(real_time, name, value,
-                                                              reason):
+def test_a_refused_update_names_the_reason_and_changes_nothing(
+        real_time, name, value, reason):
     before = real_time.get_param(name)
     res = real_time.set_param(name, value)
     assert not res.successful and reason in res.reason, res.reason
