@@ -53,8 +53,8 @@ def step_costs(n: int = 2000) -> dict[str, float]:
         lambda k: kin.compute(0.1, 0.2, 0.3, 0.5, 0.4, 0.1, 0.0), n)
     model = PioneerModel()
     model.reset()
-    out['pioneer_model.step(0.1 s)'] = 1e6 * _per_call(lambda k: model.step(0.2, 0.1, 0.1),
-                                                         n // 10)
+    out['pioneer_model.step(0.1 s)'] = 1e6 * _per_call(
+        lambda k: model.step(0.2, 0.1, 0.1), n // 10)
     return out
 
 
