@@ -136,7 +136,10 @@ class KinematicControllerNode(Node):
 
     def _on_wait_timer(self) -> None:
         if self._waiting is not None and time.monotonic() >= self._waiting[0]:
-            self._diag.count('late_horizons')
+            n = self._diag.count('late_horizons')
+            self.get_logger().warning(
+                f'no horizon reaching t={self._waiting[1] / NS:.3f} s came within '
+                f'{self._horizon_wait} s: extrapolating ({n} so far)', throttle_duration_sec=5.0)
             self._release()
 
     def _release(self) -> None:

@@ -283,7 +283,7 @@ class PioneerSim(Node):
             return
         if self._awaiting is None:
             return
-        if stamp_ns:  # a stamped command belongs to the step with its stamp
+        if stamp_ns is not None:  # a stamped command belongs to the step with its stamp
             if stamp_ns < self._awaiting:
                 self._diag.count('late_commands')
                 return
