@@ -304,10 +304,13 @@ def ros_context(domain_id: int) -> Iterator[Any]:
     """Yield an rclpy Context in ``domain_id`` with localhost-only discovery; shut it down."""
     import rclpy
     from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(domain_id))
+    # Ctrl-C stays Python's KeyboardInterrupt, so that the caller stops its processes first
+    rclpy.init(context=ctx, domain_id=int(domain_id),
+               signal_handler_options=SignalHandlerOptions.NO)
     try:
         yield ctx
     finally:

@@ -1,0 +1,131 @@
+"""
+``smnac demo`` and ``smnac switch`` from the command line (ROS domains 80..82).
+
+One full default demo (two laps of the figure eight, 160 s of sim time) compared with
+``smnac sim`` for the same scenario; Ctrl-C stops every process; bad options are one line.
+"""
+
+import json
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from smnac_ros.cli import main as smnac_main
+from smnac_ros.cli.demo import graph_env
+
+pytestmark = pytest.mark.timeout(240)
+
+SMNAC = [sys.executable, '-m', 'smnac_ros.cli']
+
+
+def _children(pid):
+    """Return the pids of the processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / 'stat').read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+def _alive(pid):
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
+
+
+def test_demo_with_defaults_runs_two_laps_fast_and_agrees_with_smnac_sim(tmp_path, capsys):
+    out = tmp_path / 'demo'
+    t0 = time.monotonic()
+    proc = subprocess.run([*SMNAC, 'demo', '--domain-id', '80', '--output', str(out)],
+                          env=graph_env(80), capture_output=True, text=True, timeout=200)
+    wall = time.monotonic() - t0
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 't =   10.0 s of 160 s' in proc.stdout and 'Sw1 on at t = 40.0 s' in proc.stdout
+    demo = json.loads((out / 'summary.json').read_text())
+    assert demo['samples'] == demo['expected_samples'] == 1601
+    assert demo['switch_time_s'] == 40.0 and demo['requested_switch_time_s'] == 40.0
+
+    assert smnac_main(['sim', '--controller', 'smnac', '--trajectory', 'figure8',
+                       '--switch-at', '40', '--duration', '160', '--control-period', '0.1',
+                       '--json']) == 0
+    sim = json.loads(capsys.readouterr().out)
+    with capsys.disabled():
+        print(f'\nsmnac demo (defaults): {wall:.1f} s wall in all, {demo["wall_time_s"]} s for '
+              f'160 s of sim time ({demo["speedup"]}x real time); RMS error before Sw1 '
+              f'{1000 * demo["rms_error_before_switch_m"]:.3f} mm (sim '
+              f'{1000 * sim["rms_error_before_switch_m"]:.3f}), after '
+              f'{1000 * demo["rms_error_after_switch_m"]:.4f} mm (sim '
+              f'{1000 * sim["rms_error_after_switch_m"]:.4f})')
+    assert wall < 100.0 and demo['speedup'] > 3.0
+    # before the switch the graph is the offline loop to rounding; after it within 1 %
+    # (the SMNAC's dead zone can turn rounding-level input differences into another step)
+    assert demo['rms_error_before_switch_m'] == pytest.approx(
+        sim['rms_error_before_switch_m'], rel=1e-9)
+    for key in ('rms_error_after_switch_m', 'rms_error_m', 'max_error_m', 'iae_m_s',
+                'control_effort', 'command_step_at_switch'):
+        assert demo[key] == pytest.approx(sim[key], rel=1e-2, abs=1e-6), key
+    assert sorted(p.name for p in (out / 'logs').iterdir()) == [
+        'kinematic_controller.log', 'pioneer_sim.log', 'reference_publisher.log',
+        'smnac_controller.log']
+
+
+def test_ctrl_c_stops_the_demo_and_every_process_it_started(tmp_path):
+    proc = subprocess.Popen([*SMNAC, 'demo', '--domain-id', '81', '--output', str(tmp_path)],
+                            env=graph_env(81), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = ''
+        deadline = time.monotonic() + 60.0
+        while 't =   10.0' not in line and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            assert line or proc.poll() is None, proc.stderr.read()
+        children = _children(proc.pid)
+        assert len(children) == 4
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=20)
+        assert rc == 130 and 'interrupted' in proc.stderr.read()
+        assert not [pid for pid in children if _alive(pid)]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.mark.parametrize('args,expected', [
+    (['--duration', '-5'], '--duration must be > 0 s'),
+    (['--switch-at', '200'], '--switch-at must be in [0, --duration)'),
+    (['--robot-theta', '1,2,3'], '--robot-theta needs six numbers'),
+    (['--domain-id', '300'], '--domain-id must be in 0..101'),
+    (['--control-period', '5'], '--control-period must be in [0.01, 1] s'),
+    (['--storage', 'zip'], "invalid choice: 'zip'"),
+    (['--duration', 'long'], "not a number: 'long'"),
+])
+def test_a_bad_demo_option_is_a_one_line_error(args, expected, capsys, tmp_path):
+    try:
+        code = smnac_main(['demo', '--output', str(tmp_path / 'x'), *args])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0], err
+    assert not (tmp_path / 'x').exists()
+
+
+def test_smnac_switch_without_a_controller_exits_non_zero_in_time():
+    t0 = time.monotonic()
+    proc = subprocess.run([*SMNAC, 'switch', 'on', '--timeout', '1', '--namespace', 'robot7'],
+                          env=graph_env(82), capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 1
+    assert 'no service /robot7/smnac_controller/sw1 within 1 s' in proc.stderr
+    assert time.monotonic() - t0 < 15.0
