@@ -94,7 +94,8 @@ def test_ctrl_c_stops_the_demo_and_every_process_it_started(tmp_path):
         assert len(children) == 4
         proc.send_signal(signal.SIGINT)
         rc = proc.wait(timeout=20)
-        assert rc == 130 and 'interrupted' in proc.stderr.read()
+        err = proc.stderr.read()
+        assert rc == 130 and 'interrupted' in err, err
         assert not [pid for pid in children if _alive(pid)]
     finally:
         if proc.poll() is None:

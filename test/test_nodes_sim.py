@@ -25,7 +25,6 @@ from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.model import PioneerModel
 from smnac_ros.nodes.common import (
-    CLOCK_QOS,
     DATA_QOS,
     ns_to_time,
     odometry_to_state,
@@ -53,7 +52,7 @@ class Harness:
         self.on_odom = None
         n.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
         n.create_subscription(Odometry, 'pioneer_sim/ground_truth', self.truth.append, DATA_QOS)
-        n.create_subscription(Clock, '/clock', self.clock.append, CLOCK_QOS)
+        n.create_subscription(Clock, '/clock', self.clock.append, 100)  # keep every step
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
         self.cmd_pub = n.create_publisher(TwistStamped if stamped else Twist, 'cmd_vel',
                                           DATA_QOS)

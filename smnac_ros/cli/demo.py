@@ -35,6 +35,7 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import threading
 import time
 from typing import Any, Callable, Iterator, Sequence
 
@@ -70,6 +71,11 @@ __all__ = [
 ]
 
 NS = 1_000_000_000
+
+#: set by the demo's SIGINT / SIGTERM handler; every wait loop checks it and raises
+#: KeyboardInterrupt between two callbacks (an exception raised by a signal handler in the
+#: middle of rclpy's C++ code would surface as an unrelated RuntimeError)
+STOP = threading.Event()
 
 #: called as ``step(output_dir, summary, args)`` after the graph has stopped (e.g. a report)
 POST_STEPS: list[Callable[[Path, dict[str, Any], argparse.Namespace], None]] = []
@@ -529,6 +535,8 @@ def spin_until(executor: Any, cond: Callable[[], bool], timeout: float,
 def _wait(executor: Any, groups: Sequence[ProcessGroup], cond: Callable[[], bool],
           deadline: float, what: str) -> None:
     while not cond():
+        if STOP.is_set():
+            raise KeyboardInterrupt
         for g in groups:
             g.check()
         if time.monotonic() > deadline:
@@ -628,6 +636,8 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
                 monitor.truth.clear()
                 monitor.first_truth_ns = monitor.latest_truth_ns = None
             while monitor.elapsed < duration - 1e-9:
+                if STOP.is_set():
+                    raise KeyboardInterrupt
                 executor.spin_once(timeout_sec=0.02)
                 group.check()
                 if time.monotonic() > deadline:
@@ -816,8 +826,8 @@ class _Progress:
             self.stream.write('\n')
 
 
-def _sigterm_to_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+def _request_stop(signum: int, frame: Any) -> None:
+    STOP.set()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -836,7 +846,8 @@ def run(args: argparse.Namespace) -> int:
           f'{opt.cfg.control_period:g} s, Sw1 on at {opt.switch_at:g} s, {opt.duration:g} s '
           f'in all; logs in {out / "logs"}\n  (to switch by hand: ROS_DOMAIN_ID={opt.domain_id} '
           'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST smnac switch off)', flush=True)
-    previous = signal.signal(signal.SIGTERM, _sigterm_to_interrupt)
+    STOP.clear()
+    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     progress = _Progress(opt.duration)
     try:
         res = run_graph(opt.cfg, opt.domain_id, opt.duration, opt.switch_at,
@@ -844,7 +855,8 @@ def run(args: argparse.Namespace) -> int:
                         progress=progress)
     finally:
         progress.done()
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     monitor = res.monitor
     t_sw = monitor.switch_time()
     summary: dict[str, Any] = run_metrics(monitor, a, opt.duration, t_sw, blend)
