@@ -16,6 +16,13 @@ command watchdog, ``cmd_timeout``). Two time modes:
   At t = 0 it waits for the first command (republishing step 0), so the graph may start in any
   order. A run goes as fast as the graph answers and is exactly repeatable.
 
+``pioneer_sim/pause`` (std_srvs/SetBool) stops and resumes time (``start_paused``, and
+``pause_at`` to pause at a given sim time, e.g. to switch Sw1 exactly there); the latched
+``pioneer_sim/paused`` (std_msgs/Bool) says which. While it waits at a step (at t = 0, or
+paused) the sim repeats that step's messages every 0.2 s for late subscribers; with plain
+Twist commands in lockstep the answers to such repeats cannot be told apart, so use
+``cmd_vel_stamped`` there (the graph's controllers stamp their commands with the odometry's).
+
 ``profile`` selects the odometry a robot gives: ``ideal`` (50 Hz, exact) or
 ``pioneer2dx_real`` (10 Hz, mm / 1/4096-turn / mm/s quantisation, 30 ms command delay); the
 profile only sets the defaults of ``odom_rate``, ``transport_delay`` and the resolutions, which
@@ -122,8 +129,9 @@ def parameter_table(profile: str) -> list[Param]:
               'comes for this long (wall s)', (0.01, 60.0)),
         Param('start_paused', False, 'start paused (time stands still) until the service '
               'pioneer_sim/pause is called with false', read_only=True),
-        Param('pause_at', -1.0, 'pause when the sim time reaches this (s), before publishing '
-              'that step; < 0: never. Resume with pioneer_sim/pause false', (-1.0, 1e9)),
+        Param('pause_at', -1.0, 'pause when the sim time reaches this (s): /clock shows it, '
+              'the odometry of that step comes on resume (pioneer_sim/pause false); < 0: '
+              'never', (-1.0, 1e9)),
         Param('cmd_vel_stamped', False, 'subscribe cmd_vel as geometry_msgs/TwistStamped '
               'instead of Twist', read_only=True),
         Param('seed', 0, 'seed of the noise generators', (0, 2 ** 31 - 1), True),
@@ -339,8 +347,11 @@ class PioneerSim(Node):
         self._t_ns = t0 + self._period_ns
         self._steps += 1
         if self._pause_at_ns is not None and self._t_ns >= self._pause_at_ns:
+            # the clock shows the new time, the odometry of this step waits for the resume
             self._pause_at_ns = None
-            self._awaiting = None  # publish this step when resumed
+            self._awaiting = None
+            if self._clock_pub is not None:
+                self._clock_pub.publish(Clock(clock=ns_to_time(self._t_ns)))
             self._set_paused(True)
             return
         self._publish_step()
@@ -369,6 +380,8 @@ class PioneerSim(Node):
     def _on_lockstep_timer(self) -> None:
         waited = time.monotonic() - self._published_wall
         if not self._started or self._paused:
+            # repeat the step while waiting (lost messages, late subscribers such as a
+            # recorder); the controllers answer a repeated stamp with the same command
             if waited >= STARTUP_REPUBLISH and self._awaiting is not None:
                 self._send(self._awaiting)
                 if not self._started:
