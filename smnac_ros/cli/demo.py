@@ -43,7 +43,7 @@ import numpy as np
 
 from smnac_ros.core.config import config_file, load_params
 from smnac_ros.core.errors import ConfigError, SmnacError
-from smnac_ros.core.metrics import distance_error, summarize
+from smnac_ros.core.metrics import command_step_at_switch, distance_error, summarize
 from smnac_ros.core.model import parse_theta, PIONEER_2DX, point_h, ROBOTS, Theta
 from smnac_ros.core.trajectory import TRAJECTORIES
 
@@ -688,15 +688,9 @@ def run_metrics(monitor: Any, a: float, duration: float, switch_time: float | No
         cmd = np.array([monitor.cmd[k] for k in stamps])
     metrics = summarize(t, err, cmd, switch_time)
     metrics['samples'] = len(stamps)
-    # the definition of smnac sim (core.loop): the largest change of the command between two
-    # control instants from the switch to one blend time and one step after it
-    step = None
-    if switch_time is not None and switch_time > 0.0 and cmd is not None:
-        window = blend_time + (t[1] - t[0])
-        steps = np.hypot(*np.diff(cmd, axis=0).T)
-        near = (t[1:] >= switch_time - 1e-9) & (t[1:] <= switch_time + window + 1e-9)
-        step = float(np.max(steps[near])) if np.any(near) else None
-    metrics['command_step_at_switch'] = step
+    # as smnac sim: from the switch to one blend time and one control step after it
+    metrics['command_step_at_switch'] = None if cmd is None else command_step_at_switch(
+        t, cmd, switch_time, blend_time + (t[1] - t[0]))
     return metrics
 
 

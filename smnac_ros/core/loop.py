@@ -21,7 +21,7 @@ import numpy as np
 from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.kinematic import KinematicController
-from smnac_ros.core.metrics import distance_error, summarize
+from smnac_ros.core.metrics import command_step_at_switch, distance_error, summarize
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, point_h, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
@@ -117,16 +117,6 @@ class SimResult:
     controller: Any = None             # the dynamic controller, when asked to keep it
 
 
-def _switch_step(t: np.ndarray, cmd: np.ndarray, switch_time: float | None,
-                 window: float) -> float | None:
-    """Largest command change between two control instants from Sw1 on to ``window`` after."""
-    if switch_time is None or switch_time <= 0.0 or len(t) < 2:
-        return None
-    steps = np.hypot(*np.diff(cmd, axis=0).T)
-    near = (t[1:] >= switch_time - 1e-9) & (t[1:] <= switch_time + window + 1e-9)
-    return float(np.max(steps[near])) if np.any(near) else None
-
-
 def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     """
     Run the closed loop of ``scn``; never raises on divergence (``finite`` says).
@@ -177,7 +167,8 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     switch_time = None if kinematic_only else scn.switch_at
     metrics = summarize(rows[:, 0], err, rows[:, 8:10], switch_time)
     metrics['finite'] = bool(finite and np.all(np.isfinite(err)))
-    switch_step = _switch_step(rows[:, 0], rows[:, 8:10], switch_time, scn.blend_time + T)
+    switch_step = command_step_at_switch(rows[:, 0], rows[:, 8:10], switch_time,
+                                         scn.blend_time + T)
     metrics['command_step_at_switch'] = switch_step
     return SimResult(t=rows[:, 0], pose=rows[:, 1:4], x=rows[:, 4:6], x_ref=rows[:, 6:8],
                      cmd=rows[:, 8:10], h=h, h_ref=h_ref, error=err, sw1=rows[:, 14] > 0.5,

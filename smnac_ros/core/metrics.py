@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ['distance_error', 'rms', 'iae', 'summarize']
+__all__ = ['distance_error', 'rms', 'iae', 'summarize', 'command_step_at_switch']
 
 
 def distance_error(h_ref: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -38,6 +38,23 @@ def rms(t: np.ndarray, err: np.ndarray) -> float:
 def iae(t: np.ndarray, err: np.ndarray) -> float:
     """Integral of the absolute error (m s)."""
     return _trapz(np.abs(np.asarray(err, dtype=float)), np.asarray(t, dtype=float))
+
+
+def command_step_at_switch(t: np.ndarray, cmd: np.ndarray, switch_time: float | None,
+                           window: float) -> float | None:
+    """
+    Return the largest command change between two samples from Sw1 on to ``window`` after.
+
+    ``cmd`` is ``(N, 2)``; the change is the norm of ``(du1, du2)``. None without a switch
+    inside the run (``switch_time`` None or 0). Sw1 must not kick the robot: compare this
+    with the ordinary steps of the run.
+    """
+    if switch_time is None or switch_time <= 0.0 or len(t) < 2:
+        return None
+    t = np.asarray(t, dtype=float)
+    steps = np.hypot(*np.diff(np.asarray(cmd, dtype=float), axis=0).T)
+    near = (t[1:] >= switch_time - 1e-9) & (t[1:] <= switch_time + window + 1e-9)
+    return float(np.max(steps[near])) if np.any(near) else None
 
 
 def summarize(t: np.ndarray, err: np.ndarray, cmd: np.ndarray | None = None,
@@ -78,8 +95,8 @@ def summarize(t: np.ndarray, err: np.ndarray, cmd: np.ndarray | None = None,
         cmd = np.asarray(cmd, dtype=float)
         duration = t[-1] - t[0]
         out['control_effort'] = _trapz(np.sum(cmd ** 2, axis=1), t) / duration
-        rate = np.abs(np.diff(cmd, axis=0)) / np.diff(t)[:, None]
-        out['chattering'] = float(np.sum(rate * np.diff(t)[:, None]) / duration)
+        # total variation of the command per second (needs no division by a time step)
+        out['chattering'] = float(np.sum(np.abs(np.diff(cmd, axis=0))) / duration)
     else:
         out['control_effort'] = None
         out['chattering'] = None

@@ -424,9 +424,13 @@ class Smnac:
 
     def _adapt(self, dt: float, x: np.ndarray, S: np.ndarray, S_D: np.ndarray,
                int_S: np.ndarray, xi: np.ndarray) -> None:
-        """Eqs. 51-55 integrated over ``dt``, then projected onto the bounds."""
-        if not np.any(S_D):
-            return
+        """
+        Eqs. 51-55 integrated over ``dt``, then projected onto the bounds.
+
+        The leakage acts on every adapted sample, inside the boundary layer too (where
+        ``S_D = 0`` and the gradient terms vanish), so the learned state is a continuous
+        function of the samples.
+        """
         g1, g2, g3, g4, g5 = self.config.gamma
         L = self.learned
         dxi_dc, dxi_dzeta = rbf.gradients(x, L.c, L.zeta, xi)

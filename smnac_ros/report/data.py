@@ -81,17 +81,24 @@ def _yaw(q: dict[str, Any]) -> float:
 
 def _odometry(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     t, pose, twist = [], [], []
+    seen: set[float] = set()
     for _, m in msgs:
+        stamp = _stamp(m['header'])
+        if stamp in seen:
+            continue  # a repeat of the same instant (a lockstep sim waiting for its graph)
+        seen.add(stamp)
         p = m['pose']['pose']
         v = m['twist']['twist']
         row = (p['position']['x'], p['position']['y'], _yaw(p['orientation']))
         vel = (v['linear']['x'], v['angular']['z'])
         if not all(math.isfinite(float(x)) for x in (*row, *vel)):
             continue  # the report, like the controllers, skips a non-finite sample
-        t.append(_stamp(m['header']))
+        t.append(stamp)
         pose.append(row)
         twist.append(vel)
-    return np.array(t), np.array(pose).reshape(-1, 3), np.array(twist).reshape(-1, 2)
+    order = np.argsort(t, kind='stable')
+    return (np.array(t)[order], np.array(pose).reshape(-1, 3)[order],
+            np.array(twist).reshape(-1, 2)[order])
 
 
 def _references(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
