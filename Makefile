@@ -6,6 +6,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 DEMO_OUT ?= out/demo
+DEMO_ARGS ?=
 TEST_TIMEOUT ?= 300
 PYTEST_ARGS ?=
 
@@ -58,13 +59,12 @@ test: venv
 
 demo: venv
 	rm -rf $(DEMO_OUT)
-	$(BIN)/smnac demo --output $(DEMO_OUT)
+	$(BIN)/smnac demo --output $(DEMO_OUT) $(DEMO_ARGS)
 
 sim: venv
 	$(BIN)/smnac sim --controller smnac --trajectory figure8 --switch-at 40 --duration 160
 
 bench: venv
-	@test -f bench/run_all.py || { echo 'bench/run_all.py does not exist yet' >&2; exit 1; }
 	$(BIN)/python bench/run_all.py
 
 clean:
