@@ -183,9 +183,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         mm = 1000.0
         source = args.trajectory_file or args.trajectory_bag or args.trajectory
+        sw1 = ('kinematic only' if scn.controller == 'kinematic'
+               else f'Sw1 at {scn.switch_at:g} s')
         print(f'smnac sim: {scn.controller} on {source}, '
-              f'{scn.duration:g} s at T = {scn.control_period:g} s '
-              f'(Sw1 at {scn.switch_at:g} s), {wall:.2f} s wall')
+              f'{scn.duration:g} s at T = {scn.control_period:g} s ({sw1}), '
+              f'{wall:.2f} s wall')
         print(f'  distance error  RMS {_fmt(m["rms_error_m"], mm, " mm")}, '
               f'steady RMS {_fmt(m["steady_rms_error_m"], mm, " mm")}, '
               f'max {_fmt(m["max_error_m"], mm, " mm")}, IAE {_fmt(m["iae_m_s"], 1, " m s")}')
