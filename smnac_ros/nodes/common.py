@@ -18,6 +18,7 @@ Helpers shared by the smnac_ros nodes: parameters, diagnostics, QoS, message con
 from __future__ import annotations
 
 import math
+import sys
 from typing import Any, Callable, Iterable, NamedTuple, Sequence
 
 from builtin_interfaces.msg import Duration, Time
@@ -30,8 +31,10 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -63,6 +66,7 @@ __all__ = [
     'samples_to_trajectory',
     'all_finite',
     'current_params',
+    'run_node',
 ]
 
 #: nanoseconds per second
@@ -434,3 +438,30 @@ def samples_to_trajectory(stamp_ns: int, offsets_ns: Sequence[int],
         pt.time_from_start = ns_to_duration(off)
         msg.points.append(pt)
     return msg
+
+
+# -- running a node --------------------------------------------------------------------------
+
+def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """
+    Run a node the Jazzy way until Ctrl-C or shutdown; return the process exit code.
+
+    ``factory`` builds the node; an invalid parameter (a :class:`SmnacError` from it) prints
+    one line ``NAME: error: ...`` and returns 2. Otherwise spin, and on KeyboardInterrupt or
+    ExternalShutdownException destroy the node and shut down, returning 0.
+    """
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except SmnacError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -28,11 +28,9 @@ from typing import Any
 
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from smnac_ros.core.errors import SampleError, SmnacError
+from smnac_ros.core.errors import SampleError
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.reference import Reference
 from smnac_ros.nodes.common import (
@@ -44,6 +42,7 @@ from smnac_ros.nodes.common import (
     ns_to_time,
     odometry_to_state,
     Param,
+    run_node,
     steady_clock,
     trajectory_to_reference,
     validate_updates,
@@ -225,21 +224,7 @@ class KinematicControllerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run kinematic_controller until Ctrl-C; return 2 on an invalid parameter."""
-    rclpy.init(args=args)
-    try:
-        node = KinematicControllerNode()
-    except SmnacError as exc:
-        print(f'kinematic_controller: error: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('kinematic_controller', KinematicControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -43,13 +43,11 @@ from typing import Any
 
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from smnac_ros.core.drive import Drive, NS, PROFILES, quantize_odometry, Resolution
-from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
+from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerModel
 from smnac_ros.nodes.common import (
     CLOCK_QOS,
@@ -59,6 +57,7 @@ from smnac_ros.nodes.common import (
     LATCHED_QOS,
     ns_to_time,
     Param,
+    run_node,
     state_to_odometry,
     steady_clock,
     time_to_ns,
@@ -435,21 +434,7 @@ class PioneerSim(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run pioneer_sim until Ctrl-C; return 2 on an invalid parameter."""
-    rclpy.init(args=args)
-    try:
-        node = PioneerSim()
-    except SmnacError as exc:
-        print(f'pioneer_sim: error: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('pioneer_sim', PioneerSim, args)
 
 
 if __name__ == '__main__':

@@ -45,12 +45,10 @@ from typing import Any
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from smnac_ros.core.config import smnac_config
-from smnac_ros.core.errors import ConfigError, SampleError, SmnacError, StateFileError
+from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.smnac import Smnac, SmnacConfig
@@ -65,6 +63,7 @@ from smnac_ros.nodes.common import (
     ns_to_time,
     odometry_to_state,
     Param,
+    run_node,
     time_to_ns,
     twist_to_pair,
     validate_updates,
@@ -477,21 +476,7 @@ class SmnacControllerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run smnac_controller until Ctrl-C; return 2 on an invalid parameter or state file."""
-    rclpy.init(args=args)
-    try:
-        node = SmnacControllerNode()
-    except SmnacError as exc:
-        print(f'smnac_controller: error: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('smnac_controller', SmnacControllerNode, args)
 
 
 if __name__ == '__main__':
