@@ -24,10 +24,8 @@ from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from smnac_ros.bag.io import (
@@ -39,8 +37,9 @@ from smnac_ros.bag.io import (
     qos_is_transient_local,
     qos_to_rclpy,
 )
-from smnac_ros.core.errors import BagError, ConfigError, SmnacError
-from smnac_ros.nodes.bag_recorder import declare, install_stop_handlers, string_list_param
+from smnac_ros.core.errors import BagError, ConfigError
+from smnac_ros.nodes.bag_recorder import declare, string_list_param
+from smnac_ros.nodes.common import run_until_stopped
 
 __all__ = ['BagPlayer', 'main']
 
@@ -222,34 +221,8 @@ class BagPlayer(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the player; return 0 when playback ended, 2 on a bad parameter or bag."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = 0
-    stop = {'requested': False}
-
-    def on_signal(signum: int) -> None:
-        stop['requested'] = True
-        if node is not None:
-            node.request_stop(signum)
-
-    install_stop_handlers(on_signal)
-    try:
-        node = BagPlayer()
-        if stop['requested']:
-            node.request_stop()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.play(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SmnacError as exc:
-        print(f'bag_player: error: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_until_stopped('bag_player', BagPlayer,
+                             lambda node, executor: node.play(executor), args)
 
 
 if __name__ == '__main__':

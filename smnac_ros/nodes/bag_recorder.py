@@ -16,19 +16,16 @@ then the bag is closed (footer, index and ``metadata.yaml``).
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
-from typing import Any, Callable
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
 from smnac_ros.bag.io import (
@@ -39,9 +36,10 @@ from smnac_ros.bag.io import (
     qos_is_transient_local,
     qos_to_rclpy,
 )
-from smnac_ros.core.errors import BagError, ConfigError, SmnacError
+from smnac_ros.core.errors import BagError, ConfigError
+from smnac_ros.nodes.common import run_until_stopped
 
-__all__ = ['BagRecorder', 'main', 'declare', 'string_list_param', 'install_stop_handlers']
+__all__ = ['BagRecorder', 'main', 'declare', 'string_list_param']
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 
@@ -111,15 +109,6 @@ def string_list_param(node: Node, name: str) -> list[str]:
     raise ConfigError(
         f'parameter {name!r} must be a list of topic names such as "[odom, cmd_vel]", '
         f'got {value!r}')
-
-
-def install_stop_handlers(callback: Callable[[int], None]) -> None:
-    """Make SIGINT and SIGTERM call ``callback(signum)`` instead of killing the process."""
-    def handler(signum: int, _frame: Any) -> None:
-        callback(signum)
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
 
 
 class BagRecorder(Node):
@@ -331,34 +320,8 @@ class BagRecorder(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder; return 0 on a clean stop, 2 on bad parameters or output path."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = 0
-    stop = {'requested': False}
-
-    def on_signal(signum: int) -> None:
-        stop['requested'] = True
-        if node is not None:
-            node.request_stop(signum)
-
-    install_stop_handlers(on_signal)
-    try:
-        node = BagRecorder()
-        if stop['requested']:
-            node.request_stop()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.spin_until_stopped(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SmnacError as exc:
-        print(f'bag_recorder: error: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_until_stopped('bag_recorder', BagRecorder,
+                             lambda node, executor: node.spin_until_stopped(executor), args)
 
 
 if __name__ == '__main__':

@@ -18,6 +18,7 @@ Helpers shared by the smnac_ros nodes: parameters, diagnostics, QoS, message con
 from __future__ import annotations
 
 import math
+import signal
 import sys
 from typing import Any, Callable, Iterable, NamedTuple, Sequence
 
@@ -34,10 +35,11 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.reference import Reference
@@ -67,6 +69,8 @@ __all__ = [
     'all_finite',
     'current_params',
     'run_node',
+    'run_until_stopped',
+    'install_stop_handlers',
 ]
 
 #: nanoseconds per second
@@ -465,3 +469,53 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def install_stop_handlers(callback: Callable[[int], None]) -> None:
+    """Make SIGINT and SIGTERM call ``callback(signum)`` instead of killing the process."""
+    def handler(signum: int, _frame: Any) -> None:
+        callback(signum)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def run_until_stopped(name: str, factory: Callable[[], Any],
+                      run: Callable[[Any, SingleThreadedExecutor], None],
+                      args: list[str] | None = None) -> int:
+    """
+    Run a node that must finish its work on SIGINT or SIGTERM (close a bag, say).
+
+    rclpy's own signal handlers are off: a signal calls the node's ``request_stop(signum)``
+    (also when it arrives while the node is being built), and ``run(node, executor)`` returns
+    when the node has finished. An invalid parameter (:class:`SmnacError`) prints one line
+    ``NAME: error: ...`` and returns 2; a clean stop returns 0.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    stop = {'requested': False}
+
+    def on_signal(signum: int) -> None:
+        stop['requested'] = True
+        if node is not None:
+            node.request_stop(signum)
+
+    install_stop_handlers(on_signal)
+    try:
+        node = factory()
+        if stop['requested']:
+            node.request_stop()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        run(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SmnacError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
