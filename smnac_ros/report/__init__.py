@@ -27,11 +27,16 @@ def _jsonable(value: Any) -> Any:
 
 
 def make_report(bag: str | os.PathLike[str], output: str | os.PathLike[str],
-                a: float = 0.2, namespace: str = '',
-                figures: bool = True) -> dict[str, Any]:
-    """Analyse the run in ``bag``; write ``summary.json`` and the figures to ``output``."""
+                a: float = 0.2, namespace: str = '', figures: bool = True,
+                start: float | None = None, until: float | None = None) -> dict[str, Any]:
+    """
+    Analyse the run in ``bag``; write ``summary.json`` and the figures to ``output``.
+
+    ``start`` / ``until`` (s on the run's clock) limit the poses analysed (see
+    :func:`~smnac_ros.report.data.analyse`); the figures show the same span.
+    """
     run = load_run(bag, namespace)
-    summary, series = analyse(run, a)
+    summary, series = analyse(run, a, start, until)
     summary['bag'] = str(run.path)
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)

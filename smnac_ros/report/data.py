@@ -69,9 +69,14 @@ class RunData:
     path: str = ''
 
 
+def _seconds(ns: int) -> float:
+    """Return integer nanoseconds as seconds, rounded once (as ``stamp_ns / 1e9``)."""
+    return int(ns) / 1e9
+
+
 def _stamp(header: dict[str, Any]) -> float:
     s = header['stamp']
-    return float(s['sec']) + 1e-9 * float(s['nanosec'])
+    return _seconds(int(s['sec']) * 1_000_000_000 + int(s['nanosec']))
 
 
 def _yaw(q: dict[str, Any]) -> float:
@@ -105,12 +110,13 @@ def _references(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np
     points: dict[float, tuple[float, float, float, float]] = {}
     has_v = True
     for _, m in msgs:
-        base = _stamp(m['header'])
+        s = m['header']['stamp']
+        base_ns = int(s['sec']) * 1_000_000_000 + int(s['nanosec'])
         for pt in m['points']:
             if not pt['transforms']:
                 continue
             tf = pt['time_from_start']
-            tp = base + float(tf['sec']) + 1e-9 * float(tf['nanosec'])
+            tp = _seconds(base_ns + int(tf['sec']) * 1_000_000_000 + int(tf['nanosec']))
             tr = pt['transforms'][0]['translation']
             if pt['velocities']:
                 lin = pt['velocities'][0]['linear']
@@ -131,9 +137,11 @@ def _twists(msgs: list[tuple[int, Any]], stamped: bool) -> tuple[np.ndarray, np.
     t, v = [], []
     for stamp_ns, m in msgs:
         tw = m['twist'] if stamped else m
-        t.append(_stamp(m['header']) if stamped else stamp_ns * 1e-9)
+        t.append(_stamp(m['header']) if stamped else _seconds(stamp_ns))
         v.append((tw['linear']['x'], tw['angular']['z']))
-    return np.array(t), np.array(v, dtype=float).reshape(-1, 2)
+    # in stamp order; of several messages with one stamp the last received stays last
+    order = np.argsort(t, kind='stable')
+    return np.array(t, dtype=float)[order], np.array(v, dtype=float).reshape(-1, 2)[order]
 
 
 def _state(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
@@ -149,12 +157,15 @@ def _state(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, dict[str, np
     n = len(np.asarray(msgs[0][1]['data']))
     if len(labels) != n:
         labels = [f'x{i}' for i in range(n)]
-    t = np.array([s * 1e-9 for s, _ in msgs])
+    t = np.array([_seconds(s) for s, _ in msgs])
     data = np.array([np.asarray(m['data'], dtype=float) for _, m in msgs
                      if len(m['data']) == n])
     if len(data) != len(t):
         return None, {}
-    return t, {name: data[:, i] for i, name in enumerate(labels)}
+    fields = {name: data[:, i] for i, name in enumerate(labels)}
+    if 't' in fields and np.all(np.isfinite(fields['t'])):
+        t = fields['t']  # the sample's own stamp (the receive time may lag in lockstep)
+    return t, fields
 
 
 def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
@@ -204,7 +215,7 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
     if len(cmd_t) == 0:
         raise BagError(f'{info.path}: no message on {full("cmd_vel")}')
     sw = msgs[full('smnac_controller/sw1_state')]
-    sw1_t = np.array([s * 1e-9 for s, _ in sw])
+    sw1_t = np.array([_seconds(s) for s, _ in sw])
     sw1 = np.array([bool(m['data']) for _, m in sw], dtype=bool)
     vref_t = vref = None
     if msgs.get(full('velocity_reference')):
@@ -258,21 +269,30 @@ def switch_time(run: RunData) -> float | None:
     return None
 
 
-def analyse(run: RunData, a: float = 0.2) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def analyse(run: RunData, a: float = 0.2, start: float | None = None,
+            until: float | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """
     Return the summary (the keys of :func:`smnac_ros.core.metrics.summarize`) and the series.
 
     The distance error is ``|h_ref(t) - h(t)|`` at each pose stamp, with ``h`` the point
     ``a`` ahead of the axle and ``h_ref`` interpolated from the reference points (Fig. 7).
-    The command is held from each ``cmd_vel`` message to the next.
+    The command is held from each ``cmd_vel`` message to the next. ``start`` and ``until``
+    (s on the run's clock, as ``run.t``; 1 us slack) keep only the poses between them, e.g.
+    the duration of a demo whose recorder ran a few steps longer.
     """
     traj = SampledTrajectory(run.ref_t, run.ref_xy[:, 0], run.ref_xy[:, 1],
                              None if run.ref_v is None else run.ref_v[:, 0],
                              None if run.ref_v is None else run.ref_v[:, 1],
                              source=run.path or 'reference_trajectory')
     keep = (run.t >= run.ref_t[0]) & (run.t <= run.ref_t[-1])
+    if start is not None:
+        keep &= run.t >= start - 1e-6
+    if until is not None:
+        keep &= run.t <= until + 1e-6
     if keep.sum() < 2:
-        raise BagError(f'{run.path}: odometry and reference do not overlap in time')
+        raise BagError(f'{run.path}: odometry and reference do not overlap in time'
+                       + ('' if start is None and until is None else
+                          f' between {start} s and {until} s'))
     t = run.t[keep]
     pose = run.pose[keep]
     h = np.stack([pose[:, 0] + a * np.cos(pose[:, 2]), pose[:, 1] + a * np.sin(pose[:, 2])],

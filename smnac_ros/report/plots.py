@@ -28,21 +28,40 @@ def _mark_switch(ax: Any, ts: float | None) -> None:
         ax.axvline(ts, color='tab:red', linestyle='--', linewidth=1.0, label='Sw1 on')
 
 
+#: panels of the SMNAC state figure: (y label, fields of smnac_controller/state)
+STATE_PANELS = (
+    ('velocity error e\n(m/s, rad/s)', ('e1', 'e2')),
+    ('sliding surface S', ('S1', 'S2')),
+    ('input gains g^', ('g_hat1', 'g_hat2')),
+    ('network weights |W|', ('weight_norm',)),
+)
+
+
+def _span(t: np.ndarray | None, lo: float, hi: float) -> np.ndarray:
+    """Return the mask of ``t`` inside ``[lo, hi]`` (1 us slack)."""
+    return np.zeros(0, dtype=bool) if t is None else (t >= lo - 1e-6) & (t <= hi + 1e-6)
+
+
 def write_figures(run: RunData, summary: dict[str, Any], series: dict[str, np.ndarray],
                   out: Path) -> list[Path]:
-    """Write fig5_velocities.png, fig6_path.png, fig7_error.png (and state.png); return paths."""
+    """Write fig5_velocities.png, fig6_path.png, fig7_error.png, smnac_state.png; return paths."""
     plt = _pyplot()
     out.mkdir(parents=True, exist_ok=True)
     ts = summary.get('switch_time_s')
     written = []
+    # every figure shows the span the numbers are computed over
+    lo, hi = float(series['t'][0]), float(series['t'][-1])
 
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    tw = _span(run.t, lo, hi)
+    vr = _span(run.vref_t, lo, hi)
+    cm = _span(run.cmd_t, lo, hi)
     for i, (ax, name, unit) in enumerate(zip(axes, ('linear', 'angular'), ('m/s', 'rad/s'))):
-        ax.plot(run.t, run.twist[:, i], label='robot (odom)', linewidth=1.2)
+        ax.plot(run.t[tw], run.twist[tw, i], label='robot (odom)', linewidth=1.2)
         if run.vref is not None:
-            ax.plot(run.vref_t, run.vref[:, i], label='kinematic reference x_ref',
+            ax.plot(run.vref_t[vr], run.vref[vr, i], label='kinematic reference x_ref',
                     linewidth=1.0, alpha=0.8)
-        ax.step(run.cmd_t, run.cmd[:, i], where='post', label='command (cmd_vel)',
+        ax.step(run.cmd_t[cm], run.cmd[cm, i], where='post', label='command (cmd_vel)',
                 linewidth=1.0, alpha=0.8)
         _mark_switch(ax, ts)
         ax.set_ylabel(f'{name} velocity ({unit})')
@@ -99,7 +118,7 @@ def write_figures(run: RunData, summary: dict[str, Any], series: dict[str, np.nd
     ax.set_xlabel('time (s)')
     ax.set_ylabel('distance error (mm)')
     ax.grid(True, alpha=0.3)
-    ax.legend(loc='upper left', fontsize=8)
+    ax.legend(loc='lower left', fontsize=8)
     ax.set_title('Fig. 7: norm of the position error')
     fig.tight_layout()
     written.append(out / 'fig7_error.png')
@@ -107,22 +126,21 @@ def write_figures(run: RunData, summary: dict[str, Any], series: dict[str, np.nd
     plt.close(fig)
 
     if run.state and run.state_t is not None:
-        groups = [('sliding surface S', [k for k in run.state if k.startswith('S')]),
-                  ('g hat', [k for k in run.state if k.startswith('g_hat')]),
-                  ('weight norm', [k for k in run.state if k.startswith('weight')])]
+        st = _span(run.state_t, lo, hi)
+        groups = [(title, [k for k in keys if k in run.state]) for title, keys in STATE_PANELS]
         groups = [(title, keys) for title, keys in groups if keys]
-        if groups:
-            fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.4 * len(groups)),
+        if groups and st.any():
+            fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.2 * len(groups) + 0.6),
                                      sharex=True, squeeze=False)
             for ax, (title, keys) in zip(axes[:, 0], groups):
-                for k in keys:
-                    ax.plot(run.state_t, run.state[k], label=k, linewidth=1.0)
+                for k in keys:  # S and f^ are NaN while Sw1 is off: the line starts at Sw1
+                    ax.plot(run.state_t[st], run.state[k][st], label=k, linewidth=1.0)
                 _mark_switch(ax, ts)
-                ax.set_ylabel(title)
+                ax.set_ylabel(title, fontsize=9)
                 ax.grid(True, alpha=0.3)
                 ax.legend(fontsize=8, loc='upper right')
             axes[-1, 0].set_xlabel('time (s)')
-            axes[0, 0].set_title('SMNAC internal state')
+            axes[0, 0].set_title('SMNAC internal state (smnac_controller/state)')
             fig.tight_layout()
             written.append(out / 'smnac_state.png')
             fig.savefig(written[-1], dpi=110)
