@@ -28,8 +28,9 @@ ARGUMENTS = [
     ('lockstep', 'true', 'advance one control period per command (needs use_sim_time)'),
     ('control_period', '0.1', 'lockstep step (s)'),
     ('profile', 'ideal', 'odometry of the simulated robot: ideal or pioneer2dx_real'),
-    ('trajectory', 'figure8', 'figure8, ellipse, circle or file'),
+    ('trajectory', 'figure8', 'figure8, ellipse, circle, file or bag'),
     ('trajectory_file', '', 'CSV file for trajectory:=file'),
+    ('trajectory_bag', '', 'bag directory whose reference_trajectory trajectory:=bag replays'),
     ('time_scale', '1.0', 'run the trajectory this many times faster'),
     ('sw1_initially_on', 'false', 'start with the SMNAC in the loop'),
     ('own_clock', 'false', 'remap /clock into the namespace (a second sim in the domain)'),
@@ -68,6 +69,7 @@ def generate_launch_description():
                  parameters=[_config('reference_publisher.yaml'), common, {
                      'trajectory': text('trajectory'),
                      'trajectory_file': text('trajectory_file'),
+                     'trajectory_bag': text('trajectory_bag'),
                      'time_scale': ParameterValue(arg['time_scale'], value_type=float),
                      'start_time': start_time}]),
             Node(package='smnac_ros', executable='kinematic_controller',

@@ -14,6 +14,13 @@ zero, from two steps before now to ``horizon`` ahead. Because the grid is fixed,
 horizons agree point by point, and a controller that interpolates the latest one gets the same
 value whichever message it holds (what makes a lockstep run repeatable).
 
+With ``trajectory: bag`` it publishes the reference recorded on ``reference_trajectory`` in
+the bag directory ``trajectory_bag`` (under ``trajectory_bag_namespace``, e.g. ``/robot1``):
+the recorded points (header stamp + time_from_start) shifted so that the first one is at time
+zero, interpolated linearly (:func:`smnac_ros.report.data.load_reference`), ``time_scale``
+applied. So a run recorded on a real robot can be re-run in simulation against another
+controller. After the last recorded point it holds the last position with zero velocity.
+
 Time zero of the trajectory is ``start_time`` (s on the node's clock) when it is >= 0, else
 the node's clock at the first publication; in sim time before any ``/clock`` that is 0, the
 time a lockstep ``pioneer_sim`` starts at.
@@ -21,6 +28,7 @@ time a lockstep ``pioneer_sim`` starts at.
 Run::
 
     reference_publisher --ros-args -p trajectory:=ellipse -p time_scale:=2.0
+    reference_publisher --ros-args -p trajectory:=bag -p trajectory_bag:=run1
 """
 
 from __future__ import annotations
@@ -34,8 +42,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from smnac_ros.core.errors import SmnacError
-from smnac_ros.core.trajectory import make_trajectory, TRAJECTORIES
+from smnac_ros.core.errors import ConfigError, SmnacError
+from smnac_ros.core.trajectory import make_trajectory, Trajectory, TRAJECTORIES
 from smnac_ros.nodes.common import (
     DATA_QOS,
     declare_params,
@@ -47,16 +55,20 @@ from smnac_ros.nodes.common import (
 )
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-__all__ = ['ReferencePublisher', 'main', 'PARAMETERS']
+__all__ = ['ReferencePublisher', 'main', 'PARAMETERS', 'load_trajectory']
 
 #: wall seconds after which the reference is repeated while the node clock stands still
 STANDSTILL_REPEAT = 0.25
 
 PARAMETERS = [
     Param('trajectory', 'figure8', 'reference of point h: ' + ', '.join(TRAJECTORIES)
-          + ' or file (restart the node to change it)', read_only=True),
+          + ', file or bag (restart the node to change it)', read_only=True),
     Param('trajectory_file', '', 'CSV file with header t,x,y and optional vx,vy (for '
           'trajectory: file)', read_only=True),
+    Param('trajectory_bag', '', 'rosbag2 bag directory whose reference_trajectory is '
+          'replayed from time zero (for trajectory: bag)', read_only=True),
+    Param('trajectory_bag_namespace', '', 'namespace of reference_trajectory in the bag, '
+          'e.g. /robot1 (for trajectory: bag)', read_only=True),
     Param('time_scale', 1.0, 'run the trajectory this many times faster', (0.01, 100.0), True),
     Param('rate', 20.0, 'publication rate on the node clock (Hz)', (0.1, 1000.0), True),
     Param('horizon', 1.0, 'how far ahead each message reaches (s); 0: one streaming '
@@ -68,6 +80,27 @@ PARAMETERS = [
 ]
 
 
+def load_trajectory(p: dict[str, Any]) -> Trajectory:
+    """
+    Return the trajectory the parameters ``p`` name (a recorded one for ``trajectory: bag``).
+
+    Raises
+    ------
+    SmnacError
+        an unknown trajectory, a missing or unreadable file or bag, or a bag without
+        ``reference_trajectory`` (the message names the file).
+
+    """
+    if p['trajectory'] != 'bag':
+        return make_trajectory(p['trajectory'], p['time_scale'], p['trajectory_file'] or None)
+    if not p['trajectory_bag']:
+        raise ConfigError('trajectory "bag" needs a trajectory_bag (a rosbag2 bag directory '
+                          'with reference_trajectory), e.g. -p trajectory_bag:=run1')
+    from smnac_ros.report.data import load_reference
+    return load_reference(p['trajectory_bag'], p['trajectory_bag_namespace'],
+                          time_scale=p['time_scale'])
+
+
 class ReferencePublisher(Node):
     """Publish the reference trajectory of point h at ``rate`` on the node's clock."""
 
@@ -75,9 +108,9 @@ class ReferencePublisher(Node):
         """Declare the parameters and load the trajectory; ConfigError / file error if bad."""
         super().__init__('reference_publisher', **kwargs)
         p = declare_params(self, PARAMETERS)
-        self._trajectory = make_trajectory(p['trajectory'], p['time_scale'],
-                                           p['trajectory_file'] or None)
-        self._name = p['trajectory']
+        self._trajectory = load_trajectory(p)
+        self._name = (p['trajectory'] if p['trajectory'] != 'bag'
+                      else f'the reference recorded in {p["trajectory_bag"]}')
         self._horizon_ns = int(round(p['horizon'] * NS))
         self._step_ns = max(1, int(round(p['horizon_step'] * NS)))
         self._frame = p['frame_id']
