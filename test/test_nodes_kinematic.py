@@ -15,12 +15,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
 
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
+from ros_harness import TestNode
+from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import RobotState
@@ -44,13 +41,12 @@ TRAJ = figure8(2.0)
 pytestmark = pytest.mark.timeout(120)
 
 
-class Harness:
+class Harness(TestNode):
     """Publishes odometry and the reference; records velocity references."""
 
     def __init__(self, ctx):
-        self.node = n = rclpy.create_node('test_kinematic', context=ctx)
-        self.executor = SingleThreadedExecutor(context=ctx)
-        self.executor.add_node(n)
+        super().__init__(ctx, 'test_kinematic', 'kinematic_controller')
+        n = self.node
         self.odom_pub = n.create_publisher(Odometry, 'odom', DATA_QOS)
         self.ref_pub = n.create_publisher(MultiDOFJointTrajectory, 'reference_trajectory',
                                           DATA_QOS)
@@ -58,7 +54,6 @@ class Harness:
         self.diag = {}
         n.create_subscription(TwistStamped, 'velocity_reference', self.out.append, DATA_QOS)
         n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
-        self.params = AsyncParameterClient(n, 'kinematic_controller')
         self.t0 = n.get_clock().now().nanoseconds
         self.mode = 'none'   # none, horizon, setpoint
         self.horizons = 0
@@ -111,23 +106,10 @@ class Harness:
         self.spin_until(lambda: self.horizons > n, 2.0, 'a horizon')
         self.fresh(2)
 
-    def spin_until(self, cond, timeout=5.0, what='a condition'):
-        spin_until(self.executor, cond, timeout, what=what)
-
     def fresh(self, n):
         self.out.clear()
         self.spin_until(lambda: len(self.out) >= n, 5.0, f'{n} velocity references')
         return list(self.out[-n:])
-
-    def set_param(self, name, value):
-        future = self.params.set_parameters([Parameter(name, value=value)])
-        self.spin_until(future.done, 5.0, 'set_parameters')
-        return future.result().results[0]
-
-    def get_param(self, name):
-        future = self.params.get_parameters([name])
-        self.spin_until(future.done, 5.0, 'get_parameters')
-        return parameter_value_to_python(future.result().values[0])
 
 
 @pytest.fixture(scope='module')

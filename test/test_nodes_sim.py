@@ -15,13 +15,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
+from ros_harness import TestNode
 from rosgraph_msgs.msg import Clock
 
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
+from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.model import PioneerModel
 from smnac_ros.nodes.common import (
@@ -39,14 +36,12 @@ REAL_TIME, LOCKSTEP = 63, 64
 pytestmark = pytest.mark.timeout(120)
 
 
-class Harness:
+class Harness(TestNode):
     """A test node in one domain: records odometry, ground truth, /clock and diagnostics."""
 
     def __init__(self, ctx, stamped=False):
-        self.node = n = rclpy.create_node('test_sim_stamped' if stamped else 'test_sim',
-                                          context=ctx)
-        self.executor = SingleThreadedExecutor(context=ctx)
-        self.executor.add_node(n)
+        super().__init__(ctx, 'test_sim_stamped' if stamped else 'test_sim', 'pioneer_sim')
+        n = self.node
         self.odom, self.truth, self.clock = [], [], []
         self.diag = {}
         self.on_odom = None
@@ -57,7 +52,6 @@ class Harness:
         self.cmd_pub = n.create_publisher(TwistStamped if stamped else Twist, 'cmd_vel',
                                           DATA_QOS)
         self.pause = n.create_client(SetBool, 'pioneer_sim/pause')
-        self.params = AsyncParameterClient(n, 'pioneer_sim')
 
     def _on_odom(self, msg):
         self.odom.append(msg)
@@ -70,27 +64,8 @@ class Harness:
                 self.diag = {kv.key: kv.value for kv in s.values}
                 self.diag['_message'] = s.message
 
-    def spin_until(self, cond, timeout=5.0, what='a condition'):
-        spin_until(self.executor, cond, timeout, what=what)
-
-    def spin_for(self, seconds):
-        end = time.monotonic() + seconds
-        self.spin_until(lambda: time.monotonic() >= end, seconds + 1.0)
-
     def call(self, client, data):
-        future = client.call_async(SetBool.Request(data=data))
-        self.spin_until(future.done, 5.0, client.srv_name)
-        return future.result()
-
-    def set_param(self, name, value):
-        future = self.params.set_parameters([Parameter(name, value=value)])
-        self.spin_until(future.done, 5.0, 'set_parameters')
-        return future.result().results[0]
-
-    def get_param(self, name):
-        future = self.params.get_parameters([name])
-        self.spin_until(future.done, 5.0, 'get_parameters')
-        return parameter_value_to_python(future.result().values[0])
+        return super().call(client, SetBool.Request(data=data))
 
 
 @pytest.fixture(scope='module')

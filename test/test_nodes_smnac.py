@@ -15,12 +15,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter, parameter_value_to_python
-from rclpy.parameter_client import AsyncParameterClient
 
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
+from ros_harness import TestNode
+from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.model import RobotState
 from smnac_ros.nodes.common import (
@@ -41,13 +38,11 @@ TIMEOUT = 0.3  # odom_timeout and reference_timeout of the controller under test
 pytestmark = pytest.mark.timeout(120)
 
 
-class Harness:
+class Harness(TestNode):
     """The test's node: publishes odometry and references, records what comes back."""
 
     def __init__(self, ctx):
-        self.node = rclpy.create_node('test_smnac', context=ctx)
-        self.executor = SingleThreadedExecutor(context=ctx)
-        self.executor.add_node(self.node)
+        super().__init__(ctx, 'test_smnac', 'smnac_controller')
         n = self.node
         self.odom_pub = n.create_publisher(Odometry, 'odom', DATA_QOS)
         self.ref_pub = n.create_publisher(TwistStamped, 'velocity_reference', DATA_QOS)
@@ -64,7 +59,6 @@ class Harness:
         self.sw1_client = n.create_client(SetBool, 'smnac_controller/sw1')
         self.reset_client = n.create_client(Trigger, 'smnac_controller/reset')
         self.save_client = n.create_client(Trigger, 'smnac_controller/save_state')
-        self.params = AsyncParameterClient(n, 'smnac_controller')
         self.send_odom = True
         self.nan_odom = 0
         self.nan_ref = 0
@@ -91,29 +85,6 @@ class Harness:
             self.nan_ref -= 1
             ref.twist.angular.z = math.inf
         self.ref_pub.publish(ref)
-
-    def spin_until(self, cond, timeout=5.0, what='a condition'):
-        spin_until(self.executor, cond, timeout, what=what)
-
-    def spin_for(self, seconds):
-        import time
-        end = time.monotonic() + seconds
-        self.spin_until(lambda: time.monotonic() >= end, seconds + 1.0)
-
-    def call(self, client, request, timeout=5.0):
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f'{client.srv_name}')
-        return future.result()
-
-    def set_param(self, name, value):
-        future = self.params.set_parameters([Parameter(name, value=value)])
-        self.spin_until(future.done, 5.0, 'set_parameters')
-        return future.result().results[0]
-
-    def get_param(self, name):
-        future = self.params.get_parameters([name])
-        self.spin_until(future.done, 5.0, 'get_parameters')
-        return parameter_value_to_python(future.result().values[0])
 
     def last_cmds(self, n):
         self.cmds.clear()

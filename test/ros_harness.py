@@ -1,0 +1,50 @@
+"""A test's own rclpy node in a private context: spinning with deadlines, parameters, services."""
+
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+
+from smnac_ros.cli.demo import spin_until
+
+
+class TestNode:
+    """The node a test drives a node under test with; ``target`` is that node's name."""
+
+    __test__ = False  # not a pytest test class
+
+    def __init__(self, ctx, name, target):
+        """Create the node and its executor in ``ctx``, and a parameter client of ``target``."""
+        self.node = rclpy.create_node(name, context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.node)
+        self.params = AsyncParameterClient(self.node, target)
+
+    def spin_until(self, cond, timeout=5.0, what='a condition'):
+        """Spin until ``cond()`` holds; fail after ``timeout`` seconds naming ``what``."""
+        spin_until(self.executor, cond, timeout, what=what)
+
+    def spin_for(self, seconds):
+        """Spin for ``seconds`` of wall time."""
+        end = time.monotonic() + seconds
+        self.spin_until(lambda: time.monotonic() >= end, seconds + 1.0)
+
+    def call(self, client, request, timeout=5.0):
+        """Call a service and return its response."""
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, client.srv_name)
+        return future.result()
+
+    def set_param(self, name, value):
+        """Set one parameter of the target; return its SetParametersResult."""
+        future = self.params.set_parameters([Parameter(name, value=value)])
+        self.spin_until(future.done, 5.0, 'set_parameters')
+        return future.result().results[0]
+
+    def get_param(self, name):
+        """Return the value of one parameter of the target."""
+        future = self.params.get_parameters([name])
+        self.spin_until(future.done, 5.0, 'get_parameters')
+        return parameter_value_to_python(future.result().values[0])
