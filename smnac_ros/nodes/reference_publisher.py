@@ -43,7 +43,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from smnac_ros.core.errors import ConfigError, SmnacError
-from smnac_ros.core.trajectory import make_trajectory, Trajectory, TRAJECTORIES
+from smnac_ros.core.trajectory import make_trajectory, TRAJECTORIES, Trajectory
 from smnac_ros.nodes.common import (
     DATA_QOS,
     declare_params,
