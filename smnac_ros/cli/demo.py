@@ -5,21 +5,26 @@ The demo starts ``reference_publisher``, ``kinematic_controller``, ``smnac_contr
 ``pioneer_sim`` the way ``ros2 run`` would (``python -m smnac_ros.nodes.NAME --ros-args
 --params-file config/NAME.yaml -p ...``), in a ROS domain of its own with localhost-only
 discovery, with ``use_sim_time:=true`` everywhere and the sim publishing ``/clock`` in
-lockstep (one ``--control-period`` per command). A monitor node in this process collects the
-ground truth, the reference and the commands, turns Sw1 on at ``--switch-at`` through the
+lockstep (one ``--control-period`` per command). ``bag_recorder`` records every topic of the
+graph into DIR/bag (``--no-record`` to skip); the sim is unpaused only once the recorder has
+subscribed to the graph's topics. A monitor node in this process collects the ground truth,
+the reference and the commands, turns Sw1 on at ``--switch-at`` through the
 ``smnac_controller/sw1`` service, shows progress, stops after ``--duration`` seconds of sim
-time, shuts every process down (SIGINT, then SIGTERM, then SIGKILL) also on Ctrl-C, and writes
-``summary.json`` (distance-error metrics of :func:`smnac_ros.core.metrics.summarize`, switch
-time, speed-up) to ``--output``.
+time, shuts every process down (SIGINT, then SIGTERM, then SIGKILL; the recorder last, once it
+has closed the bag) also on Ctrl-C, and writes ``summary.json`` (distance-error metrics of
+:func:`smnac_ros.core.metrics.summarize`, switch time, speed-up) to DIR. Then
+:func:`smnac_ros.report.make_report` writes DIR/report from the bag alone (``summary.json``
+and the figures), over the same span of sim time, and the demo prints both.
 
 The building blocks are reusable (the tests use them): :class:`GraphConfig` ->
 :func:`graph_processes` (a list of :class:`NodeProcess`), :class:`ProcessGroup` (start, watch,
 stop), :func:`ros_context`, :func:`make_monitor` (collect), :func:`start_graph` (start, wait
 until connected, unpause), :func:`run_graph` (all of it, with the Sw1 switch at an exact
 step), :func:`run_metrics`.
-Hooks: :func:`recorder_process` adds one more process (``--record``: ``bag_recorder`` into
-DIR/bag), and :data:`POST_STEPS` are called with the output directory and the summary once
-the graph has stopped (where a report step goes).
+Hooks: :func:`recorder_process` adds one more process (``bag_recorder`` into DIR/bag;
+:func:`recorder_ready` is what the start waits for), :func:`report_step` writes DIR/report,
+and :data:`POST_STEPS` are called with the output directory and the summary once the graph
+has stopped (after the report).
 """
 
 from __future__ import annotations
@@ -57,6 +62,9 @@ __all__ = [
     'start_graph',
     'spin_until',
     'recorder_process',
+    'recorder_ready',
+    'RECORDER_TOPICS',
+    'report_step',
     'ProcessGroup',
     'ros_context',
     'make_monitor',
@@ -110,6 +118,8 @@ class NodeProcess:
     ros_args: list[str] = field(default_factory=list)
     #: stopped after the others (a recorder must see the last messages)
     stop_last: bool = False
+    #: wall seconds it gets after SIGINT before SIGTERM (None: ProcessGroup.stop's timeout)
+    stop_timeout: float | None = None
 
     def argv(self) -> list[str]:
         """Return the command line (what ``ros2 run smnac_ros NAME --ros-args ...`` runs)."""
@@ -131,6 +141,8 @@ class GraphConfig:
     control_period: float = 0.1
     robot_theta: Theta = PIONEER_2DX
     trajectory: str = 'figure8'
+    #: replay the reference recorded in this bag (reference_publisher trajectory: bag)
+    trajectory_bag: str = ''
     time_scale: float = 1.0
     load_change_time: float | None = None
     profile: str = 'ideal'
@@ -159,6 +171,8 @@ def graph_processes(cfg: GraphConfig) -> list[NodeProcess]:
         sim.update(load_change_time=float(cfg.load_change_time),
                    loaded_theta=list(cfg.robot_theta.loaded(2.0).as_tuple()))
     ref: dict[str, Any] = {'trajectory': cfg.trajectory, 'time_scale': float(cfg.time_scale)}
+    if cfg.trajectory_bag:
+        ref.update(trajectory='bag', trajectory_bag=str(Path(cfg.trajectory_bag).resolve()))
     if cfg.lockstep:
         # time zero = the sim's; a 2 s horizon twice a second of sim time is plenty and
         # light (the kinematic controller interpolates it at every odometry stamp)
@@ -183,11 +197,18 @@ def graph_processes(cfg: GraphConfig) -> list[NodeProcess]:
 
 
 def recorder_process(output: Path, storage: str, namespace: str = '') -> NodeProcess:
-    """Return the ``bag_recorder`` process that records the whole graph into ``output``."""
+    """
+    Return the ``bag_recorder`` process that records the whole graph into ``output``.
+
+    Every topic (``topics`` empty), on sim time; stopped last, and given 30 s after SIGINT to
+    write what it has received and close the bag.
+    """
     ros_args = ['-r', f'__ns:={namespace}'] if namespace else []
     return NodeProcess('bag_recorder', 'bag_recorder',
-                       {'output': str(output), 'storage': storage, 'use_sim_time': True},
-                       config_file('bag_recorder'), ros_args, stop_last=True)
+                       {'output': str(output), 'storage': storage, 'use_sim_time': True,
+                        'topics': []},
+                       config_file('bag_recorder'), ros_args, stop_last=True,
+                       stop_timeout=30.0)
 
 
 def default_domain_id() -> int:
@@ -268,11 +289,22 @@ class ProcessGroup:
                                 + (f': {tail.splitlines()[-1]}' if tail else ''))
 
     def stop(self, timeout: float = 5.0) -> None:
-        """Stop every process: SIGINT, wait ``timeout``; then SIGTERM, 2 s; then SIGKILL."""
-        first = [p for s, p in self.procs if not s.stop_last]
-        last = [p for s, p in self.procs if s.stop_last]
-        for wave in (first, last):
-            self._stop(wave, timeout)
+        """
+        Stop every process: SIGINT, wait ``timeout``; then SIGTERM, 2 s; then SIGKILL.
+
+        The ``stop_last`` processes (a recorder) only once the others have exited; a process's
+        own ``stop_timeout`` replaces ``timeout``.
+        """
+        for last in (False, True):
+            wave = [(s, p) for s, p in self.procs if s.stop_last == last]
+            if wave:
+                wait = max(timeout if s.stop_timeout is None else s.stop_timeout
+                           for s, _ in wave)
+                self._stop([p for _, p in wave], wait)
+
+    def exit_codes(self) -> dict[str, int | None]:
+        """Return each process's exit code by name (None while it runs)."""
+        return {spec.name: proc.poll() for spec, proc in self.procs}
 
     @staticmethod
     def _stop(procs: Sequence[subprocess.Popen], timeout: float) -> None:
@@ -498,19 +530,35 @@ _MONITOR_TOPICS = {'truth': 'pioneer_sim/ground_truth', 'odom': 'odom', 'cmd': '
                    'state': 'smnac_controller/state'}
 
 
+#: what a recorder of the graph must have subscribed to before the sim runs
+RECORDER_TOPICS = ('odom', 'cmd_vel', 'reference_trajectory', 'velocity_reference',
+                   'smnac_controller/sw1_state', 'smnac_controller/state',
+                   'pioneer_sim/ground_truth')
+
+
+def recorder_ready(monitor: Any, topics: Sequence[str] = RECORDER_TOPICS,
+                   node_name: str = 'bag_recorder') -> bool:
+    """Return True once the node ``node_name`` subscribes to every topic of ``topics``."""
+    return all(any(info.node_name == node_name
+                   for info in monitor.get_subscriptions_info_by_topic(topic))
+               for topic in topics)
+
+
 def graph_ready(monitor: Any, recording: bool = False) -> bool:
     """
     Return True once every node of the graph is up and connected, as the monitor sees it.
 
-    Every subscription of the graph (and of the monitor, and of a recorder) is discovered, the
-    Sw1 and pause services answer, and the monitor has received the paused sim's step 0 and a
-    reference.
+    Every subscription of the graph (and of the monitor) is discovered, a recorder (when
+    ``recording``) has subscribed to :data:`RECORDER_TOPICS`, the Sw1 and pause services
+    answer, and the monitor has received the paused sim's step 0 and a reference.
     """
     own = {_MONITOR_TOPICS[t] for t in monitor.topics if t in _MONITOR_TOPICS}
     for topic, n in GRAPH_SUBSCRIBERS.items():
-        n += (topic in own) + int(recording)
+        n += topic in own
         if monitor.count_subscribers(topic) < n:
             return False
+    if recording and not recorder_ready(monitor):
+        return False
     if 'truth' in monitor.topics and not monitor.truth:
         return False
     if 'reference' in monitor.topics and not monitor.reference_msgs:
@@ -589,6 +637,8 @@ class GraphRun:
     switch_response: str | None
     #: wall seconds from the first process started to the end
     total_wall_time_s: float
+    #: each process's exit code after the stop, by name
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
 
 
 def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
@@ -659,7 +709,7 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
             monitor.destroy_node()
     wall = end - start
     return GraphRun(monitor, wall, duration / wall if wall > 0 else math.inf, response,
-                    end - wall0)
+                    end - wall0, group.exit_codes())
 
 
 def run_metrics(monitor: Any, a: float, duration: float, switch_time: float | None,
@@ -711,25 +761,33 @@ def add_parser(subparsers: Any) -> None:
     """Register ``smnac demo`` and its options."""
     p = subparsers.add_parser(
         'demo', help='run the ROS graph (sim, reference, controllers) with Sw1 switched on',
-        description='Start pioneer_sim, reference_publisher, kinematic_controller and '
-                    'smnac_controller as separate processes in an isolated ROS domain, in '
-                    'lockstep sim time; switch Sw1 on through its service; print the tracking '
-                    'error before and after the switch and write summary.json.')
-    p.add_argument('--duration', type=_number, default=160.0, metavar='S',
-                   help='sim-time seconds to run (default 160: two laps of the figure eight)')
+        description='Start pioneer_sim, reference_publisher, kinematic_controller, '
+                    'smnac_controller and bag_recorder as separate processes in an isolated '
+                    'ROS domain, in lockstep sim time; switch Sw1 on through its service; '
+                    'print the tracking error before and after the switch; leave summary.json, '
+                    'the bag (DIR/bag) and its report (DIR/report: summary.json, figures).')
+    p.add_argument('--duration', type=_number, default=None, metavar='S',
+                   help='sim-time seconds to run (default 160: two laps of the figure eight; '
+                        'with --trajectory-bag: the recorded reference)')
     p.add_argument('--switch-at', type=_number, default=40.0, metavar='S',
                    help='sim time at which Sw1 goes on (default 40; 0: on from the start)')
     p.add_argument('--output', default='out/demo', metavar='DIR',
-                   help='directory for summary.json and the logs of the nodes (default out/demo)')
+                   help='directory for summary.json, bag/, report/ and the logs of the nodes '
+                        '(default out/demo)')
     p.add_argument('--storage', choices=('mcap', 'sqlite3'), default='mcap',
-                   help='bag storage for --record (default mcap)')
-    p.add_argument('--record', action=argparse.BooleanOptionalAction, default=False,
-                   help='record the graph into DIR/bag with bag_recorder (default: no)')
+                   help='storage format of DIR/bag (default mcap)')
+    p.add_argument('--record', action=argparse.BooleanOptionalAction, default=True,
+                   help='record every topic into DIR/bag with bag_recorder and write the '
+                        'report DIR/report from it (default: yes; --no-record: neither)')
     p.add_argument('--robot-theta', default='pioneer2dx', metavar='T1,...,T6',
                    help='the simulated robot: six numbers or one of '
                         + ', '.join(sorted(ROBOTS)))
-    p.add_argument('--trajectory', choices=sorted(TRAJECTORIES), default='figure8',
-                   help='reference of point h (default figure8)')
+    src = p.add_mutually_exclusive_group()
+    src.add_argument('--trajectory', choices=sorted(TRAJECTORIES), default='figure8',
+                     help='reference of point h (default figure8)')
+    src.add_argument('--trajectory-bag', default=None, metavar='BAG',
+                     help='replay the reference_trajectory recorded in this bag (e.g. a real '
+                          "robot's run) from time zero")
     p.add_argument('--time-scale', type=_number, default=1.0, metavar='K',
                    help='run the trajectory K times faster (default 1)')
     p.add_argument('--control-period', type=_number, default=0.1, metavar='S',
@@ -756,16 +814,25 @@ class _Options:
 
 
 def _options(args: argparse.Namespace) -> _Options:
-    """Validate the options; ConfigError names the bad one."""
-    if not args.duration > 0.0:
-        raise ConfigError(f'--duration must be > 0 s, got {args.duration:g}')
-    if not 0.0 <= args.switch_at < args.duration:
-        raise ConfigError(f'--switch-at must be in [0, --duration), got {args.switch_at:g}')
+    """Validate the options; ConfigError (BagError for --trajectory-bag) names the bad one."""
+    if not 0.01 <= args.time_scale <= 100.0:
+        raise ConfigError(f'--time-scale must be in [0.01, 100], got {args.time_scale:g}')
+    duration = args.duration
+    if args.trajectory_bag:
+        # read it here: a bad bag is one line before any process starts
+        from smnac_ros.report.data import load_reference
+        recorded = load_reference(args.trajectory_bag, time_scale=args.time_scale)
+        if duration is None:
+            duration = recorded.duration
+    duration = 160.0 if duration is None else duration
+    if not duration > 0.0:
+        raise ConfigError(f'--duration must be > 0 s, got {duration:g}')
+    if not 0.0 <= args.switch_at < duration:
+        raise ConfigError(f'--switch-at must be in [0, --duration), got {args.switch_at:g}'
+                          + (f' (--duration {duration:g} s)' if args.duration is None else ''))
     if not 0.01 <= args.control_period <= 1.0:
         raise ConfigError(f'--control-period must be in [0.01, 1] s, got '
                           f'{args.control_period:g}')
-    if not 0.01 <= args.time_scale <= 100.0:
-        raise ConfigError(f'--time-scale must be in [0.01, 100], got {args.time_scale:g}')
     if args.load_change_time is not None and args.load_change_time < 0.0:
         raise ConfigError('--load-change-time must be >= 0 s')
     domain = default_domain_id() if args.domain_id is None else args.domain_id
@@ -775,13 +842,15 @@ def _options(args: argparse.Namespace) -> _Options:
     if args.profile == 'pioneer2dx_real' and args.control_period <= 0.03:
         raise ConfigError('--profile pioneer2dx_real has a 30 ms command delay: use a '
                           '--control-period above 0.03 s')
-    timeout = args.timeout if args.timeout is not None else 60.0 + args.duration
+    timeout = args.timeout if args.timeout is not None else 60.0 + duration
     if not timeout > 0.0:
         raise ConfigError(f'--timeout must be > 0 s, got {timeout:g}')
     cfg = GraphConfig(control_period=float(args.control_period), robot_theta=theta,
-                      trajectory=args.trajectory, time_scale=float(args.time_scale),
+                      trajectory='bag' if args.trajectory_bag else args.trajectory,
+                      trajectory_bag=args.trajectory_bag or '',
+                      time_scale=float(args.time_scale),
                       load_change_time=args.load_change_time, profile=args.profile)
-    return _Options(cfg, float(args.duration), float(args.switch_at), domain,
+    return _Options(cfg, float(duration), float(args.switch_at), domain,
                     Path(args.output), float(timeout))
 
 
@@ -824,21 +893,64 @@ def _request_stop(signum: int, frame: Any) -> None:
     STOP.set()
 
 
+#: what the report (from the bag) and the demo (from what the monitor received) must agree on
+REPORT_KEYS = ('rms_error_before_switch_m', 'rms_error_after_switch_m', 'rms_error_m',
+               'max_error_m', 'iae_m_s', 'control_effort', 'switch_time_s')
+
+
+def report_step(out: Path, summary: dict[str, Any], a: float, start: float | None = None,
+                until: float | None = None) -> dict[str, Any]:
+    """
+    Write DIR/report from DIR/bag alone (:func:`smnac_ros.report.make_report`); return it.
+
+    ``start`` / ``until`` (s of sim time) cut the bag to the demo's span (the recorder keeps
+    recording the few steps the sim takes before it is stopped). Adds to ``summary`` where
+    the report is, its figures, and ``report_max_abs_difference``: the largest difference
+    between the report's and the demo's :data:`REPORT_KEYS`.
+    """
+    from smnac_ros.report import make_report
+
+    wall0 = time.monotonic()
+    report = make_report(out / 'bag', out / 'report', a, start=start, until=until)
+    diffs = [abs(report[k] - summary[k]) for k in REPORT_KEYS
+             if report.get(k) is not None and summary.get(k) is not None]
+    summary.update({'report': str(out / 'report'), 'report_figures': report.get('figures', []),
+                    'report_max_abs_difference': max(diffs) if diffs else None,
+                    'report_wall_time_s': round(time.monotonic() - wall0, 3)})
+    summary.update({f'report_{k}': report.get(k) for k in (
+        'rms_error_before_switch_m', 'rms_error_after_switch_m', 'max_error_m')})
+    return report
+
+
+def _check_bag(out: Path, res: GraphRun, log_dir: Path) -> None:
+    """Raise DemoError unless bag_recorder exited cleanly and the bag is closed."""
+    rc = res.exit_codes.get('bag_recorder')
+    if rc != 0 or not (out / 'bag' / 'metadata.yaml').is_file():
+        raise DemoError(f'bag_recorder did not close {out / "bag"} (exit code {rc}); see '
+                        f'{log_dir / "bag_recorder.log"}')
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the demo; return 0 when the run completed."""
+    """Run the demo; return 0 when the run completed (and its bag and report were written)."""
     opt = _options(args)
     out = opt.output
+    if args.record and (out / 'bag').exists():
+        raise ConfigError(f'{out / "bag"} exists (an earlier demo?): remove it, give another '
+                          '--output, or --no-record')
     out.mkdir(parents=True, exist_ok=True)
     a = float(load_params('pioneer_sim').get('a', 0.2))
     blend = float(load_params('smnac_controller').get('switch_blend_time', 1.0))
     extra = []
     if args.record:
-        if (out / 'bag').exists():
-            raise ConfigError(f'{out / "bag"} exists: give a new --output directory')
         extra.append(recorder_process(out / 'bag', args.storage))
+    source = (f'the reference recorded in {opt.cfg.trajectory_bag}' if opt.cfg.trajectory_bag
+              else opt.cfg.trajectory)
     print(f'smnac demo: ROS domain {opt.domain_id} (localhost only), lockstep sim time at '
-          f'{opt.cfg.control_period:g} s, Sw1 on at {opt.switch_at:g} s, {opt.duration:g} s '
-          f'in all; logs in {out / "logs"}\n  (to switch by hand: ROS_DOMAIN_ID={opt.domain_id} '
+          f'{opt.cfg.control_period:g} s, {source}, Sw1 on at {opt.switch_at:g} s, '
+          f'{opt.duration:g} s in all; '
+          + (f'recording every topic to {out / "bag"} ({args.storage}); ' if args.record
+             else '')
+          + f'logs in {out / "logs"}\n  (to switch by hand: ROS_DOMAIN_ID={opt.domain_id} '
           'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST smnac switch off)', flush=True)
     STOP.clear()
     previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -847,6 +959,12 @@ def run(args: argparse.Namespace) -> int:
         res = run_graph(opt.cfg, opt.domain_id, opt.duration, opt.switch_at,
                         log_dir=out / 'logs', extra=extra, timeout=opt.timeout,
                         progress=progress)
+    except KeyboardInterrupt:
+        progress.done()
+        if args.record and (out / 'bag' / 'metadata.yaml').is_file():
+            print(f'  the run so far is in {out / "bag"} (smnac report {out / "bag"})',
+                  file=sys.stderr)
+        raise
     finally:
         progress.done()
         for sig, handler in previous.items():
@@ -863,14 +981,25 @@ def run(args: argparse.Namespace) -> int:
         'speedup': round(res.speedup, 2),
         'robot_theta': list(opt.cfg.robot_theta.as_tuple()),
         'control_period_s': opt.cfg.control_period, 'trajectory': opt.cfg.trajectory,
+        'trajectory_bag': opt.cfg.trajectory_bag or None,
         'time_scale': opt.cfg.time_scale, 'profile': opt.cfg.profile,
         'load_change_time_s': opt.cfg.load_change_time, 'domain_id': opt.domain_id})
+    error = None
     if args.record:
         summary['bag'] = str(out / 'bag')
+        first = min(monitor.truth) / NS
+        try:
+            _check_bag(out, res, out / 'logs')
+            report_step(out, summary, a, start=first, until=first + opt.duration)
+        except SmnacError as exc:
+            error = exc
+            summary['report_error'] = str(exc)
     for step in POST_STEPS:
         step(out, summary, args)
     (out / 'summary.json').write_text(json.dumps(summary, indent=1) + '\n')
     _print_summary(summary, out)
+    if error is not None:
+        raise error
     return 0
 
 
@@ -887,4 +1016,11 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
     print(f'  {s["duration_s"]:g} s of sim time in {s["wall_time_s"]:g} s of wall time: '
           f'{s["speedup"]}x real time ({s["samples"]} of {s["expected_samples"]} samples; '
           f'{s["total_wall_time_s"]:g} s with start and stop)')
-    print(f'  wrote {out / "summary.json"}')
+    if s.get('report'):
+        print(f'  report from the bag alone ({s["report_wall_time_s"]:g} s): RMS before Sw1 '
+              f'{mm(s["report_rms_error_before_switch_m"])}, after '
+              f'{mm(s["report_rms_error_after_switch_m"])} (largest difference from the demo: '
+              f'{s["report_max_abs_difference"]:.1e}); figures in {s["report"]}: '
+              + ', '.join(s['report_figures']))
+    print(f'  wrote {out / "summary.json"}' + (f', {s["bag"]}' if s.get('bag') else '')
+          + (f', {s["report"]}' if s.get('report') else ''))
