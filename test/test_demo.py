@@ -76,8 +76,11 @@ def test_demo_with_defaults_runs_two_laps_fast_and_agrees_with_smnac_sim(tmp_pat
                 'control_effort', 'command_step_at_switch'):
         assert demo[key] == pytest.approx(sim[key], rel=1e-2, abs=1e-6), key
     assert sorted(p.name for p in (out / 'logs').iterdir()) == [
-        'kinematic_controller.log', 'pioneer_sim.log', 'reference_publisher.log',
-        'smnac_controller.log']
+        'bag_recorder.log', 'kinematic_controller.log', 'pioneer_sim.log',
+        'reference_publisher.log', 'smnac_controller.log']
+    # recorded by default, and reported (test_demo_bag.py checks both in detail)
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    assert (out / 'report' / 'summary.json').is_file()
 
 
 def test_ctrl_c_stops_the_demo_and_every_process_it_started(tmp_path):
@@ -91,12 +94,14 @@ def test_ctrl_c_stops_the_demo_and_every_process_it_started(tmp_path):
             line = proc.stdout.readline()
             assert line or proc.poll() is None, proc.stderr.read()
         children = _children(proc.pid)
-        assert len(children) == 4
+        assert len(children) == 5  # the four nodes and bag_recorder
         proc.send_signal(signal.SIGINT)
-        rc = proc.wait(timeout=20)
+        rc = proc.wait(timeout=40)
         err = proc.stderr.read()
         assert rc == 130 and 'interrupted' in err, err
         assert not [pid for pid in children if _alive(pid)]
+        # the recorder closed the bag of the run so far
+        assert (tmp_path / 'bag' / 'metadata.yaml').is_file(), err
     finally:
         if proc.poll() is None:
             proc.kill()
