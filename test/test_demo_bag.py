@@ -16,12 +16,12 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import pytest
 from rosbags.interfaces import QosDurability
-import yaml
 
 from smnac_ros.bag.io import bag_info, read_messages
 from smnac_ros.cli.demo import graph_env
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.trajectory import figure8
+import yaml
 
 pytestmark = pytest.mark.timeout(180)
 
