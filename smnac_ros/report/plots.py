@@ -66,7 +66,7 @@ def write_figures(run: RunData, summary: dict[str, Any], series: dict[str, np.nd
         _mark_switch(ax, ts)
         ax.set_ylabel(f'{name} velocity ({unit})')
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc='upper right', fontsize=8)
+    axes[0].legend(loc='lower center', ncol=4, fontsize=8)  # below the curves
     axes[1].set_xlabel('time (s)')
     axes[0].set_title('Fig. 5: velocities and control actions, kinematic-only then SMNAC')
     fig.tight_layout()
@@ -75,8 +75,9 @@ def write_figures(run: RunData, summary: dict[str, Any], series: dict[str, np.nd
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(9, 5))
+    # on top: after the switch the robot's path covers the reference to a fraction of a mm
     ax.plot(series['h_ref'][:, 0], series['h_ref'][:, 1], 'k--', linewidth=1.0,
-            label='reference h_d')
+            label='reference h_d', zorder=3)
     h = series['h']
     t = series['t']
     if ts is not None:
