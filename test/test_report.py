@@ -133,3 +133,15 @@ def test_sim_reruns_a_recorded_reference(sim_bag):
     assert proc.returncode == 0, proc.stderr
     m = json.loads(proc.stdout)
     assert m['duration_s'] == pytest.approx(60.0) and m['steady_rms_error_m'] < 0.005
+
+
+def test_cli_start_until_limit_the_span(sim_run, sim_bag, tmp_path):
+    proc = _report_cli(str(sim_bag), '--output', str(tmp_path / 'r'), '--json',
+                       '--no-figures', '--until', '30')
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout)
+    assert m['duration_s'] == pytest.approx(30.0)
+    keep = sim_run.t <= 30.0 + 1e-9
+    assert m['max_error_m'] == pytest.approx(float(np.max(sim_run.error[keep])))
+    _one_line_error(_report_cli(str(sim_bag), '--start', '20', '--until', '10'),
+                    'must be after --start')

@@ -36,6 +36,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--namespace', default='', help='topics under this namespace (/robot1)')
     p.add_argument('--a', type=float, default=0.2, metavar='M',
                    help='distance of point h ahead of the axle (default 0.2 m)')
+    p.add_argument('--start', type=float, default=None, metavar='S',
+                   help='analyse poses from this time on (seconds of the run clock)')
+    p.add_argument('--until', type=float, default=None, metavar='S',
+                   help='analyse poses up to this time (smnac demo cuts at its duration)')
     p.add_argument('--no-figures', action='store_true', help='numbers only')
     p.add_argument('--json', action='store_true', help='print the summary as JSON')
     p.set_defaults(func=run)
@@ -48,7 +52,14 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f'--a must be a positive distance in metres, got {args.a}')
     bag = Path(args.bag)
     out = Path(args.output) if args.output else default_output(bag)
-    summary = make_report(bag, out, args.a, args.namespace, figures=not args.no_figures)
+    for name in ('start', 'until'):
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise ConfigError(f'--{name} must be a finite time in seconds, got {value}')
+    if args.start is not None and args.until is not None and args.until <= args.start:
+        raise ConfigError(f'--until ({args.until}) must be after --start ({args.start})')
+    summary = make_report(bag, out, args.a, args.namespace, figures=not args.no_figures,
+                          start=args.start, until=args.until)
     if args.json:
         json.dump({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                    for k, v in summary.items()}, sys.stdout)

@@ -38,11 +38,9 @@ import sys
 import time
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from smnac_ros.core.errors import ConfigError, SmnacError
+from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.trajectory import make_trajectory, TRAJECTORIES, Trajectory
 from smnac_ros.nodes.common import (
     DATA_QOS,
@@ -50,6 +48,7 @@ from smnac_ros.nodes.common import (
     Diagnostics,
     NS,
     Param,
+    run_node,
     samples_to_trajectory,
     steady_clock,
 )
@@ -171,21 +170,7 @@ class ReferencePublisher(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run reference_publisher until Ctrl-C; return 2 on an invalid parameter or file."""
-    rclpy.init(args=args)
-    try:
-        node = ReferencePublisher()
-    except SmnacError as exc:
-        print(f'reference_publisher: error: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('reference_publisher', ReferencePublisher, args)
 
 
 if __name__ == '__main__':
