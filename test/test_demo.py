@@ -57,8 +57,8 @@ def test_demo_with_defaults_runs_two_laps_fast_and_agrees_with_smnac_sim(tmp_pat
     assert demo['switch_time_s'] == 40.0 and demo['requested_switch_time_s'] == 40.0
 
     assert smnac_main(['sim', '--controller', 'smnac', '--trajectory', 'figure8',
-                       '--switch-at', '40', '--duration', '160', '--control-period', '0.1',
-                       '--json']) == 0
+                       '--robot-theta', 'pioneer2dx_loaded', '--switch-at', '40',
+                       '--duration', '160', '--control-period', '0.1', '--json']) == 0
     sim = json.loads(capsys.readouterr().out)
     with capsys.disabled():
         print(f'\nsmnac demo (defaults): {wall:.1f} s wall in all, {demo["wall_time_s"]} s for '

@@ -20,6 +20,7 @@ from rosbags.interfaces import QosDurability
 from smnac_ros.bag.io import bag_info, read_messages
 from smnac_ros.cli.demo import graph_env
 from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.trajectory import figure8
 import yaml
 
@@ -70,7 +71,7 @@ def test_the_report_of_the_bag_equals_the_demos_own_numbers(demo):
     # and the core's offline loop for the same scenario: to rounding before the switch, 1 %
     # after it (README: the SMNAC's dead zone)
     sim = simulate(Scenario(trajectory=figure8(), duration=DURATION, switch_at=SWITCH,
-                            control_period=0.1)).metrics
+                            control_period=0.1, robot_theta=PIONEER_2DX.loaded(2.0))).metrics
     assert report['rms_error_before_switch_m'] == pytest.approx(
         sim['rms_error_before_switch_m'], rel=1e-9)
     for key in ('rms_error_after_switch_m', 'max_error_m'):

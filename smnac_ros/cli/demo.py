@@ -779,9 +779,11 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--record', action=argparse.BooleanOptionalAction, default=True,
                    help='record every topic into DIR/bag with bag_recorder and write the '
                         'report DIR/report from it (default: yes; --no-record: neither)')
-    p.add_argument('--robot-theta', default='pioneer2dx', metavar='T1,...,T6',
+    p.add_argument('--robot-theta', default='pioneer2dx_loaded', metavar='T1,...,T6',
                    help='the simulated robot: six numbers or one of '
-                        + ', '.join(sorted(ROBOTS)))
+                        + ', '.join(sorted(ROBOTS))
+                        + ' (default: a Pioneer 2DX with a payload, theta1 and theta2 doubled, '
+                          'while the controller believes the unloaded 2DX)')
     src = p.add_mutually_exclusive_group()
     src.add_argument('--trajectory', choices=sorted(TRAJECTORIES), default='figure8',
                      help='reference of point h (default figure8)')
