@@ -46,6 +46,7 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
+from smnac_ros.cli.types import finite
 from smnac_ros.core.config import config_file, load_params
 from smnac_ros.core.errors import ConfigError, SmnacError
 from smnac_ros.core.metrics import command_step_at_switch, distance_error, summarize
@@ -747,16 +748,6 @@ def run_metrics(monitor: Any, a: float, duration: float, switch_time: float | No
 # -- the command -----------------------------------------------------------------------------
 
 
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f'not a finite number: {text!r}')
-    return value
-
-
 def add_parser(subparsers: Any) -> None:
     """Register ``smnac demo`` and its options."""
     p = subparsers.add_parser(
@@ -766,10 +757,10 @@ def add_parser(subparsers: Any) -> None:
                     'ROS domain, in lockstep sim time; switch Sw1 on through its service; '
                     'print the tracking error before and after the switch; leave summary.json, '
                     'the bag (DIR/bag) and its report (DIR/report: summary.json, figures).')
-    p.add_argument('--duration', type=_number, default=None, metavar='S',
+    p.add_argument('--duration', type=finite, default=None, metavar='S',
                    help='sim-time seconds to run (default 160: two laps of the figure eight; '
                         'with --trajectory-bag: the recorded reference)')
-    p.add_argument('--switch-at', type=_number, default=40.0, metavar='S',
+    p.add_argument('--switch-at', type=finite, default=40.0, metavar='S',
                    help='sim time at which Sw1 goes on (default 40; 0: on from the start)')
     p.add_argument('--output', default='out/demo', metavar='DIR',
                    help='directory for summary.json, bag/, report/ and the logs of the nodes '
@@ -790,17 +781,17 @@ def add_parser(subparsers: Any) -> None:
     src.add_argument('--trajectory-bag', default=None, metavar='BAG',
                      help='replay the reference_trajectory recorded in this bag (e.g. a real '
                           "robot's run) from time zero")
-    p.add_argument('--time-scale', type=_number, default=1.0, metavar='K',
+    p.add_argument('--time-scale', type=finite, default=1.0, metavar='K',
                    help='run the trajectory K times faster (default 1)')
-    p.add_argument('--control-period', type=_number, default=0.1, metavar='S',
+    p.add_argument('--control-period', type=finite, default=0.1, metavar='S',
                    help='lockstep step and control period (default 0.1 s, a real Pioneer)')
-    p.add_argument('--load-change-time', type=_number, default=None, metavar='S',
+    p.add_argument('--load-change-time', type=finite, default=None, metavar='S',
                    help='the robot picks up a payload (theta1, theta2 doubled) at this time')
     p.add_argument('--profile', choices=('ideal', 'pioneer2dx_real'), default='ideal',
                    help='odometry of the simulated robot (default ideal)')
     p.add_argument('--domain-id', type=int, default=None, metavar='N',
                    help='ROS domain of the graph, 0..101 (default: 90-99 from the process id)')
-    p.add_argument('--timeout', type=_number, default=None, metavar='S',
+    p.add_argument('--timeout', type=finite, default=None, metavar='S',
                    help='give up after this many wall seconds (default: 60 + the duration)')
     p.set_defaults(func=run)
 

@@ -15,6 +15,7 @@ import sys
 import time
 from typing import Any
 
+from smnac_ros.cli.types import non_negative, positive
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.kinematic import KinematicController
@@ -23,26 +24,6 @@ from smnac_ros.core.model import Disturbance, parse_theta, ROBOTS
 from smnac_ros.core.trajectory import load_csv, make_trajectory, TRAJECTORIES
 
 __all__ = ['add_parser', 'run', 'scenario_from_args']
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be a positive number, got {text!r}')
-    return value
-
-
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not (math.isfinite(value) and value >= 0.0):
-        raise argparse.ArgumentTypeError(f'must be a number >= 0, got {text!r}')
-    return value
 
 
 def _pair(text: str) -> tuple[float, float]:
@@ -80,18 +61,18 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--nominal-theta', default=None, metavar='T1,...,T6',
                    help='what the controller believes (default: nominal_theta of the '
                         'params file, the Pioneer 2DX)')
-    p.add_argument('--time-scale', type=_positive, default=1.0, metavar='K',
+    p.add_argument('--time-scale', type=positive, default=1.0, metavar='K',
                    help='run the trajectory K times faster (default 1)')
-    p.add_argument('--duration', type=_positive, default=None, metavar='S',
+    p.add_argument('--duration', type=positive, default=None, metavar='S',
                    help='simulated seconds (default 160: two laps; a CSV file: its length)')
-    p.add_argument('--control-period', type=_positive, default=0.1, metavar='S',
+    p.add_argument('--control-period', type=positive, default=0.1, metavar='S',
                    help='control period (default 0.1 s, a real Pioneer; 0.01-0.02 for 50-100 Hz)')
-    p.add_argument('--switch-at', type=_non_negative, default=0.0, metavar='S',
+    p.add_argument('--switch-at', type=non_negative, default=0.0, metavar='S',
                    help='time Sw1 puts the dynamic controller in the loop (default 0)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise generator')
     p.add_argument('--velocity-noise', type=_pair, default=(0.0, 0.0), metavar='SU,SW',
                    help='odometry velocity noise std (m/s, rad/s); default none')
-    p.add_argument('--load-change-time', type=_non_negative, default=None, metavar='S',
+    p.add_argument('--load-change-time', type=non_negative, default=None, metavar='S',
                    help='the robot picks up a payload at this time (theta1, theta2 x2)')
     p.add_argument('--no-adapt', action='store_true', help='freeze the SMNAC adaptation')
     p.add_argument('--params-file', default=None, metavar='YAML',

@@ -11,11 +11,11 @@ service answered within the timeout, 2 for a usage error.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from typing import Any
 
+from smnac_ros.cli.types import positive
 from smnac_ros.core.errors import ConfigError
 
 __all__ = ['add_parser', 'run', 'service_name']
@@ -40,16 +40,6 @@ def service_name(namespace: str = '', node: str = 'smnac_controller') -> str:
     return f'/{ns}/{node}/sw1' if ns else f'/{node}/sw1'
 
 
-def _timeout(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f'must be a positive number of seconds, got {text!r}')
-    return value
-
-
 def add_parser(subparsers: Any) -> None:
     """Register ``smnac switch`` and its options."""
     p = subparsers.add_parser(
@@ -61,7 +51,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--namespace', default='', metavar='NS',
                    help='namespace of the robot graph, e.g. /robot1 (default: none)')
     p.add_argument('--node', default='smnac_controller', help='name of the controller node')
-    p.add_argument('--timeout', type=_timeout, default=5.0, metavar='S',
+    p.add_argument('--timeout', type=positive, default=5.0, metavar='S',
                    help='seconds to wait for the service (default 5)')
     p.add_argument('--domain-id', type=int, default=None, metavar='N',
                    help='ROS domain (default: ROS_DOMAIN_ID, else 0)')
