@@ -204,6 +204,11 @@ def test_stale_odometry_gives_a_zero_command_within_the_timeout(ros):
         assert time.monotonic() - t0 < TIMEOUT + 0.3
         ros.spin_until(lambda: 'zero command' in ros.diag.get('_message', ''), 3.0,
                        'diagnostics to report the stop')
+        before = int(ros.diag.get('stale_input_stops', '0'))
+        ros.spin_for(1.5)   # the outage goes on: the watchdog keeps the robot stopped...
+        assert ros.cmds[-1].linear.x == 0.0 and ros.cmds[-1].angular.z == 0.0
+        # ...but counts (and warns about) the outage once, not at its 20 Hz rate
+        assert int(ros.diag.get('stale_input_stops', '0')) == before
     finally:
         ros.send_odom = True
     ros.spin_until(lambda: ros.cmds and ros.cmds[-1].linear.x == XREF[0], 3.0, 'control again')

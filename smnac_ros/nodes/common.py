@@ -465,6 +465,10 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a signal can interrupt rclpy inside take_message; after shutdown that is not an error
+        if rclpy.ok(context=node.context):
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -189,6 +189,7 @@ class SmnacControllerNode(Node):
         self._last_cmd: tuple[float, float] = (0.0, 0.0)
         self._frame = 'base_link'
         self._stale = ''
+        self._watchdog_reason = ''
         self._samples = 0
         self._saturated = 0
         self._last_inner: Any = None
@@ -387,10 +388,13 @@ class SmnacControllerNode(Node):
         elif self._odom_rx_ns is None or now - self._odom_rx_ns > self._odom_timeout_ns:
             reason = 'no odometry'
         if not reason:
+            self._watchdog_reason = ''
             return
-        if not self._stale.startswith(reason):
+        # count and warn once per outage (the sample path may rewrite self._stale meanwhile)
+        if reason != self._watchdog_reason:
             self._diag.count('stale_input_stops')
             self.get_logger().warning(f'{reason} within the timeout: zero command')
+        self._watchdog_reason = reason
         self._stale = f'{reason} within the timeout: zero command'
         self._send(now, (0.0, 0.0))
 
