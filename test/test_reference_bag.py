@@ -23,6 +23,7 @@ from smnac_ros.cli import main as smnac_main
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
 from smnac_ros.core.config import config_file
 from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.trajectory import ellipse
 from smnac_ros.nodes.common import CLOCK_QOS, DATA_QOS, NS, ns_to_time, time_to_ns
 from smnac_ros.report.data import load_reference
@@ -162,7 +163,7 @@ def test_smnac_demo_runs_the_graph_on_a_recorded_reference(recorded, tmp_path):
     # the graph on the recorded reference is the offline loop on it: to rounding before the
     # switch, 1 % after it (README: the SMNAC's dead zone)
     sim = simulate(Scenario(trajectory=load_reference(bag), duration=RECORDED,
-                            switch_at=10.0)).metrics
+                            switch_at=10.0, robot_theta=PIONEER_2DX.loaded(2.0))).metrics
     print(f'\nsmnac demo --trajectory-bag: RMS error before Sw1 '
           f'{1000 * demo["rms_error_before_switch_m"]:.3f} mm (offline '
           f'{1000 * sim["rms_error_before_switch_m"]:.3f}), after '
