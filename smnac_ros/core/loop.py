@@ -113,7 +113,6 @@ class SimResult:
     weight_norm: np.ndarray
     finite: bool
     metrics: dict[str, Any]
-    switch_step: float | None = None   # command step at the Sw1 switch (norm)
     controller: Any = None             # the dynamic controller, when asked to keep it
 
 
@@ -167,11 +166,10 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     switch_time = None if kinematic_only else scn.switch_at
     metrics = summarize(rows[:, 0], err, rows[:, 8:10], switch_time)
     metrics['finite'] = bool(finite and np.all(np.isfinite(err)))
-    switch_step = command_step_at_switch(rows[:, 0], rows[:, 8:10], switch_time,
-                                         scn.blend_time + T)
-    metrics['command_step_at_switch'] = switch_step
+    metrics['command_step_at_switch'] = command_step_at_switch(
+        rows[:, 0], rows[:, 8:10], switch_time, scn.blend_time + T)
     return SimResult(t=rows[:, 0], pose=rows[:, 1:4], x=rows[:, 4:6], x_ref=rows[:, 6:8],
                      cmd=rows[:, 8:10], h=h, h_ref=h_ref, error=err, sw1=rows[:, 14] > 0.5,
                      S=rows[:, 15:17], g_hat=rows[:, 17:19], weight_norm=rows[:, 19],
-                     finite=metrics['finite'], metrics=metrics, switch_step=switch_step,
+                     finite=metrics['finite'], metrics=metrics,
                      controller=dyn if keep_controller else None)
