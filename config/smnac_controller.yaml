@@ -9,9 +9,16 @@ smnac_controller:
     boundary_layer: [0.02, 0.1]   # Phi of Eq. 44
     eta: [0.02, 0.1]              # robust term u_s = -eta sat(S / Phi)
     gamma: [10.0, 5.0, 5.0, 0.5, 0.5]  # gamma1..gamma5: weights, g^, PI gains, centres, spreads
+    adaptation: composite         # composite (Eqs. 51-55 + prediction error), tracking, prediction
+    prediction_memory: 20.0       # least squares of the prediction error: memory (s)
+    prediction_prior: 0.5         # weight of the start of learning there (s of data)
+    prediction_filter: 0.2        # filter on both sides of the prediction regression (s)
+    velocity_noise: [0.002, 0.004]  # odometry noise the learning dead zones are sized for
+    dead_zone_sigmas: 3.0         # learning dead zones, in standard deviations of that noise
     leakage: 0.1                  # sigma-modification of weights and g^ (1/s)
-    neurons: 5                    # m of Eq. 26
-    spread: 1.0                   # initial zeta of every neuron
+    neurons: 25                   # m of Eq. 26 (a 5 x 5 grid)
+    centres: grid                 # grid over the speed limits, or axes (the paper's m = 5)
+    spread: 2.0                   # initial zeta, on velocities scaled by the speed limits
     model_prior: true             # f^ = nominal f(x) + network; false: the network alone
     kp0: [1.0, 1.0]               # initial PI gains of Eq. 31
     ki0: [0.5, 0.5]

@@ -86,8 +86,8 @@ class KinematicOnly(_Base):
         """Saturate at the robot's limits; nothing else."""
         super().__init__(max_linear_speed, max_angular_speed, 0.2, 0.5)
 
-    def update(self, t: float, x, x_ref) -> Command:
-        """Return ``cmd = x_ref`` (saturated)."""
+    def update(self, t: float, x, x_ref, applied=None) -> Command:
+        """Return ``cmd = x_ref`` (saturated); ``applied`` is not used."""
         return self._saturate(self._check(t, x, x_ref)[1])
 
 
@@ -109,8 +109,8 @@ class InverseDynamics(_Base):
         dt = self._xref_dot.update(t, xr)
         return self._xref_dot.value + self.K * np.tanh(xr - x), dt
 
-    def update(self, t: float, x, x_ref) -> Command:
-        """Return ``G(sigma, x) theta`` (saturated)."""
+    def update(self, t: float, x, x_ref, applied=None) -> Command:
+        """Return ``G(sigma, x) theta`` (saturated); ``applied`` is not used."""
         x, xr = self._check(t, x, x_ref)
         sigma, _ = self._sigma(t, x, xr)
         return self._saturate(regressor(sigma, x[0], x[1]) @ self.theta_hat)
@@ -135,7 +135,7 @@ class AdaptiveDynamics(InverseDynamics):
         super().reset()
         self.theta_hat = self.theta0.copy()
 
-    def update(self, t: float, x, x_ref) -> Command:
+    def update(self, t: float, x, x_ref, applied=None) -> Command:
         """Compensate with the current ``theta^``, then adapt it over the sample interval."""
         x, xr = self._check(t, x, x_ref)
         sigma, dt = self._sigma(t, x, xr)

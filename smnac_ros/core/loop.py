@@ -35,8 +35,13 @@ CONTROLLERS = ('kinematic', 'smnac', 'inverse-dynamics', 'adaptive-dynamics')
 
 def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
                     smnac: SmnacConfig | None = None, adapt: bool = True,
-                    initial_state_file: str | None = None) -> Any:
-    """Return the dynamic controller called ``name`` (one of :data:`CONTROLLERS`)."""
+                    initial_state_file: str | None = None, **options: Any) -> Any:
+    """
+    Return the dynamic controller called ``name`` (one of :data:`CONTROLLERS`).
+
+    ``options`` go to the baselines' constructors: ``K`` (inverse and adaptive dynamics),
+    ``gamma_inv`` and ``leakage`` (adaptive dynamics).
+    """
     cfg = smnac or SmnacConfig()
     limits = {'max_linear_speed': cfg.max_linear_speed,
               'max_angular_speed': cfg.max_angular_speed}
@@ -47,10 +52,12 @@ def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
         if initial_state_file:
             ctrl.load_state(initial_state_file)
         return ctrl
+    if options and name not in ('inverse-dynamics', 'adaptive-dynamics'):
+        raise ConfigError(f'controller {name!r} takes no options, got {sorted(options)}')
     if name == 'inverse-dynamics':
-        return InverseDynamics(nominal_theta, **limits)
+        return InverseDynamics(nominal_theta, **options, **limits)
     if name == 'adaptive-dynamics':
-        return AdaptiveDynamics(nominal_theta, **limits)
+        return AdaptiveDynamics(nominal_theta, **options, **limits)
     raise ConfigError(f'unknown controller {name!r}; choose one of {", ".join(CONTROLLERS)}')
 
 
@@ -76,6 +83,8 @@ class Scenario:
     kinematic: KinematicController | None = None
     adapt: bool = True
     initial_state_file: str | None = None
+    #: options of a baseline controller (``K``, ``gamma_inv``, ``leakage``)
+    controller_options: dict[str, Any] = field(default_factory=dict)
     blend_time: float = 1.0
     max_linear_speed: float = 0.75
     max_angular_speed: float = 1.75
@@ -131,7 +140,7 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     model.reset(*scn.initial_pose)
     kin = scn.kinematic or KinematicController(a=scn.a)
     dyn = make_controller(scn.controller, scn.nominal_theta, scn.smnac, scn.adapt,
-                          scn.initial_state_file)
+                          scn.initial_state_file, **scn.controller_options)
     kinematic_only = scn.controller == 'kinematic'
     sw1 = Sw1(dyn, scn.blend_time, on=(scn.switch_at == 0.0 and not kinematic_only))
     T = scn.control_period

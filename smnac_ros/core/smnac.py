@@ -65,10 +65,15 @@ from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.filters import FilteredDerivative
 from smnac_ros.core.model import PIONEER_2DX, Theta
 
-__all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'default_centres', 'STATE_FORMAT']
+__all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'default_centres', 'grid_centres',
+           'STATE_FORMAT', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS']
 
 #: ``format`` field of a learned-state file
 STATE_FORMAT = 'smnac_ros/learned_state/1'
+#: values of ``SmnacConfig.adaptation``
+ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
+#: values of ``SmnacConfig.centres``
+CENTRE_LAYOUTS = ('grid', 'axes')
 
 Pair = tuple[float, float]
 
@@ -87,6 +92,21 @@ def default_centres(m: int, max_linear_speed: float = 0.75,
         return np.array([[0.0, 0.0], [cu, 0.0], [-cu, 0.0], [0.0, cw], [0.0, -cw]])
     phi = 2.0 * np.pi * np.arange(m) / m
     return np.stack([cu * np.cos(phi), cw * np.sin(phi)], axis=1)
+
+
+def grid_centres(m: int, max_linear_speed: float = 0.75,
+                 max_angular_speed: float = 1.75) -> np.ndarray:
+    """
+    Return ``m = k^2`` centres on a k x k grid over ``[-v, v] x [-w, w]`` (the speed limits).
+
+    Row ``i k + j`` is ``(u_i, omega_j)``, ``u`` ascending first.
+    """
+    k = math.isqrt(m)
+    if k * k != m:
+        raise ConfigError(f'a grid of centres needs a square number of neurons, got {m}')
+    us = np.linspace(-max_linear_speed, max_linear_speed, k) if k > 1 else np.zeros(1)
+    ws = np.linspace(-max_angular_speed, max_angular_speed, k) if k > 1 else np.zeros(1)
+    return np.array([(u, w) for u in us for w in ws])
 
 
 def _pair(value: Any, name: str, positive: bool = True, allow_zero: bool = False) -> Pair:
@@ -122,14 +142,31 @@ class SmnacConfig:
     eta: Pair = (0.02, 0.1)
     #: adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, spreads)
     gamma: tuple[float, float, float, float, float] = (10.0, 5.0, 5.0, 0.5, 0.5)
+    #: which laws adapt f^ and g^: ``composite`` (the S-driven laws of Eqs. 51-52 plus the
+    #: prediction-error term), ``tracking`` (Eqs. 51-55 only, the paper) or ``prediction``
+    adaptation: str = 'composite'
+    #: memory of the prediction-error least squares: data older than this fades (s)
+    prediction_memory: float = 20.0
+    #: weight of the prior (the start of learning) in that least squares, in seconds of
+    #: unit-size data: where the data do not excite a direction, the estimate stays there
+    prediction_prior: float = 0.5
+    #: time constant of the filter applied to both sides of the prediction regression (s)
+    prediction_filter: float = 0.2
+    #: odometry velocity noise the learning dead zones are sized for (m/s, rad/s; std)
+    velocity_noise: Pair = (0.002, 0.004)
+    #: learning dead zones in standard deviations of the noise they see
+    dead_zone_sigmas: float = 3.0
     #: leakage sigma of the weights and of g^ towards their start (1/s; sigma-modification)
     leakage: float = 0.1
-    #: number m of RBF neurons, Eq. 26
-    neurons: int = 5
+    #: number m of RBF neurons, Eq. 26 (``centres: grid`` needs a square: 9, 16, 25, ...)
+    neurons: int = 25
+    #: ``grid`` (a k x k grid over the velocity plane within the speed limits) or ``axes``
+    #: (the origin and points on the half-axes, the paper's m = 5)
+    centres: str = 'grid'
     #: f^ = nominal f(x) + network (True), or the network alone as in the paper (False)
     model_prior: bool = True
-    #: initial spread zeta of every neuron (1 / velocity unit)
-    spread: float = 1.0
+    #: initial spread zeta of every neuron, on velocities scaled by the speed limits
+    spread: float = 2.0
     #: initial PI gains kP, kI of Eq. 31
     kp0: Pair = (1.0, 1.0)
     ki0: Pair = (0.5, 0.5)
@@ -158,15 +195,27 @@ class SmnacConfig:
         for name in ('eta', 'kp0', 'ki0'):
             object.__setattr__(self, name, _pair(getattr(self, name), name, allow_zero=True))
         object.__setattr__(self, 'integral_limit', _pair(self.integral_limit, 'integral_limit'))
+        object.__setattr__(self, 'velocity_noise',
+                           _pair(self.velocity_noise, 'velocity_noise', allow_zero=True))
+        if self.adaptation not in ADAPTATION_LAWS:
+            raise ConfigError(f'adaptation must be one of {", ".join(ADAPTATION_LAWS)}, '
+                              f'got {self.adaptation!r}')
+        if self.centres not in CENTRE_LAYOUTS:
+            raise ConfigError(f'centres must be one of {", ".join(CENTRE_LAYOUTS)}, '
+                              f'got {self.centres!r}')
         gamma = tuple(float(g) for g in self.gamma)
         if len(gamma) != 5 or not all(math.isfinite(g) and g >= 0.0 for g in gamma):
             raise ConfigError(f'gamma needs five numbers >= 0 (gamma1..gamma5), got {gamma}')
         object.__setattr__(self, 'gamma', gamma)
         if not (isinstance(self.neurons, int) and 1 <= self.neurons <= 100):
             raise ConfigError(f'neurons must be an integer in 1..100, got {self.neurons!r}')
+        if self.centres == 'grid' and math.isqrt(self.neurons) ** 2 != self.neurons:
+            raise ConfigError(f'centres: grid needs a square number of neurons (9, 16, 25, '
+                              f'...), got {self.neurons}; or use centres: axes')
         positive = ('spread', 'g_min', 'g_max', 'weight_max', 'zeta_min', 'zeta_max',
                     'derivative_time_constant', 'max_linear_speed', 'max_angular_speed',
-                    'max_sample_gap')
+                    'max_sample_gap', 'prediction_filter', 'dead_zone_sigmas',
+                    'prediction_memory', 'prediction_prior')
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
@@ -195,7 +244,7 @@ class SmnacConfig:
         if unknown:
             raise ConfigError(f'unknown SMNAC setting(s): {", ".join(unknown)}')
         for key in ('gamma', 'lambda_', 'boundary_layer', 'eta', 'kp0', 'ki0',
-                    'integral_limit'):
+                    'integral_limit', 'velocity_noise'):
             if key in values and isinstance(values[key], list):
                 values[key] = tuple(values[key])
         return cls(**values)
@@ -232,6 +281,16 @@ class _Learned:
 
 
 @dataclass
+class _Regression:
+    """The filtered one-step regression of the prediction-error term (both sides filtered)."""
+
+    y: np.ndarray       # filtered (x_k - x_{k-1}) / T - mean f_nom
+    xi: np.ndarray      # filtered mean activations, shape (m,)
+    u: np.ndarray       # filtered applied command
+    ready: bool = False
+
+
+@dataclass
 class Smnac:
     """The SMNAC dynamic controller; see the module docstring for the equations."""
 
@@ -246,10 +305,15 @@ class Smnac:
         self._phi = np.array(cfg.boundary_layer)
         self._eta = np.array(cfg.eta)
         self._limit = np.array([cfg.max_linear_speed, cfg.max_angular_speed])
+        self._scale = 1.0 / self._limit
         self._int_limit = np.array(cfg.integral_limit)
+        sigma = np.array(cfg.velocity_noise)
+        # dead zone of the S-driven laws: S carries the odometry noise one to one
+        self._dz_S = cfg.dead_zone_sigmas * sigma
         self._nominal = self.nominal_theta.as_tuple()
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
+        self._prior = self._initial.copy()
         self.reset_integrators()
 
     # -- state -------------------------------------------------------------------------------
@@ -257,7 +321,10 @@ class Smnac:
     def nominal_start(self) -> _Learned:
         """Return the start of learning: zero network weights, g^ = the nominal g."""
         cfg = self.config
-        c = default_centres(cfg.neurons, cfg.max_linear_speed, cfg.max_angular_speed)
+        if cfg.centres == 'grid':
+            c = grid_centres(cfg.neurons, cfg.max_linear_speed, cfg.max_angular_speed)
+        else:
+            c = default_centres(cfg.neurons, cfg.max_linear_speed, cfg.max_angular_speed)
         zeta = np.full(cfg.neurons, cfg.spread)
         g = np.clip(np.array(self.nominal_theta.g), cfg.g_min, cfg.g_max)
         return _Learned(theta_f=np.zeros((2, cfg.neurons)), c=c, zeta=zeta, theta_g=g,
@@ -271,18 +338,32 @@ class Smnac:
         u, w = x
         return np.array([(t3 * w * w - t4 * u) / t1, (-t5 * u * w - t6 * w) / t2])
 
+    def activations(self, x: np.ndarray) -> np.ndarray:
+        """``xi(x)`` of Eq. 26 on velocities scaled by the speed limits."""
+        L = self.learned
+        return rbf.activations(x * self._scale, L.c * self._scale, L.zeta)
+
+    def f_hat(self, x: Any) -> np.ndarray:
+        """The learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
+        x = np.asarray(x, dtype=float)
+        return self.f_prior(x) + self.learned.theta_f @ self.activations(x)
+
     def reset_integrators(self) -> None:
-        """Clear int(e), int(S), the derivative filter and the time of the last sample."""
+        """Clear int(e), int(S), the filters and the time of the last sample."""
         self._int_e = np.zeros(2)
         self._int_S = np.zeros(2)
         self._xref_dot = FilteredDerivative(self.config.derivative_time_constant,
                                             self.config.max_sample_gap)
         self._t_prev: float | None = None
         self._u_prev = np.zeros(2)
+        self._x_prev: np.ndarray | None = None
+        self._reg = _Regression(np.zeros(2), np.zeros(self.config.neurons), np.zeros(2))
+        self._R: np.ndarray | None = None
 
     def reset(self) -> None:
-        """Forget what was learned (back to the warm start) and clear the integrators."""
+        """Forget what was learned (back to the nominal start) and clear the integrators."""
         self.learned = self._initial.copy()
+        self._prior = self._initial.copy()
         self.reset_integrators()
 
     def state_dict(self) -> dict[str, Any]:
@@ -321,8 +402,16 @@ class Smnac:
                 f'[g_min, g_max] = [{cfg.g_min}, {cfg.g_max}]')
         if np.any(arrays['zeta'] <= 0.0):
             raise StateFileError(f'{source}: spreads zeta must be > 0')
+        saved = d.get('config', {})
+        if isinstance(saved, dict) and saved.get('centres', cfg.centres) != cfg.centres:
+            raise StateFileError(
+                f'{source}: learned with centres: {saved.get("centres")}, this controller has '
+                f'centres: {cfg.centres}')
         self.learned = _Learned(**arrays)
         self._project()
+        # what was loaded is the new start: leakage and the least-squares prior pull towards it
+        self._prior = self.learned.copy()
+        self._R = None
 
     def save_state(self, path: str | Path) -> None:
         """Write the learned state to ``path`` as JSON (atomically: a temporary file renamed)."""
@@ -357,21 +446,39 @@ class Smnac:
         Sw1 on at time ``t``, the robot having last received ``command``.
 
         Restarts the integrals so that the surface starts from the current error; the
-        derivative filter keeps running when :meth:`observe` fed it while Sw1 was off.
+        derivative filter and the prediction regression keep running when :meth:`observe`
+        fed them while Sw1 was off.
         """
         self._int_e[:] = 0.0
         self._int_S[:] = 0.0
         self._u_prev = np.array(command, dtype=float)
 
-    def observe(self, t: float, x_ref: tuple[float, float]) -> None:
-        """Feed a reference while the SMNAC is out of the loop (Sw1 off): filter only."""
-        xr = self._check(t, x_ref, x_ref)[1]
-        self._xref_dot.update(t, xr)
+    def observe(self, t: float, x_ref: tuple[float, float],
+                x: tuple[float, float] | None = None,
+                applied: tuple[float, float] | None = None) -> None:
+        """
+        Feed a sample while the SMNAC is out of the loop (Sw1 off).
+
+        The reference goes through the derivative filter. With the measured ``x`` and the
+        command ``applied`` over the last interval (what the kinematic controller sent), the
+        prediction-error term learns from the robot driven by someone else.
+        """
+        x_arr, xr = self._check(t, x_ref if x is None else x, x_ref)
+        dt = self._xref_dot.update(t, xr)
+        if x is not None:
+            u_applied = self._u_prev if applied is None else np.asarray(applied, dtype=float)
+            xi = self.activations(x_arr)
+            if self.adapt and dt > 0.0 and self.config.adaptation != 'tracking':
+                self._predict_step(dt, x_arr, xi, u_applied)
+            self._remember(x_arr, xi, dt)
+            self._u_prev = np.asarray(xr, dtype=float)
         self._t_prev = float(t)
 
     def _check(self, t: float, x: Any, x_ref: Any) -> tuple[np.ndarray, np.ndarray]:
         x = np.asarray(x, dtype=float)
         xr = np.asarray(x_ref, dtype=float)
+        if x.shape != (2,) or xr.shape != (2,):
+            raise SampleError(f'x and x_ref need two numbers each, got {x!r}, {xr!r}')
         if not (math.isfinite(t) and np.all(np.isfinite(x)) and np.all(np.isfinite(xr))):
             raise SampleError(f'non-finite sample rejected at t={t}: x={x}, x_ref={xr}')
         if self._t_prev is not None and t <= self._t_prev:
@@ -379,26 +486,36 @@ class Smnac:
                 f'sample time {t} is not after the previous one ({self._t_prev}): rejected')
         return x, xr
 
-    def update(self, t: float, x: tuple[float, float],
-               x_ref: tuple[float, float]) -> SmnacOutput:
+    def update(self, t: float, x: tuple[float, float], x_ref: tuple[float, float],
+               applied: tuple[float, float] | None = None) -> SmnacOutput:
         """
         One control step: measured ``x = (u, omega)`` and reference ``x_ref`` at time ``t``.
 
-        Raises :class:`SampleError` (and changes nothing) for a non-finite sample or a time
-        that does not advance. Returns the saturated command and the internals.
+        ``applied`` is the command the robot received over the last interval (Sw1 passes
+        what it sent, a blend included); without it the SMNAC's own previous command is
+        assumed. Raises :class:`SampleError` (and changes nothing) for a non-finite sample or
+        a time that does not advance. Returns the saturated command and the internals.
         """
         x, xr = self._check(t, x, x_ref)
-        L = self.learned
+        u_applied = self._u_prev if applied is None else np.asarray(applied, dtype=float)
+        if not np.all(np.isfinite(u_applied)):
+            raise SampleError(f'non-finite applied command {u_applied} rejected at t={t}')
+        cfg = self.config
         dt = self._xref_dot.update(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals
             self._int_e[:] = 0.0
             self._int_S[:] = 0.0
+        xi = self.activations(x)
+        learn = self.adapt and dt > 0.0
+        if learn and cfg.adaptation != 'tracking':
+            # the last interval's regression first, so the command uses the newest f^, g^
+            self._predict_step(dt, x, xi, u_applied)
+        L = self.learned
         e = x - xr
         int_e = np.clip(self._int_e + e * dt, -self._int_limit, self._int_limit)
         S = e + self._lam * int_e
         sat = np.clip(S / self._phi, -1.0, 1.0)
         S_D = S - self._phi * sat
-        xi = rbf.activations(x, L.c, L.zeta)
         f_hat = self.f_prior(x) + L.theta_f @ xi
         int_S = np.clip(self._int_S + S * dt, -self._int_limit, self._int_limit)
         delta_hat = L.kp * S + L.ki * int_S
@@ -410,39 +527,124 @@ class Smnac:
         free = u_sat == u
         self._int_e = np.where(free, int_e, self._int_e)
         self._int_S = np.where(free, int_S, self._int_S)
-        adapted = self.adapt and dt > 0.0 and not saturated
-        if adapted:
-            self._adapt(dt, x, S, S_D, int_S, xi)
+        adapted = learn
+        if learn:
+            self._track_step(dt, x, S, S_D, int_S, xi, u_applied, saturated)
+        self._remember(x, self.activations(x) if learn else xi, dt)
         cmd = u_sat
         self._u_prev = cmd
         self._t_prev = float(t)
-        g = L.theta_g
+        g = self.learned.theta_g
         return SmnacOutput(float(cmd[0]), float(cmd[1]), (float(S[0]), float(S[1])),
                            (float(e[0]), float(e[1])), (float(S_D[0]), float(S_D[1])),
                            (float(f_hat[0]), float(f_hat[1])), (float(g[0]), float(g[1])),
                            self.weight_norm, saturated, adapted)
 
-    def _adapt(self, dt: float, x: np.ndarray, S: np.ndarray, S_D: np.ndarray,
-               int_S: np.ndarray, xi: np.ndarray) -> None:
-        """
-        Eqs. 51-55 integrated over ``dt``, then projected onto the bounds.
+    # -- adaptation --------------------------------------------------------------------------
 
-        The leakage acts on every adapted sample, inside the boundary layer too (where
-        ``S_D = 0`` and the gradient terms vanish), so the learned state is a continuous
-        function of the samples.
+    def _remember(self, x: np.ndarray, xi: np.ndarray, dt: float) -> None:
+        """Keep this sample as the start of the next interval's regression."""
+        if dt == 0.0:
+            self._reg.ready = False
+        self._x_prev = x
+        self._xi_prev = xi
+
+    def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray,
+                      u_applied: np.ndarray) -> None:
         """
-        g1, g2, g3, g4, g5 = self.config.gamma
+        The prediction-error term: a normalised gradient step on the filtered regression.
+
+        Over the interval ``[t_{k-1}, t_k]`` the command ``u`` was held, so by the trapezoidal
+        rule ``(x_k - x_{k-1}) / T = mean f(x) + g u``. Both sides go through the same
+        first-order filter (time constant ``prediction_filter``), which keeps the relation
+        for constant parameters and removes most of the difference quotient's noise. With
+        ``phi_i = (xi_f, u_f,i)`` and the error ``eps_i = y_f,i - theta_f,i xi_f - g_i u_f,i``
+        outside a dead zone sized from ``velocity_noise``, ``p_i = (theta_f,i, g_i)`` is the
+        least-squares fit of the regression with exponential forgetting ``lambda = exp(-T /
+        prediction_memory)`` and a prior ``R0 = prediction_prior / T I`` at the start of
+        learning (stabilised forgetting: the information matrix never falls below ``R0``, so
+        the gain stays bounded where the data do not excite), in recursive form::
+
+            R_i   = lambda R_i + phi_i phi_i^T + (1 - lambda) R0
+            p_i  += R_i^-1 (phi_i eps_D,i + (1 - lambda) R0 (p0_i - p_i))
+
+        References: Slotine and Li, "Composite adaptive control of robot manipulators",
+        Automatica 25 (1989); Ioannou and Sun, Robust Adaptive Control (1996), Sects. 4.3.6
+        (least squares with forgetting) and 8.5.4 (dead zones); Kulhavy and Zarrop, "On a
+        general concept of forgetting", Int. J. Control 58 (1993) (stabilised forgetting).
+        """
+        if self._x_prev is None:
+            return
+        cfg = self.config
+        reg = self._reg
+        x0 = self._x_prev
+        y = (x - x0) / dt - 0.5 * (self.f_prior(x0) + self.f_prior(x))
+        phi_xi = 0.5 * (self._xi_prev + xi)
+        u = np.clip(u_applied, -self._limit, self._limit)
+        alpha = dt / (cfg.prediction_filter + dt)
+        if not reg.ready:
+            reg.y, reg.xi, reg.u, reg.ready = y.copy(), phi_xi.copy(), u.copy(), True
+            return
+        reg.y = reg.y + alpha * (y - reg.y)
+        reg.xi = reg.xi + alpha * (phi_xi - reg.xi)
+        reg.u = reg.u + alpha * (u - reg.u)
         L = self.learned
-        dxi_dc, dxi_dzeta = rbf.gradients(x, L.c, L.zeta, xi)
-        s = L.theta_f.T @ S_D  # sum_i S_D,i theta_f,ij
-        sigma = self.config.leakage
-        L.theta_f = L.theta_f + dt * (g1 * np.outer(S_D, xi) - sigma * L.theta_f)
-        L.theta_g = L.theta_g + dt * (g2 * S_D * self._u_prev
-                                      - sigma * (L.theta_g - self._initial.theta_g))
-        L.kp = L.kp + dt * g3 * S_D * S
-        L.ki = L.ki + dt * g3 * S_D * int_S
-        L.c = L.c + dt * g4 * s[:, None] * dxi_dc
-        L.zeta = L.zeta + dt * g5 * s * dxi_dzeta
+        m = cfg.neurons
+        # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i)
+        p = np.concatenate([L.theta_f, L.theta_g[:, None]], axis=1)
+        phi = np.concatenate([np.broadcast_to(reg.xi, (2, m)), reg.u[:, None]], axis=1)
+        eps = reg.y - np.einsum('ij,ij->i', p, phi)
+        # noise of the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))
+        sigma_y = np.array(cfg.velocity_noise) * alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
+        d = cfg.dead_zone_sigmas * sigma_y
+        eps_D = eps - np.clip(eps, -d, d)
+        lam = math.exp(-dt / cfg.prediction_memory)
+        rho = cfg.prediction_prior / dt
+        if self._R is None:
+            self._R = np.broadcast_to(rho * np.eye(m + 1), (2, m + 1, m + 1)).copy()
+        p0 = np.concatenate([self._prior.theta_f, self._prior.theta_g[:, None]], axis=1)
+        for i in range(2):
+            if eps_D[i] == 0.0:
+                continue
+            R = lam * self._R[i] + np.outer(phi[i], phi[i])
+            R[np.diag_indices(m + 1)] += (1.0 - lam) * rho
+            step = np.linalg.solve(R, phi[i] * eps_D[i] + (1.0 - lam) * rho * (p0[i] - p[i]))
+            self._R[i] = R
+            p[i] += step
+        L.theta_f = p[:, :m].copy()
+        L.theta_g = p[:, m].copy()
+        self._project()
+
+    def _track_step(self, dt: float, x: np.ndarray, S: np.ndarray, S_D: np.ndarray,
+                    int_S: np.ndarray, xi: np.ndarray, u_applied: np.ndarray,
+                    saturated: bool) -> None:
+        """
+        Eqs. 51-55 integrated over ``dt``, the leakage, then the projection onto the bounds.
+
+        The weights and g^ (Eqs. 51-52) and the centres and spreads (Eqs. 54-55) learn from
+        ``S`` outside a dead zone sized from the odometry noise (``velocity_noise``), not from
+        the robust term's boundary layer; the PI gains (Eq. 53), which only grow, keep the
+        boundary layer's ``S_D``. g^ learns with the command applied over the last interval.
+        Nothing S-driven is learned while the command saturates (the robot did not get what
+        the law assumed) nor under ``adaptation: prediction``. The leakage towards the start
+        acts on every adapted sample.
+        """
+        cfg = self.config
+        g1, g2, g3, g4, g5 = cfg.gamma
+        L = self.learned
+        sigma = cfg.leakage
+        if cfg.adaptation != 'prediction' and not saturated:
+            S_L = S - np.clip(S, -self._dz_S, self._dz_S)
+            dxi_dc, dxi_dzeta = rbf.gradients(x * self._scale, L.c * self._scale, L.zeta, xi)
+            s = L.theta_f.T @ S_L  # sum_i S_L,i theta_f,ij
+            L.theta_f = L.theta_f + dt * g1 * np.outer(S_L, xi)
+            L.theta_g = L.theta_g + dt * g2 * S_L * u_applied
+            L.kp = L.kp + dt * g3 * S_D * S
+            L.ki = L.ki + dt * g3 * S_D * int_S
+            L.c = L.c + dt * g4 * s[:, None] * dxi_dc * self._scale
+            L.zeta = L.zeta + dt * g5 * s * dxi_dzeta
+        L.theta_f = L.theta_f - dt * sigma * (L.theta_f - self._prior.theta_f)
+        L.theta_g = L.theta_g - dt * sigma * (L.theta_g - self._prior.theta_g)
         self._project()
 
     def _project(self) -> None:

@@ -32,7 +32,12 @@ class Sw1:
     """Select kinematic-only control or ``controller``; blend at every switch."""
 
     def __init__(self, controller: Any, blend_time: float = 1.0, on: bool = False) -> None:
-        """Wrap ``controller`` (``update(t, x, x_ref)``; optional ``observe``, ``engage``)."""
+        """
+        Wrap ``controller``: ``update(t, x, x_ref, applied)``, optional ``observe``, ``engage``.
+
+        ``applied`` is what this switch sent over the last interval (the controller learns
+        from the command the robot actually got, a blend included).
+        """
         if not (math.isfinite(blend_time) and blend_time >= 0.0):
             raise ConfigError(f'switch blend time must be a number >= 0, got {blend_time}')
         self.controller = controller
@@ -66,11 +71,11 @@ class Sw1:
             if self._pending_engage and hasattr(self.controller, 'engage'):
                 self.controller.engage(t, self.last)
             self._pending_engage = False
-            inner = self.controller.update(t, x, x_ref)
+            inner = self.controller.update(t, x, x_ref, applied=self.last)
             target = (inner.u1, inner.u2)
         else:
             if hasattr(self.controller, 'observe'):
-                self.controller.observe(t, x_ref)
+                self.controller.observe(t, x_ref, x, applied=self.last)
             target = (float(x_ref[0]), float(x_ref[1]))
         blending = False
         if self._blend_from is not None:

@@ -1,0 +1,207 @@
+"""
+The scenarios of ``smnac bench tracking``: robots, paths, periods and the peers' gain grids.
+
+Two sets. :data:`ROBOTS` x :data:`PATHS` x :data:`PERIODS` is the benchmark matrix of the
+README; the SMNAC defaults were tuned on :data:`TUNING` (a part of it). :data:`HELD_OUT_ROBOTS`
+and :data:`HELD_OUT_PATHS` (a robot with other damping, a path of random smooth turns, a higher
+noise level) were never used for tuning: they check that the figures carry over.
+
+Every run lasts :func:`duration` (two laps, or the CSV path's length), the kinematic
+controller alone drives for the first :data:`SWITCH_FRACTION` of it and Sw1 then puts the
+dynamic controller in the loop; steady figures are over the final half.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import partial
+import math
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, PIONEER_3DX, Theta
+from smnac_ros.core.trajectory import (circle, ellipse, figure8, SampledTrajectory,
+                                       Trajectory)
+
+__all__ = ['Robot', 'Path_', 'ROBOTS', 'PATHS', 'PERIODS', 'HELD_OUT_ROBOTS', 'HELD_OUT_PATHS',
+           'TUNING', 'ORACLE_K', 'ADAPTIVE_GAMMA', 'ADAPTIVE_K', 'SWITCH_FRACTION',
+           'tight_turns', 'random_turns', 'write_csv']
+
+#: Sw1 goes on at this fraction of the run
+SWITCH_FRACTION = 0.1
+#: control periods of the matrix (s): a real Pioneer's, and 50 Hz
+PERIODS = (0.1, 0.02)
+#: the oracle (inverse dynamics with the true theta): best of these feedback gains K
+ORACLE_K = (1.0, 2.0, 4.0, 8.0)
+#: the adaptive-dynamics peer (Martins et al. 2008): best of these gamma^-1 ...
+ADAPTIVE_GAMMA = (1.0, 5.0, 25.0)
+#: ... times these feedback gains K
+ADAPTIVE_K = (1.0, 2.0, 4.0)
+#: odometry velocity noise of the noisy robot (m/s, rad/s) and of the held-out noisy robot
+NOISE = (0.005, 0.01)
+HELD_OUT_NOISE = (0.01, 0.02)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A simulated robot: its true theta, what changes mid-run, its odometry noise."""
+
+    name: str
+    theta: Theta
+    #: a payload picked up at this fraction of the run (theta1, theta2 times ``load_factor``)
+    load_change_fraction: float | None = None
+    load_factor: float = 2.0
+    noise: tuple[float, float] = (0.0, 0.0)
+    note: str = ''
+
+    def true_theta(self) -> Theta:
+        """The theta in force at the end of the run (the informed twin and the oracle use it)."""
+        if self.load_change_fraction is None:
+            return self.theta
+        return self.theta.loaded(self.load_factor)
+
+    def matches_nominal(self, nominal: Theta) -> bool:
+        """Whether the nominal model is exact for this robot over the whole run."""
+        return self.load_change_fraction is None and self.theta == nominal
+
+
+@dataclass(frozen=True)
+class Path_:
+    """A reference path of point h, with its run length."""
+
+    name: str
+    make: Callable[[], Trajectory]
+    duration: float
+    note: str = ''
+
+
+def _damped(theta: Theta, factor: float) -> Theta:
+    t = theta.as_tuple()
+    return Theta(t[0], t[1], t[2], t[3] * factor, t[4], t[5] * factor)
+
+
+ROBOTS: dict[str, Robot] = {r.name: r for r in (
+    Robot('2dx', PIONEER_2DX, note='the nominal model, exact'),
+    Robot('3dx', PIONEER_3DX, note='a Pioneer 3DX, the controller believes a 2DX'),
+    Robot('loaded2dx', PIONEER_2DX.loaded(2.0), note='2DX with a payload: theta1, theta2 x2'),
+    Robot('heavy', PIONEER_2DX.loaded(3.5), note='2DX with a heavy payload: x3.5'),
+    Robot('pickup', PIONEER_2DX, load_change_fraction=0.3, load_factor=2.5,
+          note='2DX that picks up a payload (x2.5) at 30 % of the run'),
+    Robot('noisy', PIONEER_2DX.loaded(2.0), noise=NOISE,
+          note=f'loaded 2DX, odometry velocity noise {NOISE[0]} m/s, {NOISE[1]} rad/s'),
+)}
+
+HELD_OUT_ROBOTS: dict[str, Robot] = {r.name: r for r in (
+    Robot('soft3dx', _damped(PIONEER_3DX.loaded(2.5), 1.4),
+          note='3DX, payload x2.5, servo damping theta4, theta6 x1.4'),
+    Robot('noisy-heavy', PIONEER_3DX.loaded(3.0), noise=HELD_OUT_NOISE,
+          note=f'3DX, payload x3, noise {HELD_OUT_NOISE[0]} m/s, {HELD_OUT_NOISE[1]} rad/s'),
+    Robot('drop', PIONEER_2DX.loaded(2.5), load_change_fraction=0.4, load_factor=0.4,
+          note='loaded 2DX (x2.5) that drops its payload at 40 % of the run'),
+)}
+
+
+def _rounded_square(side: float = 2.0, radius: float = 0.25, speed: float = 0.3,
+                    dt: float = 0.02, laps: int = 4) -> np.ndarray:
+    """Samples ``t, x, y, vx, vy`` of a square path with rounded corners, at ``speed``."""
+    straight = side - 2.0 * radius
+    arc = 0.5 * math.pi * radius
+    lap = 4.0 * (straight + arc)
+    s = np.arange(0.0, laps * lap / speed + dt / 2, dt) * speed
+    pts = np.zeros((len(s), 5))
+    for n, si in enumerate(s):
+        r = si % lap
+        side_i, r = divmod(r, straight + arc)
+        if r < straight:  # along the side, heading 90 deg * side_i
+            lx, ly, heading = r, 0.0, 0.0
+        else:
+            phi = (r - straight) / radius
+            lx = straight + radius * math.sin(phi)
+            ly = radius * (1.0 - math.cos(phi))
+            heading = phi
+        a = 0.5 * math.pi * side_i
+        # corner of the side in the world frame
+        cx, cy = [(0.0, 0.0), (straight + radius, radius), (straight, straight + 2 * radius),
+                  (-radius, straight + radius)][int(side_i)]
+        x = cx + lx * math.cos(a) - ly * math.sin(a)
+        y = cy + lx * math.sin(a) + ly * math.cos(a)
+        h = a + heading
+        pts[n] = (si / speed, x, y, speed * math.cos(h), speed * math.sin(h))
+    return pts
+
+
+def tight_turns() -> SampledTrajectory:
+    """Rounded square, 2 m sides, corners of radius 0.25 m at 0.3 m/s (omega 1.2 rad/s)."""
+    p = _rounded_square()
+    return SampledTrajectory(p[:, 0], p[:, 1], p[:, 2], p[:, 3], p[:, 4], source='tight_turns')
+
+
+def random_turns(seed: int = 7, duration: float = 120.0, dt: float = 0.02) -> SampledTrajectory:
+    """A held-out path: speed 0.15-0.35 m/s, heading rate a random sum of sinusoids."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration + dt / 2, dt)
+    w = np.zeros_like(t)
+    for _ in range(4):
+        w += rng.uniform(0.15, 0.35) * np.sin(rng.uniform(0.1, 0.6) * t + rng.uniform(0, 6.3))
+    w -= w[0]
+    v = 0.25 + 0.1 * np.sin(0.13 * t)
+    psi = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * dt)])
+    vx, vy = v * np.cos(psi), v * np.sin(psi)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (vx[1:] + vx[:-1]) * dt)])
+    y = np.concatenate([[0.0], np.cumsum(0.5 * (vy[1:] + vy[:-1]) * dt)])
+    return SampledTrajectory(t, x, y, vx, vy, source='random_turns')
+
+
+def write_csv(traj: SampledTrajectory, path: str | Path) -> None:
+    """Write a sampled trajectory as the CSV ``load_csv`` reads (``t,x,y,vx,vy``)."""
+    data = np.stack([traj.t, traj.x, traj.y, traj.vx, traj.vy], axis=1)
+    np.savetxt(path, data, delimiter=',', header='t,x,y,vx,vy', comments='', fmt='%.9g')
+
+
+PATHS: dict[str, Path_] = {p.name: p for p in (
+    Path_('figure8', figure8, 160.0, 'Eq. 57, 80 s a lap (0.14 m/s at most)'),
+    Path_('figure8x4', partial(figure8, 4.0), 40.0, 'Eq. 57 four times faster'),
+    Path_('ellipse', ellipse, 160.0, 'the training ellipse, 1.5 m x 0.8 m, 80 s a lap'),
+    Path_('circle', partial(circle, 2.0), 60.0, 'radius 1 m, 30 s a lap'),
+    Path_('tight', tight_turns, 100.0, 'CSV: rounded square, 0.25 m corners at 0.3 m/s'),
+)}
+
+HELD_OUT_PATHS: dict[str, Path_] = {p.name: p for p in (
+    Path_('random', random_turns, 120.0, 'random smooth turns, 0.15-0.35 m/s'),
+    Path_('figure8x2', partial(figure8, 2.0), 80.0, 'Eq. 57 twice as fast'),
+)}
+
+#: (robot, path) pairs the SMNAC defaults were tuned on, at both periods
+TUNING = (('loaded2dx', 'figure8'), ('loaded2dx', 'figure8x4'), ('heavy', 'tight'),
+          ('3dx', 'circle'), ('pickup', 'figure8x4'), ('noisy', 'figure8'), ('2dx', 'ellipse'))
+
+
+@dataclass
+class Case:
+    """One cell of the matrix: a robot on a path at a control period."""
+
+    robot: Robot
+    path: Path_
+    period: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        """``robot/path/period``."""
+        return f'{self.robot.name}/{self.path.name}/{self.period:g}'
+
+    @property
+    def duration(self) -> float:
+        """Length of the run (s)."""
+        return self.path.duration
+
+    @property
+    def switch_at(self) -> float:
+        """Sw1 time (s)."""
+        return round(SWITCH_FRACTION * self.duration / self.period) * self.period
+
+    def disturbance(self) -> Disturbance:
+        """The robot's odometry noise."""
+        return Disturbance(velocity_noise_std=self.robot.noise)

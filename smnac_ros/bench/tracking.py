@@ -1,0 +1,195 @@
+"""
+``smnac bench tracking``: every controller on every robot, path and control period.
+
+For each :class:`~smnac_ros.bench.scenarios.Case` the offline loop runs: kinematic only,
+nominal inverse dynamics and the oracle (inverse dynamics with the robot's true theta), each at
+the best feedback gain K of :data:`~smnac_ros.bench.scenarios.ORACLE_K`, the adaptive-dynamics
+peer (Martins et al. 2008) at its best (gamma^-1, K) of the stated grid, the SMNAC adapting, the
+same SMNAC frozen (adaptation off from the start) and its informed twin (told the true theta,
+frozen). "Best" is the smallest steady RMS. Nothing here asserts: it prints figures.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+import itertools
+import json
+import math
+import os
+import time
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from smnac_ros.bench.scenarios import (ADAPTIVE_GAMMA, ADAPTIVE_K, Case, HELD_OUT_PATHS,
+                                       HELD_OUT_ROBOTS, ORACLE_K, PATHS, PERIODS, ROBOTS)
+from smnac_ros.core.config import load_params, smnac_config
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.metrics import rms
+from smnac_ros.core.model import PIONEER_2DX
+from smnac_ros.core.smnac import SmnacConfig
+
+__all__ = ['CONTROLLERS', 'run_case', 'cases', 'settle_time', 'run_matrix', 'format_table']
+
+#: columns of the table, in order
+CONTROLLERS = ('kinematic', 'nominal-id', 'adaptive', 'smnac', 'frozen', 'oracle', 'twin')
+
+
+def settle_time(t: np.ndarray, err: np.ndarray, switch_at: float, steady: float,
+                window: float = 2.0) -> float | None:
+    """
+    Seconds from Sw1 to the end of the last ``window`` whose RMS exceeds the steady level.
+
+    The steady level is ``1.5 steady + 0.2 mm``; windows tile the run from Sw1. None when
+    the run has no window after Sw1.
+    """
+    level = 1.5 * steady + 2e-4
+    last = None
+    start = switch_at
+    end = float(t[-1])
+    while start + window <= end + 1e-9:
+        sel = (t >= start - 1e-9) & (t <= start + window + 1e-9)
+        if np.count_nonzero(sel) >= 2 and rms(t[sel], err[sel]) > level:
+            last = start + window
+        start += window
+    return 0.0 if last is None else last - switch_at
+
+
+def _scenario(case: Case, cfg: SmnacConfig, **kw: Any) -> Scenario:
+    r = case.robot
+    load = {}
+    if r.load_change_fraction is not None:
+        load = {'load_change_time': r.load_change_fraction * case.duration,
+                'loaded_theta': r.theta.loaded(r.load_factor)}
+    base = dict(trajectory=case.path.make(), robot_theta=r.theta, nominal_theta=PIONEER_2DX,
+                duration=case.duration, control_period=case.period, switch_at=case.switch_at,
+                disturbance=case.disturbance(), smnac=cfg, seed=1, **load)
+    base.update(kw)
+    return Scenario(**base)
+
+
+def _metrics(case: Case, scn: Scenario) -> dict[str, Any]:
+    res = simulate(scn)
+    m = res.metrics
+    if not res.finite:
+        return {'steady_rms_error_m': math.inf, 'iae_m_s': math.inf, 'max_error_m': math.inf,
+                'control_effort': math.inf, 'chattering': math.inf, 'settle_s': None}
+    steady = m['steady_rms_error_m']
+    return {'steady_rms_error_m': steady, 'iae_m_s': m['iae_m_s'],
+            'max_error_m': m['max_error_m'], 'control_effort': m['control_effort'],
+            'chattering': m['chattering'],
+            'rms_after_switch_m': m['rms_error_after_switch_m'],
+            'settle_s': settle_time(res.t, res.error, case.switch_at, steady)}
+
+
+def _best(case: Case, scns: Iterable[tuple[dict[str, Any], Scenario]]) -> dict[str, Any]:
+    best = None
+    for label, scn in scns:
+        m = _metrics(case, scn)
+        m['gains'] = label
+        if best is None or m['steady_rms_error_m'] < best['steady_rms_error_m']:
+            best = m
+    assert best is not None
+    return best
+
+
+def run_case(case: Case, cfg: SmnacConfig | None = None,
+             controllers: Sequence[str] = CONTROLLERS) -> dict[str, Any]:
+    """Run every controller of ``controllers`` on ``case``; return its row of the table."""
+    cfg = cfg or smnac_config(load_params('smnac_controller'))
+    true = case.robot.true_theta()
+    row: dict[str, Any] = {'case': case.key, 'robot': case.robot.name, 'path': case.path.name,
+                           'period_s': case.period}
+    for name in controllers:
+        if name == 'kinematic':
+            row[name] = _metrics(case, _scenario(case, cfg, controller='kinematic'))
+        elif name in ('nominal-id', 'oracle'):
+            theta = PIONEER_2DX if name == 'nominal-id' else true
+            row[name] = _best(case, (({'K': k}, _scenario(
+                case, cfg, controller='inverse-dynamics', nominal_theta=theta,
+                controller_options={'K': (k, k)})) for k in ORACLE_K))
+        elif name == 'adaptive':
+            row[name] = _best(case, (({'gamma_inv': g, 'K': k}, _scenario(
+                case, cfg, controller='adaptive-dynamics',
+                controller_options={'K': (k, k), 'gamma_inv': g}))
+                for g, k in itertools.product(ADAPTIVE_GAMMA, ADAPTIVE_K)))
+        elif name == 'smnac':
+            row[name] = _metrics(case, _scenario(case, cfg))
+        elif name == 'frozen':
+            row[name] = _metrics(case, _scenario(case, cfg, adapt=False))
+        elif name == 'twin':
+            row[name] = _metrics(case, _scenario(case, cfg, adapt=False, nominal_theta=true))
+        else:
+            raise ValueError(f'unknown controller {name!r}')
+    s = row.get('smnac', {}).get('steady_rms_error_m')
+    for peer in ('frozen', 'adaptive', 'oracle', 'twin'):
+        p = row.get(peer, {}).get('steady_rms_error_m')
+        row[f'smnac/{peer}'] = (s / p) if (s is not None and p) else None
+    return row
+
+
+def cases(held_out: bool = False, quick: bool = False) -> list[Case]:
+    """The benchmark matrix (or the held-out one); ``quick``: a subset that runs in a minute."""
+    robots = HELD_OUT_ROBOTS if held_out else ROBOTS
+    paths = HELD_OUT_PATHS if held_out else PATHS
+    out = [Case(r, p, T) for r in robots.values() for p in paths.values() for T in PERIODS]
+    if quick:
+        keep = {('loaded2dx', 'figure8', 0.1), ('heavy', 'tight', 0.1), ('pickup', 'figure8x4',
+                0.1), ('noisy', 'figure8', 0.1), ('2dx', 'figure8', 0.1),
+                ('loaded2dx', 'figure8x4', 0.02), ('soft3dx', 'random', 0.1)}
+        out = [c for c in out if (c.robot.name, c.path.name, c.period) in keep]
+    return out
+
+
+def _run_one(args: tuple[Case, SmnacConfig | None, Sequence[str]]) -> dict[str, Any]:
+    return run_case(*args)
+
+
+def run_matrix(selected: Sequence[Case], cfg: SmnacConfig | None = None,
+               controllers: Sequence[str] = CONTROLLERS,
+               jobs: int | None = None) -> list[dict[str, Any]]:
+    """Run ``selected`` cases over ``jobs`` processes (default: the CPU count)."""
+    jobs = jobs or os.cpu_count() or 1
+    work = [(c, cfg, tuple(controllers)) for c in selected]
+    if jobs == 1:
+        return [_run_one(w) for w in work]
+    with ProcessPoolExecutor(jobs) as pool:
+        return list(pool.map(_run_one, work))
+
+
+def _mm(v: Any) -> str:
+    return '-' if v is None else ('inf' if v == math.inf else f'{1000.0 * v:.3f}')
+
+
+def _x(v: Any) -> str:
+    return '-' if v is None else f'{v:.2f}'
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Steady RMS (mm) per controller and the SMNAC's ratios, one line per case (Markdown)."""
+    head = ['case'] + [f'{c} (mm)' for c in CONTROLLERS] + [
+        'S/frozen', 'S/adaptive', 'S/oracle', 'S/twin']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for r in rows:
+        cells = [r['case']] + [_mm(r.get(c, {}).get('steady_rms_error_m')) for c in CONTROLLERS]
+        cells += [_x(r.get(f'smnac/{p}')) for p in ('frozen', 'adaptive', 'oracle', 'twin')]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - exercised by CLI
+    """Quick entry point for experiments: ``python -m smnac_ros.bench.tracking [--quick]``."""
+    import sys
+    argv = list(sys.argv[1:] if argv is None else argv)
+    t0 = time.perf_counter()
+    rows = run_matrix(cases(held_out='--held-out' in argv, quick='--quick' in argv))
+    print(format_table(rows))
+    print(f'({time.perf_counter() - t0:.1f} s wall)')
+    if '--json' in argv:
+        print(json.dumps(rows))
+    return 0
+
+
+if __name__ == '__main__':  # pragma: no cover
+    raise SystemExit(main())
