@@ -5,7 +5,8 @@ The report needs only what a real robot's run records: ``odom`` (nav_msgs/Odomet
 ``reference_trajectory`` (trajectory_msgs/MultiDOFJointTrajectory), ``cmd_vel`` (Twist or
 TwistStamped) and ``smnac_controller/sw1_state`` (std_msgs/Bool). It uses, when present,
 ``pioneer_sim/ground_truth`` (the noise-free pose, preferred for the error),
-``velocity_reference`` and ``smnac_controller/state``.
+``velocity_reference``, ``smnac_controller/state`` and ``pioneer_sim/true_theta`` (the simulated
+robot's theta in force, latched: the truth the learning figure compares g^ and f^ with).
 
 Time base: odometry and references by their header stamps (the kinematic controller evaluates
 the reference at the odometry stamp, so does the report); topics without a header by the
@@ -24,11 +25,12 @@ import numpy as np
 
 from smnac_ros.bag.io import bag_info, read_messages
 from smnac_ros.core.errors import BagError
-from smnac_ros.core.metrics import distance_error, summarize
+from smnac_ros.core.metrics import distance_error, rms, summarize
 from smnac_ros.core.trajectory import SampledTrajectory
 
 __all__ = ['RunData', 'load_run', 'load_reference', 'analyse', 'switch_time', 'REQUIRED_TOPICS',
-           'EPOCH_THRESHOLD_S']
+           'EPOCH_THRESHOLD_S', 'LEARNING_WINDOW_S', 'Learning', 'learning', 'windowed_rms',
+           'theta_at', 'theta_changes', 'true_f', 'true_g']
 
 #: topics a bag must hold (relative names; a namespace is prepended)
 REQUIRED_TOPICS = {
@@ -41,9 +43,12 @@ OPTIONAL_TOPICS = {
     'pioneer_sim/ground_truth': 'nav_msgs/msg/Odometry',
     'velocity_reference': 'geometry_msgs/msg/TwistStamped',
     'smnac_controller/state': 'std_msgs/msg/Float64MultiArray',
+    'pioneer_sim/true_theta': 'std_msgs/msg/Float64MultiArray',
 }
 #: stamps above this many seconds are wall-clock (epoch) time
 EPOCH_THRESHOLD_S = 1e6
+#: the learning figure's windows: RMS distance error over consecutive spans this long after Sw1
+LEARNING_WINDOW_S = 10.0
 
 
 @dataclass
@@ -67,6 +72,8 @@ class RunData:
     pose_source: str = 'odom'
     t0: float = 0.0          # subtracted from every stamp (0 for sim time)
     path: str = ''
+    theta_t: np.ndarray | None = None  # receive times of pioneer_sim/true_theta
+    theta: np.ndarray | None = None    # (N, 6): theta1..theta6 in force from each time on
 
 
 def _seconds(ns: int) -> float:
@@ -168,6 +175,20 @@ def _state(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, dict[str, np
     return t, fields
 
 
+def _thetas(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Parse ``pioneer_sim/true_theta``: six finite numbers a message, by receive time."""
+    t, rows = [], []
+    for stamp_ns, m in msgs:
+        data = np.asarray(m['data'], dtype=float)
+        if data.shape == (6,) and np.all(np.isfinite(data)):
+            t.append(_seconds(stamp_ns))
+            rows.append(data)
+    if not t:
+        return None, None
+    order = np.argsort(t, kind='stable')
+    return np.array(t)[order], np.array(rows).reshape(-1, 6)[order]
+
+
 def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
     """
     Read a run from the bag at ``path``; topics under ``namespace`` (e.g. ``/robot1``).
@@ -221,12 +242,14 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
     if msgs.get(full('velocity_reference')):
         vref_t, vref = _twists(msgs[full('velocity_reference')], True)
     state_t, state = _state(msgs.get(full('smnac_controller/state'), []))
+    theta_t, theta = _thetas(msgs.get(full('pioneer_sim/true_theta'), []))
     t0 = float(t[0]) if t[0] > EPOCH_THRESHOLD_S else 0.0
     shift = (lambda a: None if a is None else a - t0)
     return RunData(t=t - t0, pose=pose, twist=twist, ref_t=ref_t - t0, ref_xy=ref_xy,
                    ref_v=ref_v, cmd_t=cmd_t - t0, cmd=cmd, sw1_t=sw1_t - t0, sw1=sw1,
                    vref_t=shift(vref_t), vref=vref, state_t=shift(state_t), state=state,
-                   pose_source=source, t0=t0, path=str(info.path))
+                   pose_source=source, t0=t0, path=str(info.path), theta_t=shift(theta_t),
+                   theta=theta)
 
 
 def load_reference(path: str | os.PathLike[str], namespace: str = '',
@@ -304,9 +327,154 @@ def analyse(run: RunData, a: float = 0.2, start: float | None = None,
     cmd = np.where(idx[:, None] >= 0, run.cmd[np.clip(idx, 0, None)], 0.0)
     ts = switch_time(run)
     summary = summarize(t, err, cmd, ts)
+    summary['windowed_rms_after_switch_m'] = (None if ts is None else
+                                              windowed_rms(t, err, ts, LEARNING_WINDOW_S))
+    summary['learning_window_s'] = LEARNING_WINDOW_S
+    if run.theta is not None:
+        summary['true_theta_change_times_s'] = theta_changes(run.theta_t, run.theta)
     summary['pose_source'] = run.pose_source
     summary['a_m'] = a
     summary['finite'] = bool(np.all(np.isfinite(err)))
     series = {'t': t, 'h': h, 'h_ref': h_ref, 'error': err, 'cmd': cmd,
               'twist': run.twist[keep]}
     return summary, series
+
+
+# -- learning: the error in windows after Sw1, g^ and f^ against the simulated robot's truth --
+
+
+def windowed_rms(t: np.ndarray, err: np.ndarray, start: float,
+                 window: float = LEARNING_WINDOW_S,
+                 end: float | None = None) -> list[list[float]]:
+    """
+    Return ``[t_start, t_end, rms]`` of ``err`` over consecutive windows from ``start`` on.
+
+    Windows are ``[start + k window, start + (k + 1) window]``, the last one cut at ``end``
+    (default: the last sample); each RMS is :func:`smnac_ros.core.metrics.rms` (time-weighted,
+    trapezoidal) of the samples inside the window, both ends included, so that the windows
+    split the integral of ``err^2`` after ``start`` exactly when samples fall on their
+    boundaries. A window with fewer than two samples is left out.
+    """
+    if not (math.isfinite(window) and window > 0.0):
+        raise ValueError(f'window must be a positive number of seconds, got {window}')
+    t = np.asarray(t, dtype=float)
+    err = np.asarray(err, dtype=float)
+    if len(t) == 0:
+        return []
+    end = float(t[-1]) if end is None else float(end)
+    out = []
+    k = 0
+    while True:
+        lo = start + k * window
+        if lo >= end - 1e-9:
+            break
+        hi = min(start + (k + 1) * window, end)
+        inside = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+        value = rms(t[inside], err[inside])
+        if inside.sum() >= 2 and math.isfinite(value):
+            out.append([float(lo), float(hi), value])
+        k += 1
+    return out
+
+
+def theta_changes(theta_t: np.ndarray | None, theta: np.ndarray | None) -> list[float]:
+    """Return the times at which the recorded theta differs from the one before it."""
+    if theta_t is None or theta is None or len(theta_t) < 2:
+        return []
+    changed = np.any(theta[1:] != theta[:-1], axis=1)
+    return [float(v) for v in np.asarray(theta_t)[1:][changed]]
+
+
+def theta_at(theta_t: np.ndarray, theta: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """
+    Return the theta in force at each time of ``t``: ``(len(t), 6)``.
+
+    The last recorded theta at or before each time (1 us slack); before the first message, the
+    first one (the simulator publishes it at start, a recorder may get it a little later).
+    """
+    idx = np.searchsorted(np.asarray(theta_t, dtype=float), np.asarray(t, dtype=float) + 1e-6,
+                          side='right') - 1
+    return np.asarray(theta, dtype=float)[np.clip(idx, 0, None)]
+
+
+def true_g(theta: np.ndarray) -> np.ndarray:
+    """Return the input gains ``g = (1/theta1, 1/theta2)`` of Eq. 9, row by row."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    return np.stack([1.0 / theta[:, 0], 1.0 / theta[:, 1]], axis=1)
+
+
+def true_f(theta: np.ndarray, u: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """
+    Return ``f(x)`` of Eq. 9 at ``x = (u, omega)``, row by row: ``(N, 2)``.
+
+    ``f1 = (theta3 omega^2 - theta4 u) / theta1``, ``f2 = (-theta5 u omega - theta6 omega) /
+    theta2``, so that ``dx/dt = f(x) + g u_cmd`` (Eq. 2 without disturbances).
+    """
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    u = np.asarray(u, dtype=float)
+    w = np.asarray(omega, dtype=float)
+    t1, t2, t3, t4, t5, t6 = (theta[:, i] for i in range(6))
+    return np.stack([(t3 * w * w - t4 * u) / t1, (-t5 * u * w - t6 * w) / t2], axis=1)
+
+
+@dataclass
+class Learning:
+    """What the learning figure draws: estimates from the SMNAC state, truth when recorded."""
+
+    t: np.ndarray                    # state samples (s)
+    x: np.ndarray                    # measured (u, omega) of each sample
+    g_hat: np.ndarray | None         # (N, 2), or None when the state has no g_hat
+    f_hat: np.ndarray | None         # (N, 2), NaN while Sw1 is off
+    g_true: np.ndarray | None = None  # (N, 2) from pioneer_sim/true_theta
+    f_true: np.ndarray | None = None  # (N, 2): Eq. 9 at the same x with the theta in force
+    #: (N, 2): (f^ + g^ u_cmd) - (f + g u_cmd), the error of the acceleration the SMNAC
+    #: models for the command it sends; small when the network absorbs a g^ that is off
+    model_error: np.ndarray | None = None
+    changes: list[float] = field(default_factory=list)   # times the true theta changed
+    windows: list[list[float]] = field(default_factory=list)  # [t_start, t_end, rms]
+
+
+def _pair_of(state: dict[str, np.ndarray], a: str, b: str) -> np.ndarray | None:
+    if a in state and b in state:
+        return np.stack([state[a], state[b]], axis=1)
+    return None
+
+
+def learning(run: RunData, summary: dict[str, Any], start: float | None = None,
+             until: float | None = None) -> Learning | None:
+    """
+    Return the learning series of ``run`` over ``[start, until]``, None without SMNAC state.
+
+    From ``smnac_controller/state``: ``u``, ``omega``, ``g_hat1, g_hat2``, ``f_hat1, f_hat2``
+    (the SMNAC's f^ at the visited x). With ``pioneer_sim/true_theta`` in the bag: the true
+    ``g`` and the true ``f`` of Eq. 9 at the same measured x, with the theta in force at
+    each sample's time, and (with ``u_cmd``, ``omega_cmd`` in the state) the error of the
+    modelled acceleration ``(f^ + g^ u_cmd) - (f + g u_cmd)``. The windows come from
+    ``summary['windowed_rms_after_switch_m']`` (:func:`analyse`).
+    """
+    if not run.state or run.state_t is None:
+        return None
+    keep = np.ones(len(run.state_t), dtype=bool)
+    if start is not None:
+        keep &= run.state_t >= start - 1e-6
+    if until is not None:
+        keep &= run.state_t <= until + 1e-6
+    if not keep.any():
+        return None
+    st = {k: v[keep] for k, v in run.state.items()}
+    t = run.state_t[keep]
+    x = _pair_of(st, 'u', 'omega')
+    if x is None:
+        x = np.full((len(t), 2), np.nan)
+    out = Learning(t=t, x=x, g_hat=_pair_of(st, 'g_hat1', 'g_hat2'),
+                   f_hat=_pair_of(st, 'f_hat1', 'f_hat2'),
+                   windows=list(summary.get('windowed_rms_after_switch_m') or []))
+    if run.theta is not None and run.theta_t is not None:
+        theta = theta_at(run.theta_t, run.theta, t)
+        out.g_true = true_g(theta)
+        out.f_true = true_f(theta, x[:, 0], x[:, 1])
+        out.changes = theta_changes(run.theta_t, run.theta)
+        cmd = _pair_of(st, 'u_cmd', 'omega_cmd')
+        if cmd is not None and out.f_hat is not None and out.g_hat is not None:
+            out.model_error = (out.f_hat + out.g_hat * cmd) - (out.f_true + out.g_true * cmd)
+    return out

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from smnac_ros.report.data import RunData
+from smnac_ros.report.data import Learning, learning, RunData
 
 __all__ = ['write_figures']
 
@@ -23,9 +23,20 @@ def _pyplot():
     return plt
 
 
-def _mark_switch(ax: Any, ts: float | None) -> None:
+def _mark_switch(ax: Any, ts: float | None, label: bool = True) -> None:
     if ts is not None:
-        ax.axvline(ts, color='tab:red', linestyle='--', linewidth=1.0, label='Sw1 on')
+        ax.axvline(ts, color='tab:red', linestyle='--', linewidth=1.0,
+                   label='Sw1 on' if label else None)
+
+
+def _mark_changes(ax: Any, changes: list[float], lo: float, hi: float,
+                  label: bool = True) -> None:
+    """Mark the times the simulated robot's true theta changed (the payload pick-up)."""
+    shown = [c for c in changes if lo - 1e-6 <= c <= hi + 1e-6]
+    for i, c in enumerate(shown):
+        ax.axvline(c, color='tab:purple', linestyle=':', linewidth=1.5,
+                   label='payload picked up (true theta changes)' if label and i == 0
+                   else None)
 
 
 #: panels of the SMNAC state figure: (y label, fields of smnac_controller/state)
@@ -44,7 +55,12 @@ def _span(t: np.ndarray | None, lo: float, hi: float) -> np.ndarray:
 
 def write_figures(run: RunData, summary: dict[str, Any], series: dict[str, np.ndarray],
                   out: Path) -> list[Path]:
-    """Write fig5_velocities.png, fig6_path.png, fig7_error.png, smnac_state.png; return paths."""
+    """
+    Write the report's figures into ``out``; return their paths.
+
+    fig5_velocities.png, fig6_path.png, fig7_error.png, and when the bag has the SMNAC state,
+    smnac_state.png and learning.png.
+    """
     plt = _pyplot()
     out.mkdir(parents=True, exist_ok=True)
     ts = summary.get('switch_time_s')
@@ -146,4 +162,88 @@ def write_figures(run: RunData, summary: dict[str, Any], series: dict[str, np.nd
             written.append(out / 'smnac_state.png')
             fig.savefig(written[-1], dpi=110)
             plt.close(fig)
+    data = learning(run, summary, lo, hi)
+    if data is not None:
+        written.append(_learning_figure(plt, data, ts, lo, hi, out / 'learning.png'))
     return written
+
+
+def _learning_figure(plt: Any, d: Learning, ts: float | None, lo: float, hi: float,
+                     path: Path) -> Path:
+    """
+    Write learning.png: the error in windows after Sw1, g^ and f^ against the true values.
+
+    Panels: (a) RMS distance error over consecutive windows after Sw1; (b) g^1, g^2 and the
+    true g = (1/theta1, 1/theta2); (c), (d) f^1 and f^2 at the visited x = (u, omega) and
+    the true f(x) of Eq. 9 at the same x; (e) the error of the acceleration the SMNAC models
+    for its command, (f^ + g^ u) - (f + g u). The true values need pioneer_sim/true_theta.
+    """
+    truth = d.g_true is not None
+    n = 5 if d.model_error is not None else 4
+    fig, axes = plt.subplots(n, 1, figsize=(9, 2.5 * n + 0.5), sharex=True)
+    ax = axes[0]
+    if d.windows:
+        w = np.asarray(d.windows, dtype=float)
+        v_mm = 1000.0 * w[:, 2]
+        # a log axis when the windows span more than a decade (the switch transient)
+        log = bool(np.min(v_mm) > 0.0 and np.max(v_mm) > 10.0 * np.min(v_mm))
+        ax.bar(w[:, 0], v_mm, width=w[:, 1] - w[:, 0], align='edge', log=log,
+               color='tab:blue', alpha=0.7, edgecolor='k', linewidth=0.5,
+               label=f'RMS |h_ref - h| over {w[0, 1] - w[0, 0]:g} s windows after Sw1')
+        for (a, b, _), v in zip(w, v_mm):
+            ax.text(0.5 * (a + b), v, f'{v:.3g}', ha='center', va='bottom', fontsize=7)
+        if log:
+            ax.set_ylim(0.5 * float(np.min(v_mm)), 2.0 * float(np.max(v_mm)))
+        else:
+            ax.set_ylim(0.0, 1.2 * float(np.max(v_mm)))
+    else:
+        ax.text(0.5, 0.5, 'no Sw1 switch in the run: no windows after it',
+                transform=ax.transAxes, ha='center', va='center')
+    ax.set_ylabel('distance error\nRMS (mm)', fontsize=9)
+    titles = ('input gain g', 'f(x), linear channel (m/s^2)',
+              'f(x), angular channel (rad/s^2)')
+    pairs = ((d.g_hat, d.g_true, 'g_hat', 'g = 1/theta'),
+             (d.f_hat, d.f_true, 'f_hat', 'f(x) true'))
+    colors = ('tab:blue', 'tab:orange')
+    ax = axes[1]
+    est, true, name, true_name = pairs[0]
+    for i in range(2):
+        if est is not None:
+            ax.plot(d.t, est[:, i], color=colors[i], linewidth=1.2, label=f'{name}{i + 1}')
+        if true is not None:
+            ax.plot(d.t, true[:, i], color=colors[i], linestyle='--', linewidth=1.2,
+                    label=f'true g{i + 1} = 1/theta{i + 1}')
+    ax.set_ylabel(titles[0], fontsize=9)
+    est, true = d.f_hat, d.f_true
+    for i, ax in enumerate(axes[2:4]):
+        if est is not None:  # NaN while Sw1 is off: the line starts at Sw1
+            ax.plot(d.t, est[:, i], color=colors[i], linewidth=1.0,
+                    label=f'f_hat{i + 1} at the visited (u, omega)')
+        if true is not None:
+            ax.plot(d.t, true[:, i], color='k', linestyle='--', linewidth=0.9, alpha=0.8,
+                    label=f'true f{i + 1} (Eq. 9) at the same (u, omega)')
+        ax.set_ylabel(titles[i + 1], fontsize=9)
+    if d.model_error is not None:
+        ax = axes[4]
+        for i, unit in enumerate(('m/s^2', 'rad/s^2')):
+            ax.plot(d.t, d.model_error[:, i], color=colors[i], linewidth=1.0,
+                    label=f'channel {i + 1} ({unit})')
+        ax.axhline(0.0, color='k', linewidth=0.6)
+        ax.set_ylabel('modelled accel. error\n(f^ + g^ u) - (f + g u)', fontsize=9)
+    for i, ax in enumerate(axes):  # the markers in the first legend only
+        _mark_switch(ax, ts, label=i == 0)
+        _mark_changes(ax, d.changes, lo, hi, label=i == 0)
+        ax.grid(True, alpha=0.3)
+        handles, _ = ax.get_legend_handles_labels()
+        if handles:
+            ax.legend(fontsize=7, loc='best')
+    axes[0].set_xlim(lo, hi)
+    axes[-1].set_xlabel('time (s)')
+    axes[0].set_title('Learning: error after Sw1, and what the SMNAC estimates '
+                      + ("against the simulated robot's true values" if truth else
+                         '(no pioneer_sim/true_theta in the bag: estimates only)'),
+                      fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import Iterable
 
 from smnac_ros.bag.io import write_bag
 from smnac_ros.core.loop import SimResult
@@ -20,8 +21,14 @@ __all__ = ['write_sim_bag']
 
 
 def write_sim_bag(res: SimResult, path: str | os.PathLike[str], a: float = 0.2,
-                  storage: str = 'mcap') -> Path:
-    """Write ``res`` to a new bag at ``path``; return the path."""
+                  storage: str = 'mcap',
+                  extra: Iterable[tuple[str, str, int, bytes]] = ()) -> Path:
+    """
+    Write ``res`` to a new bag at ``path``; return the path.
+
+    ``extra`` messages ``(topic, msgtype, receive time ns, serialized data)`` are written
+    too, e.g. ``smnac_controller/state`` or ``pioneer_sim/true_theta``.
+    """
     from builtin_interfaces.msg import Duration, Time
     from geometry_msgs.msg import Transform, Twist, TwistStamped
     from nav_msgs.msg import Odometry
@@ -75,4 +82,6 @@ def write_sim_bag(res: SimResult, path: str | os.PathLike[str], a: float = 0.2,
             prev_sw1 = bool(res.sw1[k])
             msgs.append(('/smnac_controller/sw1_state', 'std_msgs/msg/Bool', ns,
                          serialize_message(Bool(data=prev_sw1))))
+    msgs.extend(extra)
+    msgs.sort(key=lambda m: m[2])  # stable: in time order, each instant as written
     return write_bag(path, msgs, storage=storage)
