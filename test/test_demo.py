@@ -1,11 +1,13 @@
 """
 ``smnac demo`` and ``smnac switch`` from the command line (ROS domains 80..82).
 
-One full default demo (two laps of the figure eight, 160 s of sim time) compared with
-``smnac sim`` for the same scenario; Ctrl-C stops every process; bad options are one line.
+One full default demo (two laps of the figure eight, 160 s of sim time; the nominal 2DX picks
+up a payload after Sw1) compared with ``smnac sim`` for the same scenario, adapting and frozen;
+Ctrl-C stops every process; bad options are one line.
 """
 
 import json
+import math
 from pathlib import Path
 import signal
 import subprocess
@@ -15,11 +17,28 @@ import time
 import pytest
 
 from smnac_ros.cli import main as smnac_main
-from smnac_ros.cli.demo import graph_env
+from smnac_ros.cli.demo import (
+    DEFAULT_CONTROL_PERIOD,
+    DEFAULT_DURATION,
+    DEFAULT_LOAD_CHANGE_TIME,
+    DEFAULT_LOAD_FACTOR,
+    DEFAULT_ROBOT,
+    DEFAULT_SWITCH_AT,
+    DEFAULT_TIME_SCALE,
+    DEFAULT_TRAJECTORY,
+    graph_env,
+)
 
 pytestmark = pytest.mark.timeout(240)
 
 SMNAC = [sys.executable, '-m', 'smnac_ros.cli']
+#: ``smnac sim`` for the demo's default scenario
+SIM_ARGS = ['sim', '--controller', 'smnac', '--trajectory', DEFAULT_TRAJECTORY,
+            '--robot-theta', DEFAULT_ROBOT, '--switch-at', f'{DEFAULT_SWITCH_AT!r}',
+            '--duration', f'{DEFAULT_DURATION!r}', '--control-period',
+            f'{DEFAULT_CONTROL_PERIOD!r}', '--time-scale', f'{DEFAULT_TIME_SCALE!r}',
+            '--load-change-time', f'{DEFAULT_LOAD_CHANGE_TIME!r}', '--load-factor',
+            f'{DEFAULT_LOAD_FACTOR!r}', '--json']
 
 
 def _children(pid):
@@ -51,29 +70,44 @@ def test_demo_with_defaults_runs_two_laps_fast_and_agrees_with_smnac_sim(tmp_pat
                           env=graph_env(80), capture_output=True, text=True, timeout=200)
     wall = time.monotonic() - t0
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert 't =   10.0 s of 160 s' in proc.stdout and 'Sw1 on at t = 40.0 s' in proc.stdout
+    assert f't =   10.0 s of {DEFAULT_DURATION:g} s' in proc.stdout
+    assert f'Sw1 on at t = {DEFAULT_SWITCH_AT!r} s' in proc.stdout
+    assert f'payload picked up at {DEFAULT_LOAD_CHANGE_TIME:g} s' in proc.stdout
+    assert 'adapting' in proc.stdout and 'frozen' in proc.stdout
     demo = json.loads((out / 'summary.json').read_text())
-    assert demo['samples'] == demo['expected_samples'] == 1601
-    assert demo['switch_time_s'] == 40.0 and demo['requested_switch_time_s'] == 40.0
+    n = int(round(DEFAULT_DURATION / DEFAULT_CONTROL_PERIOD)) + 1
+    assert demo['samples'] == demo['expected_samples'] == n
+    assert demo['switch_time_s'] == demo['requested_switch_time_s'] == DEFAULT_SWITCH_AT
+    assert demo['load_change_time_s'] == DEFAULT_LOAD_CHANGE_TIME
+    assert demo['load_factor'] == DEFAULT_LOAD_FACTOR
 
-    assert smnac_main(['sim', '--controller', 'smnac', '--trajectory', 'figure8',
-                       '--robot-theta', 'pioneer2dx_loaded', '--switch-at', '40',
-                       '--duration', '160', '--control-period', '0.1', '--json']) == 0
+    assert smnac_main(SIM_ARGS) == 0
     sim = json.loads(capsys.readouterr().out)
+    assert smnac_main([*SIM_ARGS, '--no-adapt']) == 0
+    frozen = json.loads(capsys.readouterr().out)
     with capsys.disabled():
         print(f'\nsmnac demo (defaults): {wall:.1f} s wall in all, {demo["wall_time_s"]} s for '
-              f'160 s of sim time ({demo["speedup"]}x real time); RMS error before Sw1 '
-              f'{1000 * demo["rms_error_before_switch_m"]:.3f} mm (sim '
+              f'{DEFAULT_DURATION:g} s of sim time ({demo["speedup"]}x real time); RMS error '
+              f'before Sw1 {1000 * demo["rms_error_before_switch_m"]:.3f} mm (sim '
               f'{1000 * sim["rms_error_before_switch_m"]:.3f}), after '
               f'{1000 * demo["rms_error_after_switch_m"]:.4f} mm (sim '
-              f'{1000 * sim["rms_error_after_switch_m"]:.4f})')
+              f'{1000 * sim["rms_error_after_switch_m"]:.4f}, frozen '
+              f'{1000 * demo["frozen_rms_error_after_switch_m"]:.4f}); steady '
+              f'{1000 * demo["steady_rms_error_m"]:.4f} mm (frozen '
+              f'{1000 * demo["frozen_steady_rms_error_m"]:.4f})')
     assert wall < 100.0 and demo['speedup'] > 3.0
+    # the frozen numbers are the core's on the same scenario: smnac sim --no-adapt exactly
+    assert demo['frozen_rms_error_after_switch_m'] == pytest.approx(
+        frozen['rms_error_after_switch_m'], rel=1e-12)
+    assert demo['frozen_steady_rms_error_m'] == pytest.approx(
+        frozen['steady_rms_error_m'], rel=1e-12)
+    assert demo['frozen_finite'] is True
     # before the switch the graph is the offline loop to rounding; after it within 1 %
     # (the SMNAC's dead zone can turn rounding-level input differences into another step)
     assert demo['rms_error_before_switch_m'] == pytest.approx(
         sim['rms_error_before_switch_m'], rel=1e-9)
-    for key in ('rms_error_after_switch_m', 'rms_error_m', 'max_error_m', 'iae_m_s',
-                'control_effort', 'command_step_at_switch'):
+    for key in ('rms_error_after_switch_m', 'steady_rms_error_m', 'rms_error_m', 'max_error_m',
+                'iae_m_s', 'control_effort', 'command_step_at_switch'):
         assert demo[key] == pytest.approx(sim[key], rel=1e-2, abs=1e-6), key
     assert sorted(p.name for p in (out / 'logs').iterdir()) == [
         'bag_recorder.log', 'kinematic_controller.log', 'pioneer_sim.log',
@@ -81,6 +115,14 @@ def test_demo_with_defaults_runs_two_laps_fast_and_agrees_with_smnac_sim(tmp_pat
     # recorded by default, and reported (test_demo_bag.py checks both in detail)
     assert (out / 'bag' / 'metadata.yaml').is_file()
     assert (out / 'report' / 'summary.json').is_file()
+    assert 'learning.png' in demo['report_figures']
+    # the payload change is in the bag: the report sees the true theta change once, within
+    # a control step or two of the payload time (the receive time of a message without header)
+    changes = demo['report_true_theta_change_times_s']
+    assert len(changes) == 1
+    assert DEFAULT_LOAD_CHANGE_TIME <= changes[0] <= DEFAULT_LOAD_CHANGE_TIME + 0.35
+    assert len(demo['report_windowed_rms_after_switch_m']) == math.ceil(
+        (DEFAULT_DURATION - DEFAULT_SWITCH_AT) / 10.0 - 1e-9)
 
 
 def test_ctrl_c_stops_the_demo_and_every_process_it_started(tmp_path):
@@ -115,6 +157,8 @@ def test_ctrl_c_stops_the_demo_and_every_process_it_started(tmp_path):
     (['--domain-id', '300'], '--domain-id must be in 0..101'),
     (['--control-period', '5'], '--control-period must be in [0.01, 1] s'),
     (['--storage', 'zip'], "invalid choice: 'zip'"),
+    (['--load-factor', '0'], '--load-factor must be > 0'),
+    (['--load-change-time', '90', '--no-load-change'], 'not allowed with argument'),
     (['--duration', 'long'], "not a number: 'long'"),
 ])
 def test_a_bad_demo_option_is_a_one_line_error(args, expected, capsys, tmp_path):

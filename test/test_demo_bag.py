@@ -1,9 +1,10 @@
 """
 ``smnac demo`` records every topic and reports the bag (ROS domain 20).
 
-One short demo (30 s of sim time, Sw1 at 15 s) for the whole module: its report (from the
-bag alone) against the demo's own numbers and the offline loop, and its bag read back with
-rosbags and with the ``mcap`` library's ROS 2 decoder (not ours).
+One short demo (30 s of sim time, Sw1 at 15 s, the payload picked up at 20 s) for the whole
+module: its report (from the bag alone) against the demo's own numbers and the offline loop,
+the learning figure from the recorded true theta, and its bag read back with rosbags and with
+the ``mcap`` library's ROS 2 decoder (not ours).
 """
 
 import json
@@ -27,7 +28,7 @@ import yaml
 pytestmark = pytest.mark.timeout(180)
 
 DOMAIN = 20
-DURATION, SWITCH = 30.0, 15.0
+DURATION, SWITCH, LOAD_CHANGE, LOAD_FACTOR = 30.0, 15.0, 20.0, 2.0
 SMNAC = [sys.executable, '-m', 'smnac_ros.cli']
 #: summary.json keys of interface.md
 INTERFACE_KEYS = ('rms_error_before_switch_m', 'rms_error_after_switch_m', 'max_error_m',
@@ -36,7 +37,7 @@ INTERFACE_KEYS = ('rms_error_before_switch_m', 'rms_error_after_switch_m', 'max_
 TOLERANCE = {'rel': 1e-9, 'abs': 1e-12}
 GRAPH_TOPICS = ('/odom', '/cmd_vel', '/reference_trajectory', '/velocity_reference',
                 '/smnac_controller/sw1_state', '/smnac_controller/state',
-                '/pioneer_sim/ground_truth', '/clock')
+                '/pioneer_sim/ground_truth', '/pioneer_sim/true_theta', '/clock')
 
 
 @pytest.fixture(scope='module')
@@ -44,7 +45,9 @@ def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp('demo_bag') / 'demo'
     t0 = time.monotonic()
     proc = subprocess.run([*SMNAC, 'demo', '--domain-id', str(DOMAIN), '--output', str(out),
-                           '--duration', f'{DURATION:g}', '--switch-at', f'{SWITCH:g}'],
+                           '--duration', f'{DURATION:g}', '--switch-at', f'{SWITCH:g}',
+                           '--load-change-time', f'{LOAD_CHANGE:g}', '--load-factor',
+                           f'{LOAD_FACTOR:g}'],
                           env=graph_env(DOMAIN), capture_output=True, text=True, timeout=150)
     wall = time.monotonic() - t0
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -70,18 +73,52 @@ def test_the_report_of_the_bag_equals_the_demos_own_numbers(demo):
           f'{1000 * report["rms_error_after_switch_m"]:.4f} mm')
     # and the core's offline loop for the same scenario: to rounding before the switch, 1 %
     # after it (README: the SMNAC's dead zone)
-    sim = simulate(Scenario(trajectory=figure8(), duration=DURATION, switch_at=SWITCH,
-                            control_period=0.1, robot_theta=PIONEER_2DX.loaded(2.0))).metrics
+    scn = {'trajectory': figure8(), 'duration': DURATION, 'switch_at': SWITCH,
+           'control_period': 0.1, 'robot_theta': PIONEER_2DX, 'load_change_time': LOAD_CHANGE,
+           'loaded_theta': PIONEER_2DX.loaded(LOAD_FACTOR)}
+    sim = simulate(Scenario(**scn)).metrics
     assert report['rms_error_before_switch_m'] == pytest.approx(
         sim['rms_error_before_switch_m'], rel=1e-9)
     for key in ('rms_error_after_switch_m', 'max_error_m'):
         assert report[key] == pytest.approx(sim[key], rel=1e-2), key
-    figures = ['fig5_velocities.png', 'fig6_path.png', 'fig7_error.png', 'smnac_state.png']
+    # and the frozen numbers of the summary are the core's with the adaptation off
+    frozen = simulate(Scenario(**scn, adapt=False)).metrics
+    assert summary['frozen_rms_error_after_switch_m'] == pytest.approx(
+        frozen['rms_error_after_switch_m'], rel=1e-12)
+    assert summary['frozen_steady_rms_error_m'] == pytest.approx(
+        frozen['steady_rms_error_m'], rel=1e-12)
+    # the learning figure's windows: 10 s from the switch on, the last one cut at the end
+    assert [w[:2] for w in report['windowed_rms_after_switch_m']] == [[15.0, 25.0],
+                                                                      [25.0, 30.0]]
+    assert summary['report_windowed_rms_after_switch_m'] == report['windowed_rms_after_switch_m']
+    figures = ['fig5_velocities.png', 'fig6_path.png', 'fig7_error.png', 'smnac_state.png',
+               'learning.png']
     assert summary['report_figures'] == report['figures'] == figures
     for name in figures:
         png = (out / 'report' / name).read_bytes()
         assert png[:8] == b'\x89PNG\r\n\x1a\n' and len(png) > 10_000, name
     assert 'report from the bag alone' in stdout and str(out / 'report') in stdout
+    assert 'adapting' in stdout and 'frozen' in stdout and 'windows after Sw1' in stdout
+
+
+def test_the_bag_holds_the_true_theta_and_its_change(demo):
+    out, _ = demo
+    bag = out / 'bag'
+    msgs = read_messages(bag, ['/pioneer_sim/true_theta'])['/pioneer_sim/true_theta']
+    assert [tuple(m['data']) for _, m in msgs] == [PIONEER_2DX.as_tuple(),
+                                                   PIONEER_2DX.loaded(LOAD_FACTOR).as_tuple()]
+    assert msgs[0][1]['layout']['dim'][0]['label'] == 'theta1,theta2,theta3,theta4,theta5,theta6'
+    # received at the start (the sim is unpaused once the recorder subscribes to it) and
+    # within a control step or two after the payload time (it has no header)
+    assert msgs[0][0] == 0
+    assert LOAD_CHANGE <= msgs[1][0] / 1e9 <= LOAD_CHANGE + 0.35
+    report = json.loads((out / 'report' / 'summary.json').read_text())
+    assert report['true_theta_change_times_s'] == [msgs[1][0] / 1e9]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+           for t in meta['topics_with_message_count']}['/pioneer_sim/true_theta']
+    assert [(q['durability'], q['reliability']) for q in qos] == [('transient_local',
+                                                                   'reliable')]
 
 
 def test_smnac_report_reads_the_whole_bag(demo, tmp_path):

@@ -20,10 +20,19 @@ from rosgraph_msgs.msg import Clock
 
 from smnac_ros.bag.io import iter_raw, read_messages, write_bag
 from smnac_ros.cli import main as smnac_main
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
+from smnac_ros.cli.demo import (
+    DEFAULT_LOAD_CHANGE_TIME,
+    DEFAULT_LOAD_FACTOR,
+    DEFAULT_ROBOT,
+    graph_env,
+    NodeProcess,
+    ProcessGroup,
+    ros_context,
+    spin_until,
+)
 from smnac_ros.core.config import config_file
 from smnac_ros.core.loop import Scenario, simulate
-from smnac_ros.core.model import PIONEER_2DX
+from smnac_ros.core.model import parse_theta
 from smnac_ros.core.trajectory import ellipse
 from smnac_ros.nodes.common import CLOCK_QOS, DATA_QOS, NS, ns_to_time, time_to_ns
 from smnac_ros.report.data import load_reference
@@ -161,9 +170,14 @@ def test_smnac_demo_runs_the_graph_on_a_recorded_reference(recorded, tmp_path):
     assert demo['duration_s'] == RECORDED and demo['samples'] == 301  # the recorded length
     assert demo['trajectory'] == 'bag' and demo['trajectory_bag'] == str(bag)
     # the graph on the recorded reference is the offline loop on it: to rounding before the
-    # switch, 1 % after it (README: the SMNAC's dead zone)
-    sim = simulate(Scenario(trajectory=load_reference(bag), duration=RECORDED,
-                            switch_at=10.0, robot_theta=PIONEER_2DX.loaded(2.0))).metrics
+    # switch, 1 % after it (README: the SMNAC's dead zone). The demo's default robot is the
+    # nominal 2DX; its payload change (DEFAULT_LOAD_CHANGE_TIME) comes after this short run.
+    assert demo['load_change_time_s'] == DEFAULT_LOAD_CHANGE_TIME > RECORDED
+    sim = simulate(Scenario(trajectory=load_reference(bag), duration=RECORDED, switch_at=10.0,
+                            robot_theta=parse_theta(DEFAULT_ROBOT),
+                            load_change_time=DEFAULT_LOAD_CHANGE_TIME,
+                            loaded_theta=parse_theta(DEFAULT_ROBOT).loaded(
+                                DEFAULT_LOAD_FACTOR))).metrics
     print(f'\nsmnac demo --trajectory-bag: RMS error before Sw1 '
           f'{1000 * demo["rms_error_before_switch_m"]:.3f} mm (offline '
           f'{1000 * sim["rms_error_before_switch_m"]:.3f}), after '

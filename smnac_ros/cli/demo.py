@@ -25,6 +25,14 @@ Hooks: :func:`recorder_process` adds one more process (``bag_recorder`` into DIR
 :func:`recorder_ready` is what the start waits for), :func:`report_step` writes DIR/report,
 and :data:`POST_STEPS` are called with the output directory and the summary once the graph
 has stopped (after the report).
+
+The default scenario is one where learning matters: the simulated robot starts as the nominal
+Pioneer 2DX (what the SMNAC believes), Sw1 goes on at :data:`DEFAULT_SWITCH_AT`, and at
+:data:`DEFAULT_LOAD_CHANGE_TIME` the robot picks up a payload (theta1 and theta2 times
+:data:`DEFAULT_LOAD_FACTOR`). After the graph has run, the demo runs the same scenario offline
+with the core (:func:`offline_scenario`, :func:`smnac_ros.core.loop.simulate`) with the
+adaptation frozen, and puts ``frozen_rms_error_after_switch_m`` and
+``frozen_steady_rms_error_m`` next to the graph's own numbers: what the learning bought.
 """
 
 from __future__ import annotations
@@ -50,13 +58,23 @@ from smnac_ros.cli.types import finite
 from smnac_ros.core.config import config_file, load_params
 from smnac_ros.core.errors import ConfigError, SmnacError
 from smnac_ros.core.metrics import command_step_at_switch, distance_error, summarize
-from smnac_ros.core.model import parse_theta, PIONEER_2DX, point_h, ROBOTS, Theta
+from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, point_h, ROBOTS, Theta
 from smnac_ros.core.trajectory import TRAJECTORIES
 
 __all__ = [
     'add_parser',
     'run',
     'GraphConfig',
+    'offline_scenario',
+    'frozen_metrics',
+    'DEFAULT_ROBOT',
+    'DEFAULT_TRAJECTORY',
+    'DEFAULT_DURATION',
+    'DEFAULT_SWITCH_AT',
+    'DEFAULT_LOAD_CHANGE_TIME',
+    'DEFAULT_LOAD_FACTOR',
+    'DEFAULT_CONTROL_PERIOD',
+    'DEFAULT_TIME_SCALE',
     'NodeProcess',
     'graph_processes',
     'graph_ready',
@@ -80,6 +98,22 @@ __all__ = [
 ]
 
 NS = 1_000_000_000
+
+# The default scenario of ``smnac demo`` (retune it here; the tests and the help follow):
+#: the simulated robot before the payload change: the nominal 2DX, what the SMNAC believes
+DEFAULT_ROBOT = 'pioneer2dx'
+DEFAULT_TRAJECTORY = 'figure8'
+#: sim-time seconds: two laps of the figure eight
+DEFAULT_DURATION = 160.0
+#: Sw1 puts the SMNAC in the loop here (s)
+DEFAULT_SWITCH_AT = 40.0
+#: the robot picks up a payload here (s), after Sw1: the SMNAC must learn the new robot
+DEFAULT_LOAD_CHANGE_TIME = 80.0
+#: the payload multiplies theta1 and theta2 (mass and inertia terms) by this
+DEFAULT_LOAD_FACTOR = 2.0
+#: a real Pioneer's control period (s)
+DEFAULT_CONTROL_PERIOD = 0.1
+DEFAULT_TIME_SCALE = 1.0
 
 #: set by the demo's SIGINT / SIGTERM handler; every wait loop checks it and raises
 #: KeyboardInterrupt between two callbacks (an exception raised by a signal handler in the
@@ -134,7 +168,12 @@ class NodeProcess:
 
 @dataclass
 class GraphConfig:
-    """What a run of the four-node graph needs; defaults: the demo's lockstep figure eight."""
+    """
+    What a run of the four-node graph needs; defaults: a lockstep figure eight on the 2DX.
+
+    ``smnac demo`` adds its payload change (``load_change_time``, ``load_factor``); without it
+    the robot keeps ``robot_theta`` all the way.
+    """
 
     namespace: str = ''
     #: lockstep sim time (the sim publishes /clock); False: real time, wall clock
@@ -145,7 +184,9 @@ class GraphConfig:
     #: replay the reference recorded in this bag (reference_publisher trajectory: bag)
     trajectory_bag: str = ''
     time_scale: float = 1.0
+    #: the robot picks up a payload at this time (s; None: never): theta1, theta2 x load_factor
     load_change_time: float | None = None
+    load_factor: float = DEFAULT_LOAD_FACTOR
     profile: str = 'ideal'
     sw1_initially_on: bool = False
     #: remap /clock into the namespace (a second lockstep graph in the same domain)
@@ -170,7 +211,7 @@ def graph_processes(cfg: GraphConfig) -> list[NodeProcess]:
         sim.update(publish_clock=True, lockstep=True, control_period=float(cfg.control_period))
     if cfg.load_change_time is not None:
         sim.update(load_change_time=float(cfg.load_change_time),
-                   loaded_theta=list(cfg.robot_theta.loaded(2.0).as_tuple()))
+                   loaded_theta=list(cfg.robot_theta.loaded(cfg.load_factor).as_tuple()))
     ref: dict[str, Any] = {'trajectory': cfg.trajectory, 'time_scale': float(cfg.time_scale)}
     if cfg.trajectory_bag:
         ref.update(trajectory='bag', trajectory_bag=str(Path(cfg.trajectory_bag).resolve()))
@@ -195,6 +236,61 @@ def graph_processes(cfg: GraphConfig) -> list[NodeProcess]:
         p.update(cfg.overrides.get(name, {}))
         out.append(NodeProcess(name, name, p, config_file(name), list(ros_args)))
     return out
+
+
+def offline_scenario(cfg: GraphConfig, duration: float, switch_at: float,
+                     adapt: bool = True) -> Any:
+    """
+    Return the :class:`~smnac_ros.core.loop.Scenario` the graph of ``cfg`` runs, for the core.
+
+    The same robot (theta, payload change, ``a``, speed limits, initial pose, disturbances,
+    seed), reference (``trajectory``, ``trajectory_bag``, ``time_scale``), control period,
+    Sw1 time and blend, kinematic gains and SMNAC configuration (``nominal_theta`` included)
+    as the nodes get from ``config/*.yaml`` and ``cfg.overrides``; ``adapt`` False freezes
+    the adaptation. It is the lockstep graph's scenario: the odometry ``profile`` (quantisation,
+    transport delay) and real time have no offline counterpart.
+    """
+    from smnac_ros.core.config import smnac_config
+    from smnac_ros.core.kinematic import KinematicController
+    from smnac_ros.core.loop import Scenario
+    from smnac_ros.core.trajectory import make_trajectory
+
+    p = {name: {**load_params(name), **cfg.overrides.get(name, {})}
+         for name in ('pioneer_sim', 'kinematic_controller', 'smnac_controller')}
+    sim, kin, smn = p['pioneer_sim'], p['kinematic_controller'], p['smnac_controller']
+    if cfg.trajectory_bag:
+        from smnac_ros.report.data import load_reference
+        trajectory = load_reference(cfg.trajectory_bag, time_scale=cfg.time_scale)
+    else:
+        trajectory = make_trajectory(cfg.trajectory, cfg.time_scale)
+    load: dict[str, Any] = {}
+    if cfg.load_change_time is not None:
+        load = {'load_change_time': float(cfg.load_change_time),
+                'loaded_theta': cfg.robot_theta.loaded(cfg.load_factor)}
+
+    def pair(name: str) -> tuple[float, float]:
+        a, b = (float(v) for v in sim.get(name, (0.0, 0.0)))
+        return a, b
+
+    a = float(sim.get('a', 0.2))
+    x0, y0, psi0 = (float(v) for v in sim.get('initial_pose', (0.0, 0.0, 0.0)))
+    return Scenario(
+        controller='smnac', trajectory=trajectory, robot_theta=cfg.robot_theta,
+        nominal_theta=parse_theta(smn.get('nominal_theta', 'pioneer2dx'), 'nominal_theta'),
+        a=a, duration=float(duration), control_period=float(cfg.control_period),
+        switch_at=max(0.0, float(switch_at)), seed=int(sim.get('seed', 0)),
+        initial_pose=(x0, y0, psi0),
+        disturbance=Disturbance(delta_r=pair('delta_r'), delta_x=pair('delta_x'),
+                                process_std=pair('process_noise_std'),
+                                velocity_noise_std=pair('velocity_noise_std')),
+        smnac=smnac_config(smn),
+        kinematic=KinematicController(**{k: float(kin[k]) for k in ('a', 'kx', 'ky', 'lx', 'ly')
+                                         if k in kin}),
+        adapt=bool(adapt) and bool(smn.get('adapt', True)),
+        initial_state_file=str(smn.get('initial_state_file') or '') or None,
+        blend_time=float(smn.get('switch_blend_time', 1.0)),
+        max_linear_speed=float(sim.get('max_linear_speed', 0.75)),
+        max_angular_speed=float(sim.get('max_angular_speed', 1.75)), **load)
 
 
 def recorder_process(output: Path, storage: str, namespace: str = '') -> NodeProcess:
@@ -534,7 +630,7 @@ _MONITOR_TOPICS = {'truth': 'pioneer_sim/ground_truth', 'odom': 'odom', 'cmd': '
 #: what a recorder of the graph must have subscribed to before the sim runs
 RECORDER_TOPICS = ('odom', 'cmd_vel', 'reference_trajectory', 'velocity_reference',
                    'smnac_controller/sw1_state', 'smnac_controller/state',
-                   'pioneer_sim/ground_truth')
+                   'pioneer_sim/ground_truth', 'pioneer_sim/true_theta')
 
 
 def recorder_ready(monitor: Any, topics: Sequence[str] = RECORDER_TOPICS,
@@ -755,13 +851,18 @@ def add_parser(subparsers: Any) -> None:
         description='Start pioneer_sim, reference_publisher, kinematic_controller, '
                     'smnac_controller and bag_recorder as separate processes in an isolated '
                     'ROS domain, in lockstep sim time; switch Sw1 on through its service; '
-                    'print the tracking error before and after the switch; leave summary.json, '
-                    'the bag (DIR/bag) and its report (DIR/report: summary.json, figures).')
+                    'print the tracking error before and after the switch, and the same '
+                    'scenario run offline with the adaptation frozen; leave summary.json, '
+                    'the bag (DIR/bag) and its report (DIR/report: summary.json, figures). '
+                    f'Default: the nominal Pioneer 2DX (what the SMNAC believes) picks up a '
+                    f'payload at {DEFAULT_LOAD_CHANGE_TIME:g} s, after Sw1 '
+                    f'({DEFAULT_SWITCH_AT:g} s).')
     p.add_argument('--duration', type=finite, default=None, metavar='S',
-                   help='sim-time seconds to run (default 160: two laps of the figure eight; '
-                        'with --trajectory-bag: the recorded reference)')
-    p.add_argument('--switch-at', type=finite, default=40.0, metavar='S',
-                   help='sim time at which Sw1 goes on (default 40; 0: on from the start)')
+                   help=f'sim-time seconds to run (default {DEFAULT_DURATION:g}: two laps of '
+                        'the figure eight; with --trajectory-bag: the recorded reference)')
+    p.add_argument('--switch-at', type=finite, default=DEFAULT_SWITCH_AT, metavar='S',
+                   help=f'sim time at which Sw1 goes on (default {DEFAULT_SWITCH_AT:g}; 0: on '
+                        'from the start)')
     p.add_argument('--output', default='out/demo', metavar='DIR',
                    help='directory for summary.json, bag/, report/ and the logs of the nodes '
                         '(default out/demo)')
@@ -770,23 +871,31 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--record', action=argparse.BooleanOptionalAction, default=True,
                    help='record every topic into DIR/bag with bag_recorder and write the '
                         'report DIR/report from it (default: yes; --no-record: neither)')
-    p.add_argument('--robot-theta', default='pioneer2dx_loaded', metavar='T1,...,T6',
-                   help='the simulated robot: six numbers or one of '
+    p.add_argument('--robot-theta', default=DEFAULT_ROBOT, metavar='T1,...,T6',
+                   help='the simulated robot (before a payload change): six numbers or one of '
                         + ', '.join(sorted(ROBOTS))
-                        + ' (default: a Pioneer 2DX with a payload, theta1 and theta2 doubled, '
-                          'while the controller believes the unloaded 2DX)')
+                        + f' (default {DEFAULT_ROBOT}, what the controller believes)')
     src = p.add_mutually_exclusive_group()
     src.add_argument('--trajectory', choices=sorted(TRAJECTORIES), default='figure8',
                      help='reference of point h (default figure8)')
     src.add_argument('--trajectory-bag', default=None, metavar='BAG',
                      help='replay the reference_trajectory recorded in this bag (e.g. a real '
                           "robot's run) from time zero")
-    p.add_argument('--time-scale', type=finite, default=1.0, metavar='K',
-                   help='run the trajectory K times faster (default 1)')
-    p.add_argument('--control-period', type=finite, default=0.1, metavar='S',
-                   help='lockstep step and control period (default 0.1 s, a real Pioneer)')
-    p.add_argument('--load-change-time', type=finite, default=None, metavar='S',
-                   help='the robot picks up a payload (theta1, theta2 doubled) at this time')
+    p.add_argument('--time-scale', type=finite, default=DEFAULT_TIME_SCALE, metavar='K',
+                   help=f'run the trajectory K times faster (default {DEFAULT_TIME_SCALE:g})')
+    p.add_argument('--control-period', type=finite, default=DEFAULT_CONTROL_PERIOD,
+                   metavar='S', help='lockstep step and control period (default '
+                                     f'{DEFAULT_CONTROL_PERIOD:g} s, a real Pioneer)')
+    load = p.add_mutually_exclusive_group()
+    load.add_argument('--load-change-time', type=finite, default=DEFAULT_LOAD_CHANGE_TIME,
+                      metavar='S', help='the robot picks up a payload (theta1, theta2 times '
+                                        '--load-factor) at this sim time (default '
+                                        f'{DEFAULT_LOAD_CHANGE_TIME:g}; < 0: never)')
+    load.add_argument('--no-load-change', action='store_true',
+                      help='no payload change: the robot keeps --robot-theta all the way')
+    p.add_argument('--load-factor', type=finite, default=DEFAULT_LOAD_FACTOR, metavar='K',
+                   help='the payload multiplies theta1 and theta2 by K (default '
+                        f'{DEFAULT_LOAD_FACTOR:g})')
     p.add_argument('--profile', choices=('ideal', 'pioneer2dx_real'), default='ideal',
                    help='odometry of the simulated robot (default ideal)')
     p.add_argument('--domain-id', type=int, default=None, metavar='N',
@@ -817,7 +926,7 @@ def _options(args: argparse.Namespace) -> _Options:
         recorded = load_reference(args.trajectory_bag, time_scale=args.time_scale)
         if duration is None:
             duration = recorded.duration
-    duration = 160.0 if duration is None else duration
+    duration = DEFAULT_DURATION if duration is None else duration
     if not duration > 0.0:
         raise ConfigError(f'--duration must be > 0 s, got {duration:g}')
     if not 0.0 <= args.switch_at < duration:
@@ -826,8 +935,10 @@ def _options(args: argparse.Namespace) -> _Options:
     if not 0.01 <= args.control_period <= 1.0:
         raise ConfigError(f'--control-period must be in [0.01, 1] s, got '
                           f'{args.control_period:g}')
-    if args.load_change_time is not None and args.load_change_time < 0.0:
-        raise ConfigError('--load-change-time must be >= 0 s')
+    load_change = None if args.no_load_change or args.load_change_time < 0.0 else float(
+        args.load_change_time)
+    if not 0.0 < args.load_factor <= 100.0:
+        raise ConfigError(f'--load-factor must be > 0 (and <= 100), got {args.load_factor:g}')
     domain = default_domain_id() if args.domain_id is None else args.domain_id
     if not 0 <= domain <= 101:
         raise ConfigError(f'--domain-id must be in 0..101, got {domain}')
@@ -842,7 +953,8 @@ def _options(args: argparse.Namespace) -> _Options:
                       trajectory='bag' if args.trajectory_bag else args.trajectory,
                       trajectory_bag=args.trajectory_bag or '',
                       time_scale=float(args.time_scale),
-                      load_change_time=args.load_change_time, profile=args.profile)
+                      load_change_time=load_change, load_factor=float(args.load_factor),
+                      profile=args.profile)
     return _Options(cfg, float(duration), float(args.switch_at), domain,
                     Path(args.output), float(timeout))
 
@@ -911,7 +1023,8 @@ def report_step(out: Path, summary: dict[str, Any], a: float, start: float | Non
                     'report_max_abs_difference': max(diffs) if diffs else None,
                     'report_wall_time_s': round(time.monotonic() - wall0, 3)})
     summary.update({f'report_{k}': report.get(k) for k in (
-        'rms_error_before_switch_m', 'rms_error_after_switch_m', 'max_error_m')})
+        'rms_error_before_switch_m', 'rms_error_after_switch_m', 'max_error_m',
+        'windowed_rms_after_switch_m', 'true_theta_change_times_s')})
     return report
 
 
@@ -940,7 +1053,7 @@ def run(args: argparse.Namespace) -> int:
               else opt.cfg.trajectory)
     print(f'smnac demo: ROS domain {opt.domain_id} (localhost only), lockstep sim time at '
           f'{opt.cfg.control_period:g} s, {source}, Sw1 on at {opt.switch_at:g} s, '
-          f'{opt.duration:g} s in all; '
+          f'{_payload_text(opt)}, {opt.duration:g} s in all; '
           + (f'recording every topic to {out / "bag"} ({args.storage}); ' if args.record
              else '')
           + f'logs in {out / "logs"}\n  (to switch by hand: ROS_DOMAIN_ID={opt.domain_id} '
@@ -965,6 +1078,7 @@ def run(args: argparse.Namespace) -> int:
     monitor = res.monitor
     t_sw = monitor.switch_time()
     summary: dict[str, Any] = run_metrics(monitor, a, opt.duration, t_sw, blend)
+    summary = _with_frozen(summary, frozen_metrics(opt.cfg, opt.duration, opt.switch_at))
     summary.update({
         'switch_time_s': t_sw, 'requested_switch_time_s': opt.switch_at,
         'switch_response': res.switch_response,
@@ -976,7 +1090,9 @@ def run(args: argparse.Namespace) -> int:
         'control_period_s': opt.cfg.control_period, 'trajectory': opt.cfg.trajectory,
         'trajectory_bag': opt.cfg.trajectory_bag or None,
         'time_scale': opt.cfg.time_scale, 'profile': opt.cfg.profile,
-        'load_change_time_s': opt.cfg.load_change_time, 'domain_id': opt.domain_id})
+        'load_change_time_s': opt.cfg.load_change_time,
+        'load_factor': opt.cfg.load_factor if opt.cfg.load_change_time is not None else None,
+        'domain_id': opt.domain_id})
     error = None
     if args.record:
         summary['bag'] = str(out / 'bag')
@@ -996,9 +1112,66 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _payload_text(opt: _Options) -> str:
+    """Return what the header line says about the payload change."""
+    t = opt.cfg.load_change_time
+    if t is None:
+        return 'no payload change'
+    if t >= opt.duration:
+        return f'payload at {t:g} s (after the end: no change in this run)'
+    return f'payload picked up at {t:g} s (theta1, theta2 x{opt.cfg.load_factor:g})'
+
+
+#: what the offline run with the adaptation frozen adds to summary.json, from its metrics
+FROZEN_KEYS = {'frozen_rms_error_after_switch_m': 'rms_error_after_switch_m',
+               'frozen_steady_rms_error_m': 'steady_rms_error_m'}
+
+
+def frozen_metrics(cfg: GraphConfig, duration: float, switch_at: float) -> dict[str, Any]:
+    """
+    Return the metrics of the graph's scenario run offline with the adaptation frozen.
+
+    :func:`offline_scenario` with ``adapt=False`` through :func:`smnac_ros.core.loop.simulate`
+    (the same seed): what the SMNAC gives on this scenario when it does not learn. Besides
+    the core's metrics: ``wall_time_s``.
+    """
+    from smnac_ros.core.loop import simulate
+
+    wall0 = time.monotonic()
+    res = simulate(offline_scenario(cfg, duration, switch_at, adapt=False))
+    metrics = dict(res.metrics)
+    metrics['wall_time_s'] = round(time.monotonic() - wall0, 3)
+    return metrics
+
+
+def _with_frozen(summary: dict[str, Any], frozen: dict[str, Any]) -> dict[str, Any]:
+    """Return ``summary`` with the frozen run's :data:`FROZEN_KEYS` next to their own keys."""
+    out: dict[str, Any] = {}
+    after = {own: key for key, own in FROZEN_KEYS.items()}
+    for k, v in summary.items():
+        out[k] = v
+        if k in after:
+            out[after[k]] = frozen.get(k)
+    for key, own in FROZEN_KEYS.items():
+        out.setdefault(key, frozen.get(own))
+    out['frozen_finite'] = bool(frozen.get('finite', True))
+    out['frozen_wall_time_s'] = frozen.get('wall_time_s')
+    out['frozen_scenario'] = ('the same scenario run offline by the core '
+                              '(smnac_ros.core.loop.simulate, same seed) with adapt=False')
+    return out
+
+
 def _print_summary(s: dict[str, Any], out: Path) -> None:
     def mm(v: Any) -> str:
         return '-' if v is None else f'{1000.0 * v:.2f} mm'
+
+    def mm3(v: Any) -> str:
+        return '-' if v is None else f'{1000.0 * v:.3g} mm'
+
+    def vs(key: str, frozen: str) -> str:
+        a, b = s.get(key), s.get(frozen)
+        ratio = f', {a / b:.2f}x' if a is not None and b else ''
+        return f'{mm3(a)} adapting, {mm3(b)} frozen{ratio}'
 
     sw = s['switch_time_s']
     step = s['command_step_at_switch']
@@ -1006,6 +1179,9 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
     print(f'  distance error RMS before Sw1 {mm(s["rms_error_before_switch_m"])}, after '
           f'{mm(s["rms_error_after_switch_m"])}; max {mm(s["max_error_m"])}; command step at '
           f'Sw1 {"-" if step is None else f"{step:.4f}"}')
+    print(f'  after Sw1: {vs("rms_error_after_switch_m", "frozen_rms_error_after_switch_m")}; '
+          f'steady (final half): {vs("steady_rms_error_m", "frozen_steady_rms_error_m")} '
+          '(frozen: the same scenario offline, adaptation off)')
     print(f'  {s["duration_s"]:g} s of sim time in {s["wall_time_s"]:g} s of wall time: '
           f'{s["speedup"]}x real time ({s["samples"]} of {s["expected_samples"]} samples; '
           f'{s["total_wall_time_s"]:g} s with start and stop)')
@@ -1015,5 +1191,13 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
               f'{mm(s["report_rms_error_after_switch_m"])} (largest difference from the demo: '
               f'{s["report_max_abs_difference"]:.1e}); figures in {s["report"]}: '
               + ', '.join(s['report_figures']))
+        windows = s.get('report_windowed_rms_after_switch_m') or []
+        changes = s.get('report_true_theta_change_times_s') or []
+        if windows:
+            span = windows[0][1] - windows[0][0]
+            print(f'  RMS error in {span:g} s windows after Sw1 (mm): '
+                  + ' '.join(f'{1000.0 * w[2]:.3g}' for w in windows)
+                  + (f'; the true theta changed at {", ".join(f"{c:g}" for c in changes)} s'
+                     if changes else ''))
     print(f'  wrote {out / "summary.json"}' + (f', {s["bag"]}' if s.get('bag') else '')
           + (f', {s["report"]}' if s.get('report') else ''))

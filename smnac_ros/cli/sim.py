@@ -73,7 +73,11 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--velocity-noise', type=_pair, default=(0.0, 0.0), metavar='SU,SW',
                    help='odometry velocity noise std (m/s, rad/s); default none')
     p.add_argument('--load-change-time', type=non_negative, default=None, metavar='S',
-                   help='the robot picks up a payload at this time (theta1, theta2 x2)')
+                   help='the robot picks up a payload at this time (theta1, theta2 times '
+                        '--load-factor)')
+    p.add_argument('--load-factor', type=positive, default=2.0, metavar='K',
+                   help='with --load-change-time: the payload multiplies theta1 and theta2 by '
+                        'K (default 2)')
     p.add_argument('--no-adapt', action='store_true', help='freeze the SMNAC adaptation')
     p.add_argument('--params-file', default=None, metavar='YAML',
                    help='ROS 2 parameter file with smnac_controller / kinematic_controller '
@@ -112,7 +116,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     cfg = smnac_config(smnac_params)
     load = {}
     if args.load_change_time is not None:
-        load = {'load_change_time': args.load_change_time, 'loaded_theta': robot.loaded(2.0)}
+        load = {'load_change_time': args.load_change_time,
+                'loaded_theta': robot.loaded(getattr(args, 'load_factor', 2.0))}
     if args.switch_at >= duration:
         raise ConfigError(f'--switch-at {args.switch_at} is not inside the run '
                           f'(--duration {duration:g})')
