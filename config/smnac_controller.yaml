@@ -9,13 +9,16 @@ smnac_controller:
     boundary_layer: [0.02, 0.1]   # Phi of Eq. 44
     eta: [0.02, 0.1]              # robust term u_s = -eta sat(S / Phi)
     gamma: [10.0, 5.0, 5.0, 0.5, 0.5]  # gamma1..gamma5: weights, g^, PI gains, centres, spreads
-    adaptation: composite         # composite (Eqs. 51-55 + prediction error), tracking, prediction
-    prediction_memory: 20.0       # least squares of the prediction error: memory (s)
-    prediction_prior: 0.5         # weight of the start of learning there (s of data)
+    adaptation: prediction        # composite (Eqs. 51-55 + prediction error), tracking, prediction
+    prediction_memory: 60.0       # least squares of the prediction error: memory (s) ...
+    prediction_memory_min: 1.0    # ... shortened down to this when the error is large (s)
+    prediction_tolerance: [0.005, 0.01]  # prediction error taken as a good fit (m/s^2, rad/s^2)
+    prediction_prior: 0.0001       # weight of the start of learning there (s of data)
     prediction_filter: 0.2        # filter on both sides of the prediction regression (s)
-    velocity_noise: [0.002, 0.004]  # odometry noise the learning dead zones are sized for
-    dead_zone_sigmas: 3.0         # learning dead zones, in standard deviations of that noise
-    leakage: 0.1                  # sigma-modification of weights and g^ (1/s)
+    velocity_noise: [0.0, 0.0]  # odometry noise the learning dead zones are sized for
+    dead_zone_sigmas: 1.0         # prediction-error dead zone, in standard deviations of that noise
+    tracking_dead_zone: [0.02, 0.1]  # dead zone of the S-driven laws on |S|
+    leakage: 0.0                  # sigma-modification of weights and g^ (1/s)
     neurons: 25                   # m of Eq. 26 (a 5 x 5 grid)
     centres: grid                 # grid over the speed limits, or axes (the paper's m = 5)
     spread: 2.0                   # initial zeta, on velocities scaled by the speed limits
@@ -30,7 +33,7 @@ smnac_controller:
     kp_max: 3.0
     ki_max: 3.0
     integral_limit: [0.5, 1.0]    # anti-windup clamps of int(e) and int(S)
-    derivative_time_constant: 0.2 # filter of d x_ref / dt (s); cut-off 0.8 Hz
+    derivative_time_constant: 0.05  # filter of d x_ref / dt (s); cut-off 3.2 Hz
     max_sample_gap: 0.5           # a longer gap restarts integrals and filter, is not learned
     max_linear_speed: 0.75        # command saturation (m/s)
     max_angular_speed: 1.75       # (rad/s)

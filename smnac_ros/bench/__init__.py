@@ -1,5 +1,7 @@
-"""Benchmarks of smnac_ros: per-sample cost (:mod:`.cost`) and tracking (:mod:`.tracking`)."""
+"""
+Benchmarks of smnac_ros; they print figures and assert nothing.
 
-from smnac_ros.bench.cost import run, step_costs, tracking_table
-
-__all__ = ['run', 'step_costs', 'tracking_table']
+- :mod:`smnac_ros.bench.cost`: per-sample cost of each controller (``smnac bench cost``).
+- :mod:`smnac_ros.bench.tracking`: every controller on the matrix of robots, paths and
+  control periods of :mod:`smnac_ros.bench.scenarios` (``smnac bench tracking``).
+"""

@@ -175,7 +175,7 @@ HELD_OUT_PATHS: dict[str, Path_] = {p.name: p for p in (
 
 #: (robot, path) pairs the SMNAC defaults were tuned on, at both periods
 TUNING = (('loaded2dx', 'figure8'), ('loaded2dx', 'figure8x4'), ('heavy', 'tight'),
-          ('3dx', 'circle'), ('pickup', 'figure8x4'), ('noisy', 'figure8'), ('2dx', 'ellipse'))
+          ('3dx', 'figure8x4'), ('pickup', 'figure8x4'), ('noisy', 'figure8'), ('2dx', 'ellipse'))
 
 
 @dataclass

@@ -18,7 +18,7 @@ import json
 import math
 import os
 import time
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -62,6 +62,9 @@ def _scenario(case: Case, cfg: SmnacConfig, **kw: Any) -> Scenario:
     if r.load_change_fraction is not None:
         load = {'load_change_time': r.load_change_fraction * case.duration,
                 'loaded_theta': r.theta.loaded(r.load_factor)}
+    # the SMNAC is told the odometry noise of the robot, as a user sets velocity_noise from
+    # the odometry's spec; nothing else about the scenario
+    cfg = replace(cfg, velocity_noise=r.noise)
     base = dict(trajectory=case.path.make(), robot_theta=r.theta, nominal_theta=PIONEER_2DX,
                 duration=case.duration, control_period=case.period, switch_at=case.switch_at,
                 disturbance=case.disturbance(), smnac=cfg, seed=1, **load)
@@ -147,28 +150,44 @@ def _run_one(args: tuple[Case, SmnacConfig | None, Sequence[str]]) -> dict[str, 
 
 
 def run_matrix(selected: Sequence[Case], cfg: SmnacConfig | None = None,
-               controllers: Sequence[str] = CONTROLLERS,
-               jobs: int | None = None) -> list[dict[str, Any]]:
-    """Run ``selected`` cases over ``jobs`` processes (default: the CPU count)."""
+               controllers: Sequence[str] = CONTROLLERS, jobs: int | None = None,
+               progress: Callable[[dict[str, Any]], None] | None = None
+               ) -> list[dict[str, Any]]:
+    """Run ``selected`` cases over ``jobs`` processes (default: the CPU count), in order."""
     jobs = jobs or os.cpu_count() or 1
     work = [(c, cfg, tuple(controllers)) for c in selected]
+    rows = []
     if jobs == 1:
-        return [_run_one(w) for w in work]
+        for w in work:
+            rows.append(_run_one(w))
+            if progress:
+                progress(rows[-1])
+        return rows
     with ProcessPoolExecutor(jobs) as pool:
-        return list(pool.map(_run_one, work))
+        for row in pool.map(_run_one, work):
+            rows.append(row)
+            if progress:
+                progress(row)
+    return rows
 
 
 def _mm(v: Any) -> str:
-    return '-' if v is None else ('inf' if v == math.inf else f'{1000.0 * v:.3f}')
+    if v is None:
+        return '-'
+    return 'inf' if v == math.inf else f'{1000.0 * v:.3f}'
 
 
-def _x(v: Any) -> str:
-    return '-' if v is None else f'{v:.2f}'
+def _x(v: Any, digits: int = 2) -> str:
+    return '-' if v is None else f'{v:.{digits}f}'
+
+
+#: robots whose nominal model is wrong and heavier than believed (the "near the limit" targets)
+LOADED = ('loaded2dx', 'heavy', 'pickup', 'noisy', 'soft3dx', 'noisy-heavy', 'drop')
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """Steady RMS (mm) per controller and the SMNAC's ratios, one line per case (Markdown)."""
-    head = ['case'] + [f'{c} (mm)' for c in CONTROLLERS] + [
+    head = ['case'] + [f'{c}' for c in CONTROLLERS] + [
         'S/frozen', 'S/adaptive', 'S/oracle', 'S/twin']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for r in rows:
@@ -178,18 +197,86 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     return '\n'.join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - exercised by CLI
-    """Quick entry point for experiments: ``python -m smnac_ros.bench.tracking [--quick]``."""
-    import sys
-    argv = list(sys.argv[1:] if argv is None else argv)
-    t0 = time.perf_counter()
-    rows = run_matrix(cases(held_out='--held-out' in argv, quick='--quick' in argv))
-    print(format_table(rows))
-    print(f'({time.perf_counter() - t0:.1f} s wall)')
-    if '--json' in argv:
-        print(json.dumps(rows))
-    return 0
+def format_details(rows: Sequence[dict[str, Any]]) -> str:
+    """Every metric of every controller, one line per case and controller (Markdown)."""
+    head = ['case', 'controller', 'gains', 'steady RMS (mm)', 'IAE (mm s)', 'max (mm)',
+            'effort', 'chattering', 'settle after Sw1 (s)']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for r in rows:
+        for c in CONTROLLERS:
+            m = r.get(c)
+            if not m:
+                continue
+            gains = ', '.join(f'{k} {v:g}' for k, v in (m.get('gains') or {}).items())
+            lines.append('| ' + ' | '.join([
+                r['case'], c, gains or '-', _mm(m['steady_rms_error_m']), _mm(m['iae_m_s']),
+                _mm(m['max_error_m']), _x(m['control_effort'], 4), _x(m['chattering'], 4),
+                _x(m['settle_s'], 1)]) + ' |')
+    return '\n'.join(lines)
 
 
-if __name__ == '__main__':  # pragma: no cover
-    raise SystemExit(main())
+def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
+    """
+    The scenarios that miss each target of issue 7, as lines naming the case and its figures.
+
+    - ``adapt<=frozen``: every robot that differs from the nominal model;
+    - ``adapt<=1.25 frozen``: the nominal 2DX (the cost of learning with nothing to learn);
+    - ``<=2 oracle``, ``<=adaptive`` (required) and ``<=oracle``, ``<=0.5 adaptive``,
+      ``<=1.2 twin`` (targets): the loaded and heavy robots.
+    """
+    out: dict[str, list[str]] = {k: [] for k in (
+        'adapt<=frozen', 'adapt<=1.25 frozen', '<=2 oracle', '<=adaptive', '<=oracle',
+        '<=0.5 adaptive', '<=1.2 twin')}
+
+    def miss(key: str, r: dict[str, Any], ratio: str, bound: float) -> None:
+        v = r.get(f'smnac/{ratio}')
+        if v is not None and v > bound:
+            s = r['smnac']['steady_rms_error_m']
+            p = r[ratio]['steady_rms_error_m']
+            out[key].append(f'{r["case"]}: {_mm(s)} mm vs {ratio} {_mm(p)} mm ({v:.2f}x)')
+
+    for r in rows:
+        if 'smnac' not in r:
+            continue
+        if r['robot'] == '2dx':
+            miss('adapt<=1.25 frozen', r, 'frozen', 1.25)
+        else:
+            miss('adapt<=frozen', r, 'frozen', 1.0)
+        if r['robot'] in LOADED:
+            miss('<=2 oracle', r, 'oracle', 2.0)
+            miss('<=adaptive', r, 'adaptive', 1.0)
+            miss('<=oracle', r, 'oracle', 1.0)
+            miss('<=0.5 adaptive', r, 'adaptive', 0.5)
+            miss('<=1.2 twin', r, 'twin', 1.2)
+    return out
+
+
+def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tracking',
+                  wall: float | None = None) -> str:
+    """The whole report: how it was made, the summary table, the target misses, the details."""
+    from smnac_ros.bench import scenarios as sc
+    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS}
+    paths = {**sc.PATHS, **sc.HELD_OUT_PATHS}
+    used_r = sorted({r['robot'] for r in rows}, key=list(robots).index)
+    used_p = sorted({r['path'] for r in rows}, key=list(paths).index)
+    lines = [f'# Tracking benchmark (`{command}`)', '']
+    if wall is not None:
+        lines.append(f'{len(rows)} cases in {wall:.0f} s wall.')
+    lines += [
+        '', 'Steady RMS of the distance error |h_ref - h| over the final half of each run, in '
+        f'mm. Sw1 goes on at {100 * sc.SWITCH_FRACTION:.0f} % of the run; before it the '
+        'kinematic controller drives alone. The SMNAC, frozen and twin columns use the '
+        'package defaults (config/smnac_controller.yaml) and believe the nominal Pioneer 2DX '
+        '(the twin: the true theta, frozen). Peers at their best (smallest steady RMS): '
+        f'nominal inverse dynamics and the oracle over K in {list(sc.ORACLE_K)}, adaptive '
+        f'dynamics over gamma^-1 in {list(sc.ADAPTIVE_GAMMA)} x K in {list(sc.ADAPTIVE_K)}. '
+        'The oracle and the twin know the theta in force at the end of the run.', '',
+        'Robots: ' + '; '.join(f'`{n}` {robots[n].note}' for n in used_r) + '.', '',
+        'Paths: ' + '; '.join(f'`{n}` {paths[n].note} ({paths[n].duration:g} s)'
+                              for n in used_p) + '.', '',
+        format_table(rows), '', '## Targets missed', '']
+    for key, misses in target_misses(rows).items():
+        lines.append(f'- `{key}`: ' + ('none' if not misses else f'{len(misses)}: '
+                                         + '; '.join(misses)))
+    lines += ['', '## Every metric', '', format_details(rows), '']
+    return '\n'.join(lines)

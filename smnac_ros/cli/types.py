@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ['finite', 'positive', 'non_negative']
+__all__ = ['finite', 'positive', 'non_negative', 'positive_int']
 
 
 def _float(text: str) -> float:
@@ -36,4 +36,15 @@ def non_negative(text: str) -> float:
     value = _float(text)
     if value < 0.0:
         raise argparse.ArgumentTypeError(f'must be a number >= 0, got {text!r}')
+    return value
+
+
+def positive_int(text: str) -> int:
+    """Parse an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be an integer >= 1, got {text!r}')
     return value

@@ -47,6 +47,9 @@ def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
               'max_angular_speed': cfg.max_angular_speed}
     if name == 'kinematic':
         return KinematicOnly(**limits)
+    # the model-based baselines estimate dx_ref/dt exactly as the SMNAC does
+    limits.update(derivative_time_constant=cfg.derivative_time_constant,
+                  max_sample_gap=cfg.max_sample_gap)
     if name == 'smnac':
         ctrl = Smnac(cfg, nominal_theta, adapt=adapt)
         if initial_state_file:

@@ -144,20 +144,29 @@ class SmnacConfig:
     gamma: tuple[float, float, float, float, float] = (10.0, 5.0, 5.0, 0.5, 0.5)
     #: which laws adapt f^ and g^: ``composite`` (the S-driven laws of Eqs. 51-52 plus the
     #: prediction-error term), ``tracking`` (Eqs. 51-55 only, the paper) or ``prediction``
-    adaptation: str = 'composite'
-    #: memory of the prediction-error least squares: data older than this fades (s)
-    prediction_memory: float = 20.0
+    adaptation: str = 'prediction'
+    #: memory of the prediction-error least squares while the model predicts within
+    #: ``prediction_tolerance``: data older than this fades (s) ...
+    prediction_memory: float = 60.0
+    #: ... and the shortest memory, when the prediction error is large (a payload change)
+    prediction_memory_min: float = 1.0
+    #: prediction error (m/s^2, rad/s^2; on top of the noise) taken as a good fit
+    prediction_tolerance: Pair = (0.005, 0.01)
     #: weight of the prior (the start of learning) in that least squares, in seconds of
     #: unit-size data: where the data do not excite a direction, the estimate stays there
-    prediction_prior: float = 0.5
+    prediction_prior: float = 1e-4
     #: time constant of the filter applied to both sides of the prediction regression (s)
     prediction_filter: float = 0.2
-    #: odometry velocity noise the learning dead zones are sized for (m/s, rad/s; std)
-    velocity_noise: Pair = (0.002, 0.004)
-    #: learning dead zones in standard deviations of the noise they see
-    dead_zone_sigmas: float = 3.0
+    #: odometry velocity noise (m/s, rad/s; std) that the prediction-error dead zone and the
+    #: variable forgetting are sized for
+    velocity_noise: Pair = (0.0, 0.0)
+    #: dead zone of the prediction-error term, in standard deviations of the noise it sees
+    dead_zone_sigmas: float = 1.0
+    #: dead zone of the S-driven laws (Eqs. 51-52, 54-55) on |S|, apart from Phi
+    tracking_dead_zone: Pair = (0.02, 0.1)
     #: leakage sigma of the weights and of g^ towards their start (1/s; sigma-modification)
-    leakage: float = 0.1
+    leakage: float = 0.0
+
     #: number m of RBF neurons, Eq. 26 (``centres: grid`` needs a square: 9, 16, 25, ...)
     neurons: int = 25
     #: ``grid`` (a k x k grid over the velocity plane within the speed limits) or ``axes``
@@ -180,8 +189,9 @@ class SmnacConfig:
     ki_max: float = 3.0
     #: anti-windup clamps of int(e) and int(S)
     integral_limit: Pair = (0.5, 1.0)
+
     #: time constant tau of the dx_ref/dt filter (s)
-    derivative_time_constant: float = 0.2
+    derivative_time_constant: float = 0.05
     #: command saturation (the robot's limits)
     max_linear_speed: float = 0.75
     max_angular_speed: float = 1.75
@@ -195,6 +205,13 @@ class SmnacConfig:
         for name in ('eta', 'kp0', 'ki0'):
             object.__setattr__(self, name, _pair(getattr(self, name), name, allow_zero=True))
         object.__setattr__(self, 'integral_limit', _pair(self.integral_limit, 'integral_limit'))
+        object.__setattr__(self, 'prediction_tolerance',
+                           _pair(self.prediction_tolerance, 'prediction_tolerance'))
+        if self.prediction_memory_min > self.prediction_memory:
+            raise ConfigError(f'prediction_memory_min ({self.prediction_memory_min}) must not '
+                              f'exceed prediction_memory ({self.prediction_memory})')
+        object.__setattr__(self, 'tracking_dead_zone',
+                           _pair(self.tracking_dead_zone, 'tracking_dead_zone', allow_zero=True))
         object.__setattr__(self, 'velocity_noise',
                            _pair(self.velocity_noise, 'velocity_noise', allow_zero=True))
         if self.adaptation not in ADAPTATION_LAWS:
@@ -215,7 +232,7 @@ class SmnacConfig:
         positive = ('spread', 'g_min', 'g_max', 'weight_max', 'zeta_min', 'zeta_max',
                     'derivative_time_constant', 'max_linear_speed', 'max_angular_speed',
                     'max_sample_gap', 'prediction_filter', 'dead_zone_sigmas',
-                    'prediction_memory', 'prediction_prior')
+                    'prediction_memory', 'prediction_prior', 'prediction_memory_min')
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
@@ -244,7 +261,8 @@ class SmnacConfig:
         if unknown:
             raise ConfigError(f'unknown SMNAC setting(s): {", ".join(unknown)}')
         for key in ('gamma', 'lambda_', 'boundary_layer', 'eta', 'kp0', 'ki0',
-                    'integral_limit', 'velocity_noise'):
+                    'integral_limit', 'velocity_noise', 'tracking_dead_zone',
+                    'prediction_tolerance'):
             if key in values and isinstance(values[key], list):
                 values[key] = tuple(values[key])
         return cls(**values)
@@ -288,6 +306,7 @@ class _Regression:
     xi: np.ndarray      # filtered mean activations, shape (m,)
     u: np.ndarray       # filtered applied command
     ready: bool = False
+    eps2: np.ndarray = field(default_factory=lambda: np.zeros(2))  # mean square error
 
 
 @dataclass
@@ -307,9 +326,7 @@ class Smnac:
         self._limit = np.array([cfg.max_linear_speed, cfg.max_angular_speed])
         self._scale = 1.0 / self._limit
         self._int_limit = np.array(cfg.integral_limit)
-        sigma = np.array(cfg.velocity_noise)
-        # dead zone of the S-driven laws: S carries the odometry noise one to one
-        self._dz_S = cfg.dead_zone_sigmas * sigma
+        self._dz_S = np.array(cfg.tracking_dead_zone)
         self._nominal = self.nominal_theta.as_tuple()
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
@@ -598,7 +615,14 @@ class Smnac:
         sigma_y = np.array(cfg.velocity_noise) * alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
         d = cfg.dead_zone_sigmas * sigma_y
         eps_D = eps - np.clip(eps, -d, d)
-        lam = math.exp(-dt / cfg.prediction_memory)
+        # variable forgetting: the memory shortens as the mean square error exceeds what
+        # noise and the tolerance explain (Fortescue, Kershenbaum, Ydstie 1981)
+        beta = dt / (1.0 + dt)
+        reg.eps2 = reg.eps2 + beta * (eps * eps - reg.eps2)
+        s0 = sigma_y * sigma_y + np.square(cfg.prediction_tolerance)
+        memory = np.maximum(cfg.prediction_memory / (1.0 + reg.eps2 / s0),
+                            cfg.prediction_memory_min)
+        lams = np.exp(-dt / memory)
         rho = cfg.prediction_prior / dt
         if self._R is None:
             self._R = np.broadcast_to(rho * np.eye(m + 1), (2, m + 1, m + 1)).copy()
@@ -606,6 +630,7 @@ class Smnac:
         for i in range(2):
             if eps_D[i] == 0.0:
                 continue
+            lam = lams[i]
             R = lam * self._R[i] + np.outer(phi[i], phi[i])
             R[np.diag_indices(m + 1)] += (1.0 - lam) * rho
             step = np.linalg.solve(R, phi[i] * eps_D[i] + (1.0 - lam) * rho * (p0[i] - p[i]))
@@ -633,14 +658,15 @@ class Smnac:
         g1, g2, g3, g4, g5 = cfg.gamma
         L = self.learned
         sigma = cfg.leakage
+        if not saturated:
+            L.kp = L.kp + dt * g3 * S_D * S
+            L.ki = L.ki + dt * g3 * S_D * int_S
         if cfg.adaptation != 'prediction' and not saturated:
             S_L = S - np.clip(S, -self._dz_S, self._dz_S)
             dxi_dc, dxi_dzeta = rbf.gradients(x * self._scale, L.c * self._scale, L.zeta, xi)
             s = L.theta_f.T @ S_L  # sum_i S_L,i theta_f,ij
             L.theta_f = L.theta_f + dt * g1 * np.outer(S_L, xi)
             L.theta_g = L.theta_g + dt * g2 * S_L * u_applied
-            L.kp = L.kp + dt * g3 * S_D * S
-            L.ki = L.ki + dt * g3 * S_D * int_S
             L.c = L.c + dt * g4 * s[:, None] * dxi_dc * self._scale
             L.zeta = L.zeta + dt * g5 * s * dxi_dzeta
         L.theta_f = L.theta_f - dt * sigma * (L.theta_f - self._prior.theta_f)
