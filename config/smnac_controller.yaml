@@ -15,6 +15,7 @@ smnac_controller:
     prediction_tolerance: [0.005, 0.01]  # prediction error taken as a good fit (m/s^2, rad/s^2)
     prediction_prior: 0.0001       # weight of the start of learning there (s of data)
     prediction_filter: 0.2        # filter on both sides of the prediction regression (s)
+    learn_while_off: true         # the prediction term learns while Sw1 is off too
     velocity_noise: [0.0, 0.0]  # odometry noise the learning dead zones are sized for
     dead_zone_sigmas: 1.0         # prediction-error dead zone, in standard deviations of that noise
     tracking_dead_zone: [0.02, 0.1]  # dead zone of the S-driven laws on |S|

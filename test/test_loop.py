@@ -72,10 +72,14 @@ def test_sw1_kinematic_before_switch_then_smnac_without_a_kick():
 
 
 class _Const:
-    """A dynamic controller that always commands (1, 1)."""
+    """A dynamic controller that always commands (1, 1) and keeps what Sw1 says it applied."""
 
-    def update(self, t, x, x_ref):
+    def __init__(self):
+        self.applied = []
+
+    def update(self, t, x, x_ref, applied=None):
         from smnac_ros.core.baselines import Command
+        self.applied.append(applied)
         return Command(1.0, 1.0)
 
 
@@ -85,6 +89,9 @@ def test_sw1_blends_both_ways():
     assert 'on' in sw1.set(True, 0.0)
     out = [sw1.step(t, (0.0, 0.0), (0.0, 0.0))[:2] for t in (0.0, 0.5, 1.0)]
     assert out == [(0.0, 0.0), (0.5, 0.5), (1.0, 1.0)]
+    # the controller learns from what the robot got over the last interval: the blend, not
+    # its own (1, 1)
+    assert sw1.controller.applied == [(0.0, 0.0), (0.0, 0.0), (0.5, 0.5)]
     sw1.set(False, 2.0)
     assert sw1.step(2.5, (0.0, 0.0), (0.0, 0.0))[:2] == (0.5, 0.5)
     assert sw1.step(3.0, (0.0, 0.0), (0.0, 0.0))[:2] == (0.0, 0.0)

@@ -56,12 +56,30 @@ def test_adaptation_moves_f_hat_toward_the_error():
 
 
 def test_saturation_freezes_adaptation_and_integrals():
-    ctrl = Smnac(SmnacConfig(max_linear_speed=0.1))
+    # the paper's laws: nothing is learned while the command saturates
+    ctrl = Smnac(SmnacConfig(max_linear_speed=0.1, adaptation='tracking'))
     ctrl.update(0.0, (0.0, 0.0), (0.5, 0.0))
+    kp = ctrl.learned.kp.copy()
     out = ctrl.update(0.1, (0.0, 0.0), (0.5, 0.0))
     assert out.saturated and abs(out.u1) == pytest.approx(0.1)
     assert not out.adapted
     assert ctrl._int_e[0] == 0.0
+    assert np.array_equal(ctrl.learned.kp, kp)
+
+
+def test_saturation_freezes_the_pi_gains_not_the_prediction_term():
+    # the prediction term learns from what was applied over the last interval, saturated or
+    # not; the PI gains (Eq. 53) and the integrals hold
+    ctrl = Smnac(SmnacConfig(max_linear_speed=0.1))
+    ctrl.update(0.0, (0.0, 0.0), (0.5, 0.0))
+    ctrl.update(0.1, (0.05, 0.0), (0.5, 0.0), applied=(0.1, 0.0))
+    kp, ki, int_e = ctrl.learned.kp.copy(), ctrl.learned.ki.copy(), ctrl._int_e.copy()
+    g = ctrl.learned.theta_g.copy()
+    out = ctrl.update(0.2, (0.08, 0.0), (0.5, 0.0), applied=(0.1, 0.0))
+    assert out.saturated and out.adapted
+    assert np.array_equal(ctrl.learned.kp, kp) and np.array_equal(ctrl.learned.ki, ki)
+    assert np.array_equal(ctrl._int_e, int_e)
+    assert ctrl.learned.theta_g[0] != g[0]
 
 
 def test_projection_keeps_bounds_under_forced_adaptation():

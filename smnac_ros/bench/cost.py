@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import time
-from typing import Any
 
 import numpy as np
 
@@ -18,6 +17,7 @@ from smnac_ros.core.loop import CONTROLLERS, make_controller
 from smnac_ros.core.model import PIONEER_2DX, PioneerModel
 
 __all__ = ['step_costs', 'run']
+
 
 def _per_call(fn, n: int) -> float:
     """Return the median over 5 repeats of the mean seconds per call of ``fn(k)``."""

@@ -57,7 +57,7 @@ class Robot:
     note: str = ''
 
     def true_theta(self) -> Theta:
-        """The theta in force at the end of the run (the informed twin and the oracle use it)."""
+        """Return the theta in force at the end of the run (what the twin and the oracle use)."""
         if self.load_change_fraction is None:
             return self.theta
         return self.theta.loaded(self.load_factor)
@@ -105,7 +105,7 @@ HELD_OUT_ROBOTS: dict[str, Robot] = {r.name: r for r in (
 
 def _rounded_square(side: float = 2.0, radius: float = 0.25, speed: float = 0.3,
                     dt: float = 0.02, laps: int = 4) -> np.ndarray:
-    """Samples ``t, x, y, vx, vy`` of a square path with rounded corners, at ``speed``."""
+    """Return samples ``t, x, y, vx, vy`` of a square with rounded corners, at ``speed``."""
     straight = side - 2.0 * radius
     arc = 0.5 * math.pi * radius
     lap = 4.0 * (straight + arc)
@@ -133,13 +133,13 @@ def _rounded_square(side: float = 2.0, radius: float = 0.25, speed: float = 0.3,
 
 
 def tight_turns() -> SampledTrajectory:
-    """Rounded square, 2 m sides, corners of radius 0.25 m at 0.3 m/s (omega 1.2 rad/s)."""
+    """Return a rounded square: 2 m sides, 0.25 m corners at 0.3 m/s (omega 1.2 rad/s)."""
     p = _rounded_square()
     return SampledTrajectory(p[:, 0], p[:, 1], p[:, 2], p[:, 3], p[:, 4], source='tight_turns')
 
 
 def random_turns(seed: int = 7, duration: float = 120.0, dt: float = 0.02) -> SampledTrajectory:
-    """A held-out path: speed 0.15-0.35 m/s, heading rate a random sum of sinusoids."""
+    """Return a held-out path: 0.15-0.35 m/s, heading rate a random sum of sinusoids."""
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, duration + dt / 2, dt)
     w = np.zeros_like(t)
@@ -203,5 +203,5 @@ class Case:
         return round(SWITCH_FRACTION * self.duration / self.period) * self.period
 
     def disturbance(self) -> Disturbance:
-        """The robot's odometry noise."""
+        """Return the robot's odometry noise as a disturbance."""
         return Disturbance(velocity_noise_std=self.robot.noise)

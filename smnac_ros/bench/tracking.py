@@ -14,10 +14,8 @@ from __future__ import annotations
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 import itertools
-import json
 import math
 import os
-import time
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
@@ -133,7 +131,7 @@ def run_case(case: Case, cfg: SmnacConfig | None = None,
 
 
 def cases(held_out: bool = False, quick: bool = False) -> list[Case]:
-    """The benchmark matrix (or the held-out one); ``quick``: a subset that runs in a minute."""
+    """Return the benchmark matrix (or the held-out one); ``quick``: a one-minute subset."""
     robots = HELD_OUT_ROBOTS if held_out else ROBOTS
     paths = HELD_OUT_PATHS if held_out else PATHS
     out = [Case(r, p, T) for r in robots.values() for p in paths.values() for T in PERIODS]
@@ -181,6 +179,10 @@ def _x(v: Any, digits: int = 2) -> str:
     return '-' if v is None else f'{v:.{digits}f}'
 
 
+#: steady RMS below this (m) counts as met for every ratio target: a few hundredths of a
+#: millimetre, far below a real Pioneer's odometry resolution (1 mm), where ratios say nothing
+FLOOR = 5e-5
+
 #: robots whose nominal model is wrong and heavier than believed (the "near the limit" targets)
 LOADED = ('loaded2dx', 'heavy', 'pickup', 'noisy', 'soft3dx', 'noisy-heavy', 'drop')
 
@@ -217,12 +219,14 @@ def format_details(rows: Sequence[dict[str, Any]]) -> str:
 
 def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
     """
-    The scenarios that miss each target of issue 7, as lines naming the case and its figures.
+    Return the cases that miss each target of issue 7, as lines with the case's figures.
 
     - ``adapt<=frozen``: every robot that differs from the nominal model;
     - ``adapt<=1.25 frozen``: the nominal 2DX (the cost of learning with nothing to learn);
     - ``<=2 oracle``, ``<=adaptive`` (required) and ``<=oracle``, ``<=0.5 adaptive``,
       ``<=1.2 twin`` (targets): the loaded and heavy robots.
+
+    A steady RMS below :data:`FLOOR` meets every ratio target.
     """
     out: dict[str, list[str]] = {k: [] for k in (
         'adapt<=frozen', 'adapt<=1.25 frozen', '<=2 oracle', '<=adaptive', '<=oracle',
@@ -230,7 +234,7 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
 
     def miss(key: str, r: dict[str, Any], ratio: str, bound: float) -> None:
         v = r.get(f'smnac/{ratio}')
-        if v is not None and v > bound:
+        if v is not None and v > bound and r['smnac']['steady_rms_error_m'] > FLOOR:
             s = r['smnac']['steady_rms_error_m']
             p = r[ratio]['steady_rms_error_m']
             out[key].append(f'{r["case"]}: {_mm(s)} mm vs {ratio} {_mm(p)} mm ({v:.2f}x)')
@@ -253,7 +257,7 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
 
 def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tracking',
                   wall: float | None = None) -> str:
-    """The whole report: how it was made, the summary table, the target misses, the details."""
+    """Return the whole report: how it was made, the table, the target misses, the details."""
     from smnac_ros.bench import scenarios as sc
     robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS}
     paths = {**sc.PATHS, **sc.HELD_OUT_PATHS}
@@ -276,7 +280,9 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tr
                               for n in used_p) + '.', '',
         format_table(rows), '', '## Targets missed', '']
     for key, misses in target_misses(rows).items():
-        lines.append(f'- `{key}`: ' + ('none' if not misses else f'{len(misses)}: '
-                                         + '; '.join(misses)))
-    lines += ['', '## Every metric', '', format_details(rows), '']
+        text = 'none' if not misses else f'{len(misses)}: ' + '; '.join(misses)
+        lines.append(f'- `{key}`: {text}')
+    lines += ['', f'A steady RMS below {1000 * FLOOR:g} mm meets every ratio target (the ratios '
+              'of micrometre errors say nothing).', '', '## Every metric', '',
+              format_details(rows), '']
     return '\n'.join(lines)

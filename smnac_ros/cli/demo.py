@@ -103,17 +103,18 @@ NS = 1_000_000_000
 #: the simulated robot before the payload change: the nominal 2DX, what the SMNAC believes
 DEFAULT_ROBOT = 'pioneer2dx'
 DEFAULT_TRAJECTORY = 'figure8'
-#: sim-time seconds: two laps of the figure eight
+#: sim-time seconds: four laps of the figure eight at time scale 2
 DEFAULT_DURATION = 160.0
 #: Sw1 puts the SMNAC in the loop here (s)
 DEFAULT_SWITCH_AT = 40.0
 #: the robot picks up a payload here (s), after Sw1: the SMNAC must learn the new robot
 DEFAULT_LOAD_CHANGE_TIME = 80.0
 #: the payload multiplies theta1 and theta2 (mass and inertia terms) by this
-DEFAULT_LOAD_FACTOR = 2.0
+DEFAULT_LOAD_FACTOR = 3.0
 #: a real Pioneer's control period (s)
 DEFAULT_CONTROL_PERIOD = 0.1
-DEFAULT_TIME_SCALE = 1.0
+#: the figure eight twice as fast as Eq. 57 (0.28 m/s at most): where the payload shows
+DEFAULT_TIME_SCALE = 2.0
 
 #: set by the demo's SIGINT / SIGTERM handler; every wait loop checks it and raises
 #: KeyboardInterrupt between two callbacks (an exception raised by a signal handler in the

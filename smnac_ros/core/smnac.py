@@ -160,6 +160,8 @@ class SmnacConfig:
     #: odometry velocity noise (m/s, rad/s; std) that the prediction-error dead zone and the
     #: variable forgetting are sized for
     velocity_noise: Pair = (0.0, 0.0)
+    #: the prediction-error term also learns while Sw1 is off (the kinematic controller drives)
+    learn_while_off: bool = True
     #: dead zone of the prediction-error term, in standard deviations of the noise it sees
     dead_zone_sigmas: float = 1.0
     #: dead zone of the S-driven laws (Eqs. 51-52, 54-55) on |S|, apart from Phi
@@ -361,7 +363,7 @@ class Smnac:
         return rbf.activations(x * self._scale, L.c * self._scale, L.zeta)
 
     def f_hat(self, x: Any) -> np.ndarray:
-        """The learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
+        """Return the learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
         x = np.asarray(x, dtype=float)
         return self.f_prior(x) + self.learned.theta_f @ self.activations(x)
 
@@ -485,7 +487,9 @@ class Smnac:
         if x is not None:
             u_applied = self._u_prev if applied is None else np.asarray(applied, dtype=float)
             xi = self.activations(x_arr)
-            if self.adapt and dt > 0.0 and self.config.adaptation != 'tracking':
+            cfg = self.config
+            if (self.adapt and cfg.learn_while_off and dt > 0.0
+                    and cfg.adaptation != 'tracking'):
                 self._predict_step(dt, x_arr, xi, u_applied)
             self._remember(x_arr, xi, dt)
             self._u_prev = np.asarray(xr, dtype=float)
@@ -544,7 +548,9 @@ class Smnac:
         free = u_sat == u
         self._int_e = np.where(free, int_e, self._int_e)
         self._int_S = np.where(free, int_S, self._int_S)
-        adapted = learn
+        # what this sample taught: the prediction term learns from the command applied over
+        # the last interval even now; the S-driven laws and the PI gains wait while saturated
+        adapted = learn and (cfg.adaptation != 'tracking' or not saturated)
         if learn:
             self._track_step(dt, x, S, S_D, int_S, xi, u_applied, saturated)
         self._remember(x, self.activations(x) if learn else xi, dt)
@@ -569,7 +575,7 @@ class Smnac:
     def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray,
                       u_applied: np.ndarray) -> None:
         """
-        The prediction-error term: a normalised gradient step on the filtered regression.
+        Learn f^ and g^ from the prediction error of the last interval (least squares).
 
         Over the interval ``[t_{k-1}, t_k]`` the command ``u`` was held, so by the trapezoidal
         rule ``(x_k - x_{k-1}) / T = mean f(x) + g u``. Both sides go through the same

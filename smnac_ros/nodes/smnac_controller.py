@@ -91,9 +91,32 @@ _SMNAC_DOC = {
     'eta': ('robust gain eta of u_s = -eta sat(S / Phi), Eq. 28', None),
     'gamma': ('adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, '
               'spreads)', None),
-    'leakage': ('leakage (sigma-modification) of the weights and g^ (1/s)', (0.0, 100.0)),
+    'adaptation': ('what adapts f^ and g^: prediction (the prediction-error least squares), '
+                   'tracking (the S-driven laws of Eqs. 51-52, 54-55, the paper) or composite '
+                   '(both)', None),
+    'prediction_memory': ('memory of the prediction-error least squares while the model '
+                          'fits (s)', (0.01, 1e5)),
+    'prediction_memory_min': ('shortest memory, when the prediction error is large (s)',
+                              (0.01, 1e5)),
+    'prediction_tolerance': ('prediction error taken as a good fit (m/s^2, rad/s^2)', None),
+    'prediction_prior': ('weight of the start of learning in the least squares (s of data)',
+                         (1e-9, 1e3)),
+    'prediction_filter': ('time constant of the filter on both sides of the prediction '
+                          'regression (s)', (1e-4, 100.0)),
+    'learn_while_off': ('the prediction term learns while Sw1 is off (the kinematic controller '
+                        'drives)', None),
+    'velocity_noise': ('odometry velocity noise (std, m/s and rad/s) that the prediction '
+                       'dead zone and forgetting are sized for', None),
+    'dead_zone_sigmas': ('prediction dead zone in standard deviations of that noise',
+                         (1e-6, 100.0)),
+    'tracking_dead_zone': ('dead zone on |S| of the S-driven laws (u, omega)', None),
+    'leakage': ('leakage (sigma-modification) of the weights and g^ towards the start (1/s)',
+                (0.0, 100.0)),
     'neurons': ('number m of RBF neurons, Eq. 26 (the shape of what is learned)', (1, 100)),
-    'spread': ('initial spread zeta of every neuron', (0.001, 100.0)),
+    'centres': ('layout of the RBF centres: grid (k x k over the speed limits) or axes (the '
+                "paper's m = 5)", None),
+    'spread': ('initial spread zeta of every neuron (velocities scaled by the speed limits)',
+               (0.001, 100.0)),
     'model_prior': ('f^ = nominal f(x) + network (true) or the network alone (false)', None),
     'kp0': ('initial PI gains kP of Eq. 31', None),
     'ki0': ('initial PI gains kI of Eq. 31', None),
@@ -114,6 +137,10 @@ _SMNAC_DOC = {
 }
 
 
+#: settings that fix the shape of what is learned: read-only
+_SHAPE = ('neurons', 'centres')
+
+
 def _ros_value(v: Any) -> Any:
     return [float(x) for x in v] if isinstance(v, tuple) else v
 
@@ -128,7 +155,7 @@ def parameter_table() -> list[Param]:
         desc, limits = _SMNAC_DOC.get(f.name, (f.name, None))
         name = 'lambda' if f.name == 'lambda_' else f.name
         table.append(Param(name, _ros_value(getattr(defaults, f.name)), desc, limits,
-                           read_only=f.name == 'neurons'))
+                           read_only=f.name in _SHAPE))
     table += [
         Param('switch_blend_time', 1.0, 'Sw1 blends the command from the last one over this '
               'time (s)', (0.0, 60.0)),
@@ -148,7 +175,7 @@ def parameter_table() -> list[Param]:
 
 
 _GAIN_NAMES = ['nominal_theta'] + [('lambda' if f.name == 'lambda_' else f.name)
-                                   for f in fields(SmnacConfig) if f.name != 'neurons']
+                                   for f in fields(SmnacConfig) if f.name not in _SHAPE]
 _RUNTIME = _GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
                           'reference_timeout']
 
