@@ -20,9 +20,9 @@ smnac_controller:
     dead_zone_sigmas: 1.0         # prediction-error dead zone, in standard deviations of that noise
     tracking_dead_zone: [0.02, 0.1]  # dead zone of the S-driven laws on |S|
     leakage: 0.0                  # sigma-modification of weights and g^ (1/s)
-    neurons: 25                   # m of Eq. 26 (a 5 x 5 grid)
+    neurons: 9                    # m of Eq. 26 (a 3 x 3 grid)
     centres: grid                 # grid over the speed limits, or axes (the paper's m = 5)
-    spread: 2.0                   # initial zeta, on velocities scaled by the speed limits
+    spread: 1.0                   # initial zeta, on velocities scaled by the speed limits
     model_prior: true             # f^ = nominal f(x) + network; false: the network alone
     kp0: [1.0, 1.0]               # initial PI gains of Eq. 31
     ki0: [0.5, 0.5]

@@ -19,7 +19,7 @@ import pytest
 from rosbags.interfaces import QosDurability
 
 from smnac_ros.bag.io import bag_info, read_messages
-from smnac_ros.cli.demo import graph_env
+from smnac_ros.cli.demo import DEFAULT_TIME_SCALE, graph_env
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.trajectory import figure8
@@ -73,7 +73,7 @@ def test_the_report_of_the_bag_equals_the_demos_own_numbers(demo):
           f'{1000 * report["rms_error_after_switch_m"]:.4f} mm')
     # and the core's offline loop for the same scenario: to rounding before the switch, 1 %
     # after it (README: the SMNAC's dead zone)
-    scn = {'trajectory': figure8(), 'duration': DURATION, 'switch_at': SWITCH,
+    scn = {'trajectory': figure8(DEFAULT_TIME_SCALE), 'duration': DURATION, 'switch_at': SWITCH,
            'control_period': 0.1, 'robot_theta': PIONEER_2DX, 'load_change_time': LOAD_CHANGE,
            'loaded_theta': PIONEER_2DX.loaded(LOAD_FACTOR)}
     sim = simulate(Scenario(**scn)).metrics

@@ -170,14 +170,14 @@ class SmnacConfig:
     leakage: float = 0.0
 
     #: number m of RBF neurons, Eq. 26 (``centres: grid`` needs a square: 9, 16, 25, ...)
-    neurons: int = 25
+    neurons: int = 9
     #: ``grid`` (a k x k grid over the velocity plane within the speed limits) or ``axes``
     #: (the origin and points on the half-axes, the paper's m = 5)
     centres: str = 'grid'
     #: f^ = nominal f(x) + network (True), or the network alone as in the paper (False)
     model_prior: bool = True
     #: initial spread zeta of every neuron, on velocities scaled by the speed limits
-    spread: float = 2.0
+    spread: float = 1.0
     #: initial PI gains kP, kI of Eq. 31
     kp0: Pair = (1.0, 1.0)
     ki0: Pair = (0.5, 0.5)

@@ -1,0 +1,154 @@
+"""
+Learning: the prediction-error least squares by hand, and what it buys in closed loop.
+
+The estimator of ``Smnac._predict_step`` against the batch least squares it is the recursion
+of; its fit of a robot it can excite; then, on the offline loop, the criteria of docs/design.md
+("When it learns"): adapting beats frozen on the slow figure eight, the learned quantities stay
+within their bounds, and a state trained on the ellipse carries over to the figure eight.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.metrics import rms
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, velocity_derivative
+from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.trajectory import ellipse, figure8
+
+LOADED = PIONEER_2DX.loaded(2.0)
+
+
+def _drive(ctrl, theta, steps, T=0.1, seed=0):
+    """Feed the regression of ``ctrl`` with a robot ``theta`` under an exciting command."""
+    rng = np.random.default_rng(seed)
+    x = np.array([0.2, 0.3])
+    ctrl._x_prev, ctrl._xi_prev = x.copy(), ctrl.activations(x)
+    rows = []
+    for k in range(steps):
+        u = np.array([0.3 + 0.1 * math.sin(0.3 * k * T), 0.6 * math.sin(0.2 * k * T)])
+        u += rng.normal(0.0, 0.05, 2)
+        xn = x.copy()
+        for _ in range(40):   # the robot between two samples, command held
+            xn = xn + T / 40 * np.array(velocity_derivative(theta, xn[0], xn[1], *u))
+        xi = ctrl.activations(xn)
+        ready = ctrl._reg.ready
+        ctrl._predict_step(T, xn, xi, u)
+        if ready:
+            r = ctrl._reg
+            rows.append((r.y.copy(), r.xi.copy(), r.u.copy()))
+        ctrl._x_prev, ctrl._xi_prev = xn, xi
+        x = xn
+    return rows
+
+
+def test_recursion_is_the_batch_regularised_least_squares():
+    # constant forgetting (memory_min = memory): after n samples the estimate must be the
+    # minimiser of sum lambda^(n-j) eps_j^2 + rho |p - p0|^2, exactly
+    cfg = SmnacConfig(prediction_memory=5.0, prediction_memory_min=5.0, prediction_prior=0.01)
+    ctrl = Smnac(cfg)
+    rows = _drive(ctrl, LOADED, 300)
+    T, m = 0.1, cfg.neurons
+    lam, rho = math.exp(-T / 5.0), 0.01 / T
+    w = lam ** np.arange(len(rows))[::-1]
+    p0 = ctrl.nominal_start()
+    for i in range(2):
+        A = np.array([np.concatenate([r[1], [r[2][i]]]) for r in rows])
+        y = np.array([r[0][i] for r in rows])
+        # the first regression row initialises the filter without an update
+        R = (A.T * w) @ A + rho * np.eye(m + 1)
+        start = np.concatenate([p0.theta_f[i], [p0.theta_g[i]]])
+        p = np.linalg.solve(R, (A.T * w) @ y + rho * start)
+        got = np.concatenate([ctrl.learned.theta_f[i], [ctrl.learned.theta_g[i]]])
+        assert np.allclose(ctrl._R[i], R, rtol=1e-9, atol=1e-9)
+        assert got == pytest.approx(p, abs=1e-8)
+
+
+def test_prediction_term_identifies_g_of_an_excited_robot():
+    # the trapezoidal, filtered regression is exact for this model: with the command excited
+    # independently of x, g^ converges to the true 1/theta1, 1/theta2 (2DX believed: 3.29, 3.61)
+    ctrl = Smnac(SmnacConfig())
+    _drive(ctrl, LOADED, 600)
+    assert ctrl.learned.theta_g == pytest.approx(LOADED.g, rel=0.01)
+    x = np.array([0.25, 0.2])
+    assert ctrl.f_hat(x) == pytest.approx(velocity_derivative(LOADED, *x, 0.0, 0.0), abs=0.01)
+
+
+def _steady(**kw):
+    res = simulate(Scenario(**kw))
+    assert res.finite
+    return res.metrics['steady_rms_error_m']
+
+
+def test_adapting_beats_frozen_on_the_slow_figure_eight():
+    # the paper's figure eight at a real Pioneer's 0.1 s, on the loaded 2DX the controller
+    # does not know: learning must help where it used to tie (0.048 mm against 0.162 mm)
+    common = {'robot_theta': LOADED, 'duration': 160.0, 'switch_at': 16.0}
+    adapting = _steady(**common)
+    frozen = _steady(adapt=False, **common)
+    assert adapting < 0.5 * frozen, (adapting, frozen)
+
+
+def test_the_paper_laws_still_adapt_the_right_way():
+    # adaptation: tracking (Eqs. 51-55 alone) keeps its sign: better than frozen on the loaded
+    # 2DX at time scale 4
+    cfg = SmnacConfig(adaptation='tracking')
+    common = {'robot_theta': LOADED, 'trajectory': figure8(4.0), 'duration': 40.0, 'smnac': cfg}
+    assert _steady(**common) < 0.5 * _steady(adapt=False, **common)
+
+
+def test_learned_quantities_stay_within_bounds_under_noise_and_a_payload_change():
+    cfg = SmnacConfig(velocity_noise=(0.005, 0.01))
+    res = simulate(Scenario(robot_theta=PIONEER_2DX, trajectory=figure8(2.0), duration=120.0,
+                            switch_at=10.0, load_change_time=50.0,
+                            loaded_theta=PIONEER_2DX.loaded(3.0), smnac=cfg,
+                            disturbance=Disturbance(velocity_noise_std=(0.005, 0.01))),
+                   keep_controller=True)
+    assert res.finite
+    after = res.t >= 10.0
+    g = res.g_hat[after]
+    assert np.all((g >= cfg.g_min) & (g <= cfg.g_max))
+    assert np.all(res.weight_norm[after] <= math.sqrt(2 * cfg.neurons) * cfg.weight_max)
+    L = res.controller.learned
+    assert np.all((L.zeta >= cfg.zeta_min) & (L.zeta <= cfg.zeta_max))
+    assert np.all((L.kp >= 0.0) & (L.kp <= cfg.kp_max) & (L.ki <= cfg.ki_max))
+    # the information matrices stay symmetric and at least the prior: the gain is bounded
+    rho = cfg.prediction_prior / 0.1
+    for R in res.controller._R:
+        assert np.allclose(R, R.T)
+        assert np.linalg.eigvalsh(R).min() >= rho * (1.0 - 1e-9)
+    # and g^ follows the payload most of the way from the believed 2DX to the loaded robot
+    # (an ordinary path excites g^ weakly; the network absorbs the rest along the path)
+    g_nom, g_true = np.array(PIONEER_2DX.g), np.array(PIONEER_2DX.loaded(3.0).g)
+    assert np.all(np.abs(L.theta_g - g_true) < 0.3 * np.abs(g_nom - g_true)), L.theta_g
+
+
+def _first_30_s(tmp_path, cfg, **kw):
+    """RMS over the first 30 s after Sw1 (20 s) of a figure eight, from a fresh start or F."""
+    res = simulate(Scenario(robot_theta=LOADED, duration=80.0, switch_at=20.0, smnac=cfg, **kw))
+    sel = (res.t >= 20.0) & (res.t <= 50.0)
+    return rms(res.t[sel], res.error[sel])
+
+
+@pytest.mark.parametrize('model_prior', [True, False])
+def test_carry_over_from_the_ellipse(tmp_path, model_prior):
+    # the paper's procedure: learn on the ellipse, start the figure eight from what was learned
+    cfg = SmnacConfig(model_prior=model_prior, learn_while_off=False)
+    trained = simulate(Scenario(robot_theta=LOADED, trajectory=ellipse(), duration=160.0,
+                                smnac=cfg), keep_controller=True)
+    state = tmp_path / 'ellipse.json'
+    trained.controller.save_state(state)
+    fresh = _first_30_s(tmp_path, cfg)
+    carried = _first_30_s(tmp_path, cfg, initial_state_file=str(state))
+    assert carried <= fresh, (carried, fresh)
+    # frozen, what the ellipse taught generalises to the figure eight; for the network alone
+    # it is most of the model (0.66 mm against 6.1 mm from untrained weights)
+    fresh_frozen = _first_30_s(tmp_path, cfg, adapt=False)
+    carried_frozen = _first_30_s(tmp_path, cfg, adapt=False, initial_state_file=str(state))
+    if model_prior:
+        assert carried_frozen < 1.2 * fresh_frozen, (carried_frozen, fresh_frozen)
+    else:
+        assert carried < 0.95 * fresh, (carried, fresh)
+        assert carried_frozen < 0.2 * fresh_frozen, (carried_frozen, fresh_frozen)
