@@ -2,9 +2,10 @@
 The sliding mode neuro-adaptive controller (SMNAC), Eqs. 12-31, 44 and 51-55.
 
 One :class:`Smnac` object is one dynamic controller: a node (or the offline loop) holds it and
-calls :meth:`Smnac.update` once per sample with the measured velocities ``x = (u, omega)`` and
-the kinematic controller's references ``x_ref``; it answers the velocity command for the
-robot's servos.
+calls :meth:`Smnac.update` once per sample with the measured velocities ``x = (u, omega)``,
+the kinematic controller's references ``x_ref`` and the command the robot got over the last
+interval; it answers the velocity command for the robot's servos. While Sw1 is off,
+:meth:`Smnac.observe` keeps its filters (and, by default, its learning) running.
 
 The control law (Eq. 28)::
 
@@ -13,40 +14,32 @@ The control law (Eq. 28)::
     S_D = S - Phi sat(S / Phi)                        (44)
     u   = g^^-1 (-f^(x) - Lambda e - delta^(S) + dx_ref/dt - eta sat(S / Phi))
 
-with the RBF network ``f^ = theta_f xi(x)`` (Eqs. 26, 29), the adaptive input gain
-``g^ = diag(theta_g)`` (Eq. 30) and the adaptive PI term ``delta^ = kP S + kI int(S)``
-(Eq. 31). Adaptation follows Eqs. 51-55 with the sign that makes the Lyapunov function of
-Eq. 43 decrease (the paper's minus signs belong to its tilde convention; see
-``shared/design/equations.md``)::
+with ``f^ = f_nom + theta_f xi(x)`` (Eqs. 26, 29: a nominal model plus an RBF network on a grid
+of centres), the input gain ``g^ = diag(theta_g)`` (Eq. 30) and the adaptive PI term
+``delta^ = kP S + kI int(S)`` (Eq. 31). What adapts (``SmnacConfig.adaptation``):
 
-    d theta_f,i / dt = gamma1 S_D,i xi(x)
-    d theta_g,i / dt = gamma2 S_D,i u_i
-    d [kP_i, kI_i] / dt = gamma3 S_D,i [S_i, int(S_i)]
-    d c_j / dt    = gamma4 sum_i S_D,i theta_f,ij dxi_j/dc_j
-    d zeta_j / dt = gamma5 sum_i S_D,i theta_f,ij dxi_j/dzeta_j
+- ``prediction`` (the default): ``theta_f`` and ``g^`` are the least-squares fit, with variable
+  forgetting and a weak prior at the start, of the filtered one-step prediction error
+  ``(x_k - x_{k-1}) / T - f^ - g^ u_{k-1}`` with the command actually applied
+  (:meth:`Smnac._predict_step`);
+- ``tracking``: the paper's S-driven laws, Eqs. 51-52 and 54-55 (:meth:`Smnac._track_step`),
+  with a dead zone of their own;
+- ``composite``: both (Slotine and Li's composite adaptation).
 
-What the paper assumes and this implementation enforces: ``g_min <= g^ <= g_max`` (projection;
-``g^`` is inverted), ``zeta_min <= zeta`` (spreads stay positive), ``|theta_f| <= weight_max``
-and bounded PI gains (projection, against drift under noise), clamped integrals with
-conditional integration while the command saturates (anti-windup), no adaptation from a
-sample that arrives after a gap longer than ``max_sample_gap`` or while the command saturates.
-``dx_ref/dt`` is not measured: it is the difference quotient of ``x_ref`` over the sample
-times through a first-order low-pass filter of time constant ``derivative_time_constant``
-(cut-off ``1 / (2 pi tau)``, 0.8 Hz by default).
+The PI gains follow Eq. 53 in every mode. Projection keeps ``g^``, the weights, the spreads,
+the PI gains and the centres within bounds; saturated channels stop integrating. Nothing is
+learned from a first sample, after a gap, or from a rejected sample (``SampleError``, and the
+state is left as it was).
 
-The network learns on top of a nominal model: with ``model_prior`` (the default)
-``f^(x) = f_nom(x) + theta_f xi(x)``, where ``f_nom`` is Eq. 9 with ``nominal_theta``, and
-``g^`` starts at the nominal ``g``; the weights start at zero, so before any learning the SMNAC
-is model-based compensation plus the PI and robust terms, and what it learns is the residual
-of the real robot. The gradients of Eqs. 51-55 are unchanged, since ``f_nom`` has no adapted
-parameter. ``model_prior: false`` is the paper's network alone (Eq. 29); it needs the paper's
-training run first (a learned state saved on the ellipse and loaded with
-:meth:`Smnac.load_state`), because untrained zero weights leave the servos' damping
-uncompensated. :meth:`Smnac.reset` returns to the start.
+``docs/equations.md`` of the package gives every equation as implemented, the table equation
+-> function -> test, and each departure from the paper with its reason and figure.
 
 References
 ----------
-Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 43-44, 51-55.
+Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 43-44, 51-55. Slotine, Li,
+"Composite adaptive control of robot manipulators", Automatica 25 (1989). Ioannou, Sun,
+Robust Adaptive Control (1996). Fortescue, Kershenbaum, Ydstie, "Implementation of
+self-tuning regulators with variable forgetting factors", Automatica 17 (1981).
 
 """
 
