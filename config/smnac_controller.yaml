@@ -12,7 +12,7 @@ smnac_controller:
     adaptation: prediction        # composite (Eqs. 51-55 + prediction error), tracking, prediction
     prediction_memory: 60.0       # least squares of the prediction error: memory (s) ...
     prediction_memory_min: 1.0    # ... shortened down to this when the error is large (s)
-    prediction_tolerance: [0.005, 0.01]  # prediction error taken as a good fit (m/s^2, rad/s^2)
+    prediction_tolerance: [0.002, 0.004]  # prediction error taken as a good fit (m/s^2, rad/s^2)
     prediction_prior: 0.0001       # weight of the start of learning there (s of data)
     prediction_filter: 0.2        # filter on both sides of the prediction regression (s)
     learn_while_off: true         # the prediction term learns while Sw1 is off too

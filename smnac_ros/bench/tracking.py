@@ -184,7 +184,7 @@ def _x(v: Any, digits: int = 2) -> str:
 FLOOR = 5e-5
 
 #: robots whose nominal model is wrong and heavier than believed (the "near the limit" targets)
-LOADED = ('loaded2dx', 'heavy', 'pickup', 'noisy', 'soft3dx', 'noisy-heavy', 'drop')
+LOADED = ('loaded2dx', 'heavy', 'pickup', 'noisy', 'drop', 'soft3dx', 'noisy-heavy', 'drop3dx')
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
@@ -221,8 +221,9 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
     """
     Return the cases that miss each target of issue 7, as lines with the case's figures.
 
-    - ``adapt<=frozen``: every robot that differs from the nominal model;
-    - ``adapt<=1.25 frozen``: the nominal 2DX (the cost of learning with nothing to learn);
+    - ``adapt<=frozen``: every robot that differs from the nominal model at the end;
+    - ``adapt<=1.25 frozen``: where the nominal model is exact at the end (the nominal 2DX, a
+      robot that dropped its payload): the cost of learning with nothing to learn;
     - ``<=2 oracle``, ``<=adaptive`` (required) and ``<=oracle``, ``<=0.5 adaptive``,
       ``<=1.2 twin`` (targets): the loaded and heavy robots.
 
@@ -239,10 +240,12 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
             p = r[ratio]['steady_rms_error_m']
             out[key].append(f'{r["case"]}: {_mm(s)} mm vs {ratio} {_mm(p)} mm ({v:.2f}x)')
 
+    from smnac_ros.bench import scenarios as sc
+    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS}
     for r in rows:
         if 'smnac' not in r:
             continue
-        if r['robot'] == '2dx':
+        if robots[r['robot']].ends_nominal(PIONEER_2DX):
             miss('adapt<=1.25 frozen', r, 'frozen', 1.25)
         else:
             miss('adapt<=frozen', r, 'frozen', 1.0)

@@ -144,7 +144,7 @@ class SmnacConfig:
     #: ... and the shortest memory, when the prediction error is large (a payload change)
     prediction_memory_min: float = 1.0
     #: prediction error (m/s^2, rad/s^2; on top of the noise) taken as a good fit
-    prediction_tolerance: Pair = (0.005, 0.01)
+    prediction_tolerance: Pair = (0.002, 0.004)
     #: weight of the prior (the start of learning) in that least squares, in seconds of
     #: unit-size data: where the data do not excite a direction, the estimate stays there
     prediction_prior: float = 1e-4
