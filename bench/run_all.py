@@ -1,8 +1,9 @@
-"""Run every benchmark of smnac_ros and print its figures (same as ``smnac bench``)."""
+"""Run the benchmarks of smnac_ros and print their figures: ``smnac bench cost`` and ``tracking``."""
 
 import sys
 
-from smnac_ros import bench
+from smnac_ros.cli import main
 
 if __name__ == '__main__':
-    sys.exit(bench.run(as_json='--json' in sys.argv[1:]))
+    code = main(['bench', 'cost', *sys.argv[1:2]])
+    sys.exit(code or main(['bench', 'tracking', '--output', 'bench/results/tracking.md']))
