@@ -35,7 +35,7 @@ ABLATIONS = (
     ('a strong prior (prediction_prior 0.5 s)', {'prediction_prior': 0.5}),
     ('leakage 0.1 /s towards the start', {'leakage': 0.1}),
     ('no regression filter (prediction_filter 0.001 s)', {'prediction_filter': 0.001}),
-    ('the paper\'s m = 5 centres on the axes', {'centres': 'axes', 'neurons': 5}),
+    ("the paper's m = 5 centres on the axes", {'centres': 'axes', 'neurons': 5}),
     ('a 5 x 5 grid', {'neurons': 25}),
     ('dx_ref/dt filter 0.2 s (the earlier default)', {'derivative_time_constant': 0.2}),
 )

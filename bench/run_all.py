@@ -1,4 +1,4 @@
-"""Run the benchmarks of smnac_ros and print their figures: ``smnac bench cost`` and ``tracking``."""
+"""Run the benchmarks of smnac_ros and print their figures (smnac bench cost, tracking)."""
 
 import sys
 

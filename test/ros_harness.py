@@ -1,5 +1,6 @@
 """A test's own rclpy node in a private context: spinning with deadlines, parameters, services."""
 
+from contextlib import contextmanager
 import time
 
 import rclpy
@@ -48,3 +49,21 @@ class TestNode:
         future = self.params.get_parameters([name])
         self.spin_until(future.done, 5.0, 'get_parameters')
         return parameter_value_to_python(future.result().values[0])
+
+
+@contextmanager
+def running(harness, group, spec, ready, what, timeout=20.0):
+    """
+    Start the node ``spec`` in ``group``, spin ``harness`` until ``ready()``, yield it.
+
+    On the way out the node is stopped and the harness's executor and node destroyed, whatever
+    happened.
+    """
+    try:
+        group.start(spec)
+        harness.spin_until(ready, timeout, what)
+        yield harness
+    finally:
+        group.stop()
+        harness.executor.shutdown()
+        harness.node.destroy_node()

@@ -1,7 +1,8 @@
 """
-Carry-over through the node: smnac_controller starts from a state learned offline on the
-ellipse (``initial_state_file``), drives with it, and ``save_state`` writes it back (ROS
-domain 67, a separate process over real DDS).
+Carry-over through the node: a learned state goes in at start and comes back out (domain 67).
+
+smnac_controller starts from a state learned offline on the ellipse (``initial_state_file``),
+drives with it, and ``save_state`` writes it back; a separate process over real DDS.
 """
 
 import json
@@ -11,7 +12,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 
-from ros_harness import TestNode
+from ros_harness import running, TestNode
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.loop import Scenario, simulate
@@ -54,7 +55,7 @@ class Harness(TestNode):
 
 @pytest.fixture(scope='module')
 def trained(tmp_path_factory):
-    """A state learned offline on the ellipse by the loaded 2DX, as the paper trains."""
+    """Return a state learned offline on the ellipse by the loaded 2DX, as the paper trains."""
     path = tmp_path_factory.mktemp('carry') / 'ellipse.json'
     res = simulate(Scenario(robot_theta=PIONEER_2DX.loaded(2.0), trajectory=ellipse(),
                             duration=80.0), keep_controller=True)
@@ -73,13 +74,13 @@ def test_the_node_starts_from_a_trained_state_and_saves_it_back(trained, tmp_pat
     saved = tmp_path / 'saved.json'
     with ros_context(DOMAIN) as ctx:
         h = Harness(ctx)
-        try:
-            group.start(NodeProcess(
-                'smnac_controller', 'smnac_controller',
-                {'initial_state_file': str(path), 'adapt': False, 'sw1_initially_on': True,
-                 'state_file': str(saved)}, config_file('smnac_controller')))
-            h.spin_until(lambda: len(h.states) > 10 and h.save_client.service_is_ready(), 20.0,
-                         'the controller to run from the trained state')
+        spec = NodeProcess('smnac_controller', 'smnac_controller',
+                           {'initial_state_file': str(path), 'adapt': False,
+                            'sw1_initially_on': True, 'state_file': str(saved)},
+                           config_file('smnac_controller'))
+        with running(h, group, spec,
+                     lambda: len(h.states) > 10 and h.save_client.service_is_ready(),
+                     'the controller to run from the trained state'):
             row = dict(zip(STATE_FIELDS, h.states[-1].data))
             # it drives with what was learned: g^ and |theta_f| of the file, exactly
             assert (row['g_hat1'], row['g_hat2']) == pytest.approx(learned['theta_g'], abs=1e-12)
@@ -88,10 +89,6 @@ def test_the_node_starts_from_a_trained_state_and_saves_it_back(trained, tmp_pat
             assert all(np.isfinite([c.linear.x, c.angular.z]).all() for c in h.cmds)
             res = h.call(h.save_client, Trigger.Request())
             assert res.success, res.message
-        finally:
-            group.stop()
-            h.executor.shutdown()
-            h.node.destroy_node()
     back = json.loads(saved.read_text())
     for key in ('theta_f', 'theta_g', 'c', 'zeta', 'kp', 'ki'):
         assert np.array_equal(back[key], learned[key]), key

@@ -10,7 +10,7 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
-from ros_harness import TestNode
+from ros_harness import running, TestNode
 
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
@@ -43,15 +43,9 @@ def sim(tmp_path_factory):
         h.node.create_subscription(Odometry, 'odom', h.odom.append, DATA_QOS)
         h.cmd_pub = h.node.create_publisher(TwistStamped, 'cmd_vel', DATA_QOS)
         h.pause = h.node.create_client(SetBool, 'pioneer_sim/pause')
-        try:
-            group.start(NodeProcess('pioneer_sim', 'pioneer_sim', params,
-                                    config_file('pioneer_sim')))
-            h.spin_until(lambda: h.odom and h.pause.service_is_ready(), 20.0, 'the sim')
+        spec = NodeProcess('pioneer_sim', 'pioneer_sim', params, config_file('pioneer_sim'))
+        with running(h, group, spec, lambda: h.odom and h.pause.service_is_ready(), 'the sim'):
             yield h
-        finally:
-            group.stop()
-            h.executor.shutdown()
-            h.node.destroy_node()
 
 
 def _answer(h, stamp_ns):
