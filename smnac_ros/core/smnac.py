@@ -546,7 +546,9 @@ class Smnac:
         adapted = learn and (cfg.adaptation != 'tracking' or not saturated)
         if learn:
             self._track_step(dt, x, S, S_D, int_S, xi, u_applied, saturated)
-        self._remember(x, self.activations(x) if learn else xi, dt)
+        # the S-driven laws move the centres and spreads; otherwise xi(x) is still current
+        moved = learn and cfg.adaptation != 'prediction'
+        self._remember(x, self.activations(x) if moved else xi, dt)
         cmd = u_sat
         self._u_prev = cmd
         self._t_prev = float(t)
@@ -626,15 +628,16 @@ class Smnac:
         if self._R is None:
             self._R = np.broadcast_to(rho * np.eye(m + 1), (2, m + 1, m + 1)).copy()
         p0 = np.concatenate([self._prior.theta_f, self._prior.theta_g[:, None]], axis=1)
-        for i in range(2):
-            if eps_D[i] == 0.0:
-                continue
-            lam = lams[i]
-            R = lam * self._R[i] + np.outer(phi[i], phi[i])
-            R[np.diag_indices(m + 1)] += (1.0 - lam) * rho
-            step = np.linalg.solve(R, phi[i] * eps_D[i] + (1.0 - lam) * rho * (p0[i] - p[i]))
-            self._R[i] = R
-            p[i] += step
+        active = eps_D != 0.0  # a channel inside its dead zone keeps p_i and R_i
+        if not np.any(active):
+            return
+        lam = lams[:, None, None]
+        R = lam * self._R + phi[:, :, None] * phi[:, None, :]
+        R += ((1.0 - lams) * rho)[:, None, None] * np.eye(m + 1)
+        rhs = phi * eps_D[:, None] + ((1.0 - lams) * rho)[:, None] * (p0 - p)
+        step = np.linalg.solve(R, rhs[:, :, None])[:, :, 0]
+        self._R = np.where(active[:, None, None], R, self._R)
+        p = p + np.where(active[:, None], step, 0.0)
         L.theta_f = p[:, :m].copy()
         L.theta_g = p[:, m].copy()
         self._project()
