@@ -640,7 +640,7 @@ class Smnac:
         p = p + np.where(active[:, None], step, 0.0)
         L.theta_f = p[:, :m].copy()
         L.theta_g = p[:, m].copy()
-        self._project()
+        self._project(everything=False)
 
     def _track_step(self, dt: float, x: np.ndarray, S: np.ndarray, S_D: np.ndarray,
                     int_S: np.ndarray, xi: np.ndarray, u_applied: np.ndarray,
@@ -675,13 +675,19 @@ class Smnac:
         L.theta_g = L.theta_g - dt * sigma * (L.theta_g - self._prior.theta_g)
         self._project()
 
-    def _project(self) -> None:
-        """Keep g^ in [g_min, g_max], zeta in [zeta_min, zeta_max], weights and gains bounded."""
+    def _project(self, everything: bool = True) -> None:
+        """
+        Keep g^ in [g_min, g_max], zeta in [zeta_min, zeta_max], weights and gains bounded.
+
+        ``everything=False``: only the weights and g^ (what the prediction term moves).
+        """
         cfg = self.config
         L = self.learned
         L.theta_g = np.clip(L.theta_g, cfg.g_min, cfg.g_max)
-        L.zeta = np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max)
         L.theta_f = np.clip(L.theta_f, -cfg.weight_max, cfg.weight_max)
+        if not everything:
+            return
+        L.zeta = np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max)
         L.kp = np.clip(L.kp, 0.0, cfg.kp_max)
         L.ki = np.clip(L.ki, 0.0, cfg.ki_max)
         bound = 1.5 * self._limit
