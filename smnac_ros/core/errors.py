@@ -9,6 +9,7 @@ __all__ = [
     'StateFileError',
     'BagError',
     'SampleError',
+    'IdentificationError',
 ]
 
 
@@ -34,3 +35,7 @@ class BagError(SmnacError):
 
 class SampleError(SmnacError, ValueError):
     """A measurement or reference sample was rejected (non-finite, or its time went back)."""
+
+
+class IdentificationError(SmnacError, ValueError):
+    """A run cannot determine theta: too few samples, or a channel the run did not excite."""
