@@ -2,7 +2,7 @@
 #   reference_publisher --ros-args --params-file config/reference_publisher.yaml
 reference_publisher:
   ros__parameters:
-    trajectory: figure8     # figure8, ellipse, circle, file, bag
+    trajectory: figure8     # figure8, ellipse, circle, excitation, file, bag
     trajectory_file: ''     # CSV with header t,x,y and optional vx,vy
     trajectory_bag: ''      # bag directory whose reference_trajectory is replayed (trajectory: bag)
     trajectory_bag_namespace: ''  # namespace of reference_trajectory in that bag, e.g. /robot1

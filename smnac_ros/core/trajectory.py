@@ -1,5 +1,5 @@
 """
-Reference trajectories of point h: figure eight (Eq. 57), ellipse, circle, CSV file.
+Reference trajectories of point h: figure eight (Eq. 57), ellipse, circle, excitation, CSV file.
 
 Every trajectory answers :meth:`Trajectory.sample` with the desired position, velocity and
 acceleration of point h in the odom frame. ``time_scale`` k runs a trajectory k times faster:
@@ -31,6 +31,9 @@ __all__ = [
     'figure8',
     'ellipse',
     'circle',
+    'SumOfSines',
+    'excitation',
+    'EXCITATION_DURATION',
     'SampledTrajectory',
     'load_csv',
     'make_trajectory',
@@ -116,6 +119,58 @@ def circle(time_scale: float = 1.0, radius: float = 1.0, period: float = 60.0) -
         raise ConfigError(f'circle radius and period must be > 0, got {radius}, {period}')
     w = 2.0 * math.pi / period
     return Lissajous(radius, w, radius, w, py=-0.5 * math.pi, y0=radius, time_scale=time_scale)
+
+
+@dataclass(frozen=True)
+class SumOfSines(Trajectory):
+    """``x = sum_i Ax_i sin(wx_i k t)``, ``y = sum_i Ay_i sin(wy_i k t)``: through the origin."""
+
+    x_terms: tuple[tuple[float, float], ...]  # (amplitude m, frequency rad/s) pairs
+    y_terms: tuple[tuple[float, float], ...]
+    time_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        """Validate the time scale and the terms."""
+        _check_scale(self.time_scale)
+        for amp, w in (*self.x_terms, *self.y_terms):
+            if not (math.isfinite(amp) and math.isfinite(w)):
+                raise ConfigError(f'sum of sines: terms must be finite, got {amp}, {w}')
+
+    def sample(self, t: float) -> Sample:
+        """Closed-form position, velocity and acceleration at time ``t``."""
+        k = self.time_scale
+
+        def axis(terms: tuple[tuple[float, float], ...]) -> tuple[float, float, float]:
+            p = v = acc = 0.0
+            for amp, w in terms:
+                wk = w * k
+                s, c = math.sin(wk * t), math.cos(wk * t)
+                p += amp * s
+                v += amp * wk * c
+                acc -= amp * wk * wk * s
+            return p, v, acc
+
+        x, vx, ax = axis(self.x_terms)
+        y, vy, ay = axis(self.y_terms)
+        return Sample(x, y, vx, vy, ax, ay)
+
+
+#: the length of an identification run on :func:`excitation` (s): four periods of its slowest
+#: component, enough for theta of Eq. 2 to within a few percent (``smnac identify``)
+EXCITATION_DURATION = 120.0
+
+
+def excitation(time_scale: float = 1.0) -> SumOfSines:
+    """
+    Return the identification path: three sinusoids per axis, incommensurate frequencies.
+
+    Within 0.95 m of the origin (a 2 m x 2 m area), point h starts there at t = 0. Under the
+    kinematic controller a Pioneer drives forwards and backwards up to about 0.5 m/s and turns
+    both ways up to about 1.6 rad/s, accelerating and braking all the time: what the
+    regression of Eq. 2 needs. Run it :data:`EXCITATION_DURATION` seconds.
+    """
+    return SumOfSines(((0.5, 0.2), (0.3, 0.47), (0.15, 1.1)),
+                      ((0.5, 0.27), (0.3, 0.66), (0.15, 0.93)), time_scale=time_scale)
 
 
 class SampledTrajectory(Trajectory):
@@ -235,12 +290,13 @@ def load_csv(path: str | Path, time_scale: float = 1.0) -> SampledTrajectory:
 
 
 #: named trajectories for the command line and the reference_publisher parameter
-TRAJECTORIES = {'figure8': figure8, 'ellipse': ellipse, 'circle': circle}
+TRAJECTORIES = {'figure8': figure8, 'ellipse': ellipse, 'circle': circle,
+                'excitation': excitation}
 
 
 def make_trajectory(name: str, time_scale: float = 1.0,
                     trajectory_file: str | Path | None = None) -> Trajectory:
-    """Return the trajectory called ``name`` (``figure8``, ``ellipse``, ``circle`` or ``file``)."""
+    """Return the trajectory ``name``: figure8, ellipse, circle, excitation or file (a CSV)."""
     if name == 'file':
         if not trajectory_file:
             raise ConfigError('trajectory "file" needs a trajectory_file (CSV with t,x,y)')
