@@ -1,5 +1,5 @@
 """
-The ``smnac`` command line: ``smnac sim|demo|report|switch|bench``.
+The ``smnac`` command line: ``smnac sim|demo|report|switch|bench|identify``.
 
 Each sub-command lives in its own module of this package and exposes ``add_parser(subparsers)``
 (which registers its options and sets ``func``) and a ``run(args) -> int``.
@@ -16,7 +16,7 @@ from smnac_ros.core.errors import SmnacError
 __all__ = ['main', 'build_parser']
 
 #: sub-command name -> module under smnac_ros.cli
-SUBCOMMANDS = ('sim', 'demo', 'report', 'switch', 'bench')
+SUBCOMMANDS = ('sim', 'demo', 'report', 'switch', 'bench', 'identify')
 
 
 class _Parser(argparse.ArgumentParser):

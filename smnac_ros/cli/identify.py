@@ -1,0 +1,220 @@
+"""
+``smnac identify``: theta of Eq. 2 from any recorded run (a rosbag2 bag, MCAP or sqlite3).
+
+Reads ``nav_msgs/Odometry`` (``twist.twist.linear.x``, ``angular.z``, timed by the header
+stamp) and the velocity command (``geometry_msgs/TwistStamped`` by its header, a plain ``Twist``
+by its receive time), fits theta by :func:`smnac_ros.core.identify.identify`, prints it with its
+standard errors, and writes a ROS 2 parameter file for the controllers and the simulator.
+"""
+
+from __future__ import annotations
+
+import argparse
+from datetime import datetime, timezone
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Any
+
+import numpy as np
+
+from smnac_ros.cli.types import non_negative, positive
+from smnac_ros.core.errors import BagError, ConfigError, IdentificationError
+from smnac_ros.core.identify import (
+    DEFAULT_FILTER_TIME_CONSTANT, DEFAULT_MAX_GAP, Identification, identify, MAX_DELAY)
+
+__all__ = ['add_parser', 'run', 'load_identification_data', 'write_params']
+
+ODOM_TYPE = 'nav_msgs/msg/Odometry'
+CMD_TYPES = ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped')
+
+
+def _limits(text: str) -> tuple[float, float] | None:
+    if text.strip().lower() in ('none', 'off', ''):
+        return None
+    parts = [p for p in text.replace(' ', ',').split(',') if p]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'needs U_MAX,OMEGA_MAX or none, got {text!r}') from None
+    if len(values) != 2 or not all(math.isfinite(v) and v > 0 for v in values):
+        raise argparse.ArgumentTypeError(f'needs two positive numbers U_MAX,OMEGA_MAX, '
+                                         f'got {text!r}')
+    return values  # type: ignore[return-value]
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register ``smnac identify`` and its options."""
+    p = subparsers.add_parser(
+        'identify', help='estimate theta of Eq. 2 from a recorded run (rosbag2 bag)',
+        description='Fit the dynamic parameters theta1..theta6 of Eq. 2 to the odometry and '
+                    'velocity commands of a recorded run (least squares on the state-variable-'
+                    'filtered regression); print them with standard errors and warnings, and '
+                    'optionally write a parameter file for smnac_controller and pioneer_sim. '
+                    'Record the run with reference_publisher trajectory:=excitation.')
+    p.add_argument('bag', metavar='BAG', help='rosbag2 bag directory (MCAP or sqlite3)')
+    p.add_argument('--namespace', default='', metavar='NS',
+                   help='namespace of relative topic names, e.g. /robot1')
+    p.add_argument('--odom', default='odom', metavar='TOPIC',
+                   help='nav_msgs/Odometry topic (default odom)')
+    p.add_argument('--cmd', default='cmd_vel', metavar='TOPIC',
+                   help='velocity command topic, Twist or TwistStamped (default cmd_vel)')
+    p.add_argument('--start', type=non_negative, default=0.0, metavar='S',
+                   help='use the run from S seconds after its first odometry message')
+    p.add_argument('--until', type=positive, default=None, metavar='S',
+                   help='use the run up to S seconds after its first odometry message')
+    d = p.add_mutually_exclusive_group()
+    d.add_argument('--delay', type=non_negative, default=0.0, metavar='S',
+                   help='transport delay from a command to the servos (default 0 s)')
+    d.add_argument('--estimate-delay', action='store_true',
+                   help=f'estimate the delay (grid search over 0..{MAX_DELAY:g} s)')
+    p.add_argument('--limits', type=_limits, default='0.75,1.75', metavar='U,W',
+                   help='speed limits of the robot (m/s, rad/s): commands at them are '
+                        'skipped (default 0.75,1.75, as the controllers; none: keep all)')
+    p.add_argument('--max-gap', type=positive, default=DEFAULT_MAX_GAP, metavar='S',
+                   help='a command older than this is stale (the driver stops the robot), an '
+                        f'odometry gap longer than this splits the run (default '
+                        f'{DEFAULT_MAX_GAP:g} s, the timeouts of the controllers)')
+    p.add_argument('--filter-time-constant', type=positive,
+                   default=DEFAULT_FILTER_TIME_CONSTANT, metavar='S',
+                   help='time constant of the filter on both sides of the regression '
+                        f'(default {DEFAULT_FILTER_TIME_CONSTANT:g} s)')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.add_argument('--output', default=None, metavar='FILE.yaml',
+                   help='write a ROS 2 parameter file: nominal_theta for smnac_controller, '
+                        'theta for pioneer_sim (for --params-file and --ros-args '
+                        '--params-file)')
+    p.set_defaults(func=run)
+
+
+def _topic(name: str, namespace: str) -> str:
+    if name.startswith('/'):
+        return name
+    ns = namespace.strip('/')
+    return f'/{ns}/{name}' if ns else f'/{name}'
+
+
+def _stamp_s(header: dict[str, Any]) -> float:
+    s = header['stamp']
+    return (int(s['sec']) * 1_000_000_000 + int(s['nanosec'])) / 1e9
+
+
+def load_identification_data(bag: str | Path, odom: str = '/odom', cmd: str = '/cmd_vel'
+                             ) -> tuple[np.ndarray, np.ndarray, str]:
+    """
+    Return odometry ``(N, 3)`` rows ``t, u, omega`` and commands ``(M, 3)`` ``t, u1, u2``.
+
+    Times in seconds on the bag's clock; the third value names how the command is timed.
+
+    Raises
+    ------
+    BagError
+        the bag is unreadable, a topic is missing or has another type, or holds no message.
+
+    """
+    from smnac_ros.bag.io import bag_info, read_messages
+
+    info = bag_info(bag)
+    for name, types in ((odom, (ODOM_TYPE,)), (cmd, CMD_TYPES)):
+        meta = info.topics.get(name)
+        if meta is None:
+            raise BagError(f'{info.path}: no topic {name} in the bag (it has: '
+                           f'{", ".join(sorted(info.topics)) or "no topics"}; see --odom, '
+                           '--cmd, --namespace)')
+        if meta.msgtype not in types:
+            raise BagError(f'{info.path}: topic {name} has type {meta.msgtype}, expected '
+                           f'{" or ".join(types)}')
+        if meta.message_count == 0:
+            raise BagError(f'{info.path}: no message on {name}')
+    stamped = info.topics[cmd].msgtype.endswith('TwistStamped')
+    msgs = read_messages(bag, [odom, cmd])
+    rows = []
+    for _, m in msgs[odom]:
+        v = m['twist']['twist']
+        rows.append((_stamp_s(m['header']), float(v['linear']['x']), float(v['angular']['z'])))
+    crow = []
+    for stamp_ns, m in msgs[cmd]:
+        tw = m['twist'] if stamped else m
+        t = _stamp_s(m['header']) if stamped else stamp_ns / 1e9
+        crow.append((t, float(tw['linear']['x']), float(tw['angular']['z'])))
+    timing = 'header stamps (TwistStamped)' if stamped else 'receive times (Twist)'
+    return np.array(rows).reshape(-1, 3), np.array(crow).reshape(-1, 3), timing
+
+
+def _yaml_list(values: Any) -> str:
+    return '[' + ', '.join(repr(float(v)) for v in values) + ']'
+
+
+def write_params(path: str | Path, res: Identification, source: str = '') -> Path:
+    """Write ``res`` as a ROS 2 parameter file (``nominal_theta`` and the sim's ``theta``)."""
+    path = Path(path)
+    theta = _yaml_list(res.theta.as_tuple())
+    se = ', '.join(f'{v:.2g}' for v in res.std_error)
+    when = datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
+    text = (
+        f'# theta1..theta6 of Eq. 2, identified by smnac identify {source} ({when}):\n'
+        f'#   {res.samples} samples, {res.duration_s:g} s in {res.segments} stretch(es), '
+        f'delay {res.delay_s:.3f} s\n'
+        f'#   standard errors [{se}], residual RMS {res.residual_rms[0]:.3g} m/s, '
+        f'{res.residual_rms[1]:.3g} rad/s\n'
+        + ''.join(f'#   warning: {w}\n' for w in res.warnings)
+        + '# Use: smnac sim --params-file FILE, or any node with --ros-args --params-file FILE\n'
+        '# (smnac_controller believes nominal_theta; the baselines of smnac sim read it too).\n'
+        'smnac_controller:\n'
+        '  ros__parameters:\n'
+        f'    nominal_theta: {theta}\n'
+        'pioneer_sim:\n'
+        '  ros__parameters:\n'
+        f'    theta: {theta}\n')
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    except OSError as exc:
+        raise ConfigError(f'--output {path}: cannot write ({exc.strerror or exc})') from None
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    """Identify theta from the bag; print it (JSON or text) and write --output."""
+    odom_topic = _topic(args.odom, args.namespace)
+    cmd_topic = _topic(args.cmd, args.namespace)
+    odom, cmd, timing = load_identification_data(args.bag, odom_topic, cmd_topic)
+    if args.until is not None and args.until <= args.start:
+        raise ConfigError(f'--until {args.until:g} must be after --start {args.start:g}')
+    t0 = float(np.nanmin(odom[:, 0]))
+    odom[:, 0] -= t0
+    cmd[:, 0] -= t0
+    keep = odom[:, 0] >= args.start
+    if args.until is not None:
+        keep &= odom[:, 0] <= args.until
+    odom = odom[keep]
+    if len(odom) < 3:
+        raise IdentificationError(f'{args.bag}: only {len(odom)} odometry messages on '
+                                  f'{odom_topic} between --start and --until')
+    res = identify(odom[:, 0], odom[:, 1], odom[:, 2], cmd[:, 0], cmd[:, 1], cmd[:, 2],
+                   delay=None if args.estimate_delay else args.delay, limits=args.limits,
+                   max_gap=args.max_gap, filter_time_constant=args.filter_time_constant)
+    if args.output:
+        write_params(args.output, res, str(args.bag))
+    out = res.as_dict()
+    out.update({'odom': odom_topic, 'cmd': cmd_topic, 'cmd_timing': timing,
+                'output': args.output})
+    if args.json:
+        json.dump(out, sys.stdout)
+        sys.stdout.write('\n')
+        return 0
+    print(f'smnac identify: {args.bag}: {res.samples} samples of {odom_topic} and '
+          f'{cmd_topic} (by {timing}), {res.duration_s:g} s in {res.segments} stretch(es), '
+          f'delay {res.delay_s * 1000:.0f} ms' + (' (estimated)' if args.estimate_delay else ''))
+    for i, (v, e) in enumerate(zip(res.theta.as_tuple(), res.std_error)):
+        rel = f' ({100 * e / abs(v):.2g} %)' if v != 0.0 else ''
+        print(f'  theta{i + 1} = {v: .5g}  +- {e:.2g}{rel}')
+    print(f'  residual RMS {res.residual_rms[0]:.3g} m/s, {res.residual_rms[1]:.3g} rad/s; '
+          f'condition {res.condition[0]:.3g}, {res.condition[1]:.3g}')
+    for w in res.warnings:
+        print(f'  warning: {w}')
+    print('  theta: ' + ','.join(f'{v:.6g}' for v in res.theta.as_tuple()))
+    if args.output:
+        print(f'  parameter file written to {args.output} (nominal_theta, pioneer_sim theta)')
+    return 0
