@@ -83,3 +83,17 @@ def test_closing_the_loop_on_a_robot_the_package_does_not_know():
     assert rms['identified'] <= 1.2 * rms['true']
     assert rms['identified frozen'] <= 1.2 * rms['true frozen']
     assert rms['2dx frozen'] > 3.0 * rms['identified frozen']  # what the identification buys
+
+
+def test_smnac_demo_runs_the_excitation_at_its_own_time_scale():
+    from smnac_ros.cli import build_parser
+    from smnac_ros.cli.demo import _options, DEFAULT_TIME_SCALE
+
+    parser = build_parser()
+    opt = _options(parser.parse_args(['demo', '--trajectory', 'excitation', '--domain-id', '1']))
+    assert opt.cfg.time_scale == 1.0 and opt.cfg.trajectory == 'excitation'
+    opt = _options(parser.parse_args(['demo', '--domain-id', '1']))
+    assert opt.cfg.time_scale == DEFAULT_TIME_SCALE
+    opt = _options(parser.parse_args(['demo', '--trajectory', 'excitation', '--time-scale',
+                                      '0.5', '--domain-id', '1']))
+    assert opt.cfg.time_scale == 0.5

@@ -884,7 +884,7 @@ def add_parser(subparsers: Any) -> None:
                           "robot's run) from time zero")
     p.add_argument('--time-scale', type=finite, default=None, metavar='K',
                    help=f'run the trajectory K times faster (default {DEFAULT_TIME_SCALE:g}; '
-                        'a recorded reference: 1, as recorded)')
+                        'a recorded reference: 1, as recorded; excitation: 1, as designed)')
     p.add_argument('--control-period', type=finite, default=DEFAULT_CONTROL_PERIOD,
                    metavar='S', help='lockstep step and control period (default '
                                      f'{DEFAULT_CONTROL_PERIOD:g} s, a real Pioneer)')
@@ -919,8 +919,9 @@ class _Options:
 
 def _options(args: argparse.Namespace) -> _Options:
     """Validate the options; ConfigError (BagError for --trajectory-bag) names the bad one."""
-    if args.time_scale is None:
-        args.time_scale = 1.0 if args.trajectory_bag else DEFAULT_TIME_SCALE
+    if args.time_scale is None:  # a recording and the excitation run as they are
+        args.time_scale = (1.0 if args.trajectory_bag or args.trajectory == 'excitation'
+                           else DEFAULT_TIME_SCALE)
     if not 0.01 <= args.time_scale <= 100.0:
         raise ConfigError(f'--time-scale must be in [0.01, 100], got {args.time_scale:g}')
     duration = args.duration
