@@ -165,9 +165,9 @@ def excitation(time_scale: float = 1.0) -> SumOfSines:
     Return the identification path: three sinusoids per axis, incommensurate frequencies.
 
     Within 0.95 m of the origin (a 2 m x 2 m area), point h starts there at t = 0. Under the
-    kinematic controller a Pioneer drives forwards and backwards up to about 0.5 m/s and turns
-    both ways up to about 1.6 rad/s, accelerating and braking all the time: what the
-    regression of Eq. 2 needs. Run it :data:`EXCITATION_DURATION` seconds.
+    kinematic controller a Pioneer drives forwards and backwards (up to 0.65 m/s, 95 % of the
+    time below 0.5 m/s) and turns both ways up to about 1.6 rad/s, accelerating and braking
+    all the time: what the regression of Eq. 2 needs. Run it :data:`EXCITATION_DURATION` s.
     """
     return SumOfSines(((0.5, 0.2), (0.3, 0.47), (0.15, 1.1)),
                       ((0.5, 0.27), (0.3, 0.66), (0.15, 0.93)), time_scale=time_scale)
