@@ -117,6 +117,23 @@ def test_bad_sample_changes_nothing():
     assert np.isfinite([out.u1, out.u2]).all()
 
 
+def test_a_finite_but_absurd_sample_is_rejected_and_poisons_nothing():
+    # a twist of 1e308 is finite; it must not reach the least squares or the filters
+    ctrl = Smnac()
+    t = 0.0
+    for k in range(20):
+        t += 0.1
+        ctrl.update(t, (0.1, 0.05 * k), (0.12, 0.0), applied=(0.1, 0.0))
+    before = json.dumps(ctrl.state_dict())
+    R = ctrl._R.copy()
+    for bad in [((1e308, 0.0), (0.1, 0.0)), ((0.1, 0.0), (0.1, -1e308)), ((4.0, 0.0), (0.1, 0.0))]:
+        with pytest.raises(SampleError, match='implausible'):
+            ctrl.update(t + 0.1, *bad)
+    assert json.dumps(ctrl.state_dict()) == before and np.array_equal(ctrl._R, R)
+    out = ctrl.update(t + 0.1, (0.1, 0.0), (0.12, 0.0), applied=(0.1, 0.0))
+    assert np.isfinite([out.u1, out.u2]).all() and np.all(np.isfinite(ctrl._R))
+
+
 def test_save_load_reset_round_trip(tmp_path):
     ctrl = Smnac(SmnacConfig(gamma=(50.0, 5.0, 5.0, 1.0, 1.0)))
     t = 0.0

@@ -65,6 +65,8 @@ __all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'default_centres', 'grid_centr
 STATE_FORMAT = 'smnac_ros/learned_state/1'
 #: values of ``SmnacConfig.adaptation``
 ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
+#: velocities (measured or referenced) beyond this multiple of the speed limits are rejected
+PLAUSIBLE_FACTOR = 5.0
 #: values of ``SmnacConfig.centres``
 CENTRE_LAYOUTS = ('grid', 'axes')
 
@@ -498,6 +500,13 @@ class Smnac:
         if self._t_prev is not None and t <= self._t_prev:
             raise SampleError(
                 f'sample time {t} is not after the previous one ({self._t_prev}): rejected')
+        # finite is not enough: what no Pioneer can do must not reach what is learned
+        bound = PLAUSIBLE_FACTOR * self._limit
+        for name, v in (('x', x), ('x_ref', xr)):
+            if np.any(np.abs(v) > bound):
+                raise SampleError(
+                    f'implausible {name} = {v.tolist()} rejected at t={t}: beyond '
+                    f'{PLAUSIBLE_FACTOR:g} x the speed limits {self._limit.tolist()}')
         return x, xr
 
     def update(self, t: float, x: tuple[float, float], x_ref: tuple[float, float],
@@ -512,7 +521,7 @@ class Smnac:
         """
         x, xr = self._check(t, x, x_ref)
         u_applied = self._u_prev if applied is None else np.asarray(applied, dtype=float)
-        if not np.all(np.isfinite(u_applied)):
+        if not (u_applied.shape == (2,) and np.all(np.isfinite(u_applied))):
             raise SampleError(f'non-finite applied command {u_applied} rejected at t={t}')
         cfg = self.config
         dt = self._xref_dot.update(t, xr)
