@@ -131,14 +131,17 @@ def run_case(case: Case, cfg: SmnacConfig | None = None,
 
 
 def cases(held_out: bool = False, quick: bool = False) -> list[Case]:
-    """Return the benchmark matrix (or the held-out one); ``quick``: a one-minute subset."""
+    """Return the benchmark matrix (or the held-out one); ``quick``: a subset (half a minute)."""
     robots = HELD_OUT_ROBOTS if held_out else ROBOTS
     paths = HELD_OUT_PATHS if held_out else PATHS
     out = [Case(r, p, T) for r in robots.values() for p in paths.values() for T in PERIODS]
     if quick:
-        keep = {('loaded2dx', 'figure8', 0.1), ('heavy', 'tight', 0.1), ('pickup', 'figure8x4',
-                0.1), ('noisy', 'figure8', 0.1), ('2dx', 'figure8', 0.1),
-                ('loaded2dx', 'figure8x4', 0.02), ('soft3dx', 'random', 0.1)}
+        # every robot on the fast figure eight and the tight turns at 0.1 s, plus the slow
+        # figure eight, the noisy robot and one 50 Hz case
+        keep = {(r, p, 0.1) for r in (*ROBOTS, *HELD_OUT_ROBOTS) for p in ('figure8x4', 'tight',
+                                                                           'random')}
+        keep |= {('loaded2dx', 'figure8', 0.1), ('noisy', 'figure8', 0.1),
+                 ('loaded2dx', 'figure8x4', 0.02), ('2dx', 'figure8', 0.1)}
         out = [c for c in out if (c.robot.name, c.path.name, c.period) in keep]
     return out
 
@@ -264,8 +267,13 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tr
     from smnac_ros.bench import scenarios as sc
     robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS}
     paths = {**sc.PATHS, **sc.HELD_OUT_PATHS}
-    used_r = sorted({r['robot'] for r in rows}, key=list(robots).index)
-    used_p = sorted({r['path'] for r in rows}, key=list(paths).index)
+
+    def order(names: Any, known: dict[str, Any]) -> list[str]:
+        return sorted(names, key=lambda n: (list(known).index(n) if n in known else len(known),
+                                            n))
+
+    used_r = [n for n in order({r['robot'] for r in rows}, robots) if n in robots]
+    used_p = [n for n in order({r['path'] for r in rows}, paths) if n in paths]
     lines = [f'# Tracking benchmark (`{command}`)', '']
     if wall is not None:
         lines.append(f'{len(rows)} cases in {wall:.0f} s wall.')

@@ -25,7 +25,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('what', nargs='?', choices=('cost', 'tracking'), default='cost',
                    help='which benchmark (default: cost)')
     p.add_argument('--quick', action='store_true',
-                   help='tracking: a subset of the matrix (about a minute)')
+                   help='tracking: a subset of the matrix (18 cases, half a minute)')
     p.add_argument('--held-out', action='store_true',
                    help='tracking: the held-out robots and paths (never used for tuning) '
                         'instead of the benchmark matrix')
