@@ -25,7 +25,7 @@ def _drive(ctrl, theta, steps, T=0.1, seed=0):
     """Feed the regression of ``ctrl`` with a robot ``theta`` under an exciting command."""
     rng = np.random.default_rng(seed)
     x = np.array([0.2, 0.3])
-    ctrl._x_prev, ctrl._xi_prev = x.copy(), ctrl.activations(x)
+    ctrl._remember(x.copy(), ctrl.activations(x), ctrl.f_prior(x), T)
     rows = []
     for k in range(steps):
         u = np.array([0.3 + 0.1 * math.sin(0.3 * k * T), 0.6 * math.sin(0.2 * k * T)])
@@ -33,13 +33,13 @@ def _drive(ctrl, theta, steps, T=0.1, seed=0):
         xn = x.copy()
         for _ in range(40):   # the robot between two samples, command held
             xn = xn + T / 40 * np.array(velocity_derivative(theta, xn[0], xn[1], *u))
-        xi = ctrl.activations(xn)
+        xi, f_nom = ctrl.activations(xn), ctrl.f_prior(xn)
         ready = ctrl._reg.ready
-        ctrl._predict_step(T, xn, xi, u)
+        ctrl._predict_step(T, xn, xi, f_nom, u)
         if ready:
             r = ctrl._reg
             rows.append((r.y.copy(), r.xi.copy(), r.u.copy()))
-        ctrl._x_prev, ctrl._xi_prev = xn, xi
+        ctrl._remember(xn, xi, f_nom, T)
         x = xn
     return rows
 

@@ -129,6 +129,11 @@ def test_a_finite_but_absurd_sample_is_rejected_and_poisons_nothing():
     for bad in [((1e308, 0.0), (0.1, 0.0)), ((0.1, 0.0), (0.1, -1e308)), ((4.0, 0.0), (0.1, 0.0))]:
         with pytest.raises(SampleError, match='implausible'):
             ctrl.update(t + 0.1, *bad)
+    # a non-finite applied command, Sw1 on or off, is rejected before it is learned from
+    with pytest.raises(SampleError, match='applied command'):
+        ctrl.update(t + 0.1, (0.1, 0.0), (0.12, 0.0), applied=(float('nan'), 0.0))
+    with pytest.raises(SampleError, match='applied command'):
+        ctrl.observe(t + 0.1, (0.12, 0.0), (0.1, 0.0), applied=(0.1, float('inf')))
     assert json.dumps(ctrl.state_dict()) == before and np.array_equal(ctrl._R, R)
     out = ctrl.update(t + 0.1, (0.1, 0.0), (0.12, 0.0), applied=(0.1, 0.0))
     assert np.isfinite([out.u1, out.u2]).all() and np.all(np.isfinite(ctrl._R))

@@ -13,11 +13,11 @@ dynamic controller in the loop; steady figures are over the final half.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import partial
 import math
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -192,7 +192,6 @@ class Case:
     robot: Robot
     path: Path_
     period: float
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def key(self) -> str:

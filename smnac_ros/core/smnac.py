@@ -370,7 +370,9 @@ class Smnac:
                                             self.config.max_sample_gap)
         self._t_prev: float | None = None
         self._u_prev = np.zeros(2)
-        self._x_prev: np.ndarray | None = None
+        self._x_prev: np.ndarray | None = None   # the last sample, its xi and f_nom
+        self._xi_prev = np.zeros(self.config.neurons)
+        self._f_nom_prev = np.zeros(2)
         self._reg = _Regression(np.zeros(2), np.zeros(self.config.neurons), np.zeros(2))
         self._R: np.ndarray | None = None
 
@@ -478,17 +480,23 @@ class Smnac:
         prediction-error term learns from the robot driven by someone else.
         """
         x_arr, xr = self._check(t, x_ref if x is None else x, x_ref)
+        u_applied = self._applied(t, applied) if x is not None else None
         dt = self._xref_dot.update(t, xr)
-        if x is not None:
-            u_applied = self._u_prev if applied is None else np.asarray(applied, dtype=float)
+        if u_applied is not None:
             xi = self.activations(x_arr)
-            cfg = self.config
-            if (self.adapt and cfg.learn_while_off and dt > 0.0
-                    and cfg.adaptation != 'tracking'):
-                self._predict_step(dt, x_arr, xi, u_applied)
-            self._remember(x_arr, xi, dt)
+            f_nom = self.f_prior(x_arr)
+            if self.adapt and self.config.learn_while_off and dt > 0.0:
+                self._predict_step(dt, x_arr, xi, f_nom, u_applied)
+            self._remember(x_arr, xi, f_nom, dt)
             self._u_prev = np.asarray(xr, dtype=float)
         self._t_prev = float(t)
+
+    def _applied(self, t: float, applied: Any) -> np.ndarray:
+        """Return the command over the last interval: ``applied`` or the SMNAC's own, checked."""
+        u = self._u_prev if applied is None else np.asarray(applied, dtype=float)
+        if not (u.shape == (2,) and np.all(np.isfinite(u))):
+            raise SampleError(f'non-finite applied command {u} rejected at t={t}')
+        return u
 
     def _check(self, t: float, x: Any, x_ref: Any) -> tuple[np.ndarray, np.ndarray]:
         x = np.asarray(x, dtype=float)
@@ -520,26 +528,25 @@ class Smnac:
         a time that does not advance. Returns the saturated command and the internals.
         """
         x, xr = self._check(t, x, x_ref)
-        u_applied = self._u_prev if applied is None else np.asarray(applied, dtype=float)
-        if not (u_applied.shape == (2,) and np.all(np.isfinite(u_applied))):
-            raise SampleError(f'non-finite applied command {u_applied} rejected at t={t}')
+        u_applied = self._applied(t, applied)
         cfg = self.config
         dt = self._xref_dot.update(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals
             self._int_e[:] = 0.0
             self._int_S[:] = 0.0
         xi = self.activations(x)
+        f_nom = self.f_prior(x)
         learn = self.adapt and dt > 0.0
-        if learn and cfg.adaptation != 'tracking':
+        if learn:
             # the last interval's regression first, so the command uses the newest f^, g^
-            self._predict_step(dt, x, xi, u_applied)
+            self._predict_step(dt, x, xi, f_nom, u_applied)
         L = self.learned
         e = x - xr
         int_e = np.clip(self._int_e + e * dt, -self._int_limit, self._int_limit)
         S = e + self._lam * int_e
         sat = np.clip(S / self._phi, -1.0, 1.0)
         S_D = S - self._phi * sat
-        f_hat = self.f_prior(x) + L.theta_f @ xi
+        f_hat = f_nom + L.theta_f @ xi
         int_S = np.clip(self._int_S + S * dt, -self._int_limit, self._int_limit)
         delta_hat = L.kp * S + L.ki * int_S
         v = -f_hat - self._lam * e - delta_hat + self._xref_dot.value - self._eta * sat
@@ -557,7 +564,7 @@ class Smnac:
             self._track_step(dt, x, S, S_D, int_S, xi, u_applied, saturated)
         # the S-driven laws move the centres and spreads; otherwise xi(x) is still current
         moved = learn and cfg.adaptation != 'prediction'
-        self._remember(x, self.activations(x) if moved else xi, dt)
+        self._remember(x, self.activations(x) if moved else xi, f_nom, dt)
         cmd = u_sat
         self._u_prev = cmd
         self._t_prev = float(t)
@@ -569,14 +576,15 @@ class Smnac:
 
     # -- adaptation --------------------------------------------------------------------------
 
-    def _remember(self, x: np.ndarray, xi: np.ndarray, dt: float) -> None:
+    def _remember(self, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray, dt: float) -> None:
         """Keep this sample as the start of the next interval's regression."""
         if dt == 0.0:
             self._reg.ready = False
         self._x_prev = x
         self._xi_prev = xi
+        self._f_nom_prev = f_nom
 
-    def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray,
+    def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray,
                       u_applied: np.ndarray) -> None:
         """
         Learn f^ and g^ from the prediction error of the last interval (least squares).
@@ -600,12 +608,11 @@ class Smnac:
         (least squares with forgetting) and 8.5.4 (dead zones); Kulhavy and Zarrop, "On a
         general concept of forgetting", Int. J. Control 58 (1993) (stabilised forgetting).
         """
-        if self._x_prev is None:
-            return
         cfg = self.config
+        if self._x_prev is None or cfg.adaptation == 'tracking':
+            return
         reg = self._reg
-        x0 = self._x_prev
-        y = (x - x0) / dt - 0.5 * (self.f_prior(x0) + self.f_prior(x))
+        y = (x - self._x_prev) / dt - 0.5 * (self._f_nom_prev + f_nom)
         phi_xi = 0.5 * (self._xi_prev + xi)
         u = np.clip(u_applied, -self._limit, self._limit)
         alpha = dt / (cfg.prediction_filter + dt)
