@@ -93,11 +93,15 @@ def test_adapting_beats_frozen_on_the_slow_figure_eight():
 
 
 def test_the_paper_laws_still_adapt_the_right_way():
-    # adaptation: tracking (Eqs. 51-55 alone) keeps its sign: better than frozen on the loaded
-    # 2DX at time scale 4
-    cfg = SmnacConfig(adaptation='tracking')
-    common = {'robot_theta': LOADED, 'trajectory': figure8(4.0), 'duration': 40.0, 'smnac': cfg}
-    assert _steady(**common) < 0.5 * _steady(adapt=False, **common)
+    # adaptation: tracking (Eqs. 51-55 alone) keeps its sign: on the loaded 2DX at time scale 4
+    # the S-driven laws of f^ and g^ (Eqs. 51-52) beat the same controller with only its PI
+    # gains adapting (4.6 mm against 8.7 mm; frozen 14.2 mm)
+    common = {'robot_theta': LOADED, 'trajectory': figure8(4.0), 'duration': 40.0}
+    paper = _steady(smnac=SmnacConfig(adaptation='tracking'), **common)
+    pi_only = _steady(smnac=SmnacConfig(adaptation='tracking', gamma=(0.0, 0.0, 5.0, 0.5, 0.5)),
+                      **common)
+    assert paper < 0.7 * pi_only, (paper, pi_only)
+    assert paper < 0.5 * _steady(smnac=SmnacConfig(adaptation='tracking'), adapt=False, **common)
 
 
 def test_learned_quantities_stay_within_bounds_under_noise_and_a_payload_change():
