@@ -116,11 +116,12 @@ def test_demo_with_defaults_runs_two_laps_fast_and_agrees_with_smnac_sim(tmp_pat
     assert (out / 'bag' / 'metadata.yaml').is_file()
     assert (out / 'report' / 'summary.json').is_file()
     assert 'learning.png' in demo['report_figures']
-    # the payload change is in the bag: the report sees the true theta change once, within
-    # a control step or two of the payload time (the receive time of a message without header)
+    # the payload change is in the bag: the report sees the true theta change once, at the
+    # step that reached the payload time (the time pioneer_sim puts in the message)
     changes = demo['report_true_theta_change_times_s']
     assert len(changes) == 1
-    assert DEFAULT_LOAD_CHANGE_TIME <= changes[0] <= DEFAULT_LOAD_CHANGE_TIME + 0.35
+    assert DEFAULT_LOAD_CHANGE_TIME <= changes[0] <= (
+        DEFAULT_LOAD_CHANGE_TIME + DEFAULT_CONTROL_PERIOD + 1e-9)
     assert len(demo['report_windowed_rms_after_switch_m']) == math.ceil(
         (DEFAULT_DURATION - DEFAULT_SWITCH_AT) / 10.0 - 1e-9)
 

@@ -105,15 +105,18 @@ def test_the_bag_holds_the_true_theta_and_its_change(demo):
     out, _ = demo
     bag = out / 'bag'
     msgs = read_messages(bag, ['/pioneer_sim/true_theta'])['/pioneer_sim/true_theta']
-    assert [tuple(m['data']) for _, m in msgs] == [PIONEER_2DX.as_tuple(),
-                                                   PIONEER_2DX.loaded(LOAD_FACTOR).as_tuple()]
-    assert msgs[0][1]['layout']['dim'][0]['label'] == 'theta1,theta2,theta3,theta4,theta5,theta6'
-    # received at the start (the sim is unpaused once the recorder subscribes to it) and
-    # within a control step or two after the payload time (it has no header)
-    assert msgs[0][0] == 0
-    assert LOAD_CHANGE <= msgs[1][0] / 1e9 <= LOAD_CHANGE + 0.35
+    assert [tuple(m['data'][1:]) for _, m in msgs] == [
+        PIONEER_2DX.as_tuple(), PIONEER_2DX.loaded(LOAD_FACTOR).as_tuple()]
+    assert msgs[0][1]['layout']['dim'][0]['label'] == \
+        't,theta1,theta2,theta3,theta4,theta5,theta6'
+    # in force from t = 0, and from the step that reached the payload time (the model's sum
+    # of 0.1 s steps reaches 20 s during the step that ends at 20.1 s); whatever the receive
+    # time, which lags when the machine is loaded
+    assert msgs[0][1]['data'][0] == 0.0
+    t_change = msgs[1][1]['data'][0]
+    assert LOAD_CHANGE <= t_change <= LOAD_CHANGE + 0.1 + 1e-9
     report = json.loads((out / 'report' / 'summary.json').read_text())
-    assert report['true_theta_change_times_s'] == [msgs[1][0] / 1e9]
+    assert report['true_theta_change_times_s'] == [t_change]
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
            for t in meta['topics_with_message_count']}['/pioneer_sim/true_theta']

@@ -68,8 +68,8 @@ def test_a_late_subscriber_gets_the_true_theta_latched(sim):
     h.spin_for(0.3)
     assert len(got) == 1
     msg = got[0]
-    assert tuple(msg.data) == ROBOT.as_tuple()
-    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [(THETA_LABEL, 6, 6)]
+    assert tuple(msg.data) == (0.0, *ROBOT.as_tuple())  # in force from t = 0
+    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [(THETA_LABEL, 7, 7)]
     info = h.node.get_publishers_info_by_topic(TOPIC)
     assert len(info) == 1 and info[0].node_name == 'pioneer_sim'
     assert info[0].qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
@@ -91,7 +91,9 @@ def test_the_true_theta_changes_right_after_the_step_that_reaches_load_change_ti
         _answer(h, k * step)
     h.spin_until(lambda: len(got) == 2, 5.0, 'the changed true_theta')
     h.spin_for(0.3)
-    assert [tuple(m.data) for m, _ in got] == [ROBOT.as_tuple(), LOADED.as_tuple()]
+    assert [tuple(m.data[1:]) for m, _ in got] == [ROBOT.as_tuple(), LOADED.as_tuple()]
+    # in force from the step that reached the payload time, 0.5 s (not from a receive time)
+    assert got[1][0].data[0] == pytest.approx(5 * step / 1e9, abs=1e-12)
     assert got[1][0].layout.dim[0].label == THETA_LABEL
     # it came with the step that reached 0.5 s: the sim is still waiting for its command
     assert _latest_stamp(h) == 5 * step
@@ -101,4 +103,4 @@ def test_the_true_theta_changes_right_after_the_step_that_reaches_load_change_ti
     h.node.create_subscription(Float64MultiArray, TOPIC, late.append, LATCHED_QOS)
     h.spin_until(lambda: late, 5.0, 'the latched loaded theta')
     h.spin_for(0.2)
-    assert [tuple(m.data) for m in late] == [LOADED.as_tuple()]
+    assert [tuple(m.data) for m in late] == [(0.5, *LOADED.as_tuple())]

@@ -107,12 +107,22 @@ def _state_messages(res, theta):
     return msgs
 
 
-def _theta_message(t, theta):
-    msg = Float64MultiArray(data=list(theta.as_tuple()))
-    msg.layout.dim = [MultiArrayDimension(label='theta1,theta2,theta3,theta4,theta5,theta6',
-                                          size=6, stride=6)]
-    return ('/pioneer_sim/true_theta', 'std_msgs/msg/Float64MultiArray', int(round(t * NS)),
-            serialize_message(msg))
+def _theta_message(t, theta, lag=0.3):
+    # as pioneer_sim sends it: (t, theta), received late (a loaded recorder): t counts
+    msg = Float64MultiArray(data=[t, *theta.as_tuple()])
+    msg.layout.dim = [MultiArrayDimension(label='t,theta1,theta2,theta3,theta4,theta5,theta6',
+                                          size=7, stride=7)]
+    return ('/pioneer_sim/true_theta', 'std_msgs/msg/Float64MultiArray',
+            int(round((t + lag) * NS)), serialize_message(msg))
+
+
+def test_six_numbers_alone_are_timed_by_their_receive_time():
+    from smnac_ros.report.data import _thetas
+    t, theta = _thetas([(2_500_000_000, {'data': list(LOADED.as_tuple())}),
+                        (3_000_000_000, {'data': [1.0, *LOADED.as_tuple()]}),
+                        (4_000_000_000, {'data': [float('nan')] * 7})])
+    assert t.tolist() == [1.0, 2.5]
+    assert theta.tolist() == [list(LOADED.as_tuple())] * 2
 
 
 @pytest.fixture(scope='module')

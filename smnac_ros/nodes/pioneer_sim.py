@@ -24,13 +24,14 @@ Twist commands in lockstep the answers to such repeats cannot be told apart, so 
 ``cmd_vel_stamped`` there (the graph's controllers stamp their commands with the odometry's).
 
 ``pioneer_sim/true_theta`` (std_msgs/Float64MultiArray, reliable, transient-local, depth 1:
-latched) holds the six numbers of the robot's dynamics in force (``theta1..theta6`` of Eq. 2,
-the label of its one layout dimension is ``theta1,theta2,theta3,theta4,theta5,theta6``): it is
+latched) holds the time and the six numbers of the robot's dynamics in force from then on
+(``t, theta1..theta6`` of Eq. 2; the label of its one layout dimension is
+``t,theta1,theta2,theta3,theta4,theta5,theta6``, ``t`` the stamp of the odometry of the step
+that brought them, in seconds): it is
 published at start and again whenever they change, i.e. when the payload is picked up at
 ``load_change_time`` (then ``loaded_theta``), right after the step that reaches that time. So a
 recorder or a report knows the simulated robot's true ``g = (1/theta1, 1/theta2)`` and ``f(x)``
-(Eq. 9) at every time; the message has no header, its receive time marks the change (within
-one control period in lockstep).
+(Eq. 9) at every time, from ``t`` rather than from a receive time that lags under load.
 
 ``profile`` selects the odometry a robot gives: ``ideal`` (50 Hz, exact) or
 ``pioneer2dx_real`` (10 Hz, mm / 1/4096-turn / mm/s quantisation, 30 ms command delay); the
@@ -79,7 +80,7 @@ from std_srvs.srv import SetBool
 __all__ = ['PioneerSim', 'main', 'parameter_table', 'THETA_LABEL']
 
 #: label of the one layout dimension of ``pioneer_sim/true_theta``
-THETA_LABEL = 'theta1,theta2,theta3,theta4,theta5,theta6'
+THETA_LABEL = 't,theta1,theta2,theta3,theta4,theta5,theta6'
 
 #: how often (wall s) the lockstep sim republishes step 0 while it waits for the first command
 STARTUP_REPUBLISH = 0.2
@@ -243,7 +244,7 @@ class PioneerSim(Node):
         self._paused_pub.publish(Bool(data=self._paused))
         self._theta_pub = self.create_publisher(Float64MultiArray, '~/true_theta', LATCHED_QOS)
         self._theta_sent: tuple[float, ...] | None = None
-        self._publish_theta()
+        self._publish_theta(0 if self._publish_clock else self.get_clock().now().nanoseconds)
         self._held: tuple[float, float] | None = None  # lockstep: command kept while paused
         self.create_service(SetBool, '~/pause', self._on_pause)
         self._steps = 0
@@ -366,13 +367,18 @@ class PioneerSim(Node):
             self._awaiting = None
             if self._clock_pub is not None:
                 self._clock_pub.publish(Clock(clock=ns_to_time(self._t_ns)))
-            self._publish_theta()
+            self._publish_theta(self._t_ns)
             self._set_paused(True)
             return
         self._publish_step()
 
-    def _publish_theta(self) -> None:
-        """Publish the theta in force on ``~/true_theta`` when it differs from the last sent."""
+    def _publish_theta(self, stamp_ns: int) -> None:
+        """
+        Publish ``(t, theta)`` on ``~/true_theta`` when the theta in force differs from the last.
+
+        ``t`` is ``stamp_ns`` in seconds, the stamp of the odometry of the step that brought the
+        change (the message has no header; a receive time lags under load).
+        """
         theta = tuple(float(v) for v in self._model.active_theta.as_tuple())
         if theta == self._theta_sent:
             return
@@ -380,8 +386,8 @@ class PioneerSim(Node):
             self.get_logger().info(f'theta in force from t={self._t_ns / NS:.3f} s: '
                                    f'{list(theta)} (payload picked up)')
         self._theta_sent = theta
-        dim = MultiArrayDimension(label=THETA_LABEL, size=len(theta), stride=len(theta))
-        msg = Float64MultiArray(data=list(theta))
+        dim = MultiArrayDimension(label=THETA_LABEL, size=len(theta) + 1, stride=len(theta) + 1)
+        msg = Float64MultiArray(data=[stamp_ns / NS, *theta])
         msg.layout.dim = [dim]
         self._theta_pub.publish(msg)
 
@@ -390,7 +396,7 @@ class PioneerSim(Node):
         self._cached = self._messages(stamp)
         self._awaiting = stamp
         self._send(stamp)
-        self._publish_theta()  # after /clock: a recorder on sim time stamps it with this step
+        self._publish_theta(stamp)
 
     def _send(self, stamp: int) -> None:
         if self._clock_pub is not None:
@@ -442,7 +448,7 @@ class PioneerSim(Node):
         stamp = self._t_ns if self._publish_clock else self.get_clock().now().nanoseconds
         self._cached = self._messages(stamp)
         self._send(stamp)
-        self._publish_theta()
+        self._publish_theta(stamp)
 
     # -- diagnostics ---------------------------------------------------------------------------
 

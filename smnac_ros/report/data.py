@@ -176,13 +176,19 @@ def _state(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, dict[str, np
 
 
 def _thetas(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Parse ``pioneer_sim/true_theta``: six finite numbers a message, by receive time."""
+    """
+    Parse ``pioneer_sim/true_theta`` into the times and the thetas in force from then on.
+
+    A message holds ``t, theta1..theta6`` (``t`` in seconds); six numbers alone (an older bag)
+    are timed by their receive time; a non-finite message is skipped.
+    """
     t, rows = [], []
     for stamp_ns, m in msgs:
         data = np.asarray(m['data'], dtype=float)
-        if data.shape == (6,) and np.all(np.isfinite(data)):
-            t.append(_seconds(stamp_ns))
-            rows.append(data)
+        if data.shape not in ((6,), (7,)) or not np.all(np.isfinite(data)):
+            continue
+        t.append(float(data[0]) if data.size == 7 else _seconds(stamp_ns))
+        rows.append(data[-6:])
     if not t:
         return None, None
     order = np.argsort(t, kind='stable')
