@@ -28,5 +28,6 @@ pioneer_sim:
     lockstep_timeout: 1.0           # lockstep: no command for this long (wall s): step anyway
     cmd_vel_stamped: false          # cmd_vel as TwistStamped (stamps match steps in lockstep)
     seed: 0
+    plausible_speed: [3.75, 8.75]   # a cmd_vel beyond |u| (m/s), |omega| (rad/s) is rejected
     odom_frame: odom
     base_frame: base_link

@@ -46,3 +46,8 @@ smnac_controller:
     cmd_vel_stamped: false        # TwistStamped on cmd_vel (Jazzy diff_drive_controller)
     odom_timeout: 0.5             # stale odometry: command zero (s)
     reference_timeout: 0.5        # stale velocity reference: command zero (s)
+    # plausibility: a finite input beyond these is rejected, counted in /diagnostics, logged
+    plausible_speed: [3.75, 8.75]           # |u| (m/s), |omega| (rad/s): 5 x the 2DX's limits
+    plausible_acceleration: [10.0, 40.0]    # between two odometry messages (m/s^2, rad/s^2)
+    plausible_velocity_step: [0.25, 0.75]   # ... plus this change (noise, quantisation)
+    plausible_position: 10000.0             # |x|, |y| of a pose or reference point (m)

@@ -12,7 +12,11 @@ Helpers shared by the smnac_ros nodes: parameters, diagnostics, QoS, message con
   :class:`~smnac_ros.core.model.RobotState`, ``trajectory_msgs/MultiDOFJointTrajectory`` <->
   :class:`~smnac_ros.core.reference.Reference` / lists of
   :class:`~smnac_ros.core.trajectory.Sample`. Every conversion from a message raises
-  :class:`~smnac_ros.core.errors.SampleError` on a non-finite or malformed message.
+  :class:`~smnac_ros.core.errors.SampleError` on a non-finite or malformed message, and, given
+  :class:`~smnac_ros.core.plausibility.Limits`, on a finite but implausible one (the field,
+  its value and the bound named).
+- :data:`PLAUSIBILITY_PARAMS`, the ``plausible_*`` parameters of the nodes that check their
+  inputs, and :func:`plausibility_limits` from their values.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
 from smnac_ros.core.model import RobotState
+from smnac_ros.core.plausibility import check_position, check_speed, Limits
 from smnac_ros.core.reference import Reference
 from smnac_ros.core.trajectory import Sample
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
@@ -67,6 +72,9 @@ __all__ = [
     'trajectory_to_reference',
     'samples_to_trajectory',
     'all_finite',
+    'QUATERNION_TOLERANCE',
+    'PLAUSIBILITY_PARAMS',
+    'plausibility_limits',
     'current_params',
     'run_node',
     'run_until_stopped',
@@ -210,6 +218,30 @@ def validate_updates(node: Node, names: Iterable[str],
     node.add_post_set_parameters_callback(on_post_set)
 
 
+#: the plausibility bounds (:class:`~smnac_ros.core.plausibility.Limits`) as node parameters
+PLAUSIBILITY_PARAMS = [
+    Param('plausible_speed', list(Limits().speed), 'largest plausible |u| (m/s) and |omega| '
+          '(rad/s) of an input (odometry, velocity reference, command); beyond: rejected',
+          constraints='two numbers > 0'),
+    Param('plausible_acceleration', list(Limits().acceleration), 'largest plausible '
+          'acceleration (m/s^2, rad/s^2) between two consecutive odometry messages',
+          constraints='two numbers > 0'),
+    Param('plausible_velocity_step', list(Limits().step), 'change of the odometry velocities '
+          'allowed between two messages on top of that acceleration (noise, quantisation; '
+          'm/s, rad/s)', constraints='two numbers > 0'),
+    Param('plausible_position', Limits().position, 'largest plausible |x|, |y| of a pose or '
+          'a reference point in the odom frame (m)', (1e-3, 1e12)),
+]
+
+
+def plausibility_limits(values: dict[str, Any]) -> Limits:
+    """Return the :class:`Limits` of the ``plausible_*`` parameter values (ConfigError)."""
+    return Limits(speed=values['plausible_speed'],
+                  acceleration=values['plausible_acceleration'],
+                  step=values['plausible_velocity_step'],
+                  position=values['plausible_position'])
+
+
 def steady_clock() -> Clock:
     """Return a steady (monotonic wall) clock for timers that must run while sim time stops."""
     return Clock(clock_type=ClockType.STEADY_TIME)
@@ -300,33 +332,48 @@ def yaw_to_quaternion(psi: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi), w=math.cos(0.5 * psi))
 
 
+#: a quaternion whose norm is further than this from 1 is not a rotation (tf2's tolerance)
+QUATERNION_TOLERANCE = 0.01
+
+
 def quaternion_to_yaw(q: Quaternion) -> float:
     """
-    Return the heading (rad, in (-pi, pi]) of a quaternion; it need not be normalised.
+    Return the heading (rad, in (-pi, pi]) of a unit quaternion.
+
+    A norm within :data:`QUATERNION_TOLERANCE` of 1 is accepted (the formula does not depend
+    on the norm); anything else is not a rotation.
 
     Raises
     ------
     SampleError
-        a non-finite component, or a (near) zero quaternion.
+        a non-finite component, or a norm not close to 1 (a zero or a huge quaternion).
 
     """
     x, y, z, w = q.x, q.y, q.z, q.w
     if not all_finite(x, y, z, w):
         raise SampleError('orientation quaternion holds a non-finite value')
-    n2 = x * x + y * y + z * z + w * w
-    if n2 < 1e-12:
-        raise SampleError('orientation quaternion is zero (not a rotation)')
+    if max(abs(x), abs(y), abs(z), abs(w)) > 2.0:
+        raise SampleError(f'orientation quaternion ({x:.6g}, {y:.6g}, {z:.6g}, {w:.6g}) is not '
+                          'a unit quaternion')
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if abs(n - 1.0) > QUATERNION_TOLERANCE:
+        raise SampleError(f'orientation quaternion ({x:.6g}, {y:.6g}, {z:.6g}, {w:.6g}) has '
+                          f'norm {n:.6g}, not 1 (not a rotation)')
     return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
 
 
-def odometry_to_state(msg: Odometry) -> tuple[int, RobotState]:
+def odometry_to_state(msg: Odometry, limits: Limits | None = None
+                      ) -> tuple[int, RobotState]:
     """
     Return ``(stamp_ns, state)`` of an Odometry message (pose in odom, twist in base_link).
+
+    With ``limits``, a position or a speed beyond them is rejected too (the consecutive-sample
+    check is :class:`~smnac_ros.core.plausibility.VelocityGuard`'s).
 
     Raises
     ------
     SampleError
-        a non-finite position, orientation or velocity.
+        a non-finite or implausible position, orientation or velocity (the field named).
 
     """
     p = msg.pose.pose.position
@@ -334,7 +381,15 @@ def odometry_to_state(msg: Odometry) -> tuple[int, RobotState]:
     if not all_finite(p.x, p.y, v.linear.x, v.angular.z):
         raise SampleError(f'odometry rejected: non-finite pose or twist (x={p.x}, y={p.y}, '
                           f'u={v.linear.x}, omega={v.angular.z})')
-    psi = quaternion_to_yaw(msg.pose.pose.orientation)
+    if limits is not None:
+        check_position('odometry', ('pose.pose.position.x', 'pose.pose.position.y'),
+                       (p.x, p.y), limits.position)
+        check_speed('odometry', ('twist.twist.linear.x', 'twist.twist.angular.z'),
+                    (v.linear.x, v.angular.z), limits.speed)
+    try:
+        psi = quaternion_to_yaw(msg.pose.pose.orientation)
+    except SampleError as exc:
+        raise SampleError(f'odometry rejected: {exc}') from None
     t_ns = time_to_ns(msg.header.stamp)
     return t_ns, RobotState(t=t_ns / NS, x=float(p.x), y=float(p.y), psi=psi,
                             u=float(v.linear.x), omega=float(v.angular.z))
@@ -376,34 +431,42 @@ def state_to_odometry(state: RobotState, stamp_ns: int, frame_id: str = 'odom',
     return msg
 
 
-def twist_to_pair(twist: Twist) -> tuple[float, float]:
+def twist_to_pair(twist: Twist, limits: Limits | None = None,
+                  what: str = 'velocity') -> tuple[float, float]:
     """
     Return ``(linear.x, angular.z)`` of a Twist.
 
     Raises
     ------
     SampleError
-        either is not finite.
+        either is not finite, or (with ``limits``) beyond ``limits.speed``.
 
     """
     u, w = float(twist.linear.x), float(twist.angular.z)
     if not all_finite(u, w):
-        raise SampleError(f'velocity rejected: non-finite linear.x={u} or angular.z={w}')
+        raise SampleError(f'{what} rejected: non-finite linear.x={u} or angular.z={w}')
+    if limits is not None:
+        check_speed(what, ('linear.x', 'angular.z'), (u, w), limits.speed)
     return u, w
 
 
-def trajectory_to_reference(msg: MultiDOFJointTrajectory) -> Reference:
+def trajectory_to_reference(msg: MultiDOFJointTrajectory, limits: Limits | None = None
+                            ) -> Reference:
     """
     Return the reference of point h that a MultiDOFJointTrajectory carries.
 
     Point times are ``header.stamp + time_from_start``; positions ``transforms[0].translation``;
     velocities ``velocities[0].linear`` when every point has one (else derived from the
-    positions); accelerations likewise.
+    positions); accelerations likewise. With ``limits``, a position beyond
+    ``limits.position``, a velocity component or the speed implied by two consecutive points
+    beyond ``limits.speed[0]``, or an acceleration component beyond ``limits.acceleration[0]``
+    is rejected too.
 
     Raises
     ------
     SampleError
-        no point, a point without a transform, non-finite values, times not increasing.
+        no point, a point without a transform, non-finite or implausible values (the point
+        and field named), times not increasing.
 
     """
     if not msg.points:
@@ -421,8 +484,33 @@ def trajectory_to_reference(msg: MultiDOFJointTrajectory) -> Reference:
         if pt.accelerations:
             acc.append((pt.accelerations[0].linear.x, pt.accelerations[0].linear.y))
     n = len(times)
-    return Reference(times, pos, vel if len(vel) == n else None,
-                     acc if len(acc) == n and len(vel) == n else None)
+    ref = Reference(times, pos, vel if len(vel) == n else None,
+                    acc if len(acc) == n and len(vel) == n else None)
+    if limits is not None:
+        _check_reference(ref, limits, pos, vel, acc)
+    return ref
+
+
+def _check_reference(ref: Reference, limits: Limits, pos: list, vel: list, acc: list) -> None:
+    what = 'reference'
+    v_max = limits.speed[0]
+    for i, p in enumerate(pos):
+        check_position(what, (f'points[{i}].transforms[0].translation.x',
+                              f'points[{i}].transforms[0].translation.y'), p, limits.position)
+    for i, v in enumerate(vel):
+        check_speed(what, (f'points[{i}].velocities[0].linear.x',
+                           f'points[{i}].velocities[0].linear.y'), v, (v_max, v_max))
+    a_max = limits.acceleration[0]
+    for i, a in enumerate(acc):
+        check_speed(what, (f'points[{i}].accelerations[0].linear.x',
+                           f'points[{i}].accelerations[0].linear.y'), a, (a_max, a_max))
+    for i in range(1, len(pos)):
+        dt = float(ref.t[i] - ref.t[i - 1])
+        speed = math.hypot(pos[i][0] - pos[i - 1][0], pos[i][1] - pos[i - 1][1]) / dt
+        if speed > v_max:
+            raise SampleError(f'reference rejected: points {i - 1} and {i} are '
+                              f'{speed * dt:.6g} m apart in {dt:.3g} s ({speed:.6g} m/s, beyond '
+                              f'the plausible {v_max:g} m/s)')
 
 
 def samples_to_trajectory(stamp_ns: int, offsets_ns: Sequence[int],

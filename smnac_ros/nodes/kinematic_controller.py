@@ -8,8 +8,10 @@ each ``odom`` message (not on a timer): the reference is evaluated at the odomet
 ``velocity_reference`` (geometry_msgs/TwistStamped: ``linear.x`` = u_ref, ``angular.z`` =
 omega_ref) carries the odometry's stamp.
 
-Safety: a malformed or non-finite message is rejected and counted (``/diagnostics``), never
-used. Until a first reference has come nothing is published. A reference older than
+Safety: a malformed, non-finite or implausible message (a pose, speed, velocity change or
+reference point beyond the ``plausible_*`` parameters, see
+:mod:`smnac_ros.core.plausibility`) is rejected and counted (``/diagnostics``), logged once per
+burst with the field and its value, and never used. Until a first reference has come nothing is published. A reference older than
 ``reference_timeout`` (by its receipt or by the distance of the odometry stamp from its
 points) gives zero velocity references; so does, on a watchdog, odometry older than
 ``odom_timeout``.
@@ -32,6 +34,7 @@ from rclpy.node import Node
 
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.kinematic import KinematicController
+from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.reference import Reference
 from smnac_ros.nodes.common import (
     all_finite,
@@ -42,6 +45,8 @@ from smnac_ros.nodes.common import (
     ns_to_time,
     odometry_to_state,
     Param,
+    PLAUSIBILITY_PARAMS,
+    plausibility_limits,
     run_node,
     steady_clock,
     trajectory_to_reference,
@@ -73,6 +78,7 @@ PARAMETERS = [
     Param('horizon_wait', 0.2, 'when an odometry stamp lies beyond the received horizon, wait '
           'this long (wall s) for the next one before extrapolating; 0: never wait',
           (0.0, 5.0)),
+    *PLAUSIBILITY_PARAMS,
 ]
 
 _GAINS = ('a', 'kx', 'ky', 'lx', 'ly')
@@ -86,6 +92,12 @@ class KinematicControllerNode(Node):
         super().__init__('kinematic_controller', **kwargs)
         p = declare_params(self, PARAMETERS)
         self._kin = KinematicController(**{k: p[k] for k in _GAINS})
+        self._limits = plausibility_limits(p)
+        self._guard = VelocityGuard(self._limits, 'odometry',
+                                    ('twist.twist.linear.x', 'twist.twist.angular.z'),
+                                    p['odom_timeout'])
+        self._odom_log = RejectionLog('odometry')
+        self._ref_log = RejectionLog('reference_trajectory')
         self._odom_timeout_ns = int(p['odom_timeout'] * NS)
         self._ref_timeout = p['reference_timeout']
         self._horizon_wait = p['horizon_wait']
@@ -112,9 +124,13 @@ class KinematicControllerNode(Node):
 
     def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
         KinematicController(**{k: values[k] for k in _GAINS})
+        plausibility_limits(values)
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
         self._kin = KinematicController(**{k: values[k] for k in _GAINS})
+        self._limits = plausibility_limits(values)
+        self._guard.limits = self._limits
+        self._guard.reset_gap = float(values['odom_timeout'])
         self._odom_timeout_ns = int(values['odom_timeout'] * NS)
         self._ref_timeout = values['reference_timeout']
         self._horizon_wait = values['horizon_wait']
@@ -124,14 +140,25 @@ class KinematicControllerNode(Node):
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
-            self._reference = trajectory_to_reference(msg)
+            self._reference = trajectory_to_reference(msg, self._limits)
         except SampleError as exc:
-            self._diag.count('rejected_references')
-            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            self._reject('rejected_references', self._ref_log, exc)
             return
+        self._accepted(self._ref_log)
         self._ref_rx_ns = self.get_clock().now().nanoseconds
         if self._waiting is not None and self._reference.end >= self._waiting[1] / NS:
             self._release()
+
+    def _reject(self, counter: str, log: RejectionLog, exc: SampleError) -> None:
+        self._diag.count(counter)
+        line = log.reject(str(exc))
+        if line is not None:
+            self.get_logger().warning(line)
+
+    def _accepted(self, log: RejectionLog) -> None:
+        line = log.accept()
+        if line is not None:
+            self.get_logger().info(line)
 
     def _on_wait_timer(self) -> None:
         if self._waiting is not None and time.monotonic() >= self._waiting[0]:
@@ -148,11 +175,13 @@ class KinematicControllerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
-            t_ns, s = odometry_to_state(msg)
+            t_ns, s = odometry_to_state(msg, self._limits)
+            self._guard.check(t_ns / NS, (s.u, s.omega))
         except SampleError as exc:
-            self._diag.count('rejected_odometry')
-            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            self._reject('rejected_odometry', self._odom_log, exc)
             return
+        self._guard.accept(t_ns / NS, (s.u, s.omega))
+        self._accepted(self._odom_log)
         self._odom_rx_ns = self.get_clock().now().nanoseconds
         frame = msg.child_frame_id or 'base_link'
         if self._waiting is not None:  # a newer odometry: do not wait any longer
@@ -185,8 +214,13 @@ class KinematicControllerNode(Node):
             self.get_logger().warning(f'{self._state} ({n} so far)', throttle_duration_sec=5.0)
             self._publish(t_ns, 0.0, 0.0)
             return
-        r = ref.evaluate(t)
-        u, w, ex, ey = self._kin.compute(s.x, s.y, s.psi, r.x, r.y, r.vx, r.vy)
+        try:
+            r = ref.evaluate(t)
+            u, w, ex, ey = self._kin.compute(s.x, s.y, s.psi, r.x, r.y, r.vx, r.vy)
+        except SampleError as exc:
+            u, w, ex, ey = math.nan, math.nan, math.nan, math.nan
+            self.get_logger().warning(f'{exc}: zero velocity references',
+                                      throttle_duration_sec=5.0)
         if not all_finite(u, w):
             self._diag.count('non_finite_outputs')
             u, w = 0.0, 0.0

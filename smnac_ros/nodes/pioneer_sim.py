@@ -39,6 +39,11 @@ profile only sets the defaults of ``odom_rate``, ``transport_delay`` and the res
 may still be given one by one. Only one lockstep sim may publish ``/clock`` in a ROS domain: a
 second graph must remap it (``-r /clock:=clock`` on each of its nodes).
 
+Safety: a non-finite command, or one beyond ``plausible_speed`` (|u|, |omega|; the robot
+itself saturates at ``max_linear_speed``, ``max_angular_speed``), is rejected, counted in
+``/diagnostics`` and logged once per burst: the robot keeps the last good command until
+``cmd_timeout`` stops it, as it would with no command at all.
+
 Run::
 
     pioneer_sim --ros-args --params-file config/pioneer_sim.yaml -p profile:=pioneer2dx_real
@@ -59,6 +64,7 @@ from rosgraph_msgs.msg import Clock
 from smnac_ros.core.drive import Drive, NS, PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerModel
+from smnac_ros.core.plausibility import Limits, RejectionLog
 from smnac_ros.nodes.common import (
     CLOCK_QOS,
     DATA_QOS,
@@ -67,6 +73,7 @@ from smnac_ros.nodes.common import (
     LATCHED_QOS,
     ns_to_time,
     Param,
+    PLAUSIBILITY_PARAMS,
     run_node,
     state_to_odometry,
     steady_clock,
@@ -147,6 +154,7 @@ def parameter_table(profile: str) -> list[Param]:
         Param('cmd_vel_stamped', False, 'subscribe cmd_vel as geometry_msgs/TwistStamped '
               'instead of Twist', read_only=True),
         Param('seed', 0, 'seed of the noise generators', (0, 2 ** 31 - 1), True),
+        PLAUSIBILITY_PARAMS[0],
         Param('odom_frame', 'odom', 'frame of the odometry pose', read_only=True),
         Param('base_frame', 'base_link', 'child frame of the odometry (the axle centre)',
               read_only=True),
@@ -207,6 +215,8 @@ class PioneerSim(Node):
         p = declare_params(self, table)
         self._model = model_from(p)
         self._drive = Drive(p['transport_delay'], p['cmd_timeout'])
+        self._limits = Limits(speed=p['plausible_speed'])
+        self._cmd_log = RejectionLog('cmd_vel')
         self._res = Resolution(p['position_resolution'], p['yaw_resolution'],
                                p['linear_velocity_resolution'],
                                p['angular_velocity_resolution'])
@@ -256,7 +266,7 @@ class PioneerSim(Node):
         self._diag = Diagnostics(self, self._report)
         validate_updates(self, ['cmd_timeout', 'transport_delay', 'velocity_noise_std',
                                 'process_noise_std', 'delta_r', 'delta_x', 'lockstep_timeout',
-                                'pause_at'],
+                                'pause_at', 'plausible_speed'],
                          self._check_update, self._apply_update)
         if self._lockstep:
             self.create_timer(0.01, self._on_lockstep_timer, clock=steady_clock())
@@ -274,11 +284,13 @@ class PioneerSim(Node):
     def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
         disturbance_from(values)
         Drive(values['transport_delay'], values['cmd_timeout'])
+        Limits(speed=values['plausible_speed'])
         if self._lockstep and values['transport_delay'] * NS >= self._period_ns:
             raise ConfigError('transport_delay must stay below control_period in lockstep')
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
         self._model.disturbance = disturbance_from(values)
+        self._limits = Limits(speed=values['plausible_speed'])
         self._drive.configure(values['transport_delay'], values['cmd_timeout'])
         self._lockstep_timeout = values['lockstep_timeout']
         self._pause_at_ns = (int(round(values['pause_at'] * NS)) if values['pause_at'] >= 0.0
@@ -295,11 +307,16 @@ class PioneerSim(Node):
 
     def _command(self, twist: Twist, stamp_ns: int | None) -> None:
         try:
-            u1, u2 = twist_to_pair(twist)
+            u1, u2 = twist_to_pair(twist, self._limits, 'cmd_vel')
         except SampleError as exc:
             self._diag.count('rejected_commands')
-            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            line = self._cmd_log.reject(str(exc))
+            if line is not None:
+                self.get_logger().warning(line)
             return
+        line = self._cmd_log.accept()
+        if line is not None:
+            self.get_logger().info(line)
         self._commands += 1
         if not self._lockstep:
             self._drive.command(self._now_rt(), u1, u2)

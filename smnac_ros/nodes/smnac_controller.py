@@ -29,9 +29,13 @@ keeps what it has learned (weights, centres, spreads, g^ clipped into the new bo
 gains), while its integrators and derivative filter restart. ``neurons`` (the shape of what is
 learned) is read-only.
 
-Safety: a non-finite or malformed message is rejected and counted; a sample the core rejects
-(SampleError) is counted and never learned; stale odometry or references give a zero command
-(on the sample, and on a watchdog while no input comes); a non-finite command is never sent.
+Safety: a non-finite, malformed or implausible message (a speed, velocity change or pose
+beyond the ``plausible_*`` parameters, see :mod:`smnac_ros.core.plausibility`) is rejected,
+counted and logged once per burst with the field and its value; a sample the core rejects
+(SampleError) is counted and never learned, and leaves the core as it was; stale odometry or
+references give a zero command (on the sample, and on a watchdog while no input comes); a
+non-finite command is never sent. When the odometry's time goes back (a sim or a bag started
+again), the controller restarts its time base and integrators and keeps what it has learned.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
+from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.nodes.common import (
@@ -63,6 +68,8 @@ from smnac_ros.nodes.common import (
     ns_to_time,
     odometry_to_state,
     Param,
+    PLAUSIBILITY_PARAMS,
+    plausibility_limits,
     run_node,
     time_to_ns,
     twist_to_pair,
@@ -170,6 +177,7 @@ def parameter_table() -> list[Param]:
               (0.01, 60.0)),
         Param('reference_timeout', 0.5, 'no velocity reference for this long (s): zero '
               'command', (0.01, 60.0)),
+        *PLAUSIBILITY_PARAMS,
     ]
     return table
 
@@ -177,7 +185,7 @@ def parameter_table() -> list[Param]:
 _GAIN_NAMES = ['nominal_theta'] + [('lambda' if f.name == 'lambda_' else f.name)
                                    for f in fields(SmnacConfig) if f.name not in _SHAPE]
 _RUNTIME = _GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
-                          'reference_timeout']
+                          'reference_timeout'] + [q.name for q in PLAUSIBILITY_PARAMS]
 
 
 class SmnacControllerNode(Node):
@@ -196,6 +204,12 @@ class SmnacControllerNode(Node):
         self._odom_timeout_ns = int(p['odom_timeout'] * NS)
         self._ref_timeout_ns = int(p['reference_timeout'] * NS)
         self._stamped = bool(p['cmd_vel_stamped'])
+        self._limits = plausibility_limits(p)
+        self._guard = VelocityGuard(self._limits, 'odometry',
+                                    ('twist.twist.linear.x', 'twist.twist.angular.z'),
+                                    p['odom_timeout'])
+        self._odom_log = RejectionLog('odometry')
+        self._ref_log = RejectionLog('velocity_reference')
 
         self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
                                               'cmd_vel', DATA_QOS)
@@ -245,6 +259,7 @@ class SmnacControllerNode(Node):
             smnac_config({**values, 'neurons': self.controller.config.neurons})
         if not isinstance(values['state_file'], str):
             raise ConfigError('state_file must be a path (string)')
+        plausibility_limits(values)
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
         if changed & set(_GAIN_NAMES):
@@ -261,6 +276,9 @@ class SmnacControllerNode(Node):
         self._sw1.blend_time = float(values['switch_blend_time'])
         self._odom_timeout_ns = int(values['odom_timeout'] * NS)
         self._ref_timeout_ns = int(values['reference_timeout'] * NS)
+        self._limits = plausibility_limits(values)
+        self._guard.limits = self._limits
+        self._guard.reset_gap = float(values['odom_timeout'])
         what = ', '.join(sorted(changed))
         if changed & set(_GAIN_NAMES):
             what += ' (SMNAC rebuilt, learned state kept, integrators restarted)'
@@ -273,17 +291,18 @@ class SmnacControllerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
-            t_ns, s = odometry_to_state(msg)
+            t_ns, s = odometry_to_state(msg, self._limits)
+            self._guard.check(t_ns / NS, (s.u, s.omega))
         except SampleError as exc:
-            self._diag.count('rejected_odometry')
-            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            self._reject('rejected_odometry', self._odom_log, exc)
             return
+        self._accepted(self._odom_log)
         self._odom_rx_ns = self._now_ns()
         if self._odom and t_ns <= self._odom[-1][0]:
             if t_ns == self._odom[-1][0]:
                 return  # the same step again (a lockstep sim waiting for its command)
-            self._diag.count('odometry_time_jumps_back')
-            self._odom.clear()
+            self._restart_time(t_ns)
+        self._guard.accept(t_ns / NS, (s.u, s.omega))
         self._odom.append((t_ns, (s.u, s.omega)))
         if self._pending is not None and t_ns >= self._pending[0]:
             t_ref, xref, frame = self._pending
@@ -292,13 +311,12 @@ class SmnacControllerNode(Node):
 
     def _on_reference(self, msg: TwistStamped) -> None:
         try:
-            xref = twist_to_pair(msg.twist)
+            xref = twist_to_pair(msg.twist, self._limits, 'velocity_reference')
         except SampleError as exc:
-            self._diag.count('rejected_velocity_references')
-            self.get_logger().warning(f'{exc} (ignored)', throttle_duration_sec=5.0)
+            self._reject('rejected_velocity_references', self._ref_log, exc)
             return
+        self._accepted(self._ref_log)
         t_ns = time_to_ns(msg.header.stamp)
-        self._ref_rx_ns = self._now_ns()
         if self._last_t_ns is not None and t_ns <= self._last_t_ns:
             if t_ns == self._last_t_ns:  # the same step again: answer it again
                 self._diag.count('repeated_steps')
@@ -309,10 +327,35 @@ class SmnacControllerNode(Node):
                 f'velocity reference stamped {t_ns / NS:.3f} s, before the last one '
                 f'({self._last_t_ns / NS:.3f} s): ignored', throttle_duration_sec=5.0)
             return
+        self._ref_rx_ns = self._now_ns()
         if self._pending is not None:
             self._diag.count('unmatched_velocity_references')
         self._pending = None
         self._compute(t_ns, xref, msg.header.frame_id or 'base_link')
+
+    def _reject(self, counter: str, log: RejectionLog, exc: SampleError) -> None:
+        self._diag.count(counter)
+        line = log.reject(str(exc))
+        if line is not None:
+            self.get_logger().warning(line)
+
+    def _accepted(self, log: RejectionLog) -> None:
+        line = log.accept()
+        if line is not None:
+            self.get_logger().info(line)
+
+    def _restart_time(self, t_ns: int) -> None:
+        """Odometry stamped before the last one: start a new time base, keep the learning."""
+        n = self._diag.count('odometry_time_jumps_back')
+        self.get_logger().warning(
+            f'odometry stamped {t_ns / NS:.3f} s, before the last one '
+            f'({self._odom[-1][0] / NS:.3f} s): time went back (a sim or bag started again?); '
+            f'restarting the time base and integrators, keeping what was learned ({n} so far)')
+        self._odom.clear()
+        self._pending = None
+        self._last_t_ns = None
+        self._guard.reset()
+        self.controller.restart()
 
     def _compute(self, t_ns: int, xref: tuple[float, float], frame: str) -> None:
         """Compute the command of the sample at ``t_ns`` once its odometry is there."""
@@ -322,8 +365,9 @@ class SmnacControllerNode(Node):
             return
         self._frame = frame
         t_odom, x = odom
-        self._last_t_ns = t_ns
         if abs(t_ns - t_odom) > self._odom_timeout_ns:
+            # the stamp does not advance the time base: a reference stamped far ahead of
+            # every odometry must not make the good ones that follow look out of order
             n = self._diag.count('stale_odometry')
             self._stale = (f'odometry {abs(t_ns - t_odom) / NS:.3g} s away from the velocity '
                            'reference: zero command')
@@ -331,6 +375,7 @@ class SmnacControllerNode(Node):
             self._send(t_ns, (0.0, 0.0))
             return
         self._stale = ''
+        self._last_t_ns = t_ns
         t = t_ns / NS
         if self._switch_request is not None:
             message = self._sw1.set(self._switch_request, t)
