@@ -11,10 +11,10 @@ omega_ref) carries the odometry's stamp.
 Safety: a malformed, non-finite or implausible message (a pose, speed, velocity change or
 reference point beyond the ``plausible_*`` parameters, see
 :mod:`smnac_ros.core.plausibility`) is rejected and counted (``/diagnostics``), logged once per
-burst with the field and its value, and never used. Until a first reference has come nothing is published. A reference older than
-``reference_timeout`` (by its receipt or by the distance of the odometry stamp from its
-points) gives zero velocity references; so does, on a watchdog, odometry older than
-``odom_timeout``.
+burst with the field and its value, and never used. Until a first reference has come
+nothing is published. A reference older than ``reference_timeout`` (by its receipt or by the
+distance of the odometry stamp from its points) gives zero velocity references; so does, on a
+watchdog, odometry older than ``odom_timeout``.
 
 Run::
 
@@ -45,8 +45,8 @@ from smnac_ros.nodes.common import (
     ns_to_time,
     odometry_to_state,
     Param,
-    PLAUSIBILITY_PARAMS,
     plausibility_limits,
+    PLAUSIBILITY_PARAMS,
     run_node,
     steady_clock,
     trajectory_to_reference,
