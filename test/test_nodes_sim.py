@@ -137,6 +137,28 @@ def test_non_finite_commands_are_rejected_and_counted(real_time):
     assert abs(s.u) < 0.05
 
 
+@pytest.mark.parametrize('bad', [(1e308, 0.0), (0.0, -1e30), (3.8, 0.0), (math.inf, 0.0)])
+def test_an_absurd_command_is_no_command_and_good_ones_drive_again(real_time, bad):
+    h = real_time
+    rejected = int(h.diag.get('rejected_commands', 0))
+    h.cmd, h.send = (0.3, 0.0), True
+    try:
+        h.spin_until(lambda: h.odom[-1].twist.twist.linear.x > 0.28, 4.0, 'u near 0.3 m/s')
+        # rejected, never saturated into full speed: as with no command, cmd_timeout stops it
+        h.cmd = bad
+        h.spin_until(lambda: abs(h.odom[-1].twist.twist.linear.x) < 0.01, 3.0, 'a stop')
+        assert max(o.twist.twist.linear.x for o in h.odom[-100:]) < 0.31
+        h.spin_until(lambda: int(h.diag.get('rejected_commands', 0)) > rejected + 2, 4.0,
+                     'the absurd commands counted')
+        h.cmd = (0.3, 0.0)
+        t0 = time.monotonic()
+        h.spin_until(lambda: h.odom[-1].twist.twist.linear.x > 0.05, 3.0, 'a good command')
+        assert time.monotonic() - t0 < 0.5
+    finally:
+        h.send = False
+    h.spin_until(lambda: abs(h.odom[-1].twist.twist.linear.x) < 0.01, 4.0, 'the robot to stop')
+
+
 @pytest.mark.parametrize('name,value,reason', [
     ('cmd_timeout', -1.0, 'out of range'),
     ('velocity_noise_std', [-1.0, 0.0], 'velocity_noise_std must be >= 0'),
