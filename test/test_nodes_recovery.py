@@ -16,8 +16,10 @@ learned stays finite and within its bounds, and the robot is tracking at the end
 """
 
 import math
+import re
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import pytest
@@ -44,7 +46,7 @@ ODOM_TIMEOUT = 0.5
 A = 0.2                  # point h ahead of the axle (m)
 SPEED = 0.2              # of the reference line (m/s)
 LIMITS = (0.75, 1.75)    # smnac_controller's command saturation
-VALUES = (math.nan, math.inf, -math.inf, 1e308, -1e30)
+VALUES = (1e308, math.nan, math.inf, -math.inf, -1e30)  # a block's first case: 1e308
 BURST = 3
 
 pytestmark = pytest.mark.timeout(240)
@@ -72,15 +74,22 @@ class Robot(TestNode):
         self.cmd = (0.0, 0.0)
         self.cmds = []          # (wall time, u, omega) of every cmd_vel
         self.states = []
+        self.diag = {}          # node name -> {counter: value} of its last /diagnostics
         self.bad = []           # (topic, message factory) still to send in place of good ones
         self.resumed = None     # wall time of the first good message after a burst
         self.t0 = time.monotonic()
         self._ticks = 0
+        self._traj_due = False
         self._last = time.monotonic()
         n.create_subscription(Twist, 'cmd_vel', self._on_cmd, DATA_QOS)
         n.create_subscription(Float64MultiArray, 'smnac_controller/state',
                               self.states.append, DATA_QOS)
+        n.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 50)
         n.create_timer(0.02, self._tick, clock=steady_clock())
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            self.diag[st.name] = {kv.key: kv.value for kv in st.values}
 
     def _on_cmd(self, msg):
         self.cmd = (msg.linear.x, msg.angular.z)
@@ -129,8 +138,10 @@ class Robot(TestNode):
             self.odom_pub.publish(self.odometry(stamp))
         if bad is not None and bad[0] == 'traj':
             self.traj_pub.publish(bad[1](self, stamp))
-        elif self._ticks % 5 == 0:
+            self._traj_due = True  # a good one right after the burst: bursts stay apart
+        elif self._ticks % 5 == 0 or self._traj_due:
             self.traj_pub.publish(self.trajectory(stamp))
+            self._traj_due = False
         if bad is not None and bad[0] == 'vref':
             self.vref_pub.publish(bad[1](self, stamp))
         if bad is None and self.resumed is None:
@@ -262,3 +273,33 @@ def test_every_bad_input_is_survived_and_good_input_drives_again_within_odom_tim
     assert math.isfinite(row['weight_norm']) and row['weight_norm'] < 1e3
     assert 0.0 < row['g_hat1'] < 100.0 and 0.0 < row['g_hat2'] < 100.0
     assert h_err < 0.05
+    # every rejected message is counted; a burst is logged once, with the field and the value
+    bursts = {'odom': 6 * len(VALUES), 'traj': len(TRAJ_FIELDS) * len(VALUES) + 2,
+              'vref': len(VREF_FIELDS) * len(VALUES)}
+    kin, smnac = robot.diag['kinematic_controller'], robot.diag['smnac_controller']
+    assert int(kin['rejected_odometry']) == BURST * bursts['odom']
+    assert int(smnac['rejected_odometry']) == BURST * bursts['odom']
+    assert int(kin['rejected_references']) == BURST * bursts['traj']
+    assert int(smnac['rejected_velocity_references']) == BURST * bursts['vref']
+    for log, what, stream, counted in (
+            ('kinematic_controller', 'odometry', 'odometry', kin['rejected_odometry']),
+            ('smnac_controller', 'odometry', 'odometry', smnac['rejected_odometry']),
+            ('kinematic_controller', 'reference', 'reference_trajectory',
+             kin['rejected_references']),
+            ('smnac_controller', 'velocity_reference', 'velocity_reference',
+             smnac['rejected_velocity_references'])):
+        text = (tmp_path / f'{log}.log').read_text()
+        lines = text.count(f']: {what} rejected: ')
+        # one line per burst, not per message (the cases come a few tenths of a second apart)
+        assert 1 <= lines <= int(counted) // (3 * BURST), (log, what, lines)
+        # and the summaries, once the stream has been good for 2 s, add up to the counter
+        summed = re.findall(rf']: {stream} accepted again after (\d+) rejected', text)
+        assert sum(map(int, summed)) == int(counted), (log, stream)
+    # the line names the field and its value
+    for log, line in (
+            ('smnac_controller', 'odometry rejected: pose.pose.position.x = 1e+308 m beyond'),
+            ('kinematic_controller', 'odometry rejected: pose.pose.position.x = 1e+308 m beyond'),
+            ('kinematic_controller',
+             'reference rejected: points[0].transforms[0].translation.x = 1e+308 m beyond'),
+            ('smnac_controller', 'velocity_reference rejected: linear.x = 1e+308 beyond')):
+        assert f']: {line}' in (tmp_path / f'{log}.log').read_text(), line

@@ -95,15 +95,18 @@ def test_a_rejected_sample_changes_nothing_and_a_gap_starts_afresh():
 
 
 def test_the_rejection_log_gives_one_line_per_burst():
-    log = RejectionLog('odometry')
-    assert log.accept() is None
-    first = log.reject('odometry rejected: u = 1e+308 beyond the plausible 3.75')
+    log = RejectionLog('odometry', quiet=2.0)
+    assert log.accept(0.0) is None
+    first = log.reject(1.0, 'odometry rejected: u = 1e+308 beyond the plausible 3.75')
     assert 'u = 1e+308' in first and '/diagnostics' in first
-    assert log.reject('again') is None and log.reject('again') is None
-    end = log.accept()
-    assert 'after 3 rejected' in end and 'again' in end
-    assert log.accept() is None
-    assert log.reject('new burst') is not None
+    assert log.reject(1.1, 'again') is None
+    assert log.accept(1.2) is None      # good ones between bad ones do not end the burst
+    assert log.reject(2.5, 'again') is None
+    assert log.accept(4.4) is None      # not yet quiet for 2 s
+    end = log.accept(4.5)
+    assert 'after 3 rejected' in end and '(last: again)' in end
+    assert log.accept(5.0) is None
+    assert log.reject(5.1, 'new burst') is not None
     assert log.total == 4
 
 

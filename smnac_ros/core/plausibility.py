@@ -151,32 +151,38 @@ class RejectionLog:
     """
     One log line per burst of rejections of one input stream, not one per message.
 
-    :meth:`reject` returns the line to log for the first rejection of a burst (None for the
-    rest); :meth:`accept` returns, at the first good sample after a burst, a line with the
-    burst's size (None otherwise).
+    A burst is a run of rejections less than ``quiet`` seconds apart (good samples in between,
+    from another publisher say, do not end it). :meth:`reject` returns the line to log for the
+    first rejection of a burst (None for the rest); :meth:`accept` returns, at the first good
+    sample ``quiet`` seconds after the last rejection, a line with the burst's size.
     """
 
-    def __init__(self, what: str) -> None:
-        """Name the stream ``what`` in the lines."""
+    def __init__(self, what: str, quiet: float = 2.0) -> None:
+        """Name the stream ``what`` in the lines; ``quiet`` (s) ends a burst."""
         self.what = what
+        self.quiet = float(quiet)
         self.burst = 0
         self.total = 0
         self.last_reason = ''
+        self._last = -math.inf
 
-    def reject(self, reason: str) -> str | None:
-        """Count one rejection; return the line to log if it starts a burst."""
+    def reject(self, now: float, reason: str) -> str | None:
+        """Count a rejection at ``now`` (s, steady clock); return a line if it starts a burst."""
+        new = self.burst == 0
         self.burst += 1
         self.total += 1
         self.last_reason = reason
-        if self.burst == 1:
-            return f'{reason} (ignored; further rejections of {self.what} are counted in ' \
-                   '/diagnostics until a good one comes)'
+        self._last = now
+        if new:
+            return (f'{reason} (ignored; further rejections of {self.what} are counted in '
+                    '/diagnostics and summed up when it has been good for '
+                    f'{self.quiet:g} s)')
         return None
 
-    def accept(self) -> str | None:
-        """End a burst; return the line to log if one ended."""
-        if self.burst == 0:
+    def accept(self, now: float) -> str | None:
+        """Note a good sample at ``now``; return the summary line if it ends a burst."""
+        if self.burst == 0 or now - self._last < self.quiet:
             return None
         n, self.burst = self.burst, 0
-        return f'{self.what} accepted again after {n} rejected message(s) (last: ' \
-               f'{self.last_reason})'
+        return (f'{self.what} accepted again after {n} rejected message(s) (last: '
+                f'{self.last_reason})')

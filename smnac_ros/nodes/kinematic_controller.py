@@ -151,12 +151,12 @@ class KinematicControllerNode(Node):
 
     def _reject(self, counter: str, log: RejectionLog, exc: SampleError) -> None:
         self._diag.count(counter)
-        line = log.reject(str(exc))
+        line = log.reject(time.monotonic(), str(exc))
         if line is not None:
             self.get_logger().warning(line)
 
     def _accepted(self, log: RejectionLog) -> None:
-        line = log.accept()
+        line = log.accept(time.monotonic())
         if line is not None:
             self.get_logger().info(line)
 

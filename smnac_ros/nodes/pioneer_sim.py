@@ -310,11 +310,11 @@ class PioneerSim(Node):
             u1, u2 = twist_to_pair(twist, self._limits, 'cmd_vel')
         except SampleError as exc:
             self._diag.count('rejected_commands')
-            line = self._cmd_log.reject(str(exc))
+            line = self._cmd_log.reject(time.monotonic(), str(exc))
             if line is not None:
                 self.get_logger().warning(line)
             return
-        line = self._cmd_log.accept()
+        line = self._cmd_log.accept(time.monotonic())
         if line is not None:
             self.get_logger().info(line)
         self._commands += 1

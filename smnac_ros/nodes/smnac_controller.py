@@ -44,6 +44,7 @@ from collections import deque
 from dataclasses import fields
 import math
 import sys
+import time
 from typing import Any
 
 from geometry_msgs.msg import Twist, TwistStamped
@@ -335,12 +336,12 @@ class SmnacControllerNode(Node):
 
     def _reject(self, counter: str, log: RejectionLog, exc: SampleError) -> None:
         self._diag.count(counter)
-        line = log.reject(str(exc))
+        line = log.reject(time.monotonic(), str(exc))
         if line is not None:
             self.get_logger().warning(line)
 
     def _accepted(self, log: RejectionLog) -> None:
-        line = log.accept()
+        line = log.accept(time.monotonic())
         if line is not None:
             self.get_logger().info(line)
 
