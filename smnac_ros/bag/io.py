@@ -13,8 +13,10 @@ storage file, a directory that is not a rosbag2 bag, a missing topic) is raised 
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+from collections import defaultdict
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field, fields, is_dataclass
+from io import BytesIO
 import os
 from pathlib import Path
 import sqlite3
@@ -58,6 +60,8 @@ __all__ = [
     'message_class',
     'write_bag',
     'recover_bag',
+    'CheckpointWriter',
+    'Salvage',
 ]
 
 _NS_INFINITE = 2**63 - 1
@@ -652,3 +656,206 @@ def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int
         raise BagError(f'{storage}: cannot recover ({exc})') from None
     writer.close()
     return count
+
+
+# --- a writer that survives a full disk -----------------------------------------------------
+
+#: exceptions a storage file's write, flush or commit raises when the disk fails under it
+WRITE_ERRORS = (OSError, sqlite3.Error)
+
+
+@dataclass(frozen=True)
+class _Checkpoint:
+    """How far the storage file is complete: its end (MCAP) and the messages it holds."""
+
+    offset: int
+    chunks: int
+    counts: dict[int, int]
+    min_ns: int
+    max_ns: int
+
+    @property
+    def messages(self) -> int:
+        """Return the number of messages complete on disk at this checkpoint."""
+        return sum(self.counts.values())
+
+
+@dataclass(frozen=True)
+class Salvage:
+    """What :meth:`CheckpointWriter.salvage` left on disk."""
+
+    #: the storage file (``*.mcap`` or ``*.db3``)
+    storage_file: Path
+    #: messages in the bag as it was left
+    kept: int
+    #: True: index, footer and ``metadata.yaml`` written (an ordinary, readable bag); False:
+    #: the storage file ends at the last checkpoint, no ``metadata.yaml`` (use recover_bag)
+    closed: bool
+
+
+class CheckpointWriter:
+    """
+    A rosbags :class:`~rosbags.rosbag2.Writer` that can close its bag when the disk fails.
+
+    Every :meth:`flush` (MCAP: the pending chunk written and the file flushed; sqlite3: the
+    transaction committed), and every chunk MCAP closes by itself, is a checkpoint: the storage
+    file is complete up to there, holding that many messages. When a write, flush or close
+    fails (disk full, a file-size limit, an I/O error: :data:`WRITE_ERRORS`), :meth:`salvage`
+    cuts the storage back to the last checkpoint and closes the bag there (MCAP: summary,
+    footer and ``metadata.yaml``), stepping back one checkpoint at a time, freeing a chunk
+    each, when even the index does not fit. If nothing fits (or sqlite3 cannot commit its
+    metadata), the storage file is left cut at the last checkpoint without ``metadata.yaml``:
+    :func:`recover_bag` reads it. Messages after the last checkpoint are lost.
+
+    It reaches into the rosbags 0.11 storage writers (``McapWriter.bio``, ``chunks``,
+    ``chunk``, ``channel_stats``; ``Sqlite3Writer.conn``); :meth:`salvage` falls back to
+    leaving the file at the checkpoint if that layout changes.
+    """
+
+    #: checkpoints kept for stepping back
+    KEEP = 4
+
+    def __init__(self, path: str | os.PathLike[str], storage: str = 'mcap') -> None:
+        """
+        Create the bag directory ``path`` and its storage file, and write its header.
+
+        Raises
+        ------
+        rosbags.rosbag2.WriterError
+            ``path`` exists.
+        OSError, sqlite3.Error
+            the directory or the storage file cannot be created or written.
+
+        """
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+        if storage not in plugins:
+            raise BagError(f'unknown bag storage {storage!r}: use mcap or sqlite3')
+        self.storage = storage
+        self.writer = Writer(path, version=9, storage_plugin=plugins[storage])
+        self.writer.open()
+        self._storage = self.writer.storage
+        self.storage_file = Path(self._storage.path)
+        self._checkpoints: list[_Checkpoint] = []
+        try:
+            self.flush()  # the header on disk: the first checkpoint, an empty bag
+        except BaseException:
+            with suppress(Exception):
+                self.writer.abort()
+            raise
+
+    @property
+    def message_count(self) -> int:
+        """Return how many messages have been handed to the writer."""
+        return sum(self.writer.counts.values())
+
+    @property
+    def checkpoint_count(self) -> int:
+        """Return how many messages were complete on disk at the last checkpoint."""
+        return self._checkpoints[-1].messages if self._checkpoints else 0
+
+    def add_connection(self, topic: str, msgtype: str, **kwargs: Any) -> Connection:
+        """Add a connection (arguments of rosbags ``Writer.add_connection``)."""
+        return self.writer.add_connection(topic, msgtype, **kwargs)
+
+    def write(self, connection: Connection, timestamp: int, data: bytes) -> None:
+        """Write one serialized message; a chunk MCAP closes meanwhile is a checkpoint."""
+        chunks = getattr(self._storage, 'chunks', None)
+        before = len(chunks) if chunks is not None else 0
+        self.writer.write(connection, timestamp, data)
+        if chunks is not None and len(chunks) > before:
+            self._storage.bio.flush()
+            self._checkpoint()
+
+    def flush(self) -> None:
+        """Put everything written so far on disk and note a checkpoint."""
+        st = self._storage
+        if self.storage == 'sqlite3':
+            st.conn.commit()
+        else:
+            if st.chunk.bio.tell():
+                st.close_chunk()
+            st.bio.flush()
+        self._checkpoint()
+
+    def close(self) -> None:
+        """Close the bag: index, footer, ``metadata.yaml`` (raises what the disk raises)."""
+        self.writer.close()
+
+    def _checkpoint(self) -> None:
+        st, w = self._storage, self.writer
+        offset = st.bio.tell() if self.storage == 'mcap' else 0
+        chunks = len(st.chunks) if self.storage == 'mcap' else 0
+        self._checkpoints.append(_Checkpoint(offset, chunks, dict(w.counts), w.min_timestamp,
+                                             w.max_timestamp))
+        del self._checkpoints[:-self.KEEP]
+
+    def _restore(self, cp: _Checkpoint) -> None:
+        """Set the writer's counts and time range back to ``cp`` (MCAP: its chunks too)."""
+        st, w = self._storage, self.writer
+        w.counts = {cid: cp.counts.get(cid, 0) for cid in w.counts}
+        w.min_timestamp, w.max_timestamp = cp.min_ns, cp.max_ns
+        w.storage = st
+        if self.storage == 'mcap':
+            del st.chunks[cp.chunks:]
+            st.chunk = type(st.chunk)(2**63 - 1, 0, BytesIO(), defaultdict(list))
+            st.channel_stats = {cid: cp.counts.get(cid, 0) for cid in st.channel_stats}
+            st.message_start_time, st.message_end_time = cp.min_ns, cp.max_ns
+
+    def _drop_metadata_tmp(self) -> None:
+        with suppress(OSError):
+            (self.writer.path / 'metadata.yaml.tmp').unlink()
+
+    def salvage(self) -> Salvage:
+        """
+        After a failed write, flush or close: close the bag at the last checkpoint that fits.
+
+        Never raises on the disk's account; returns what was left (see :class:`Salvage`).
+        """
+        if not self._checkpoints:
+            return Salvage(self.storage_file, 0, False)
+        last = self._checkpoints[-1]
+        if self.storage == 'sqlite3':
+            return self._salvage_sqlite3(last)
+        st = self._storage
+        with suppress(Exception):
+            st.bio.close()  # its buffer may still go out: the file is cut back below
+        for cp in reversed(self._checkpoints):
+            try:
+                os.truncate(self.storage_file, cp.offset)
+                self._restore(cp)
+                st.bio = self.storage_file.open('r+b')
+                st.bio.seek(cp.offset)
+                self.writer.close()
+                return Salvage(self.storage_file, cp.messages, True)
+            except (*WRITE_ERRORS, AttributeError, TypeError, ValueError):
+                with suppress(Exception):
+                    st.bio.close()
+                self._drop_metadata_tmp()
+        with suppress(OSError):
+            os.truncate(self.storage_file, last.offset)
+        with suppress(OSError):
+            (self.writer.path / 'metadata.yaml').unlink()
+        self.writer.storage = None
+        return Salvage(self.storage_file, last.messages, False)
+
+    def _salvage_sqlite3(self, last: _Checkpoint) -> Salvage:
+        """sqlite3: roll back to the last commit and try to close there."""
+        conn = self._storage.conn
+        with suppress(sqlite3.Error):
+            conn.rollback()
+        try:
+            self._restore(last)
+            self.writer.close()
+            return Salvage(self.storage_file, last.messages, True)
+        except (*WRITE_ERRORS, AttributeError, TypeError, ValueError):
+            with suppress(sqlite3.Error):
+                conn.rollback()
+            with suppress(sqlite3.Error):
+                conn.close()
+            self._drop_metadata_tmp()
+            with suppress(OSError):
+                (self.writer.path / 'metadata.yaml').unlink()
+            self.writer.storage = None
+            return Salvage(self.storage_file, last.messages, False)

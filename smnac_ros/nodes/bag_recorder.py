@@ -11,14 +11,24 @@ Run::
     bag_recorder --ros-args -p output:=run1 -p "topics:=[odom, cmd_vel]"
 
 SIGINT (Ctrl-C) and SIGTERM stop it cleanly: messages still queued are taken and written,
-then the bag is closed (footer, index and ``metadata.yaml``).
+then the bag is closed (footer, index and ``metadata.yaml``); exit code 0.
+
+A disk that fills up, a file-size limit or an I/O error while recording stops the recording,
+never the node: it logs one error line naming the storage file, the cause and what was kept,
+closes the bag at the last flush that fits (:class:`smnac_ros.bag.io.CheckpointWriter`; when
+not even the index fits, the storage file is left ending at that flush, for
+:func:`smnac_ros.bag.io.recover_bag`), stops subscribing, and stays up idle reporting ERROR
+on ``/diagnostics``, so a launch or ``smnac demo`` keeps the robot's graph running. Stopped
+after that, it exits with code 1. An output that cannot be created at all (read-only, no
+permission, not a directory) is refused at start: one line, exit code 2.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
@@ -26,22 +36,24 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import WriterError
 
 from smnac_ros.bag.io import (
     adapt_qos,
+    CheckpointWriter,
     jazzy_typestore,
     message_class,
     qos_from_rclpy,
     qos_is_transient_local,
     qos_to_rclpy,
+    WRITE_ERRORS,
 )
 from smnac_ros.core.errors import BagError, ConfigError
-from smnac_ros.nodes.common import run_until_stopped
+from smnac_ros.nodes.common import Diagnostics, run_until_stopped
 
 __all__ = ['BagRecorder', 'main', 'declare', 'string_list_param']
 
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+STORAGES = ('mcap', 'sqlite3')
 
 
 def declare(node: Node, name: str, default: Any, description: str, *,
@@ -117,8 +129,11 @@ class BagRecorder(Node):
     def __init__(self, **kwargs: Any) -> None:
         """Declare and validate parameters, then create the bag; raises SmnacError if bad."""
         super().__init__('bag_recorder', **kwargs)
-        self._writer: Writer | None = None
+        self._writer: CheckpointWriter | None = None
         self._stop_requested = False
+        self._failed = ''
+        self._received = 0
+        self._diag: Diagnostics | None = None
         self._subs: dict[str, Any] = {}
         self._conns: dict[str, Any] = {}
         self._counts: dict[str, int] = {}
@@ -156,16 +171,16 @@ class BagRecorder(Node):
         self._exclude = {self._resolve(t) for t in string_list_param(self, 'exclude')}
 
         try:
-            self._writer = Writer(output, version=9, storage_plugin=STORAGES[storage])
-            self._writer.open()
+            self._writer = CheckpointWriter(output, storage)
         except WriterError as exc:
             self._writer = None
             raise BagError(f'{output}: refusing to record, the output path already exists; '
                            'choose a new directory' if 'exists' in str(exc)
                            else f'{output}: cannot create bag ({exc})') from None
-        except OSError as exc:
+        except WRITE_ERRORS as exc:
             self._writer = None
-            raise BagError(f'{output}: cannot create bag ({exc.strerror})') from None
+            raise BagError(f'{output}: cannot create bag ({_why_not_created(output, exc)})'
+                           ) from None
         self._output = output
         self._typestore = jazzy_typestore()
 
@@ -195,6 +210,11 @@ class BagRecorder(Node):
         return self._written
 
     @property
+    def failed(self) -> str:
+        """Return the error line of a write failure that stopped the recording ('' if none)."""
+        return self._failed
+
+    @property
     def stop_requested(self) -> bool:
         """Return True once SIGINT/SIGTERM (or request_stop) asked the recorder to stop."""
         return self._stop_requested
@@ -205,7 +225,7 @@ class BagRecorder(Node):
 
     def _subscribe(self, topic: str, types: list[str]) -> None:
         """Subscribe to ``topic`` if it has publishers and a recordable type."""
-        if topic in self._subs or topic in self._skipped:
+        if self._writer is None or topic in self._subs or topic in self._skipped:
             return
         pubs = self.get_publishers_info_by_topic(topic)
         if not pubs:
@@ -224,9 +244,13 @@ class BagRecorder(Node):
             self.get_logger().warning(f'not recording {topic}: {exc}')
             return
         offered = [qos_from_rclpy(p.qos_profile) for p in pubs if p.topic_type == msgtype]
-        conn = self._writer.add_connection(
-            topic, msgtype, typestore=self._typestore, serialization_format='cdr',
-            offered_qos_profiles=offered)
+        try:
+            conn = self._writer.add_connection(
+                topic, msgtype, typestore=self._typestore, serialization_format='cdr',
+                offered_qos_profiles=offered)
+        except WRITE_ERRORS as exc:
+            self._fail(exc)
+            return
         qos = qos_to_rclpy(adapt_qos(offered), depth=self._queue_depth)
         self._conns[topic] = conn
         self._counts[topic] = 0
@@ -253,35 +277,75 @@ class BagRecorder(Node):
         """Write one serialized message, stamped with the node clock (sim time aware)."""
         if self._writer is None:
             return
+        self._received += 1
         stamp = self.get_clock().now().nanoseconds
         if stamp == 0 and not self._warned_zero_time:
             self._warned_zero_time = True
             self.get_logger().warning('use_sim_time is set but no /clock received yet: '
                                       'messages are stamped 0 until it arrives')
-        self._writer.write(self._conns[topic], stamp, data)
+        try:
+            self._writer.write(self._conns[topic], stamp, data)
+        except WRITE_ERRORS as exc:
+            self._fail(exc)
+            return
         self._counts[topic] += 1
         self._written += 1
 
     def _on_status(self) -> None:
         """Log how many messages have been written."""
+        if self._writer is None:
+            return
         self.get_logger().info(
             f'{self._written} messages written on {len(self._conns)} topics to {self._output}')
 
     def _on_flush(self) -> None:
         """Push written messages to disk so that a SIGKILL loses as little as possible."""
-        storage = getattr(self._writer, 'storage', None)
-        if storage is None:
+        if self._writer is None:
             return
         try:
-            conn = getattr(storage, 'conn', None)
-            if conn is not None:  # sqlite3: commit the open transaction
-                conn.commit()
-            elif hasattr(storage, 'close_chunk'):  # mcap: write the pending chunk
-                if storage.chunk.bio.tell():
-                    storage.close_chunk()
-                storage.bio.flush()
-        except Exception as exc:  # noqa: B902 - flushing is best effort, close still works
-            self.get_logger().warning(f'flush failed: {exc}')
+            self._writer.flush()
+        except WRITE_ERRORS as exc:
+            self._fail(exc)
+
+    # -- write failures -------------------------------------------------------------------------
+
+    def _stop_recording(self) -> CheckpointWriter | None:
+        """Unsubscribe from everything; return the writer (None if already stopped)."""
+        writer, self._writer = self._writer, None
+        for sub in self._subs.values():
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        return writer
+
+    def _fail(self, exc: BaseException, writer: CheckpointWriter | None = None) -> None:
+        """
+        Stop recording after a failed write: close what fits, log one error line, go idle.
+
+        The node stays up (the rest of the graph is not its business) and reports ERROR on
+        ``/diagnostics``; ``main`` exits with 1 once it is stopped.
+        """
+        writer = writer or self._stop_recording()
+        if writer is None:
+            return
+        got = writer.salvage()
+        lost = max(0, self._received - got.kept)
+        where = f'cannot write {got.storage_file}: {_cause(exc)}; recording stopped'
+        if got.closed:
+            self._failed = (f'{where}, the bag {self._output} is closed with the {got.kept} '
+                            f'messages of the last flush that fits ({lost} later ones lost)')
+        else:
+            self._failed = (f'{where}, no room to close the bag {self._output}: its {got.kept} '
+                            'messages up to the last flush are recoverable with '
+                            f'smnac_ros.bag.io.recover_bag ({lost} later ones lost)')
+        self.get_logger().error(self._failed)
+        if self._diag is None:
+            self._diag = Diagnostics(self, self._report)
+            self._diag.publish()
+
+    def _report(self) -> tuple[int, str, dict[str, Any]]:
+        """Return the /diagnostics status: published only once recording has failed."""
+        return (Diagnostics.ERROR, self._failed or 'recording',
+                {'output': self._output, 'messages_received': self._received})
 
     # -- run / close ----------------------------------------------------------------------------
 
@@ -301,13 +365,14 @@ class BagRecorder(Node):
 
     def close_bag(self) -> None:
         """Close the bag (idempotent): writes index/footer and metadata.yaml."""
-        writer, self._writer = self._writer, None
+        writer = self._stop_recording()
         if writer is None:
             return
-        for sub in self._subs.values():
-            self.destroy_subscription(sub)
-        self._subs.clear()
-        writer.close()
+        try:
+            writer.close()
+        except WRITE_ERRORS as exc:
+            self._fail(exc, writer)
+            return
         per_topic = ', '.join(f'{t}: {n}' for t, n in sorted(self._counts.items()))
         self.get_logger().info(
             f'bag closed: {self._output}, {self._written} messages ({per_topic or "none"})')
@@ -318,10 +383,44 @@ class BagRecorder(Node):
         super().destroy_node()
 
 
+def _cause(exc: BaseException) -> str:
+    """Return what went wrong in a write error, as the system (or SQLite) says it."""
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    name = getattr(exc, 'sqlite_errorname', None)
+    return f'{text} ({name})' if name else text
+
+
+def _why_not_created(output: str, exc: BaseException) -> str:
+    """Return why ``output`` could not be created, naming the directory it was to go in."""
+    for parent in Path(output).expanduser().absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                return f'{parent} is not a directory'
+            return f'{_cause(exc)}: {parent}'
+    return _cause(exc)
+
+
 def main(args: list[str] | None = None) -> int:
-    """Run the recorder; return 0 on a clean stop, 2 on bad parameters or output path."""
-    return run_until_stopped('bag_recorder', BagRecorder,
-                             lambda node, executor: node.spin_until_stopped(executor), args)
+    """
+    Run the recorder until SIGINT/SIGTERM.
+
+    Return 0 on a clean stop, 1 when a write failure stopped the recording (see the module
+    docstring), 2 on bad parameters or an output path that cannot be created.
+    """
+    nodes: list[BagRecorder] = []
+
+    def factory() -> BagRecorder:
+        nodes.append(BagRecorder())
+        return nodes[-1]
+
+    run: Callable[[BagRecorder, Any], None] = (
+        lambda node, executor: node.spin_until_stopped(executor))
+    code = run_until_stopped('bag_recorder', factory, run, args)
+    if code == 0 and nodes and nodes[0].failed:
+        return 1
+    return code
 
 
 if __name__ == '__main__':
