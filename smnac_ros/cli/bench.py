@@ -1,4 +1,9 @@
-"""``smnac bench cost|tracking``: benchmarks that print their figures (nothing is asserted)."""
+"""
+``smnac bench cost|tracking|soak``: benchmarks that print their figures.
+
+cost and tracking assert nothing; soak judges its run by the criteria of
+:mod:`smnac_ros.bench.soak` and exits 1 when one fails.
+"""
 
 from __future__ import annotations
 
@@ -8,21 +13,38 @@ import sys
 import time
 from typing import Any
 
-from smnac_ros.cli.types import positive_int
+from smnac_ros.cli.types import positive, positive_int
 
 __all__ = ['add_parser', 'run']
+
+
+def _seed(text: str) -> int:
+    """Parse a seed: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'must be an integer >= 0, got {text!r}')
+    return value
 
 
 def add_parser(subparsers: Any) -> None:
     """Register ``smnac bench``."""
     p = subparsers.add_parser(
-        'bench', help='benchmarks: controller cost per sample, tracking on a scenario matrix',
+        'bench', help='benchmarks: controller cost per sample, tracking on a scenario matrix, '
+                      'hours of learning (soak)',
         description='cost: time each controller update. tracking: run every controller '
                     '(kinematic, nominal inverse dynamics, adaptive dynamics at its best '
                     'gains, SMNAC adapting and frozen, the oracle at its best K, the informed '
                     'twin) on robots x paths x control periods and tabulate steady RMS, IAE, '
-                    'max, effort, chattering, settling time and the SMNAC ratios.')
-    p.add_argument('what', nargs='?', choices=('cost', 'tracking'), default='cost',
+                    'max, effort, chattering, settling time and the SMNAC ratios. soak: hours '
+                    'of sim time with noise, quantised odometry and disturbances (learned '
+                    'quantities within their bounds, no drift, no bursting, the last 10 min no '
+                    'worse than minutes 10-20), then Sw1 toggled 1000 times at random (the '
+                    'largest command step at a switch against its bound); exits 1 when a '
+                    'criterion fails.')
+    p.add_argument('what', nargs='?', choices=('cost', 'tracking', 'soak'), default='cost',
                    help='which benchmark (default: cost)')
     p.add_argument('--quick', action='store_true',
                    help='tracking: a subset of the matrix (18 cases, half a minute)')
@@ -31,9 +53,14 @@ def add_parser(subparsers: Any) -> None:
                         'instead of the benchmark matrix')
     p.add_argument('--jobs', type=positive_int, default=None, metavar='N',
                    help='tracking: worker processes (default: the CPU count)')
+    p.add_argument('--hours', type=positive, default=1.0, metavar='H',
+                   help='soak: hours of sim time, >= 0.1 (default: 1; 0.1 is the span of '
+                        'test/test_soak.py)')
+    p.add_argument('--seed', type=_seed, default=0, metavar='N',
+                   help='soak: seed of the noise and of the toggle times (default: 0)')
     p.add_argument('--output', default=None, metavar='FILE.md',
-                   help='tracking: also write the tables as Markdown (e.g. '
-                        'bench/results/tracking.md)')
+                   help='tracking, soak: also write the report as Markdown (e.g. '
+                        'bench/results/tracking.md, bench/results/soak.md)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.set_defaults(func=run)
 
@@ -43,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
     if args.what == 'cost':
         from smnac_ros.bench import cost
         return cost.run(as_json=args.json)
+    if args.what == 'soak':
+        return _soak(args)
     from smnac_ros.bench import tracking
     t0 = time.perf_counter()
     selected = tracking.cases(held_out=args.held_out, quick=args.quick)
@@ -69,3 +98,32 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(text)
     return 0
+
+
+def _soak(args: argparse.Namespace) -> int:
+    """Run ``smnac bench soak``: the soak, then the toggles; 1 when a criterion fails."""
+    from smnac_ros.bench import soak
+    t0 = time.perf_counter()
+    cfg = soak.SoakConfig.for_hours(args.hours, seed=args.seed)
+    if not args.json:
+        print(f'  soak: {cfg.duration / 3600.0:g} h of sim time, {cfg.windows} windows of '
+              f'{cfg.window:g} s ...', file=sys.stderr, flush=True)
+    result = soak.run_soak(cfg)
+    if not args.json:
+        print(f'  toggles ({result.wall_time_s:.0f} s so far) ...', file=sys.stderr, flush=True)
+    toggles = soak.run_toggles(soak.ToggleConfig(seed=args.seed))
+    wall = time.perf_counter() - t0
+    command = f'smnac bench soak --hours {args.hours:g}' + (
+        f' --seed {args.seed}' if args.seed else '')
+    text = soak.format_report(result, toggles, command=command, wall=wall)
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(text)
+    if args.json:
+        import json
+        json.dump({'soak': result.to_dict(), 'toggles': toggles.to_dict(), 'wall_time_s': wall,
+                   'passed': result.passed and toggles.passed}, sys.stdout)
+        sys.stdout.write('\n')
+    else:
+        print(text)
+    return 0 if result.passed and toggles.passed else 1
