@@ -152,7 +152,7 @@ def test_a_projection_that_misses_g_is_caught(monkeypatch):
 
     monkeypatch.setattr(Smnac, '_project', leaky)
     scfg = replace(smnac_config(load_params('smnac_controller')), g_max=1.5)
-    r = soak.run_soak(soak.SoakConfig.for_hours(CI_HOURS, smnac=scfg))
+    r = soak.run_soak(soak.SoakConfig(duration=180.0, window=60.0, smnac=scfg))
     assert not r.passed
     if r.error is None:
         assert not r.checks['bounds']['ok']
@@ -235,20 +235,30 @@ def test_every_step_in_and_after_a_blend_is_within_the_bound(toggled):
                                          toggled.max_step_after_blend, toggled.bound)
 
 
-def test_cli_bench_soak(monkeypatch, capsys, tmp_path):
-    # the wiring of `smnac bench soak`, on the CI span and a few toggles
-    real = soak.ToggleConfig
-    monkeypatch.setattr(soak, 'ToggleConfig',
-                        lambda **kw: real(toggles=30, reference_blocks=1, **kw))
+def test_cli_bench_soak(monkeypatch, capsys, tmp_path, short_soak, toggled):
+    # the wiring of `smnac bench soak`: the runs are the fixtures' (no second run here)
+    calls = []
+
+    def fake_soak(cfg):
+        calls.append(cfg)
+        return short_soak
+
+    monkeypatch.setattr(soak, 'run_soak', fake_soak)
+    monkeypatch.setattr(soak, 'run_toggles', lambda cfg: calls.append(cfg) or toggled)
     out = tmp_path / 'soak.md'
     assert main(['bench', 'soak', '--hours', str(CI_HOURS), '--seed', '3', '--json',
                  '--output', str(out)]) == 0
+    assert (calls[0].duration, calls[0].window, calls[0].seed) == (360.0, 60.0, 3)
+    assert calls[1].seed == 3 and calls[1].toggles == 1000
     d = json.loads(capsys.readouterr().out)
-    assert d['passed'] and d['soak']['config']['seed'] == 3 and d['toggles']['toggles'] == 30
+    assert d['passed'] and d['soak']['passed'] and d['toggles']['toggles'] == 1000
+    assert not d['toggles']['blends_within_bound']
     text = out.read_text()
     assert text.startswith('# Soak and Sw1 toggles (`smnac bench soak --hours 0.1 --seed 3`)')
     assert '| bounds | yes |' in text and 'largest step at a switch' in text
     assert main(['bench', 'soak', '--hours', '0.05']) == 2
+    assert main(['bench', 'soak', '--hours', '1']) == 0        # the printed report
+    assert '## Verdict' in capsys.readouterr().out
 
 
 @pytest.mark.slow
