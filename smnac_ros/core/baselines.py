@@ -13,6 +13,11 @@ The compensation law, with ``sigma = dx_ref/dt + K tanh(x_ref - x)``::
 
 and, for the adaptive one, ``d theta^/dt = gamma^-1 G^T (x_ref - x) - gamma^-1 Gamma theta^``.
 
+Like the SMNAC, each takes a sample transactionally: a sample that is not finite, implausible
+(beyond ``PLAUSIBLE_FACTOR`` x the speed limits) or at a time that does not advance, or whose
+command or adapted parameters would not be finite, raises :class:`SampleError` and leaves the
+controller exactly as it was.
+
 References
 ----------
 C. De La Cruz, R. Carelli, "Dynamic modeling and centralized formation control of mobile
@@ -24,16 +29,19 @@ tracking", Control Eng. Practice 16 (2008) 1354-1363.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
 from smnac_ros.core.errors import ConfigError, SampleError
-from smnac_ros.core.filters import FilteredDerivative
+from smnac_ros.core.filters import (check_sample, DerivativeState, FilteredDerivative,
+                                    PLAUSIBLE_FACTOR)
 from smnac_ros.core.model import PIONEER_2DX, Theta
 
 __all__ = ['Command', 'KinematicOnly', 'InverseDynamics', 'AdaptiveDynamics', 'regressor']
+
+#: the floor of the adapted theta^: theta1, theta2, theta4, theta6 are physical, kept positive
+_FLOOR = np.array([1e-3, 1e-3, -np.inf, 1e-3, -np.inf, 1e-3])
 
 
 class Command(NamedTuple):
@@ -56,22 +64,31 @@ class _Base:
     def __init__(self, max_linear_speed: float, max_angular_speed: float,
                  derivative_time_constant: float, max_sample_gap: float) -> None:
         self.limit = np.array([max_linear_speed, max_angular_speed], dtype=float)
-        self._xref_dot = FilteredDerivative(derivative_time_constant, max_sample_gap)
+        self._bound = PLAUSIBLE_FACTOR * self.limit
+        self._bounds = (float(self._bound[0]), float(self._bound[1]))
+        self._xref_dot = FilteredDerivative(derivative_time_constant, max_sample_gap,
+                                            bound=self._bound)
         self._t_prev: float | None = None
 
-    def _check(self, t: float, x, x_ref) -> tuple[np.ndarray, np.ndarray]:
-        x = np.asarray(x, dtype=float)
-        xr = np.asarray(x_ref, dtype=float)
-        if not (math.isfinite(t) and np.all(np.isfinite(x)) and np.all(np.isfinite(xr))):
-            raise SampleError(f'non-finite sample rejected at t={t}')
-        if self._t_prev is not None and t <= self._t_prev:
-            raise SampleError(f'sample time {t} is not after the previous one ({self._t_prev})')
-        self._t_prev = float(t)
-        return x, xr
+    def check(self, t: float, x, x_ref) -> tuple[float, np.ndarray, np.ndarray]:
+        """
+        Return ``t, x, x_ref`` checked, changing nothing.
 
-    def _saturate(self, cmd: np.ndarray) -> Command:
+        Raises
+        ------
+        SampleError
+            ``x`` or ``x_ref`` is not two finite numbers or beyond ``PLAUSIBLE_FACTOR`` x
+            the speed limits, or :func:`~smnac_ros.core.filters.check_time` rejects ``t``.
+
+        """
+        return check_sample(t, self._t_prev, x, x_ref, self._bounds)
+
+    def _saturate(self, t: float, cmd: np.ndarray) -> Command:
         out = np.clip(cmd, -self.limit, self.limit)
-        return Command(float(out[0]), float(out[1]), bool(np.any(out != cmd)))
+        if not (np.abs(out) <= self.limit).all():  # false for a NaN
+            raise SampleError(f'sample at t={t} rejected: its command {cmd.tolist()} is not '
+                              'finite; the controller is left as it was')
+        return Command(float(out[0]), float(out[1]), bool((out != cmd).any()))
 
     def reset(self) -> None:
         """Clear the derivative filter."""
@@ -88,7 +105,10 @@ class KinematicOnly(_Base):
 
     def update(self, t: float, x, x_ref, applied=None) -> Command:
         """Return ``cmd = x_ref`` (saturated); ``applied`` is not used."""
-        return self._saturate(self._check(t, x, x_ref)[1])
+        t, _, xr = self.check(t, x, x_ref)
+        cmd = self._saturate(t, xr)
+        self._t_prev = t
+        return cmd
 
 
 class InverseDynamics(_Base):
@@ -105,15 +125,24 @@ class InverseDynamics(_Base):
         if self.K.shape != (2,) or np.any(self.K <= 0) or not np.all(np.isfinite(self.K)):
             raise ConfigError(f'K needs two positive numbers, got {K}')
 
-    def _sigma(self, t: float, x: np.ndarray, xr: np.ndarray) -> tuple[np.ndarray, float]:
-        dt = self._xref_dot.update(t, xr)
-        return self._xref_dot.value + self.K * np.tanh(xr - x), dt
+    def _sigma(self, t: float, x: np.ndarray,
+               xr: np.ndarray) -> tuple[np.ndarray, float, DerivativeState]:
+        """Return sigma, dt and the filter's new state (not committed)."""
+        dx, dt = self._xref_dot.propose(t, xr)
+        return dx.value + self.K * np.tanh(xr - x), dt, dx
 
     def update(self, t: float, x, x_ref, applied=None) -> Command:
-        """Return ``G(sigma, x) theta`` (saturated); ``applied`` is not used."""
-        x, xr = self._check(t, x, x_ref)
-        sigma, _ = self._sigma(t, x, xr)
-        return self._saturate(regressor(sigma, x[0], x[1]) @ self.theta_hat)
+        """
+        Return ``G(sigma, x) theta`` (saturated); ``applied`` is not used.
+
+        A rejected sample raises :class:`SampleError` and changes nothing.
+        """
+        t, x, xr = self.check(t, x, x_ref)
+        sigma, _, dx = self._sigma(t, x, xr)
+        cmd = self._saturate(t, regressor(sigma, x[0], x[1]) @ self.theta_hat)
+        self._t_prev = t
+        self._xref_dot.commit(dx)
+        return cmd
 
 
 class AdaptiveDynamics(InverseDynamics):
@@ -136,16 +165,27 @@ class AdaptiveDynamics(InverseDynamics):
         self.theta_hat = self.theta0.copy()
 
     def update(self, t: float, x, x_ref, applied=None) -> Command:
-        """Compensate with the current ``theta^``, then adapt it over the sample interval."""
-        x, xr = self._check(t, x, x_ref)
-        sigma, dt = self._sigma(t, x, xr)
+        """
+        Compensate with the current ``theta^``, then adapt it over the sample interval.
+
+        Transactional: a rejected sample, or one that would make ``theta^`` non-finite,
+        raises :class:`SampleError` and changes nothing.
+        """
+        t, x, xr = self.check(t, x, x_ref)
+        sigma, dt, dx = self._sigma(t, x, xr)
         G = regressor(sigma, x[0], x[1])
-        cmd = self._saturate(G @ self.theta_hat)
+        cmd = self._saturate(t, G @ self.theta_hat)
+        theta = self.theta_hat
         if dt > 0.0 and not cmd.saturated:
             d_theta = self.gamma_inv * (G.T @ (xr - x)) - self.gamma_inv * self.leakage * (
-                self.theta_hat)
-            self.theta_hat = self.theta_hat + dt * d_theta
+                theta)
+            theta = theta + dt * d_theta
             # theta1, theta2, theta4, theta6 are physical: keep them positive
-            for i in (0, 1, 3, 5):
-                self.theta_hat[i] = max(self.theta_hat[i], 1e-3)
+            theta = np.maximum(theta, _FLOOR)
+            if not np.isfinite(theta).all():
+                raise SampleError(f'sample at t={t} rejected: theta^ would not be finite; the '
+                                  'controller is left as it was')
+        self._t_prev = t
+        self._xref_dot.commit(dx)
+        self.theta_hat = theta
         return cmd

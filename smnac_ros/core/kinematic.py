@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from smnac_ros.core.errors import ConfigError
+from smnac_ros.core.errors import ConfigError, SampleError
 
 __all__ = ['KinematicController']
 
@@ -46,8 +46,15 @@ class KinematicController:
         Return ``(u_ref, omega_ref, h~x, h~y)`` for axle pose ``(x, y, psi)``.
 
         ``(xd, yd)`` is the desired position of point h and ``(vxd, vyd)`` its velocity, both
-        in the odom frame.
+        in the odom frame. Raises :class:`SampleError` for a non-finite input or a result that
+        is not finite (a finite input so huge that the arithmetic overflows).
         """
+        isfinite = math.isfinite
+        if not (isfinite(x) and isfinite(y) and isfinite(psi) and isfinite(xd)
+                and isfinite(yd) and isfinite(vxd) and isfinite(vyd)):
+            raise SampleError(f'kinematic controller: non-finite input rejected: pose '
+                              f'({x}, {y}, {psi}), reference ({xd}, {yd}), velocity '
+                              f'({vxd}, {vyd})')
         c, s = math.cos(psi), math.sin(psi)
         hx_err = xd - (x + self.a * c)
         hy_err = yd - (y + self.a * s)
@@ -55,4 +62,9 @@ class KinematicController:
         vy = vyd + self.ly * math.tanh(self.ky / self.ly * hy_err)
         u_ref = c * vx + s * vy
         omega_ref = (-s * vx + c * vy) / self.a
+        if not (isfinite(u_ref) and isfinite(omega_ref) and isfinite(hx_err)
+                and isfinite(hy_err)):
+            raise SampleError(f'kinematic controller: pose ({x}, {y}, {psi}) and reference '
+                              f'({xd}, {yd}), velocity ({vxd}, {vyd}) give a non-finite '
+                              'result: rejected')
         return u_ref, omega_ref, hx_err, hy_err

@@ -28,8 +28,15 @@ of centres), the input gain ``g^ = diag(theta_g)`` (Eq. 30) and the adaptive PI 
 
 The PI gains follow Eq. 53 in every mode. Projection keeps ``g^``, the weights, the spreads,
 the PI gains and the centres within bounds; saturated channels stop integrating. Nothing is
-learned from a first sample, after a gap, or from a rejected sample (``SampleError``, and the
-state is left as it was).
+learned from a first sample, after a gap, or from a rejected sample.
+
+Each sample is a transaction: :meth:`Smnac.update` and :meth:`Smnac.observe` compute the new
+state aside (the learned quantities, the integrals, the regression, the least squares'
+information and the dx_ref/dt filter) and commit it by assignment only when the command and
+every new value are finite and within their bounds; otherwise, as for a sample that is not
+finite, implausible or at a time that does not advance, they raise ``SampleError`` and the
+controller is left exactly as it was. :meth:`Smnac.restart` starts a new time base (inputs
+whose time jumped back) and keeps what was learned.
 
 ``docs/equations.md`` of the package gives every equation as implemented, the table equation
 -> function -> test, and each departure from the paper with its reason and figure.
@@ -49,28 +56,30 @@ from dataclasses import asdict, dataclass, field, fields
 import json
 import math
 from pathlib import Path
+import sys
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from smnac_ros.core import rbf
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
-from smnac_ros.core.filters import FilteredDerivative
+from smnac_ros.core.filters import (check_pair, check_sample, DerivativeState,
+                                    FilteredDerivative, PLAUSIBLE_FACTOR)
 from smnac_ros.core.model import PIONEER_2DX, Theta
 
 __all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'default_centres', 'grid_centres',
-           'STATE_FORMAT', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS']
+           'STATE_FORMAT', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'PLAUSIBLE_FACTOR']
 
 #: ``format`` field of a learned-state file
 STATE_FORMAT = 'smnac_ros/learned_state/1'
 #: values of ``SmnacConfig.adaptation``
 ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
-#: velocities (measured or referenced) beyond this multiple of the speed limits are rejected
-PLAUSIBLE_FACTOR = 5.0
 #: values of ``SmnacConfig.centres``
 CENTRE_LAYOUTS = ('grid', 'axes')
 
 Pair = tuple[float, float]
+#: the bound of check_pair that only asks for two finite numbers
+_FINITE = (sys.float_info.max, sys.float_info.max)
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
@@ -282,7 +291,11 @@ class SmnacOutput(NamedTuple):
 
 @dataclass
 class _Learned:
-    """The adapted quantities: what reset forgets and save_state writes."""
+    """
+    The adapted quantities: what reset forgets and save_state writes.
+
+    The arrays are never changed in place: an adapted sample builds a new ``_Learned``.
+    """
 
     theta_f: np.ndarray
     c: np.ndarray
@@ -294,16 +307,40 @@ class _Learned:
     def copy(self) -> _Learned:
         return _Learned(*(np.array(getattr(self, f.name)) for f in fields(self)))
 
+    def flat(self) -> np.ndarray:
+        """Return every learned number in one vector (the order of the fields)."""
+        return np.concatenate((self.theta_f.ravel(), self.c.ravel(), self.zeta, self.theta_g,
+                               self.kp, self.ki))
 
-@dataclass
-class _Regression:
+
+class _Regression(NamedTuple):
     """The filtered one-step regression of the prediction-error term (both sides filtered)."""
 
     y: np.ndarray       # filtered (x_k - x_{k-1}) / T - mean f_nom
     xi: np.ndarray      # filtered mean activations, shape (m,)
     u: np.ndarray       # filtered applied command
-    ready: bool = False
-    eps2: np.ndarray = field(default_factory=lambda: np.zeros(2))  # mean square error
+    ready: bool
+    eps2: np.ndarray    # mean square prediction error (the variable forgetting's)
+
+
+class _Memory(NamedTuple):
+    """
+    What a sample changes apart from the learned quantities and the dx_ref/dt filter.
+
+    Never changed in place: a sample builds a new one, committed with the learned quantities
+    and the filter state once all of them are finite and within bounds.
+    """
+
+    t_prev: float | None          # time of the last accepted sample
+    u_prev: np.ndarray            # the SMNAC's last command (the applied one when not given)
+    int_e: np.ndarray             # int(e) of Eq. 13
+    int_S: np.ndarray             # int(S) of Eq. 31
+    x_prev: np.ndarray | None     # the last sample, its activations and f_nom: the start of
+    xi_prev: np.ndarray           # the next interval's regression (None: no sample to start
+    f_nom_prev: np.ndarray        # from)
+    reg: _Regression
+    R: np.ndarray | None          # information matrices of the least squares (None: not yet)
+    engage: np.ndarray | None     # command of an engage that the next sample applies
 
 
 @dataclass
@@ -321,13 +358,33 @@ class Smnac:
         self._phi = np.array(cfg.boundary_layer)
         self._eta = np.array(cfg.eta)
         self._limit = np.array([cfg.max_linear_speed, cfg.max_angular_speed])
+        self._bound = PLAUSIBLE_FACTOR * self._limit
+        self._bounds = (float(self._bound[0]), float(self._bound[1]))
         self._scale = 1.0 / self._limit
         self._int_limit = np.array(cfg.integral_limit)
         self._dz_S = np.array(cfg.tracking_dead_zone)
         self._nominal = self.nominal_theta.as_tuple()
+        self._eye = np.eye(cfg.neurons + 1)
+        # the bounds that _invalid checks a sample's new state against: _Learned.flat(), the
+        # integrals, then (finite is the bound) the regression, f_nom, dx_ref/dt and R
+        m = cfg.neurons
+        big = np.finfo(float).max
+        self._hi = np.concatenate((np.full(2 * m, cfg.weight_max),
+                                   np.tile(1.5 * self._limit, m), np.full(m, cfg.zeta_max),
+                                   np.full(2, cfg.g_max), np.full(2, cfg.kp_max),
+                                   np.full(2, cfg.ki_max), self._int_limit, self._int_limit,
+                                   np.full(2 + m + 2 + 2 + m + 2 + 2, big)))
+        self._lo = np.concatenate((np.full(2 * m, -cfg.weight_max),
+                                   np.tile(-1.5 * self._limit, m), np.full(m, cfg.zeta_min),
+                                   np.full(2, cfg.g_min), np.zeros(4), -self._int_limit,
+                                   -self._int_limit, np.full(2 + m + 2 + 2 + m + 2 + 2, -big)))
+        self._hi_R = np.concatenate((self._hi, np.full(2 * (m + 1) ** 2, big)))
+        self._lo_R = -np.concatenate((-self._lo, np.full(2 * (m + 1) ** 2, big)))
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
-        self._prior = self._initial.copy()
+        self._set_prior(self._initial.copy())
+        self._xref_dot = FilteredDerivative(cfg.derivative_time_constant, cfg.max_sample_gap,
+                                            bound=self._bound)
         self.reset_integrators()
 
     # -- state -------------------------------------------------------------------------------
@@ -354,7 +411,9 @@ class Smnac:
 
     def activations(self, x: np.ndarray) -> np.ndarray:
         """``xi(x)`` of Eq. 26 on velocities scaled by the speed limits."""
-        L = self.learned
+        return self._xi(self.learned, x)
+
+    def _xi(self, L: _Learned, x: np.ndarray) -> np.ndarray:
         return rbf.activations(x * self._scale, L.c * self._scale, L.zeta)
 
     def f_hat(self, x: Any) -> np.ndarray:
@@ -362,25 +421,52 @@ class Smnac:
         x = np.asarray(x, dtype=float)
         return self.f_prior(x) + self.learned.theta_f @ self.activations(x)
 
+    def _set_prior(self, prior: _Learned) -> None:
+        """Make ``prior`` the start that leakage and the least-squares prior pull towards."""
+        self._prior = prior
+        self._p0 = np.concatenate([prior.theta_f, prior.theta_g[:, None]], axis=1)
+
     def reset_integrators(self) -> None:
-        """Clear int(e), int(S), the filters and the time of the last sample."""
-        self._int_e = np.zeros(2)
-        self._int_S = np.zeros(2)
-        self._xref_dot = FilteredDerivative(self.config.derivative_time_constant,
-                                            self.config.max_sample_gap)
-        self._t_prev: float | None = None
-        self._u_prev = np.zeros(2)
-        self._x_prev: np.ndarray | None = None   # the last sample, its xi and f_nom
-        self._xi_prev = np.zeros(self.config.neurons)
-        self._f_nom_prev = np.zeros(2)
-        self._reg = _Regression(np.zeros(2), np.zeros(self.config.neurons), np.zeros(2))
-        self._R: np.ndarray | None = None
+        """Clear int(e), int(S), the filters, the least squares' information and the time."""
+        m = self.config.neurons
+        self._mem = _Memory(t_prev=None, u_prev=np.zeros(2), int_e=np.zeros(2),
+                            int_S=np.zeros(2), x_prev=None, xi_prev=np.zeros(m),
+                            f_nom_prev=np.zeros(2),
+                            reg=_Regression(np.zeros(2), np.zeros(m), np.zeros(2), False,
+                                            np.zeros(2)),
+                            R=None, engage=None)
+        self._xref_dot.reset()
+
+    def restart(self) -> None:
+        """
+        Start a new time base, keeping what was learned and the least squares' information.
+
+        For inputs whose time jumps back (a bag replayed again, a simulator restarted): the
+        time of the last sample, the integrals, the dx_ref/dt filter and the regression's last
+        sample are forgotten, as after a gap; the learned quantities, the information matrices
+        ``R`` of the least squares and their error estimate stay, so learning goes on from the
+        next sample (which, like a first sample, is not learned from).
+        """
+        m = self.config.neurons
+        mem = self._mem
+        self._mem = _Memory(t_prev=None, u_prev=np.zeros(2), int_e=np.zeros(2),
+                            int_S=np.zeros(2), x_prev=None, xi_prev=np.zeros(m),
+                            f_nom_prev=np.zeros(2), reg=mem.reg._replace(ready=False),
+                            R=mem.R, engage=mem.engage)
+        self._xref_dot.reset()
 
     def reset(self) -> None:
         """Forget what was learned (back to the nominal start) and clear the integrators."""
         self.learned = self._initial.copy()
-        self._prior = self._initial.copy()
+        self._set_prior(self._initial.copy())
         self.reset_integrators()
+
+    # the tests' window on the memory (read-only: a sample replaces the memory as a whole)
+    _t_prev = property(lambda self: self._mem.t_prev)
+    _int_e = property(lambda self: self._mem.int_e)
+    _int_S = property(lambda self: self._mem.int_S)
+    _reg = property(lambda self: self._mem.reg)
+    _R = property(lambda self: self._mem.R)
 
     def state_dict(self) -> dict[str, Any]:
         """Return the learned state as plain lists (JSON-ready)."""
@@ -423,11 +509,10 @@ class Smnac:
             raise StateFileError(
                 f'{source}: learned with centres: {saved.get("centres")}, this controller has '
                 f'centres: {cfg.centres}')
-        self.learned = _Learned(**arrays)
-        self._project()
+        self.learned = self._project(_Learned(**arrays))
         # what was loaded is the new start: leakage and the least-squares prior pull towards it
-        self._prior = self.learned.copy()
-        self._R = None
+        self._set_prior(self.learned.copy())
+        self._mem = self._mem._replace(R=None)
 
     def save_state(self, path: str | Path) -> None:
         """Write the learned state to ``path`` as JSON (atomically: a temporary file renamed)."""
@@ -461,13 +546,23 @@ class Smnac:
         """
         Sw1 on at time ``t``, the robot having last received ``command``.
 
-        Restarts the integrals so that the surface starts from the current error; the
-        derivative filter and the prediction regression keep running when :meth:`observe`
-        fed them while Sw1 was off.
+        The next accepted sample (:meth:`update` or :meth:`observe`) restarts the integrals,
+        so that the surface starts from the current error, and takes ``command`` as the last
+        one; a sample rejected meanwhile leaves the engagement pending. The derivative filter
+        and the prediction regression keep running when :meth:`observe` fed them while Sw1 was
+        off. Raises :class:`SampleError` (and changes nothing) unless ``command`` is two finite
+        numbers (whether they are plausible is checked where they are used).
         """
-        self._int_e[:] = 0.0
-        self._int_S[:] = 0.0
-        self._u_prev = np.array(command, dtype=float)
+        u = check_pair(t, 'engage command', command, _FINITE)
+        self._mem = self._mem._replace(engage=u)
+
+    def _engaged(self) -> _Memory:
+        """Return the memory with a pending engagement applied (not committed)."""
+        mem = self._mem
+        if mem.engage is None:
+            return mem
+        return mem._replace(u_prev=mem.engage, int_e=np.zeros(2), int_S=np.zeros(2),
+                            engage=None)
 
     def observe(self, t: float, x_ref: tuple[float, float],
                 x: tuple[float, float] | None = None,
@@ -477,45 +572,31 @@ class Smnac:
 
         The reference goes through the derivative filter. With the measured ``x`` and the
         command ``applied`` over the last interval (what the kinematic controller sent), the
-        prediction-error term learns from the robot driven by someone else.
+        prediction-error term learns from the robot driven by someone else. Raises
+        :class:`SampleError`, and changes nothing, as :meth:`update` does.
         """
-        x_arr, xr = self._check(t, x_ref if x is None else x, x_ref)
-        u_applied = self._applied(t, applied) if x is not None else None
-        dt = self._xref_dot.update(t, xr)
-        if u_applied is not None:
-            xi = self.activations(x_arr)
+        t, x_arr, xr = self._check(t, x_ref if x is None else x, x_ref)
+        mem = self._engaged()
+        dx, dt = self._xref_dot.propose(t, xr)
+        L = self.learned
+        if x is not None:
+            u_applied = self._applied(t, applied, mem.u_prev)
+            xi = self._xi(L, x_arr)
             f_nom = self.f_prior(x_arr)
+            reg, R = mem.reg, mem.R
             if self.adapt and self.config.learn_while_off and dt > 0.0:
-                self._predict_step(dt, x_arr, xi, f_nom, u_applied)
-            self._remember(x_arr, xi, f_nom, dt)
-            self._u_prev = np.asarray(xr, dtype=float)
-        self._t_prev = float(t)
+                L, reg, R = self._predict(L, mem, dt, x_arr, xi, f_nom, u_applied)
+            mem = mem._replace(u_prev=xr, x_prev=x_arr, xi_prev=xi, f_nom_prev=f_nom,
+                               reg=reg if dt > 0.0 else reg._replace(ready=False), R=R)
+        self._commit(t, L, mem._replace(t_prev=t), dx, None)
 
-    def _applied(self, t: float, applied: Any) -> np.ndarray:
+    def _applied(self, t: float, applied: Any, u_prev: np.ndarray) -> np.ndarray:
         """Return the command over the last interval: ``applied`` or the SMNAC's own, checked."""
-        u = self._u_prev if applied is None else np.asarray(applied, dtype=float)
-        if not (u.shape == (2,) and np.all(np.isfinite(u))):
-            raise SampleError(f'non-finite applied command {u} rejected at t={t}')
-        return u
+        return check_pair(t, 'applied command', u_prev if applied is None else applied,
+                          self._bounds)
 
-    def _check(self, t: float, x: Any, x_ref: Any) -> tuple[np.ndarray, np.ndarray]:
-        x = np.asarray(x, dtype=float)
-        xr = np.asarray(x_ref, dtype=float)
-        if x.shape != (2,) or xr.shape != (2,):
-            raise SampleError(f'x and x_ref need two numbers each, got {x!r}, {xr!r}')
-        if not (math.isfinite(t) and np.all(np.isfinite(x)) and np.all(np.isfinite(xr))):
-            raise SampleError(f'non-finite sample rejected at t={t}: x={x}, x_ref={xr}')
-        if self._t_prev is not None and t <= self._t_prev:
-            raise SampleError(
-                f'sample time {t} is not after the previous one ({self._t_prev}): rejected')
-        # finite is not enough: what no Pioneer can do must not reach what is learned
-        bound = PLAUSIBLE_FACTOR * self._limit
-        for name, v in (('x', x), ('x_ref', xr)):
-            if np.any(np.abs(v) > bound):
-                raise SampleError(
-                    f'implausible {name} = {v.tolist()} rejected at t={t}: beyond '
-                    f'{PLAUSIBLE_FACTOR:g} x the speed limits {self._limit.tolist()}')
-        return x, xr
+    def _check(self, t: float, x: Any, x_ref: Any) -> tuple[float, np.ndarray, np.ndarray]:
+        return check_sample(t, self._mem.t_prev, x, x_ref, self._bounds)
 
     def update(self, t: float, x: tuple[float, float], x_ref: tuple[float, float],
                applied: tuple[float, float] | None = None) -> SmnacOutput:
@@ -524,75 +605,138 @@ class Smnac:
 
         ``applied`` is the command the robot received over the last interval (Sw1 passes
         what it sent, a blend included); without it the SMNAC's own previous command is
-        assumed. Raises :class:`SampleError` (and changes nothing) for a non-finite sample or
-        a time that does not advance. Returns the saturated command and the internals.
+        assumed. Returns the saturated command and the internals.
+
+        Transactional: the new state is computed aside and committed only when the command,
+        what was learned and every internal value are finite and within their bounds.
+        Otherwise, and for a sample that is not finite, implausible (beyond
+        ``PLAUSIBLE_FACTOR`` x the speed limits) or at a time that
+        :func:`~smnac_ros.core.filters.check_time` rejects, it raises :class:`SampleError` and
+        the controller is left exactly as it was.
         """
-        x, xr = self._check(t, x, x_ref)
-        u_applied = self._applied(t, applied)
+        t, x, xr = self._check(t, x, x_ref)
+        mem = self._engaged()
+        u_applied = self._applied(t, applied, mem.u_prev)
         cfg = self.config
-        dt = self._xref_dot.update(t, xr)
+        dx, dt = self._xref_dot.propose(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals
-            self._int_e[:] = 0.0
-            self._int_S[:] = 0.0
-        xi = self.activations(x)
+            int_e0, int_S0 = np.zeros(2), np.zeros(2)
+        else:
+            int_e0, int_S0 = mem.int_e, mem.int_S
+        L = self.learned
+        xi = self._xi(L, x)
         f_nom = self.f_prior(x)
         learn = self.adapt and dt > 0.0
+        reg, R = mem.reg, mem.R
         if learn:
             # the last interval's regression first, so the command uses the newest f^, g^
-            self._predict_step(dt, x, xi, f_nom, u_applied)
-        L = self.learned
+            L, reg, R = self._predict(L, mem, dt, x, xi, f_nom, u_applied)
         e = x - xr
-        int_e = np.clip(self._int_e + e * dt, -self._int_limit, self._int_limit)
+        int_e = np.clip(int_e0 + e * dt, -self._int_limit, self._int_limit)
         S = e + self._lam * int_e
         sat = np.clip(S / self._phi, -1.0, 1.0)
         S_D = S - self._phi * sat
         f_hat = f_nom + L.theta_f @ xi
-        int_S = np.clip(self._int_S + S * dt, -self._int_limit, self._int_limit)
+        int_S = np.clip(int_S0 + S * dt, -self._int_limit, self._int_limit)
         delta_hat = L.kp * S + L.ki * int_S
-        v = -f_hat - self._lam * e - delta_hat + self._xref_dot.value - self._eta * sat
+        v = -f_hat - self._lam * e - delta_hat + dx.value - self._eta * sat
         u = v / L.theta_g
         u_sat = np.clip(u, -self._limit, self._limit)
-        saturated = bool(np.any(u_sat != u))
+        saturated = bool((u_sat != u).any())
         # anti-windup: a saturated channel keeps its integrals
         free = u_sat == u
-        self._int_e = np.where(free, int_e, self._int_e)
-        self._int_S = np.where(free, int_S, self._int_S)
         # what this sample taught: the prediction term learns from the command applied over
         # the last interval even now; the S-driven laws and the PI gains wait while saturated
         adapted = learn and (cfg.adaptation != 'tracking' or not saturated)
         if learn:
-            self._track_step(dt, x, S, S_D, int_S, xi, u_applied, saturated)
+            L = self._track_step(L, dt, x, S, S_D, int_S, xi, u_applied, saturated)
         # the S-driven laws move the centres and spreads; otherwise xi(x) is still current
         moved = learn and cfg.adaptation != 'prediction'
-        self._remember(x, self.activations(x) if moved else xi, f_nom, dt)
-        cmd = u_sat
-        self._u_prev = cmd
-        self._t_prev = float(t)
-        g = self.learned.theta_g
-        return SmnacOutput(float(cmd[0]), float(cmd[1]), (float(S[0]), float(S[1])),
+        new = _Memory(t_prev=t, u_prev=u_sat, int_e=np.where(free, int_e, int_e0),
+                      int_S=np.where(free, int_S, int_S0), x_prev=x,
+                      xi_prev=self._xi(L, x) if moved else xi, f_nom_prev=f_nom,
+                      reg=reg if dt > 0.0 else reg._replace(ready=False), R=R, engage=None)
+        self._commit(t, L, new, dx, u_sat)
+        g = L.theta_g
+        return SmnacOutput(float(u_sat[0]), float(u_sat[1]), (float(S[0]), float(S[1])),
                            (float(e[0]), float(e[1])), (float(S_D[0]), float(S_D[1])),
                            (float(f_hat[0]), float(f_hat[1])), (float(g[0]), float(g[1])),
-                           self.weight_norm, saturated, adapted)
+                           float(np.linalg.norm(L.theta_f)), saturated, adapted)
+
+    # -- the transaction ---------------------------------------------------------------------
+
+    def _commit(self, t: float, L: _Learned, mem: _Memory, dx: DerivativeState,
+                cmd: np.ndarray | None) -> None:
+        """Install a sample's new state, or raise :class:`SampleError` and change nothing."""
+        problem = self._invalid(L, mem, dx, cmd)
+        if problem:
+            raise SampleError(f'sample at t={t} rejected: {problem}; the controller is left '
+                              'as it was')
+        self.learned = L
+        self._mem = mem
+        self._xref_dot.commit(dx)
+
+    def _invalid(self, L: _Learned, mem: _Memory, dx: DerivativeState,
+                 cmd: np.ndarray | None) -> str:
+        """Say what of a sample's new state is non-finite or out of bounds ('' if nothing)."""
+        if cmd is not None and not (np.abs(cmd) <= self._limit).all():  # false for a NaN
+            return f'its command {cmd.tolist()} is not finite'
+        # everything in one vector against its bounds: the learned quantities' projection,
+        # the integrals' clamp, the largest float for the rest (so false for a NaN or an inf)
+        r = mem.reg
+        parts = [L.theta_f.ravel(), L.c.ravel(), L.zeta, L.theta_g, L.kp, L.ki, mem.int_e,
+                 mem.int_S, r.y, r.xi, r.u, r.eps2, mem.xi_prev, mem.f_nom_prev, dx.value]
+        lo, hi = self._lo, self._hi
+        if mem.R is not None:
+            parts.append(mem.R.ravel())
+            lo, hi = self._lo_R, self._hi_R
+        v = np.concatenate(parts)
+        if ((lo <= v) & (v <= hi)).all():
+            return ''
+        n = L.flat().size
+        if not ((lo[:n] <= v[:n]) & (v[:n] <= hi[:n])).all():
+            return self._out_of_bounds(L)
+        return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
+                'of the least squares would not be finite')
+
+    def _out_of_bounds(self, L: _Learned) -> str:
+        cfg = self.config
+        checks = (('g^', L.theta_g, cfg.g_min, cfg.g_max),
+                  ('the weights', L.theta_f, -cfg.weight_max, cfg.weight_max),
+                  ('the spreads', L.zeta, cfg.zeta_min, cfg.zeta_max),
+                  ('kP', L.kp, 0.0, cfg.kp_max), ('kI', L.ki, 0.0, cfg.ki_max))
+        for name, a, lo, hi in checks:
+            if not np.all((lo <= a) & (a <= hi)):
+                return f'{name} {a.tolist()} would leave [{lo:g}, {hi:g}] or not be finite'
+        return f'the centres {L.c.tolist()} would leave 1.5 x the speed limits or not be finite'
 
     # -- adaptation --------------------------------------------------------------------------
 
     def _remember(self, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray, dt: float) -> None:
-        """Keep this sample as the start of the next interval's regression."""
-        if dt == 0.0:
-            self._reg.ready = False
-        self._x_prev = x
-        self._xi_prev = xi
-        self._f_nom_prev = f_nom
+        """Keep this sample as the start of the next interval's regression (at once)."""
+        mem = self._mem
+        reg = mem.reg if dt != 0.0 else mem.reg._replace(ready=False)
+        self._mem = mem._replace(x_prev=x, xi_prev=xi, f_nom_prev=f_nom, reg=reg)
 
     def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray,
                       u_applied: np.ndarray) -> None:
+        """Apply :meth:`_predict` to this controller at once (update does it in its commit)."""
+        L, reg, R = self._predict(self.learned, self._mem, dt, x, xi, f_nom, u_applied)
+        self.learned = L
+        self._mem = self._mem._replace(reg=reg, R=R)
+
+    def _predict(self, L: _Learned, mem: _Memory, dt: float, x: np.ndarray, xi: np.ndarray,
+                 f_nom: np.ndarray,
+                 u_applied: np.ndarray) -> tuple[_Learned, _Regression, np.ndarray | None]:
         """
         Learn f^ and g^ from the prediction error of the last interval (least squares).
 
-        Over the interval ``[t_{k-1}, t_k]`` the command ``u`` was held, so by the trapezoidal
-        rule ``(x_k - x_{k-1}) / T = mean f(x) + g u``. Both sides go through the same
-        first-order filter (time constant ``prediction_filter``), which keeps the relation
-        for constant parameters and removes most of the difference quotient's noise. With
+        Returns the new learned quantities, regression and information matrices (``L`` and
+        ``mem`` are not changed). Over the interval ``[t_{k-1}, t_k]`` the command ``u`` was
+        held, so by the trapezoidal rule ``(x_k - x_{k-1}) / T = mean f(x) + g u``. Both
+        sides go through the same first-order filter (time constant ``prediction_filter``),
+        which keeps the relation for constant parameters and removes most of the difference
+        quotient's noise. With
         ``phi_i = (xi_f, u_f,i)`` and the error ``eps_i = y_f,i - theta_f,i xi_f - g_i u_f,i``
         outside a dead zone sized from ``velocity_noise``, ``p_i = (theta_f,i, g_i)`` is the
         least-squares fit of the regression with exponential forgetting ``lambda = exp(-T /
@@ -609,25 +753,23 @@ class Smnac:
         general concept of forgetting", Int. J. Control 58 (1993) (stabilised forgetting).
         """
         cfg = self.config
-        if self._x_prev is None or cfg.adaptation == 'tracking':
-            return
-        reg = self._reg
-        y = (x - self._x_prev) / dt - 0.5 * (self._f_nom_prev + f_nom)
-        phi_xi = 0.5 * (self._xi_prev + xi)
+        reg, R_prev = mem.reg, mem.R
+        if mem.x_prev is None or cfg.adaptation == 'tracking':
+            return L, reg, R_prev
+        y = (x - mem.x_prev) / dt - 0.5 * (mem.f_nom_prev + f_nom)
+        phi_xi = 0.5 * (mem.xi_prev + xi)
         u = np.clip(u_applied, -self._limit, self._limit)
         alpha = dt / (cfg.prediction_filter + dt)
         if not reg.ready:
-            reg.y, reg.xi, reg.u, reg.ready = y.copy(), phi_xi.copy(), u.copy(), True
-            return
-        reg.y = reg.y + alpha * (y - reg.y)
-        reg.xi = reg.xi + alpha * (phi_xi - reg.xi)
-        reg.u = reg.u + alpha * (u - reg.u)
-        L = self.learned
+            return L, _Regression(y, phi_xi, u, True, reg.eps2), R_prev
+        ry = reg.y + alpha * (y - reg.y)
+        rxi = reg.xi + alpha * (phi_xi - reg.xi)
+        ru = reg.u + alpha * (u - reg.u)
         m = cfg.neurons
         # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i)
         p = np.concatenate([L.theta_f, L.theta_g[:, None]], axis=1)
-        phi = np.concatenate([np.broadcast_to(reg.xi, (2, m)), reg.u[:, None]], axis=1)
-        eps = reg.y - np.einsum('ij,ij->i', p, phi)
+        phi = np.concatenate([np.broadcast_to(rxi, (2, m)), ru[:, None]], axis=1)
+        eps = ry - np.einsum('ij,ij->i', p, phi)
         # noise of the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))
         sigma_y = np.array(cfg.velocity_noise) * alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
         d = cfg.dead_zone_sigmas * sigma_y
@@ -635,76 +777,82 @@ class Smnac:
         # variable forgetting: the memory shortens as the mean square error exceeds what
         # noise and the tolerance explain (Fortescue, Kershenbaum, Ydstie 1981)
         beta = dt / (1.0 + dt)
-        reg.eps2 = reg.eps2 + beta * (eps * eps - reg.eps2)
+        reg = _Regression(ry, rxi, ru, True, reg.eps2 + beta * (eps * eps - reg.eps2))
         s0 = sigma_y * sigma_y + np.square(cfg.prediction_tolerance)
         memory = np.maximum(cfg.prediction_memory / (1.0 + reg.eps2 / s0),
                             cfg.prediction_memory_min)
         lams = np.exp(-dt / memory)
         rho = cfg.prediction_prior / dt
-        if self._R is None:
-            self._R = np.broadcast_to(rho * np.eye(m + 1), (2, m + 1, m + 1)).copy()
-        p0 = np.concatenate([self._prior.theta_f, self._prior.theta_g[:, None]], axis=1)
+        if R_prev is None:
+            R_prev = np.broadcast_to(rho * self._eye, (2, m + 1, m + 1)).copy()
         active = eps_D != 0.0  # a channel inside its dead zone keeps p_i and R_i
-        if not np.any(active):
-            return
+        if not active.any():
+            return L, reg, R_prev
         lam = lams[:, None, None]
-        R = lam * self._R + phi[:, :, None] * phi[:, None, :]
-        R += ((1.0 - lams) * rho)[:, None, None] * np.eye(m + 1)
-        rhs = phi * eps_D[:, None] + ((1.0 - lams) * rho)[:, None] * (p0 - p)
-        step = np.linalg.solve(R, rhs[:, :, None])[:, :, 0]
-        self._R = np.where(active[:, None, None], R, self._R)
+        R = lam * R_prev + phi[:, :, None] * phi[:, None, :]
+        R += ((1.0 - lams) * rho)[:, None, None] * self._eye
+        rhs = phi * eps_D[:, None] + ((1.0 - lams) * rho)[:, None] * (self._p0 - p)
+        try:
+            step = np.linalg.solve(R, rhs[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError as exc:
+            raise SampleError(f'sample rejected: the least squares cannot take it ({exc}); '
+                              'the controller is left as it was') from None
+        if not np.isfinite(step).all():  # the projection would hide an infinite step
+            raise SampleError('sample rejected: the least-squares step would not be finite; '
+                              'the controller is left as it was')
+        R = np.where(active[:, None, None], R, R_prev)
         p = p + np.where(active[:, None], step, 0.0)
-        L.theta_f = p[:, :m].copy()
-        L.theta_g = p[:, m].copy()
-        self._project(everything=False)
+        L = _Learned(p[:, :m].copy(), L.c, L.zeta, p[:, m].copy(), L.kp, L.ki)
+        return self._project(L, everything=False), reg, R
 
-    def _track_step(self, dt: float, x: np.ndarray, S: np.ndarray, S_D: np.ndarray,
-                    int_S: np.ndarray, xi: np.ndarray, u_applied: np.ndarray,
-                    saturated: bool) -> None:
+    def _track_step(self, L: _Learned, dt: float, x: np.ndarray, S: np.ndarray,
+                    S_D: np.ndarray, int_S: np.ndarray, xi: np.ndarray,
+                    u_applied: np.ndarray, saturated: bool) -> _Learned:
         """
         Eqs. 51-55 integrated over ``dt``, the leakage, then the projection onto the bounds.
 
-        The weights and g^ (Eqs. 51-52) and the centres and spreads (Eqs. 54-55) learn from
-        ``S`` outside a dead zone sized from the odometry noise (``velocity_noise``), not from
-        the robust term's boundary layer; the PI gains (Eq. 53), which only grow, keep the
-        boundary layer's ``S_D``. g^ learns with the command applied over the last interval.
+        Returns the new learned quantities (``L`` is not changed). The weights and g^
+        (Eqs. 51-52) and the centres and spreads (Eqs. 54-55) learn from ``S`` outside a
+        dead zone sized from the odometry noise (``velocity_noise``), not from the robust
+        term's boundary layer; the PI gains (Eq. 53), which only grow, keep the boundary
+        layer's ``S_D``. g^ learns with the command applied over the last interval.
         Nothing S-driven is learned while the command saturates (the robot did not get what
         the law assumed) nor under ``adaptation: prediction``. The leakage towards the start
         acts on every adapted sample.
         """
         cfg = self.config
         g1, g2, g3, g4, g5 = cfg.gamma
-        L = self.learned
+        theta_f, c, zeta, theta_g, kp, ki = L.theta_f, L.c, L.zeta, L.theta_g, L.kp, L.ki
         sigma = cfg.leakage
         if not saturated:
-            L.kp = L.kp + dt * g3 * S_D * S
-            L.ki = L.ki + dt * g3 * S_D * int_S
+            kp = kp + dt * g3 * S_D * S
+            ki = ki + dt * g3 * S_D * int_S
         if cfg.adaptation != 'prediction' and not saturated:
             S_L = S - np.clip(S, -self._dz_S, self._dz_S)
-            dxi_dc, dxi_dzeta = rbf.gradients(x * self._scale, L.c * self._scale, L.zeta, xi)
-            s = L.theta_f.T @ S_L  # sum_i S_L,i theta_f,ij
-            L.theta_f = L.theta_f + dt * g1 * np.outer(S_L, xi)
-            L.theta_g = L.theta_g + dt * g2 * S_L * u_applied
-            L.c = L.c + dt * g4 * s[:, None] * dxi_dc * self._scale
-            L.zeta = L.zeta + dt * g5 * s * dxi_dzeta
-        L.theta_f = L.theta_f - dt * sigma * (L.theta_f - self._prior.theta_f)
-        L.theta_g = L.theta_g - dt * sigma * (L.theta_g - self._prior.theta_g)
-        self._project()
+            dxi_dc, dxi_dzeta = rbf.gradients(x * self._scale, c * self._scale, zeta, xi)
+            s = theta_f.T @ S_L  # sum_i S_L,i theta_f,ij
+            theta_f = theta_f + dt * g1 * np.outer(S_L, xi)
+            theta_g = theta_g + dt * g2 * S_L * u_applied
+            c = c + dt * g4 * s[:, None] * dxi_dc * self._scale
+            zeta = zeta + dt * g5 * s * dxi_dzeta
+        theta_f = theta_f - dt * sigma * (theta_f - self._prior.theta_f)
+        theta_g = theta_g - dt * sigma * (theta_g - self._prior.theta_g)
+        return self._project(_Learned(theta_f, c, zeta, theta_g, kp, ki))
 
-    def _project(self, everything: bool = True) -> None:
+    def _project(self, L: _Learned, everything: bool = True) -> _Learned:
         """
-        Keep g^ in [g_min, g_max], zeta in [zeta_min, zeta_max], weights and gains bounded.
+        Return ``L`` projected onto the bounds (``L`` is not changed).
 
-        ``everything=False``: only the weights and g^ (what the prediction term moves).
+        g^ in [g_min, g_max], zeta in [zeta_min, zeta_max], the weights, the PI gains and the
+        centres bounded; ``everything=False``: only the weights and g^ (what the prediction
+        term moves).
         """
         cfg = self.config
-        L = self.learned
-        L.theta_g = np.clip(L.theta_g, cfg.g_min, cfg.g_max)
-        L.theta_f = np.clip(L.theta_f, -cfg.weight_max, cfg.weight_max)
+        theta_g = np.clip(L.theta_g, cfg.g_min, cfg.g_max)
+        theta_f = np.clip(L.theta_f, -cfg.weight_max, cfg.weight_max)
         if not everything:
-            return
-        L.zeta = np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max)
-        L.kp = np.clip(L.kp, 0.0, cfg.kp_max)
-        L.ki = np.clip(L.ki, 0.0, cfg.ki_max)
+            return _Learned(theta_f, L.c, L.zeta, theta_g, L.kp, L.ki)
         bound = 1.5 * self._limit
-        L.c = np.clip(L.c, -bound, bound)
+        return _Learned(theta_f, np.clip(L.c, -bound, bound),
+                        np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max), theta_g,
+                        np.clip(L.kp, 0.0, cfg.kp_max), np.clip(L.ki, 0.0, cfg.ki_max))

@@ -6,6 +6,10 @@ with Sw1 on it gets the dynamic controller's command. Either way, the command bl
 from what the robot last received to the new source over ``blend_time`` seconds, so a switch
 never steps the servos' set-point. The offline loop and the ``smnac_controller`` node both use
 this class, so they switch identically.
+
+A sample that the switch or the controller rejects raises
+:class:`~smnac_ros.core.errors.SampleError` and changes nothing: neither the controller
+(its update is transactional) nor the switch's own state (the last command, the blend).
 """
 
 from __future__ import annotations
@@ -36,7 +40,10 @@ class Sw1:
         Wrap ``controller``: ``update(t, x, x_ref, applied)``, optional ``observe``, ``engage``.
 
         ``applied`` is what this switch sent over the last interval (the controller learns
-        from the command the robot actually got, a blend included).
+        from the command the robot actually got, a blend included). While Sw1 is off, a
+        controller without ``observe`` but with ``check(t, x, x_ref)`` checks the sample.
+        ``engage(t, command)`` is called when Sw1 goes on; it must take effect with the
+        controller's next accepted sample (the SMNAC's does).
         """
         if not (math.isfinite(blend_time) and blend_time >= 0.0):
             raise ConfigError(f'switch blend time must be a number >= 0, got {blend_time}')
@@ -46,7 +53,12 @@ class Sw1:
         self.last = (0.0, 0.0)
         self._blend_from: tuple[float, float] | None = None
         self._blend_start = 0.0
-        self._pending_engage = self.on
+        if self.on:
+            self._engage(0.0)
+
+    def _engage(self, t: float) -> None:
+        if hasattr(self.controller, 'engage'):
+            self.controller.engage(t, self.last)
 
     def set(self, on: bool, t: float) -> str:  # noqa: A003
         """Switch at time ``t``; return a sentence saying what happened."""
@@ -57,34 +69,46 @@ class Sw1:
         if self.blend_time > 0.0:
             self._blend_from = self.last
             self._blend_start = float(t)
-        self._pending_engage = on
+        if on:
+            self._engage(t)
         what = 'SMNAC in the loop' if on else 'kinematic-only control'
         return f'Sw1 {"on" if on else "off"}: {what}, blending over {self.blend_time:g} s'
 
     def step(self, t: float, x: tuple[float, float],
              x_ref: tuple[float, float]) -> Sw1Output:
         """Return the command for time ``t`` (raises :class:`SampleError` on a bad sample)."""
+        try:
+            t = float(t)
+            x = tuple(float(v) for v in x)
+            x_ref = tuple(float(v) for v in x_ref)
+        except (TypeError, ValueError):
+            raise SampleError(f'a sample needs a time and two pairs of numbers, got t={t!r}, '
+                              f'x={x!r}, x_ref={x_ref!r}') from None
+        if len(x) != 2 or len(x_ref) != 2:
+            raise SampleError(f'x and x_ref need two numbers each, got {x}, {x_ref}')
         if not (math.isfinite(t) and all(math.isfinite(v) for v in (*x, *x_ref))):
             raise SampleError(f'non-finite sample rejected at t={t}')
+        # the controller first: if it rejects the sample, nothing here has changed
         inner = None
         if self.on:
-            if self._pending_engage and hasattr(self.controller, 'engage'):
-                self.controller.engage(t, self.last)
-            self._pending_engage = False
             inner = self.controller.update(t, x, x_ref, applied=self.last)
             target = (inner.u1, inner.u2)
         else:
             if hasattr(self.controller, 'observe'):
                 self.controller.observe(t, x_ref, x, applied=self.last)
-            target = (float(x_ref[0]), float(x_ref[1]))
+            elif hasattr(self.controller, 'check'):
+                self.controller.check(t, x, x_ref)
+            target = x_ref
         blending = False
-        if self._blend_from is not None:
-            r = (t - self._blend_start) / self.blend_time
-            if r >= 1.0 or r < 0.0:
-                self._blend_from = None
+        blend_from = self._blend_from
+        if blend_from is not None:
+            r = (t - self._blend_start) / self.blend_time if self.blend_time > 0.0 else 1.0
+            if not 0.0 <= r < 1.0:  # over (or a non-finite start): the blend ends
+                blend_from = None
             else:
                 blending = True
-                b = self._blend_from
+                b = blend_from
                 target = (b[0] + r * (target[0] - b[0]), b[1] + r * (target[1] - b[1]))
+        self._blend_from = blend_from
         self.last = target
         return Sw1Output(target[0], target[1], self.on, blending, inner)
