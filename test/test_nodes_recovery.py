@@ -277,10 +277,15 @@ def test_every_bad_input_is_survived_and_good_input_drives_again_within_odom_tim
     bursts = {'odom': 6 * len(VALUES), 'traj': len(TRAJ_FIELDS) * len(VALUES) + 2,
               'vref': len(VREF_FIELDS) * len(VALUES)}
     kin, smnac = robot.diag['kinematic_controller'], robot.diag['smnac_controller']
-    assert int(kin['rejected_odometry']) == BURST * bursts['odom']
-    assert int(smnac['rejected_odometry']) == BURST * bursts['odom']
-    assert int(kin['rejected_references']) == BURST * bursts['traj']
-    assert int(smnac['rejected_velocity_references']) == BURST * bursts['vref']
+    # the control subscriptions keep only the newest unread message (CONTROL_QOS): a bad one
+    # that a newer one replaced before the node took it was never seen, which is what a
+    # controller behind its input should do; with the 50 Hz of one publisher that is rare,
+    # while velocity_reference has a second publisher, kinematic_controller, in between
+    for counted, n in ((kin['rejected_odometry'], bursts['odom']),
+                       (smnac['rejected_odometry'], bursts['odom']),
+                       (kin['rejected_references'], bursts['traj'])):
+        assert n <= int(counted) <= BURST * n
+    assert 1 <= int(smnac['rejected_velocity_references']) <= BURST * bursts['vref']
     for log, what, stream, counted in (
             ('kinematic_controller', 'odometry', 'odometry', kin['rejected_odometry']),
             ('smnac_controller', 'odometry', 'odometry', smnac['rejected_odometry']),
@@ -291,7 +296,7 @@ def test_every_bad_input_is_survived_and_good_input_drives_again_within_odom_tim
         text = (tmp_path / f'{log}.log').read_text()
         lines = text.count(f']: {what} rejected: ')
         # one line per burst, not per message (the cases come a few tenths of a second apart)
-        assert 1 <= lines <= int(counted) // (3 * BURST), (log, what, lines)
+        assert 1 <= lines <= max(2, int(counted) // (3 * BURST)), (log, what, lines)
         # and the summaries, once the stream has been good for 2 s, add up to the counter
         summed = re.findall(rf']: {stream} accepted again after (\d+) rejected', text)
         assert sum(map(int, summed)) == int(counted), (log, stream)
@@ -300,6 +305,8 @@ def test_every_bad_input_is_survived_and_good_input_drives_again_within_odom_tim
             ('smnac_controller', 'odometry rejected: pose.pose.position.x = 1e+308 m beyond'),
             ('kinematic_controller', 'odometry rejected: pose.pose.position.x = 1e+308 m beyond'),
             ('kinematic_controller',
-             'reference rejected: points[0].transforms[0].translation.x = 1e+308 m beyond'),
-            ('smnac_controller', 'velocity_reference rejected: linear.x = 1e+308 beyond')):
+             'reference rejected: points[0].transforms[0].translation.x = 1e+308 m beyond')):
         assert f']: {line}' in (tmp_path / f'{log}.log').read_text(), line
+    # (the first bad velocity reference the node saw: a newer good one may have replaced some)
+    assert re.search(r']: velocity_reference rejected: .*(linear\.x|angular\.z) ?= ?\S',
+                     (tmp_path / 'smnac_controller.log').read_text())

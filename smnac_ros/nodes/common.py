@@ -54,6 +54,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 __all__ = [
     'NS',
     'DATA_QOS',
+    'CONTROL_QOS',
     'LATCHED_QOS',
     'CLOCK_QOS',
     'Param',
@@ -88,6 +89,12 @@ NS = 1_000_000_000
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
+#: what a controller acts on (odometry, velocity references, references, commands): reliable
+#: (lockstep must not lose a step) and only the newest unread sample kept, so that a controller
+#: that falls behind acts on fresh data rather than working through a queue of old samples
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 #: latched state such as ``smnac_controller/sw1_state``: a late subscriber gets the last value
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,

@@ -38,6 +38,7 @@ from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.reference import Reference
 from smnac_ros.nodes.common import (
     all_finite,
+    CONTROL_QOS,
     DATA_QOS,
     declare_params,
     Diagnostics,
@@ -103,9 +104,9 @@ class KinematicControllerNode(Node):
         self._horizon_wait = p['horizon_wait']
         self._waiting: tuple[float, int, Any, str] | None = None  # odometry held for a horizon
         self._pub = self.create_publisher(TwistStamped, 'velocity_reference', DATA_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, CONTROL_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
-                                 self._on_reference, DATA_QOS)
+                                 self._on_reference, CONTROL_QOS)
         self._reference: Reference | None = None
         self._ref_rx_ns = 0
         self._odom_rx_ns: int | None = None

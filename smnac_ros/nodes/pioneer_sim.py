@@ -67,6 +67,7 @@ from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerM
 from smnac_ros.core.plausibility import Limits, RejectionLog
 from smnac_ros.nodes.common import (
     CLOCK_QOS,
+    CONTROL_QOS,
     DATA_QOS,
     declare_params,
     Diagnostics,
@@ -242,9 +243,10 @@ class PioneerSim(Node):
         self._clock_pub = (self.create_publisher(Clock, '/clock', CLOCK_QOS)
                            if self._publish_clock else None)
         if p['cmd_vel_stamped']:
-            self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped, DATA_QOS)
+            self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped,
+                                     CONTROL_QOS)
         else:
-            self.create_subscription(Twist, 'cmd_vel', self._on_cmd, DATA_QOS)
+            self.create_subscription(Twist, 'cmd_vel', self._on_cmd, CONTROL_QOS)
 
         self._t_ns = 0                   # sim time since the start
         self._wall_ns = time.monotonic_ns()  # real time: wall time of the last tick

@@ -61,6 +61,7 @@ from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.nodes.common import (
     all_finite,
+    CONTROL_QOS,
     DATA_QOS,
     declare_params,
     Diagnostics,
@@ -178,6 +179,8 @@ def parameter_table() -> list[Param]:
               (0.01, 60.0)),
         Param('reference_timeout', 0.5, 'no velocity reference for this long (s): zero '
               'command', (0.01, 60.0)),
+        Param('state_period', 0.01, 'publish smnac_controller/state at most once per this '
+              'much of the sample stamps (s); 0: every sample', (0.0, 60.0)),
         *PLAUSIBILITY_PARAMS,
     ]
     return table
@@ -185,8 +188,9 @@ def parameter_table() -> list[Param]:
 
 _GAIN_NAMES = ['nominal_theta'] + [('lambda' if f.name == 'lambda_' else f.name)
                                    for f in fields(SmnacConfig) if f.name not in _SHAPE]
-_RUNTIME = _GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
-                          'reference_timeout'] + [q.name for q in PLAUSIBILITY_PARAMS]
+_RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
+                           'reference_timeout', 'state_period']
+            + [q.name for q in PLAUSIBILITY_PARAMS])
 
 
 class SmnacControllerNode(Node):
@@ -205,6 +209,8 @@ class SmnacControllerNode(Node):
         self._odom_timeout_ns = int(p['odom_timeout'] * NS)
         self._ref_timeout_ns = int(p['reference_timeout'] * NS)
         self._stamped = bool(p['cmd_vel_stamped'])
+        self._state_period_ns = int(round(p['state_period'] * NS))
+        self._state_ns: int | None = None  # stamp of the last published state
         self._limits = plausibility_limits(p)
         self._guard = VelocityGuard(self._limits, 'odometry',
                                     ('twist.twist.linear.x', 'twist.twist.angular.z'),
@@ -216,9 +222,9 @@ class SmnacControllerNode(Node):
                                               'cmd_vel', DATA_QOS)
         self._sw1_pub = self.create_publisher(Bool, '~/sw1_state', LATCHED_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/state', DATA_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, DATA_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, CONTROL_QOS)
         self.create_subscription(TwistStamped, 'velocity_reference', self._on_reference,
-                                 DATA_QOS)
+                                 CONTROL_QOS)
         self.create_service(SetBool, '~/sw1', self._on_sw1)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/save_state', self._on_save_state)
@@ -277,6 +283,7 @@ class SmnacControllerNode(Node):
         self._sw1.blend_time = float(values['switch_blend_time'])
         self._odom_timeout_ns = int(values['odom_timeout'] * NS)
         self._ref_timeout_ns = int(values['reference_timeout'] * NS)
+        self._state_period_ns = int(round(values['state_period'] * NS))
         self._limits = plausibility_limits(values)
         self._guard.limits = self._limits
         self._guard.reset_gap = float(values['odom_timeout'])
@@ -399,7 +406,11 @@ class SmnacControllerNode(Node):
         if inner is not None and inner.saturated:
             self._saturated += 1
         self._send(t_ns, cmd)
-        self._publish_state(t, x, xref, cmd, out)
+        last = self._state_ns
+        # decimated on the samples' stamps (1 us of slack for rounded periods)
+        if last is None or t_ns - last >= self._state_period_ns - 1000 or t_ns < last:
+            self._state_ns = t_ns
+            self._publish_state(t, x, xref, cmd, out)
 
     def _odometry_at(self, t_ns: int) -> tuple[int, tuple[float, float]] | None:
         """Odometry of stamp ``t_ns`` (or the latest before it); None: wait for it."""
