@@ -1,7 +1,7 @@
 """
-``smnac bench cost|tracking|soak``: benchmarks that print their figures.
+``smnac bench cost|tracking|soak|compute``: benchmarks that print their figures.
 
-cost and tracking assert nothing; soak judges its run by the criteria of
+cost, tracking and compute assert nothing; soak judges its run by the criteria of
 :mod:`smnac_ros.bench.soak` and exits 1 when one fails.
 """
 
@@ -29,11 +29,19 @@ def _seed(text: str) -> int:
     return value
 
 
+def _domain(text: str) -> int:
+    """Parse a first ROS domain: an integer in 0..99 (the run uses it and the next two)."""
+    value = _seed(text)
+    if value > 99:
+        raise argparse.ArgumentTypeError(f'must be in 0..99, got {text!r}')
+    return value
+
+
 def add_parser(subparsers: Any) -> None:
     """Register ``smnac bench``."""
     p = subparsers.add_parser(
         'bench', help='benchmarks: controller cost per sample, tracking on a scenario matrix, '
-                      'hours of learning (soak)',
+                      'hours of learning (soak), latency through the processes (compute)',
         description='cost: time each controller update. tracking: run every controller '
                     '(kinematic, nominal inverse dynamics, adaptive dynamics at its best '
                     'gains, SMNAC adapting and frozen, the oracle at its best K, the informed '
@@ -43,11 +51,17 @@ def add_parser(subparsers: Any) -> None:
                     'quantities within their bounds, no drift, no bursting, the last 10 min no '
                     'worse than minutes 10-20), then Sw1 toggled 1000 times at random (the '
                     'largest command step at a switch against its bound); exits 1 when a '
-                    'criterion fails.')
-    p.add_argument('what', nargs='?', choices=('cost', 'tracking', 'soak'), default='cost',
+                    'criterion fails. compute: the SMNAC and kinematic update costs, the '
+                    'offline real-time factor per controller, the odom -> cmd_vel latency '
+                    'through the two controller processes against a bare rclpy relay chain at '
+                    '100 Hz and 1 kHz, and the lockstep step rate against the bare round '
+                    'trips (ROS domains --domain-id .. +2; about 2 minutes).')
+    p.add_argument('what', nargs='?', choices=('cost', 'tracking', 'soak', 'compute'),
+                   default='cost',
                    help='which benchmark (default: cost)')
     p.add_argument('--quick', action='store_true',
-                   help='tracking: a subset of the matrix (18 cases, half a minute)')
+                   help='tracking: a subset of the matrix (18 cases, half a minute); '
+                        'compute: short runs (about 40 s)')
     p.add_argument('--held-out', action='store_true',
                    help='tracking: the held-out robots and paths (never used for tuning) '
                         'instead of the benchmark matrix')
@@ -58,9 +72,12 @@ def add_parser(subparsers: Any) -> None:
                         'test/test_soak.py)')
     p.add_argument('--seed', type=_seed, default=0, metavar='N',
                    help='soak: seed of the noise and of the toggle times (default: 0)')
+    p.add_argument('--domain-id', type=_domain, default=None, metavar='N',
+                   help='compute: the first of its three ROS domains (default 91: 91, 92, 93)')
     p.add_argument('--output', default=None, metavar='FILE.md',
-                   help='tracking, soak: also write the report as Markdown (e.g. '
-                        'bench/results/tracking.md, bench/results/soak.md)')
+                   help='tracking, soak, compute: also write the report as Markdown (e.g. '
+                        'bench/results/tracking.md, bench/results/soak.md, '
+                        'bench/results/compute.md)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.set_defaults(func=run)
 
@@ -72,6 +89,12 @@ def run(args: argparse.Namespace) -> int:
         return cost.run(as_json=args.json)
     if args.what == 'soak':
         return _soak(args)
+    if args.what == 'compute':
+        from smnac_ros.bench import compute
+        command = 'smnac bench compute' + (' --quick' if args.quick else '') + (
+            f' --domain-id {args.domain_id}' if args.domain_id is not None else '')
+        return compute.run(quick=args.quick, output=args.output, as_json=args.json,
+                           domain_id=args.domain_id, command=command)
     from smnac_ros.bench import tracking
     t0 = time.perf_counter()
     selected = tracking.cases(held_out=args.held_out, quick=args.quick)

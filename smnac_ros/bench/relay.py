@@ -1,0 +1,105 @@
+r"""
+A bare rclpy relay: the yardstick of ``smnac bench compute``.
+
+It subscribes one topic and republishes each message on another as soon as it arrives,
+keeping the header (stamp and frame): nothing else, no timers, no checks. With
+:data:`~smnac_ros.nodes.common.DATA_QOS` on both sides and the project nodes' way of spinning
+(:func:`~smnac_ros.nodes.common.run_node`), a chain of two of them has the hops of the
+controllers' chain, ``odom`` -> ``velocity_reference`` -> ``cmd_vel``, and the same message
+types (nav_msgs/Odometry in; geometry_msgs/TwistStamped out of both hops)::
+
+    python -m smnac_ros.bench.relay --input odom --output velocity_reference \
+        --input-type odometry
+    python -m smnac_ros.bench.relay --input velocity_reference --output cmd_vel \
+        --input-type twist_stamped
+
+ROS arguments follow ``--ros-args`` as for any node. :func:`relay_process` returns a process
+description (:class:`RelayProcess`) for :meth:`smnac_ros.cli.demo.ProcessGroup.start`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import sys
+from typing import Any
+
+__all__ = ['INPUT_TYPES', 'RelayProcess', 'relay_process', 'make_relay', 'main']
+
+#: what ``--input-type`` accepts; the output is geometry_msgs/TwistStamped either way
+INPUT_TYPES = ('odometry', 'twist_stamped')
+
+
+def make_relay(input_topic: str, output_topic: str, input_type: str,
+               name: str = 'relay', **kwargs: Any) -> Any:
+    """Return the relay node (an rclpy Node; ``kwargs`` go to its constructor)."""
+    from geometry_msgs.msg import TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+
+    from smnac_ros.nodes.common import DATA_QOS
+
+    if input_type not in INPUT_TYPES:
+        raise ValueError(f'input type must be one of {", ".join(INPUT_TYPES)}, '
+                         f'got {input_type!r}')
+    node = Node(name, **kwargs)
+    pub = node.create_publisher(TwistStamped, output_topic, DATA_QOS)
+    publish = pub.publish
+    if input_type == 'odometry':
+        def relay(msg: Odometry) -> None:
+            publish(TwistStamped(header=msg.header, twist=msg.twist.twist))
+
+        node.create_subscription(Odometry, input_topic, relay, DATA_QOS)
+    else:
+        node.create_subscription(TwistStamped, input_topic, publish, DATA_QOS)
+    return node
+
+
+@dataclass
+class RelayProcess:
+    """One relay as a process of a :class:`~smnac_ros.cli.demo.ProcessGroup`."""
+
+    name: str
+    input_topic: str
+    output_topic: str
+    input_type: str
+    stop_last: bool = False
+    stop_timeout: float | None = None
+
+    def argv(self) -> list[str]:
+        """Return the command line: ``python -m smnac_ros.bench.relay ...``."""
+        return [sys.executable, '-m', 'smnac_ros.bench.relay', '--input', self.input_topic,
+                '--output', self.output_topic, '--input-type', self.input_type,
+                '--name', self.name]
+
+
+def relay_process(name: str, input_topic: str, output_topic: str,
+                  input_type: str) -> RelayProcess:
+    """Return the process of one relay (for :meth:`ProcessGroup.start`)."""
+    if input_type not in INPUT_TYPES:
+        raise ValueError(f'input type must be one of {", ".join(INPUT_TYPES)}, '
+                         f'got {input_type!r}')
+    return RelayProcess(name, input_topic, output_topic, input_type)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one relay until Ctrl-C or SIGTERM."""
+    from rclpy.utilities import remove_ros_args
+
+    from smnac_ros.nodes.common import run_node
+
+    argv = list(sys.argv if argv is None else argv)
+    p = argparse.ArgumentParser(prog='python -m smnac_ros.bench.relay',
+                                description='Republish each message of one topic on another '
+                                            'at once (the header kept), as TwistStamped.')
+    p.add_argument('--input', required=True, metavar='TOPIC')
+    p.add_argument('--output', required=True, metavar='TOPIC')
+    p.add_argument('--input-type', choices=INPUT_TYPES, required=True)
+    p.add_argument('--name', default='relay', help='node name (default relay)')
+    args = p.parse_args(remove_ros_args(argv)[1:])
+    return run_node(args.name, lambda: make_relay(args.input, args.output, args.input_type,
+                                                  args.name), argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
