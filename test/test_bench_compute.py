@@ -91,6 +91,13 @@ def test_comparison_and_targets_by_hand():
                    '1 kHz: < 1 % of odometry without a command': False,
                    '100 Hz: median <= 1.25x the bare chain': True}
     assert cmp_['lockstep_vs_bare_round_trips'] == pytest.approx(0.25)
+    # a project chain under another executor is compared too, but the targets are the default's
+    other = _result()
+    other['chains']['project SMNAC_EXECUTOR=x'] = {
+        'chain': 'project', 'rates': [_rate(100.0, 20.0, 50.0, 0), _rate(1000.0, 1.5, 4.0, 0)]}
+    cmp_ = compute.compare(other)
+    assert [r['chain'] for r in cmp_['rates']].count('project SMNAC_EXECUTOR=x') == 2
+    assert {t['target']: t['met'] for t in cmp_['targets']} == met
     # a chain that failed gives no ratio and no verdict
     failed = _result()
     failed['chains']['bare'] = {'chain': 'bare', 'error': 'relay_smnac exited with code 1'}
@@ -110,7 +117,7 @@ def test_report_formatting():
     assert '**300.0x**' in text
     assert '| project | 1000 Hz | 1 | 100 | 900 | 3 | 3 | 40 | 40 | 5.00 % | 40 / 30 / 20 |' \
         in text
-    assert '| 1000 Hz | 2.00x | 10.00x | 5.00 % / 0.00 % |' in text
+    assert '| project | 1000 Hz | 2.00x | 10.00x | 5.00 % / 0.00 % |' in text
     assert '| 100 Hz: median <= 1.25x the bare chain | 1.20x | yes |' in text
     assert '| 1 kHz: < 1 % of odometry without a command | 5.00 % | **no** |' in text
     assert 'did not publish at the full rate' in text    # 900 of 1000 Hz
@@ -127,9 +134,9 @@ def test_report_formatting():
 
 def test_cli_wiring():
     args = build_parser().parse_args(['bench', 'compute', '--quick', '--output', 'x.md',
-                                      '--json', '--domain-id', '93'])
-    assert (args.what, args.quick, args.output, args.json, args.domain_id) == (
-        'compute', True, 'x.md', True, 93)
+                                      '--json', '--domain-id', '93', '--executor', 'e'])
+    assert (args.what, args.quick, args.output, args.json, args.domain_id, args.executor) == (
+        'compute', True, 'x.md', True, 93, ['e'])
     for other in ('cost', 'tracking', 'soak'):
         assert build_parser().parse_args(['bench', other]).what == other
     with pytest.raises(SystemExit):
@@ -145,6 +152,13 @@ def test_relay_process_and_quick_config():
     quick = compute.ComputeConfig.quick(domain_id=DOMAIN)
     assert quick.domain_id == DOMAIN and quick.lockstep_duration < compute.ComputeConfig(
     ).lockstep_duration
+    runs = compute._chain_runs(compute.ComputeConfig(executors=('a', 'b')))
+    assert [(label, chain, env) for label, chain, env in runs] == [
+        ('project', 'project', {}),
+        ('project SMNAC_EXECUTOR=a', 'project', {'SMNAC_EXECUTOR': 'a'}),
+        ('project SMNAC_EXECUTOR=b', 'project', {'SMNAC_EXECUTOR': 'b'}),
+        ('bare', 'bare', {})]
+    assert [r[0] for r in compute._chain_runs(quick)] == ['project', 'bare']
 
 
 def test_offline_sections_are_finite():

@@ -94,18 +94,21 @@ class ComputeConfig:
     lockstep_duration: float = 60.0
     #: ROS domains: this one (the controllers), +1 (the bare chain), +2 (lockstep)
     domain_id: int = DEFAULT_DOMAIN
-    #: which chains the latency runs use
+    #: which chains the latency runs use (in this order)
     chains: tuple[str, ...] = ('project', 'bare')
+    #: the project chain again with each of these ``SMNAC_EXECUTOR`` values (None: every
+    #: value of ``smnac_ros.nodes.common.EXECUTORS`` where the nodes have that choice)
+    executors: tuple[str, ...] | None = None
     #: directory of the node processes' logs (None: a temporary one)
     log_dir: Path | None = None
 
     @classmethod
     def quick(cls, **kwargs: Any) -> ComputeConfig:
-        """Return a short run: 3 s at 100 Hz, 2 s at 1 kHz, 20 s of lockstep sim time."""
+        """Return a short run: 3 s at 100 Hz, 2 s at 1 kHz, 20 s of lockstep, one executor."""
         base: dict[str, Any] = {
             'rates': ((100.0, 3.0), (1000.0, 2.0)), 'warmup': 0.5, 'grace': 0.5,
             'round_trip_seconds': 1.0, 'cost_calls': 500, 'offline_duration': 10.0,
-            'lockstep_duration': 20.0}
+            'lockstep_duration': 20.0, 'executors': ()}
         base.update(kwargs)
         return cls(**base)
 
@@ -355,9 +358,12 @@ class _Driver:
 
 def measure_chain(chain: str, rates: Sequence[tuple[float, float]], domain_id: int,
                   warmup: float = 1.0, grace: float = 1.0, round_trip_seconds: float = 3.0,
-                  log_dir: Path | None = None, timeout: float = 30.0) -> dict[str, Any]:
+                  log_dir: Path | None = None, timeout: float = 20.0,
+                  env: dict[str, str] | None = None) -> dict[str, Any]:
     """
     Start one chain in ``domain_id``; return its latency at each rate and its round trips.
+
+    ``env`` is added to the processes' environment (e.g. ``SMNAC_EXECUTOR``).
 
     For each ``(rate, seconds)``: drive ``warmup`` seconds unmeasured (and at least until a
     command has come back), then ``seconds`` measured, then wait ``grace`` for the last
@@ -372,8 +378,8 @@ def measure_chain(chain: str, rates: Sequence[tuple[float, float]], domain_id: i
     """
     from smnac_ros.cli.demo import graph_env, ProcessGroup, ros_context, spin_until
 
-    out: dict[str, Any] = {'chain': chain, 'rates': []}
-    group = ProcessGroup(graph_env(domain_id), log_dir)
+    out: dict[str, Any] = {'chain': chain, 'env': dict(env or {}), 'rates': []}
+    group = ProcessGroup({**graph_env(domain_id), **(env or {})}, log_dir)
     with ros_context(domain_id) as ctx:
         driver = _Driver(ctx)
         try:
@@ -449,8 +455,9 @@ def lockstep_rate(domain_id: int, duration: float = 60.0,
     from smnac_ros.cli.demo import DEFAULT_CONTROL_PERIOD, GraphConfig, run_graph
 
     cfg = GraphConfig(control_period=DEFAULT_CONTROL_PERIOD)
+    # it runs faster than real time, or it is broken: give up after the start and 1x
     res = run_graph(cfg, domain_id, float(duration), switch_at=0.0, log_dir=log_dir,
-                    timeout=60.0 + 10.0 * duration)
+                    timeout=30.0 + duration)
     steps = int(round(duration / cfg.control_period))
     return {'sim_s': float(duration), 'period_s': cfg.control_period, 'steps': steps,
             'wall_s': res.wall_time_s, 'steps_per_s': steps / res.wall_time_s,
@@ -530,22 +537,24 @@ def run_compute(cfg: ComputeConfig,
         tmp = tempfile.TemporaryDirectory(prefix='smnac_bench_compute_')
         log_root = Path(tmp.name)
     result: dict[str, Any] = {'config': _config_dict(cfg), 'machine': machine_info(),
-                              'load_before': _load()}
+                              'qos': _qos_text(), 'load_before': _load()}
     try:
         say('update costs ...')
         result['costs'] = update_costs(cfg.cost_calls)
         say('offline real-time factor ...')
         result['offline'] = offline_rtf(cfg.offline_duration, cfg.offline_period)
         chains: dict[str, Any] = {}
-        for i, chain in enumerate(cfg.chains):
-            say(f'latency: the {chain} chain at '
-                + ', '.join(f'{r:g} Hz' for r, _ in cfg.rates) + ' ...')
+        for label, chain, env in _chain_runs(cfg):
+            say(f'latency: {label} at ' + ', '.join(f'{r:g} Hz' for r, _ in cfg.rates)
+                + ' ...')
+            logs = log_root / label.replace(' ', '_').replace('=', '_')
             try:
-                chains[chain] = measure_chain(
-                    chain, cfg.rates, cfg.domain_id + i, cfg.warmup, cfg.grace,
-                    cfg.round_trip_seconds, log_root / chain)
+                chains[label] = measure_chain(
+                    chain, cfg.rates, cfg.domain_id + (chain == 'bare'), cfg.warmup,
+                    cfg.grace, cfg.round_trip_seconds, logs, env=env)
             except SmnacError as exc:
-                chains[chain] = {'chain': chain, 'error': _with_log(str(exc), log_root / chain)}
+                chains[label] = {'chain': chain, 'env': env,
+                                 'error': _with_log(str(exc), logs)}
         result['chains'] = chains
         if cfg.lockstep_duration > 0.0:
             say(f'lockstep: {cfg.lockstep_duration:g} s of sim time ...')
@@ -561,6 +570,33 @@ def run_compute(cfg: ComputeConfig,
     result['load_after'] = _load()
     result['wall_time_s'] = time.perf_counter() - t0
     return result
+
+
+def _qos_text() -> dict[str, str]:
+    """Return the QoS of the chains' subscriptions and publishers, as words."""
+    from smnac_ros.bench.relay import relay_qos
+
+    def words(q: Any) -> str:
+        return (f'{q.reliability.name.lower()}, {q.history.name.lower()} {q.depth}, '
+                f'{q.durability.name.lower()}')
+
+    sub, pub = relay_qos()
+    return {'subscription': words(sub), 'publisher': words(pub)}
+
+
+def _chain_runs(cfg: ComputeConfig) -> list[tuple[str, str, dict[str, str]]]:
+    """Return (label, chain, environment) of each latency run, project variants included."""
+    executors = cfg.executors
+    if executors is None:
+        from smnac_ros.nodes import common
+        executors = tuple(getattr(common, 'EXECUTORS', ()))
+    runs = []
+    for chain in cfg.chains:
+        runs.append((chain, chain, {}))
+        if chain == 'project':
+            runs += [(f'project SMNAC_EXECUTOR={x}', 'project', {'SMNAC_EXECUTOR': x})
+                     for x in executors]
+    return runs
 
 
 def _with_log(message: str, log_dir: Path) -> str:
@@ -582,19 +618,23 @@ def _config_dict(cfg: ComputeConfig) -> dict[str, Any]:
 def compare(result: dict[str, Any]) -> dict[str, Any]:
     """Return the project chain against the bare one at each rate, and the issue's targets."""
     chains = result.get('chains', {})
-    project = {r['target_hz']: r for r in chains.get('project', {}).get('rates', [])}
     bare = {r['target_hz']: r for r in chains.get('bare', {}).get('rates', [])}
     rows = []
-    for rate in sorted(set(project) & set(bare)):
-        p, b = project[rate], bare[rate]
-        row: dict[str, Any] = {'rate_hz': rate}
-        for key in ('median_ms', 'p99_ms'):
-            row[key.replace('_ms', '_ratio')] = (p[key] / b[key] if p[key] and b[key]
-                                                 else None)
-        row['lost_percent'] = p['lost_percent']
-        row['bare_lost_percent'] = b['lost_percent']
-        rows.append(row)
-    by_rate = {r['rate_hz']: r for r in rows}
+    for label, data in chains.items():
+        if data.get('chain', label) != 'project':
+            continue
+        project = {r['target_hz']: r for r in data.get('rates', [])}
+        for rate in sorted(set(project) & set(bare)):
+            p, b = project[rate], bare[rate]
+            row: dict[str, Any] = {'chain': label, 'rate_hz': rate}
+            for key in ('median_ms', 'p99_ms'):
+                row[key.replace('_ms', '_ratio')] = (p[key] / b[key] if p[key] and b[key]
+                                                     else None)
+            row['lost_percent'] = p['lost_percent']
+            row['bare_lost_percent'] = b['lost_percent']
+            rows.append(row)
+    # the targets: the project's nodes as they start by default
+    by_rate = {r['rate_hz']: r for r in rows if r['chain'] == 'project'}
     targets = []
     for text, rate, key, bound in TARGETS:
         value = by_rate.get(rate, {}).get(key)
@@ -691,8 +731,12 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
            '`reference_trajectory`), and matches the stamps of the geometry_msgs/TwistStamped '
            'on `cmd_vel`: latency = receipt - publication. **project**: kinematic_controller '
            '-> smnac_controller (Sw1 on, cmd_vel stamped), two processes. **bare**: two '
-           'processes of smnac_ros.bench.relay (rclpy, republish at once, same QoS and message '
-           'types). Odometry whose command had not come '
+           'processes of smnac_ros.bench.relay (rclpy.spin, republish at once, the same '
+           "message types and the controllers' QoS: subscriptions "
+           f'{result.get("qos", {}).get("subscription", "?")}, publishers '
+           f'{result.get("qos", {}).get("publisher", "?")}). A project chain labelled '
+           "`SMNAC_EXECUTOR=X` ran with that environment variable (the nodes' executor). "
+           'Odometry whose command had not come '
            f'{cfg.get("grace", 1.0):g} s after the last one counts as without a command. '
            f'Each rate: {cfg.get("warmup", 1.0):g} s of warm-up, then the measured seconds.',
            'CPU: % of one CPU while measuring, of the driver (this process), the first and '
@@ -714,14 +758,15 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
     cmp_ = result.get('comparison', {})
     if cmp_.get('rates'):
         out += ['Project chain against the bare one:', '',
-                '| rate | median ratio | p99 ratio | without a command (project / bare) |',
-                '| ---: | ---: | ---: | ---: |']
-        out += [f'| {r["rate_hz"]:g} Hz | {_f(r["median_ratio"], ".2f")}x | '
+                '| chain | rate | median ratio | p99 ratio | without a command (project / bare) |',
+                '| --- | ---: | ---: | ---: | ---: |']
+        out += [f'| {r["chain"]} | {r["rate_hz"]:g} Hz | {_f(r["median_ratio"], ".2f")}x | '
                 f'{_f(r["p99_ratio"], ".2f")}x | {_f(r["lost_percent"], ".2f")} % / '
                 f'{_f(r["bare_lost_percent"], ".2f")} % |' for r in cmp_['rates']]
         out += ['']
     if cmp_.get('targets'):
-        out += ['Targets of issue 9 on this run:', '', '| target | this run | met |',
+        out += ['Targets of issue 9 on this run (the project chain as its nodes start by '
+                'default):', '', '| target | this run | met |',
                 '| --- | ---: | :---: |']
         for t in cmp_['targets']:
             v = t['value']
@@ -766,11 +811,11 @@ def _lockstep_section(result: dict[str, Any]) -> list[str]:
                        f'{1000.0 / lock["steps_per_s"]:.2f} | {lock["steps"]} steps of '
                        f'{lock["period_s"]:g} s in {lock["wall_s"]:.2f} s: '
                        f'{lock["speedup"]:.1f}x real time |')
-    for name in ('bare', 'project'):
-        rt = chains.get(name, {}).get('round_trips')
+    for name in sorted(chains, key=lambda n: n != 'bare'):
+        rt = chains[name].get('round_trips')
         if rt:
-            what = {'bare': 'bare chain round trips',
-                    'project': 'controllers alone (project chain) round trips'}[name]
+            what = ('bare chain round trips' if name == 'bare' else
+                    f'controllers alone ({name} chain) round trips')
             out.append(f'| {what} | {_f(rt["per_s"], ".0f")} | {_f(rt["median_ms"], ".2f")} | '
                        f'{rt["round_trips"]} in {rt["wall_s"]:.1f} s, {rt["missed"]} '
                        'unanswered |')
@@ -781,11 +826,19 @@ def _lockstep_section(result: dict[str, Any]) -> list[str]:
 
 
 def run(quick: bool = False, output: str | None = None, as_json: bool = False,
-        domain_id: int | None = None, command: str = 'smnac bench compute') -> int:
-    """Run the benchmark, print its report (or one JSON object), write ``output``; 0."""
+        domain_id: int | None = None, command: str = 'smnac bench compute',
+        executors: tuple[str, ...] | None = None) -> int:
+    """
+    Run the benchmark, print its report (or one JSON object), write ``output``; return 0.
+
+    ``executors``: the project chain again with each ``SMNAC_EXECUTOR`` (None: the
+    configuration's default).
+    """
     kwargs: dict[str, Any] = {}
     if domain_id is not None:
         kwargs['domain_id'] = int(domain_id)
+    if executors is not None:
+        kwargs['executors'] = tuple(executors)
     cfg = ComputeConfig.quick(**kwargs) if quick else ComputeConfig(**kwargs)
 
     def progress(text: str) -> None:

@@ -2,9 +2,12 @@ r"""
 A bare rclpy relay: the yardstick of ``smnac bench compute``.
 
 It subscribes one topic and republishes each message on another as soon as it arrives,
-keeping the header (stamp and frame): nothing else, no timers, no checks. With
-:data:`~smnac_ros.nodes.common.DATA_QOS` on both sides and the project nodes' way of spinning
-(:func:`~smnac_ros.nodes.common.run_node`), a chain of two of them has the hops of the
+keeping the header (stamp and frame): nothing else, no timers, no checks, no parameters of
+its own. It has the project nodes' QoS (:func:`relay_qos`: the controllers' subscription
+profile, ``CONTROL_QOS`` where :mod:`smnac_ros.nodes.common` has it, else ``DATA_QOS``; their
+publisher profile ``DATA_QOS``) and spins the plain rclpy way (``rclpy.spin``: a
+SingleThreadedExecutor, whatever executor the project's nodes choose), so that it stays the
+same yardstick while the nodes change. A chain of two of them has the hops of the
 controllers' chain, ``odom`` -> ``velocity_reference`` -> ``cmd_vel``, and the same message
 types (nav_msgs/Odometry in; geometry_msgs/TwistStamped out of both hops)::
 
@@ -24,10 +27,17 @@ from dataclasses import dataclass
 import sys
 from typing import Any
 
-__all__ = ['INPUT_TYPES', 'RelayProcess', 'relay_process', 'make_relay', 'main']
+__all__ = ['INPUT_TYPES', 'RelayProcess', 'relay_process', 'relay_qos', 'make_relay', 'main']
 
 #: what ``--input-type`` accepts; the output is geometry_msgs/TwistStamped either way
 INPUT_TYPES = ('odometry', 'twist_stamped')
+
+
+def relay_qos() -> tuple[Any, Any]:
+    """Return the (subscription, publisher) QoS profiles: the project controllers'."""
+    from smnac_ros.nodes import common
+
+    return getattr(common, 'CONTROL_QOS', common.DATA_QOS), common.DATA_QOS
 
 
 def make_relay(input_topic: str, output_topic: str, input_type: str,
@@ -37,21 +47,20 @@ def make_relay(input_topic: str, output_topic: str, input_type: str,
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
 
-    from smnac_ros.nodes.common import DATA_QOS
-
     if input_type not in INPUT_TYPES:
         raise ValueError(f'input type must be one of {", ".join(INPUT_TYPES)}, '
                          f'got {input_type!r}')
+    sub_qos, pub_qos = relay_qos()
     node = Node(name, **kwargs)
-    pub = node.create_publisher(TwistStamped, output_topic, DATA_QOS)
+    pub = node.create_publisher(TwistStamped, output_topic, pub_qos)
     publish = pub.publish
     if input_type == 'odometry':
         def relay(msg: Odometry) -> None:
             publish(TwistStamped(header=msg.header, twist=msg.twist.twist))
 
-        node.create_subscription(Odometry, input_topic, relay, DATA_QOS)
+        node.create_subscription(Odometry, input_topic, relay, sub_qos)
     else:
-        node.create_subscription(TwistStamped, input_topic, publish, DATA_QOS)
+        node.create_subscription(TwistStamped, input_topic, publish, sub_qos)
     return node
 
 
@@ -83,10 +92,10 @@ def relay_process(name: str, input_topic: str, output_topic: str,
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one relay until Ctrl-C or SIGTERM."""
+    """Run one relay until Ctrl-C or shutdown (``rclpy.spin``); 0."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
-
-    from smnac_ros.nodes.common import run_node
 
     argv = list(sys.argv if argv is None else argv)
     p = argparse.ArgumentParser(prog='python -m smnac_ros.bench.relay',
@@ -97,8 +106,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--input-type', choices=INPUT_TYPES, required=True)
     p.add_argument('--name', default='relay', help='node name (default relay)')
     args = p.parse_args(remove_ros_args(argv)[1:])
-    return run_node(args.name, lambda: make_relay(args.input, args.output, args.input_type,
-                                                  args.name), argv)
+    rclpy.init(args=argv)
+    node = make_relay(args.input, args.output, args.input_type, args.name)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == '__main__':

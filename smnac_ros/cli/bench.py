@@ -74,6 +74,10 @@ def add_parser(subparsers: Any) -> None:
                    help='soak: seed of the noise and of the toggle times (default: 0)')
     p.add_argument('--domain-id', type=_domain, default=None, metavar='N',
                    help='compute: the first of its three ROS domains (default 91: 91, 92, 93)')
+    p.add_argument('--executor', action='append', default=None, metavar='NAME',
+                   help='compute: run the project chain again with SMNAC_EXECUTOR=NAME '
+                        '(repeatable; default: each executor the nodes offer, none with '
+                        '--quick)')
     p.add_argument('--output', default=None, metavar='FILE.md',
                    help='tracking, soak, compute: also write the report as Markdown (e.g. '
                         'bench/results/tracking.md, bench/results/soak.md, '
@@ -92,9 +96,11 @@ def run(args: argparse.Namespace) -> int:
     if args.what == 'compute':
         from smnac_ros.bench import compute
         command = 'smnac bench compute' + (' --quick' if args.quick else '') + (
-            f' --domain-id {args.domain_id}' if args.domain_id is not None else '')
+            f' --domain-id {args.domain_id}' if args.domain_id is not None else '') + ''.join(
+            f' --executor {x}' for x in args.executor or ())
         return compute.run(quick=args.quick, output=args.output, as_json=args.json,
-                           domain_id=args.domain_id, command=command)
+                           domain_id=args.domain_id, command=command,
+                           executors=None if args.executor is None else tuple(args.executor))
     from smnac_ros.bench import tracking
     t0 = time.perf_counter()
     selected = tracking.cases(held_out=args.held_out, quick=args.quick)
