@@ -37,6 +37,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Callable, Sequence
 
@@ -67,6 +68,9 @@ TARGETS = (
     ('1 kHz: < 1 % of odometry without a command', 1000.0, 'lost_percent', 1.0),
     ('100 Hz: median <= 1.25x the bare chain', 100.0, 'median_ratio', 1.25),
 )
+
+#: the driver restarts its schedule when it is this many periods behind
+_BEHIND = 5
 
 #: point h ahead of the axle (m), the reference line's speed (m/s)
 _A = 0.2
@@ -223,7 +227,15 @@ _READY = {'project': {'odom': 2, 'reference_trajectory': 1, 'velocity_reference'
 
 
 class _Driver:
-    """Publishes odometry (and a reference horizon), receives cmd_vel, keeps the times."""
+    """
+    Publishes odometry (and a reference horizon), receives cmd_vel, keeps the times.
+
+    Two threads: the caller's publishes, paced by ``time.sleep`` on the monotonic clock; a
+    receiver thread spins the driver's executor, so that a command's receipt is taken as soon
+    as rclpy hands it over, whatever the publishing side is doing. (Waiting in ``spin_once``
+    until the next publication, in one thread, overslept: about 800 of 1000 Hz with nothing
+    else running.)
+    """
 
     def __init__(self, ctx: Any) -> None:
         from geometry_msgs.msg import TwistStamped
@@ -233,8 +245,8 @@ class _Driver:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        from smnac_ros.nodes.common import DATA_QOS, state_to_odometry
         from smnac_ros.core.model import RobotState
+        from smnac_ros.nodes.common import DATA_QOS, state_to_odometry
 
         self.node = Node('smnac_bench_driver', context=ctx, start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=ctx)
@@ -248,9 +260,28 @@ class _Driver:
         self.odom = state_to_odometry(RobotState(u=_SPEED), 0)
         self.received: dict[int, int] = {}
         self.last_received: int | None = None
+        self._awaited: int | None = None
+        self._answer = threading.Event()
         self._last_stamp = 0
         self._t0_ns = time.time_ns()
         self._next_ref = 0
+        self._stop = threading.Event()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._spin, name='driver-receiver',
+                                        daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            while not self._stop.is_set():
+                self.executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass
+        except BaseException as exc:  # noqa: B902 (handed to the caller)
+            if not self._stop.is_set():
+                self._error = exc
 
     def _on_cmd(self, msg: Any) -> None:
         now = time.monotonic_ns()
@@ -259,6 +290,13 @@ class _Driver:
         if stamp not in self.received:
             self.received[stamp] = now
         self.last_received = stamp
+        if stamp == self._awaited:
+            self._answer.set()
+
+    def check(self) -> None:
+        """Raise what stopped the receiver thread, if anything did."""
+        if self._error is not None:
+            raise RuntimeError(f'the driver stopped receiving: {self._error!r}')
 
     def ready(self, chain: str) -> bool:
         """Return True once the chain's subscriptions and cmd_vel's publisher are seen."""
@@ -267,10 +305,16 @@ class _Driver:
                 and node.count_publishers('cmd_vel') >= 1
                 and node.count_subscribers('cmd_vel') >= 1)
 
-    def publish_odom(self) -> tuple[int, int]:
-        """Publish one odometry with a new stamp (the line at SPEED); return (stamp, time)."""
+    def next_stamp(self) -> int:
+        """Return a new stamp (ns of the system clock, later than every earlier one)."""
         stamp = max(time.time_ns(), self._last_stamp + 1)
         self._last_stamp = stamp
+        return stamp
+
+    def publish_odom(self, stamp: int | None = None) -> tuple[int, int]:
+        """Publish one odometry (the line at SPEED), a new stamp by default; (stamp, time)."""
+        if stamp is None:
+            stamp = self.next_stamp()
         msg = self.odom
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
         msg.pose.pose.position.x = _SPEED * (stamp - self._t0_ns) / NS
@@ -295,39 +339,39 @@ class _Driver:
 
     def drive(self, rate: float, seconds: float, sent: dict[int, int] | None) -> None:
         """
-        Publish odometry at ``rate`` for ``seconds``, receiving commands in between.
+        Publish odometry at ``rate`` for ``seconds`` (the reference every 100 ms).
 
-        A tight loop: publish when due, else wait for a command until then
-        (``spin_once`` with that timeout). When it falls more than a period behind, it
-        publishes at once and does not try to catch up (the achieved rate says so).
+        On a fixed schedule: sleep until the next publication is due, publish, and the next
+        is one period after the last due time: late ones go out at once until it has caught
+        up, but it never falls more than :data:`_BEHIND` periods behind (then the schedule
+        restarts from now, and the achieved rate says so).
         """
         period = int(round(NS / rate))
         now = time.monotonic_ns()
         due = now
         end = now + int(seconds * NS)
-        spin = self.executor.spin_once
+        sleep = time.sleep
         while now < end:
-            if now >= due:
+            if now < due:
+                sleep((due - now) / NS)
+            else:
                 self.maybe_reference(now)
                 stamp, t = self.publish_odom()
                 if sent is not None:
                     sent[stamp] = t
                 due += period
-                if due < now:
+                if due < now - _BEHIND * period:
                     due = now + period
-            else:
-                spin(timeout_sec=(due - now) / NS)
             now = time.monotonic_ns()
+        self.check()
 
     def spin_for(self, seconds: float) -> None:
-        """Receive commands for ``seconds`` of wall time."""
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+        """Let commands come for ``seconds`` of wall time."""
+        time.sleep(seconds)
+        self.check()
 
     def round_trips(self, seconds: float, timeout: float = 0.5) -> dict[str, Any]:
         """One odometry, wait for its command (at most ``timeout``), the next; for ``seconds``."""
-        spin = self.executor.spin_once
         done = 0
         missed = 0
         t0 = time.monotonic()
@@ -335,15 +379,17 @@ class _Driver:
         times = []
         while time.monotonic() < end:
             self.maybe_reference(time.monotonic_ns())
-            stamp, t = self.publish_odom()
-            give_up = t + int(timeout * NS)
-            while stamp not in self.received and time.monotonic_ns() < give_up:
-                spin(timeout_sec=0.05)
+            self._answer.clear()
+            self._awaited = self.next_stamp()  # announced before its command can come
+            stamp, t = self.publish_odom(self._awaited)
+            self._answer.wait(timeout)
             if stamp in self.received:
                 done += 1
                 times.append(self.received[stamp] - t)
             else:
                 missed += 1
+        self._awaited = None
+        self.check()
         wall = time.monotonic() - t0
         rtt = np.array(times, dtype=float) / 1e6
         return {'round_trips': done, 'missed': missed, 'wall_s': wall,
@@ -351,7 +397,9 @@ class _Driver:
                 'median_ms': float(np.median(rtt)) if rtt.size else None}
 
     def close(self) -> None:
-        """Destroy the node and its executor."""
+        """Stop the receiver thread, destroy the node and its executor."""
+        self._stop.set()
+        self._thread.join(timeout=2.0)
         self.executor.shutdown()
         self.node.destroy_node()
 
@@ -376,7 +424,7 @@ def measure_chain(chain: str, rates: Sequence[tuple[float, float]], domain_id: i
         a process exited, or the chain did not connect or answer within ``timeout``.
 
     """
-    from smnac_ros.cli.demo import graph_env, ProcessGroup, ros_context, spin_until
+    from smnac_ros.cli.demo import DemoError, graph_env, ProcessGroup, ros_context
 
     out: dict[str, Any] = {'chain': chain, 'env': dict(env or {}), 'rates': []}
     group = ProcessGroup({**graph_env(domain_id), **(env or {})}, log_dir)
@@ -385,14 +433,16 @@ def measure_chain(chain: str, rates: Sequence[tuple[float, float]], domain_id: i
         try:
             for spec in chain_processes(chain):
                 group.start(spec)
-            spin_until(driver.executor, lambda: driver.ready(chain), timeout, [group],
-                       f'the {chain} chain to connect')
             deadline = time.monotonic() + timeout
+            while not driver.ready(chain):
+                group.check()
+                if time.monotonic() > deadline:
+                    raise DemoError(f'timed out waiting for the {chain} chain to connect')
+                time.sleep(0.05)
             while driver.last_received is None:  # first commands: the reference is there
                 driver.drive(100.0, 0.1, None)
                 group.check()
                 if time.monotonic() > deadline:
-                    from smnac_ros.cli.demo import DemoError
                     raise DemoError(f'the {chain} chain sent no cmd_vel within {timeout:g} s')
             pids = {spec.name: proc.pid for spec, proc in group.procs}
             for rate, seconds in rates:
