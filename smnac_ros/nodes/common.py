@@ -22,6 +22,7 @@ Helpers shared by the smnac_ros nodes: parameters, diagnostics, QoS, message con
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 from typing import Any, Callable, Iterable, NamedTuple, Sequence
@@ -39,7 +40,11 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import (
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -77,6 +82,8 @@ __all__ = [
     'PLAUSIBILITY_PARAMS',
     'plausibility_limits',
     'current_params',
+    'EXECUTORS',
+    'make_executor',
     'run_node',
     'run_until_stopped',
     'install_stop_handlers',
@@ -541,6 +548,29 @@ def samples_to_trajectory(stamp_ns: int, offsets_ns: Sequence[int],
 
 # -- running a node --------------------------------------------------------------------------
 
+#: values of the environment variable ``SMNAC_EXECUTOR``: the rclpy executor the nodes spin in
+EXECUTORS = ('single_threaded', 'multi_threaded')
+
+
+def make_executor(context: Any = None) -> Any:
+    """
+    Return the executor a node spins in: ``SMNAC_EXECUTOR`` names it (default single_threaded).
+
+    ``single_threaded`` is rclpy's SingleThreadedExecutor, ``multi_threaded`` its
+    MultiThreadedExecutor (callbacks of the node's default mutually exclusive group still run
+    one at a time). rclpy 7.1's experimental EventsExecutor is not offered: a node spinning in
+    it does not stop on SIGINT or SIGTERM and spins a core while idle. ``smnac bench compute``
+    measures the choices.
+    """
+    choice = os.environ.get('SMNAC_EXECUTOR', '') or 'single_threaded'
+    if choice not in EXECUTORS:
+        raise ConfigError(f'SMNAC_EXECUTOR must be one of {", ".join(EXECUTORS)}, got '
+                          f'{choice!r}')
+    if choice == 'multi_threaded':
+        return MultiThreadedExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """
     Run a node the Jazzy way until Ctrl-C or shutdown; return the process exit code.
@@ -551,13 +581,15 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     """
     rclpy.init(args=args)
     try:
+        executor = make_executor()
         node = factory()
     except SmnacError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -565,6 +597,7 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         if rclpy.ok(context=node.context):
             raise
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
