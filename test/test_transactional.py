@@ -420,13 +420,19 @@ def test_restart_keeps_the_learning_and_the_least_squares():
     for k in range(1, 6):
         out = ctrl.update(k * T, (0.1, 0.01 * k), (0.12, 0.0), applied=(out.u1, out.u2))
     assert out.adapted and json.dumps(ctrl.state_dict()) != learned
-    # R went on from what it held: a controller that forgot it (load_state_dict) differs
-    other = Smnac(ctrl.config, PIONEER_2DX)
-    other.load_state_dict(json.loads(learned))
-    out2 = other.update(0.0, (0.1, 0.0), (0.12, 0.0))
-    for k in range(1, 6):
-        out2 = other.update(k * T, (0.1, 0.01 * k), (0.12, 0.0), applied=(out2.u1, out2.u2))
-    assert not np.array_equal(other._R, ctrl._R)
+    # R went on from what it held: a controller loaded from the state (which carries R, eps2
+    # and p0) goes on identically; one loaded from a file without them (the least squares
+    # back at its prior) differs
+    for state, same in ((json.loads(learned), True),
+                        ({k: v for k, v in json.loads(learned).items()
+                          if k not in ('R', 'eps2', 'p0')}, False)):
+        other = Smnac(ctrl.config, PIONEER_2DX)
+        other.load_state_dict(state)
+        out2 = other.update(0.0, (0.1, 0.0), (0.12, 0.0))
+        for k in range(1, 6):
+            out2 = other.update(k * T, (0.1, 0.01 * k), (0.12, 0.0), applied=(out2.u1, out2.u2))
+        assert np.array_equal(other._R, ctrl._R) == same
+        assert (json.dumps(other.state_dict()) == json.dumps(ctrl.state_dict())) == same
 
 
 def test_an_engagement_waits_for_an_accepted_sample():

@@ -469,34 +469,43 @@ class Smnac:
     _R = property(lambda self: self._mem.R)
 
     def state_dict(self) -> dict[str, Any]:
-        """Return the learned state as plain lists (JSON-ready)."""
+        """
+        Return the learned state as plain lists (JSON-ready).
+
+        Once the least squares has started, three optional keys let learning resume where it
+        stopped: ``R``, its information matrices (2 x (m+1) x (m+1)), ``eps2``, the error
+        estimate of the variable forgetting, and ``p0``, the start its prior and the leakage
+        pull towards (row i: ``theta_f,i`` then ``g_i``).
+        """
         d = {f.name: getattr(self.learned, f.name).tolist() for f in fields(_Learned)}
-        return {'format': STATE_FORMAT, 'neurons': self.config.neurons, **d,
-                'config': {k: list(v) if isinstance(v, tuple) else v
-                           for k, v in asdict(self.config).items()}}
+        out = {'format': STATE_FORMAT, 'neurons': self.config.neurons, **d}
+        mem = self._mem
+        if mem.R is not None:
+            out.update(R=mem.R.tolist(), eps2=mem.reg.eps2.tolist(), p0=self._p0.tolist())
+        out['config'] = {k: list(v) if isinstance(v, tuple) else v
+                         for k, v in asdict(self.config).items()}
+        return out
 
     def load_state_dict(self, d: dict[str, Any], source: str = 'state') -> None:
-        """Install a learned state from :meth:`state_dict`; checks shapes, bounds, finiteness."""
+        """
+        Install a learned state from :meth:`state_dict`; checks shapes, bounds, finiteness.
+
+        Without the optional ``R``, ``eps2`` and ``p0`` (a file of an earlier version), what
+        is loaded becomes the start that the least squares' prior pulls towards and the least
+        squares starts from that prior, as a fresh one. With them, learning resumes where it
+        stopped: the controller continues exactly as the one that wrote the state would have
+        after :meth:`restart`. ``R`` must be symmetric and positive definite (a Cholesky
+        factor exists), ``eps2`` >= 0; ``p0`` is projected onto the bounds of g^ and the
+        weights. Raises :class:`StateFileError` naming the key and what is wrong; nothing is
+        installed then.
+        """
         if not isinstance(d, dict) or d.get('format') != STATE_FORMAT:
             raise StateFileError(f'{source}: not a learned-state file (format {STATE_FORMAT})')
         m = self.config.neurons
         shapes = {'theta_f': (2, m), 'c': (m, 2), 'zeta': (m,), 'theta_g': (2,),
                   'kp': (2,), 'ki': (2,)}
-        arrays = {}
-        for name, shape in shapes.items():
-            try:
-                a = np.array(d[name], dtype=float)
-            except KeyError:
-                raise StateFileError(f'{source}: missing {name!r}') from None
-            except (TypeError, ValueError):
-                raise StateFileError(f'{source}: {name!r} is not an array of numbers') from None
-            if a.shape != shape:
-                raise StateFileError(
-                    f'{source}: {name!r} has shape {a.shape}, this controller needs {shape} '
-                    f'(neurons = {m})')
-            if not np.all(np.isfinite(a)):
-                raise StateFileError(f'{source}: {name!r} holds a non-finite value')
-            arrays[name] = a
+        arrays = {name: self._state_array(d, name, shape, source, m)
+                  for name, shape in shapes.items()}
         cfg = self.config
         if np.any(arrays['theta_g'] < cfg.g_min) or np.any(arrays['theta_g'] > cfg.g_max):
             raise StateFileError(
@@ -509,10 +518,61 @@ class Smnac:
             raise StateFileError(
                 f'{source}: learned with centres: {saved.get("centres")}, this controller has '
                 f'centres: {cfg.centres}')
+        R, eps2, p0 = (self._state_array(d, name, shape, source, m) if name in d else None
+                       for name, shape in (('R', (2, m + 1, m + 1)), ('eps2', (2,)),
+                                           ('p0', (2, m + 1))))
+        if R is not None:
+            self._check_information(R, source)
+        if eps2 is not None and np.any(eps2 < 0.0):
+            raise StateFileError(f"{source}: 'eps2' {eps2.tolist()} must be >= 0 (a mean "
+                                 'square error)')
         self.learned = self._project(_Learned(**arrays))
-        # what was loaded is the new start: leakage and the least-squares prior pull towards it
-        self._set_prior(self.learned.copy())
-        self._mem = self._mem._replace(R=None)
+        if p0 is None:
+            # what was loaded is the new start: leakage and the least-squares prior pull there
+            self._set_prior(self.learned.copy())
+        else:
+            start = self._project(_Learned(p0[:, :m].copy(), self.learned.c, self.learned.zeta,
+                                           p0[:, m].copy(), self.learned.kp, self.learned.ki),
+                                  everything=False)
+            self._set_prior(start)
+        mem = self._mem
+        reg = mem.reg if eps2 is None else mem.reg._replace(eps2=eps2)
+        self._mem = mem._replace(R=R, reg=reg)
+
+    @staticmethod
+    def _state_array(d: dict[str, Any], name: str, shape: tuple[int, ...], source: str,
+                     neurons: int) -> np.ndarray:
+        """Return ``d[name]`` as a finite float array of ``shape``, or raise StateFileError."""
+        try:
+            a = np.array(d[name], dtype=float)
+        except KeyError:
+            raise StateFileError(f'{source}: missing {name!r}') from None
+        except (TypeError, ValueError):
+            raise StateFileError(f'{source}: {name!r} is not an array of numbers') from None
+        if a.shape != shape:
+            raise StateFileError(
+                f'{source}: {name!r} has shape {a.shape}, this controller needs {shape} '
+                f'(neurons = {neurons})')
+        if not np.all(np.isfinite(a)):
+            raise StateFileError(f'{source}: {name!r} holds a non-finite value')
+        return a
+
+    @staticmethod
+    def _check_information(R: np.ndarray, source: str) -> None:
+        """Raise StateFileError unless each ``R_i`` is symmetric and positive definite."""
+        for i, Ri in enumerate(R):
+            scale = float(np.max(np.abs(Ri)))
+            asym = float(np.max(np.abs(Ri - Ri.T)))
+            if asym > 1e-9 * scale:
+                raise StateFileError(
+                    f"{source}: 'R' (information matrix of channel {i}) is not symmetric: "
+                    f'|R - R^T| reaches {asym:.3g} against {scale:.3g}')
+            try:
+                np.linalg.cholesky(Ri)
+            except np.linalg.LinAlgError:
+                raise StateFileError(
+                    f"{source}: 'R' (information matrix of channel {i}) is not positive "
+                    'definite (no Cholesky factor)') from None
 
     def save_state(self, path: str | Path) -> None:
         """Write the learned state to ``path`` as JSON (atomically: a temporary file renamed)."""
