@@ -830,8 +830,9 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
            if r.get('achieved_hz') and r['achieved_hz'] < 0.97 * r['target_hz']]
     if low:
         out += ['The driver did not publish at the full rate in: ' + ', '.join(low)
-                + ' (it publishes in a tight loop and receives in between; a loaded machine '
-                'or a slow receive path starves it).', '']
+                + ' (it sleeps until each publication is due and receives in a thread of its '
+                'own; alone on this machine it keeps 1 kHz, so the processes of the chain or '
+                'of others took its CPU).', '']
     return out
 
 
