@@ -26,7 +26,9 @@ smnac_controller.yaml), ``nominal_theta``, ``switch_blend_time``, ``sw1_initiall
 ``reference_timeout``. A gain changed at runtime is validated by SmnacConfig (a refusal names
 the reason and changes nothing); an accepted change rebuilds the SMNAC with the new gains and
 keeps what it has learned (weights, centres, spreads, g^ clipped into the new bounds, PI
-gains), while its integrators and derivative filter restart. ``neurons`` (the shape of what is
+gains, and the least squares' information unless ``nominal_theta``, ``model_prior`` or a
+speed limit changed, which make a new regression), while its integrators and derivative filter
+restart. ``neurons`` (the shape of what is
 learned) is read-only.
 
 Safety: a non-finite, malformed or implausible message (a speed, velocity change or pose
@@ -186,6 +188,11 @@ def parameter_table() -> list[Param]:
     return table
 
 
+#: gains whose change makes a new regression: the least squares' information is dropped
+_NEW_REGRESSION = {'nominal_theta', 'model_prior', 'max_linear_speed', 'max_angular_speed'}
+#: the least squares' part of a learned state (core.smnac.Smnac.state_dict)
+_INFORMATION = ('R', 'eps2', 'p0')
+
 _GAIN_NAMES = ['nominal_theta'] + [('lambda' if f.name == 'lambda_' else f.name)
                                    for f in fields(SmnacConfig) if f.name not in _SHAPE]
 _RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
@@ -277,6 +284,12 @@ class SmnacControllerNode(Node):
             learned = old.state_dict()
             cfg = new.config
             learned['theta_g'] = np.clip(learned['theta_g'], cfg.g_min, cfg.g_max).tolist()
+            fresh = changed & _NEW_REGRESSION
+            if fresh:
+                # the least squares' information describes a regression these change (its
+                # target f_nom or its basis xi(x)): learning goes on from the prior
+                for key in _INFORMATION:
+                    learned.pop(key, None)
             new.load_state_dict(learned, 'learned state')
             self._sw1.controller = new
         self.controller.adapt = bool(values['adapt'])
@@ -289,7 +302,8 @@ class SmnacControllerNode(Node):
         self._guard.reset_gap = float(values['odom_timeout'])
         what = ', '.join(sorted(changed))
         if changed & set(_GAIN_NAMES):
-            what += ' (SMNAC rebuilt, learned state kept, integrators restarted)'
+            what += ' (SMNAC rebuilt, learned state kept, integrators restarted'
+            what += (', least squares from its prior)' if changed & _NEW_REGRESSION else ')')
         self.get_logger().info(f'updated {what}')
 
     # -- inputs --------------------------------------------------------------------------------
