@@ -225,11 +225,12 @@ def test_sw1_toggled_1000_times(toggled):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'finding (issue 8, bench/results/soak.md): under rapid toggling the SMNAC saturates while '
-    'a blend only lets it steer part of the command, and its output swings by up to about '
-    '1.4 rad/s in one step as the blend ends and it comes out of saturation; the bound '
-    'assumes its normal step (0.28 rad/s). Remove this mark when Sw1 or the SMNAC hands over '
-    'bumplessly.'))
+    'known limit (issue 8, docs/design.md): switched every 0.1-2 s, the PI gains of Eq. 53 '
+    '(which only grow) wind up to kp_max on the transients of the switches, and later in a '
+    'blend or just after it the command steps by up to about 1.4 rad/s against the 0.63 of '
+    'the bound; a hand-over that removes it costs up to 12 % of steady tracking with the '
+    'shipped kp0, ki0. '
+    'Remove this mark when Sw1 hands over without it.'))
 def test_every_step_in_and_after_a_blend_is_within_the_bound(toggled):
     assert toggled.blends_within_bound, (toggled.max_step_in_blend,
                                          toggled.max_step_after_blend, toggled.bound)
