@@ -21,7 +21,8 @@ import numpy as np
 from smnac_ros.core.errors import ConfigError, SampleError
 
 __all__ = ['FilteredDerivative', 'DerivativeState', 'check_time', 'check_sample', 'check_pair',
-           'MAX_TIME', 'MIN_SAMPLE_INTERVAL', 'PLAUSIBLE_FACTOR', 'DEFAULT_BOUND']
+           'checked_sample', 'checked_pair', 'MAX_TIME', 'MIN_SAMPLE_INTERVAL', 'PLAUSIBLE_FACTOR',
+           'DEFAULT_BOUND']
 
 #: sample times beyond this magnitude (s) are rejected: a ROS stamp cannot hold them
 #: (int32 seconds, or int64 nanoseconds: 9.2e9 s), and at 1e16 s a float no longer advances
@@ -88,11 +89,11 @@ def _plausible(t: float, name: str, v: tuple[float, float], bound: Bound) -> Non
             f'the speed limits {[b / PLAUSIBLE_FACTOR for b in bound]}')
 
 
-def check_pair(t: float, name: str, value, bound: Bound) -> np.ndarray:
+def checked_pair(t: float, name: str, value, bound: Bound) -> tuple[float, float]:
     """
-    Return ``value`` as an array of two numbers within ``bound`` (``PLAUSIBLE_FACTOR`` x limits).
+    Return ``value`` as two floats within ``bound`` (``PLAUSIBLE_FACTOR`` x the limits).
 
-    ``bound`` is two floats. The array is new: the caller may reuse ``value``.
+    ``bound`` is two floats.
 
     Raises
     ------
@@ -103,13 +104,22 @@ def check_pair(t: float, name: str, value, bound: Bound) -> np.ndarray:
     v = _pair(t, name, value)
     if not (abs(v[0]) <= bound[0] and abs(v[1]) <= bound[1]):  # also false for a NaN
         _plausible(t, name, v, bound)
-    return np.array(v)
+    return v
 
 
-def check_sample(t: float, t_prev: float | None, x, x_ref,
-                 bound: Bound) -> tuple[float, np.ndarray, np.ndarray]:
+def check_pair(t: float, name: str, value, bound: Bound) -> np.ndarray:
     """
-    Return ``t, x, x_ref`` of a velocity sample as a float and two new arrays, checked.
+    Return ``value`` as an array of two numbers within ``bound``, as :func:`checked_pair`.
+
+    The array is new: the caller may reuse ``value``.
+    """
+    return np.array(checked_pair(t, name, value, bound))
+
+
+def checked_sample(t: float, t_prev: float | None, x, x_ref,
+                   bound: Bound) -> tuple[float, tuple[float, float], tuple[float, float]]:
+    """
+    Return ``t, x, x_ref`` of a velocity sample as a float and two pairs of floats, checked.
 
     ``bound`` is two floats: ``PLAUSIBLE_FACTOR`` times the speed limits.
 
@@ -131,7 +141,14 @@ def check_sample(t: float, t_prev: float | None, x, x_ref,
         t = check_time(t, t_prev)
         _plausible(t, 'x', v, bound)
         _plausible(t, 'x_ref', vr, bound)
-    return check_time(t, t_prev), np.array(v), np.array(vr)
+    return check_time(t, t_prev), v, vr
+
+
+def check_sample(t: float, t_prev: float | None, x, x_ref,
+                 bound: Bound) -> tuple[float, np.ndarray, np.ndarray]:
+    """Return ``t, x, x_ref`` as a float and two new arrays, checked as :func:`checked_sample`."""
+    t, v, vr = checked_sample(t, t_prev, x, x_ref, bound)
+    return t, np.array(v), np.array(vr)
 
 
 class DerivativeState(NamedTuple):
@@ -187,7 +204,9 @@ class FilteredDerivative:
         except (TypeError, ValueError):
             raise SampleError(f'derivative filter: sample {x!r} at t={t} is not numbers: '
                               'rejected') from None
-        if not (x.shape == (self.size,) and (np.abs(x) <= self.bound).all()):
+        # within the bound, element by element, on floats (false for a NaN)
+        if not (x.shape == (self.size,)
+                and all(abs(v) <= b for v, b in zip(x.tolist(), self.bound.tolist()))):
             raise SampleError(f'derivative filter: sample {x.tolist()} at t={t} is not '
                               f'{self.size} finite numbers within {self.bound.tolist()}: '
                               'rejected')
@@ -197,14 +216,16 @@ class FilteredDerivative:
         # bounded samples over at least MIN_SAMPLE_INTERVAL: the quotient cannot overflow,
         # and this check is the safety net behind that argument
         value = self._filtered(s, x, dt)
-        if not np.isfinite(value).all():
+        if not all(map(math.isfinite, value.tolist())):
             raise SampleError(f'derivative filter: sample {x.tolist()} at t={t} gives a '
                               f'non-finite derivative over dt={dt:g} s: rejected')
         return DerivativeState(value, x, t), dt
 
     def _filtered(self, s: DerivativeState, x: np.ndarray, dt: float) -> np.ndarray:
-        raw = (x - s.prev) / dt
-        return s.value + dt / (self.tau + dt) * (raw - s.value)
+        """Return ``value + dt / (tau + dt) ((x - prev) / dt - value)``, on floats."""
+        k = dt / (self.tau + dt)
+        return np.array([v + k * ((a - b) / dt - v)
+                         for a, b, v in zip(x.tolist(), s.prev.tolist(), s.value.tolist())])
 
     def commit(self, state: DerivativeState) -> None:
         """Install a state returned by :meth:`propose`."""

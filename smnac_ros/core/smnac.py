@@ -63,7 +63,7 @@ import numpy as np
 
 from smnac_ros.core import rbf
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
-from smnac_ros.core.filters import (check_pair, check_sample, DerivativeState,
+from smnac_ros.core.filters import (checked_pair, checked_sample, DerivativeState,
                                     FilteredDerivative, PLAUSIBLE_FACTOR)
 from smnac_ros.core.model import PIONEER_2DX, Theta
 
@@ -78,8 +78,9 @@ ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
 CENTRE_LAYOUTS = ('grid', 'axes')
 
 Pair = tuple[float, float]
-#: the bound of check_pair that only asks for two finite numbers
+#: the bound of checked_pair that only asks for two finite numbers
 _FINITE = (sys.float_info.max, sys.float_info.max)
+_ZERO = (0.0, 0.0)
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
@@ -328,19 +329,20 @@ class _Memory(NamedTuple):
     What a sample changes apart from the learned quantities and the dx_ref/dt filter.
 
     Never changed in place: a sample builds a new one, committed with the learned quantities
-    and the filter state once all of them are finite and within bounds.
+    and the filter state once all of them are finite and within bounds. The two-channel
+    quantities are pairs of floats (the maths on them is plain float arithmetic).
     """
 
     t_prev: float | None          # time of the last accepted sample
-    u_prev: np.ndarray            # the SMNAC's last command (the applied one when not given)
-    int_e: np.ndarray             # int(e) of Eq. 13
-    int_S: np.ndarray             # int(S) of Eq. 31
-    x_prev: np.ndarray | None     # the last sample, its activations and f_nom: the start of
+    u_prev: Pair                  # the SMNAC's last command (the applied one when not given)
+    int_e: Pair                   # int(e) of Eq. 13
+    int_S: Pair                   # int(S) of Eq. 31
+    x_prev: Pair | None           # the last sample, its activations and f_nom: the start of
     xi_prev: np.ndarray           # the next interval's regression (None: no sample to start
-    f_nom_prev: np.ndarray        # from)
+    f_nom_prev: Pair              # from)
     reg: _Regression
     R: np.ndarray | None          # information matrices of the least squares (None: not yet)
-    engage: np.ndarray | None     # command of an engage that the next sample applies
+    engage: Pair | None           # command of an engage that the next sample applies
 
 
 @dataclass
@@ -354,32 +356,28 @@ class Smnac:
     def __post_init__(self) -> None:
         """Warm-start the network from the nominal model and clear the integrators."""
         cfg = self.config
-        self._lam = np.array(cfg.lambda_)
-        self._phi = np.array(cfg.boundary_layer)
-        self._eta = np.array(cfg.eta)
-        self._limit = np.array([cfg.max_linear_speed, cfg.max_angular_speed])
+        # per-configuration constants, once: the speed limits as floats and as an array, the
+        # scale of the network's inputs, the identity of the least squares (one per channel)
+        self._limits = (float(cfg.max_linear_speed), float(cfg.max_angular_speed))
+        self._limit = np.array(self._limits)
         self._bound = PLAUSIBLE_FACTOR * self._limit
         self._bounds = (float(self._bound[0]), float(self._bound[1]))
-        self._scale = 1.0 / self._limit
-        self._int_limit = np.array(cfg.integral_limit)
+        self._scales = (1.0 / self._limits[0], 1.0 / self._limits[1])
+        self._scale = np.array(self._scales)
         self._dz_S = np.array(cfg.tracking_dead_zone)
         self._nominal = self.nominal_theta.as_tuple()
         self._eye = np.eye(cfg.neurons + 1)
-        # the bounds that _invalid checks a sample's new state against: _Learned.flat(), the
-        # integrals, then (finite is the bound) the regression, f_nom, dx_ref/dt and R
+        self._eyes = np.stack((self._eye, self._eye))
+        # the bounds of the learned quantities in the order of _Learned.flat(): what the
+        # projection keeps them within, and what _invalid checks a sample's new state against
         m = cfg.neurons
-        big = np.finfo(float).max
-        self._hi = np.concatenate((np.full(2 * m, cfg.weight_max),
-                                   np.tile(1.5 * self._limit, m), np.full(m, cfg.zeta_max),
-                                   np.full(2, cfg.g_max), np.full(2, cfg.kp_max),
-                                   np.full(2, cfg.ki_max), self._int_limit, self._int_limit,
-                                   np.full(2 + m + 2 + 2 + m + 2 + 2, big)))
-        self._lo = np.concatenate((np.full(2 * m, -cfg.weight_max),
-                                   np.tile(-1.5 * self._limit, m), np.full(m, cfg.zeta_min),
-                                   np.full(2, cfg.g_min), np.zeros(4), -self._int_limit,
-                                   -self._int_limit, np.full(2 + m + 2 + 2 + m + 2 + 2, -big)))
-        self._hi_R = np.concatenate((self._hi, np.full(2 * (m + 1) ** 2, big)))
-        self._lo_R = -np.concatenate((-self._lo, np.full(2 * (m + 1) ** 2, big)))
+        self._hi_L = np.concatenate((np.full(2 * m, cfg.weight_max),
+                                     np.tile(1.5 * self._limit, m), np.full(m, cfg.zeta_max),
+                                     np.full(2, cfg.g_max), np.full(2, cfg.kp_max),
+                                     np.full(2, cfg.ki_max)))
+        self._lo_L = np.concatenate((np.full(2 * m, -cfg.weight_max),
+                                     np.tile(-1.5 * self._limit, m), np.full(m, cfg.zeta_min),
+                                     np.full(2, cfg.g_min), np.zeros(4)))
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
         self._set_prior(self._initial.copy())
@@ -403,18 +401,23 @@ class Smnac:
 
     def f_prior(self, x: np.ndarray) -> np.ndarray:
         """Nominal ``f(x)`` of Eq. 9 when ``model_prior`` is on, else zero."""
+        return np.array(self._f_nom(*x))
+
+    def _f_nom(self, u: float, w: float) -> Pair:
+        """Return :meth:`f_prior` at ``x = (u, w)`` as two floats."""
         if not self.config.model_prior:
-            return np.zeros(2)
+            return (0.0, 0.0)
         t1, t2, t3, t4, t5, t6 = self._nominal
-        u, w = x
-        return np.array([(t3 * w * w - t4 * u) / t1, (-t5 * u * w - t6 * w) / t2])
+        return ((t3 * w * w - t4 * u) / t1, (-t5 * u * w - t6 * w) / t2)
 
     def activations(self, x: np.ndarray) -> np.ndarray:
         """``xi(x)`` of Eq. 26 on velocities scaled by the speed limits."""
-        return self._xi(self.learned, x)
+        return self._xi(self.learned, *x)
 
-    def _xi(self, L: _Learned, x: np.ndarray) -> np.ndarray:
-        return rbf.activations(x * self._scale, L.c * self._scale, L.zeta)
+    def _xi(self, L: _Learned, u: float, w: float) -> np.ndarray:
+        """Return ``xi`` at ``x = (u, w)``, every neuron at once."""
+        s0, s1 = self._scales
+        return rbf.activations(np.array((u * s0, w * s1)), L.c * self._scale, L.zeta)
 
     def f_hat(self, x: Any) -> np.ndarray:
         """Return the learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
@@ -429,9 +432,8 @@ class Smnac:
     def reset_integrators(self) -> None:
         """Clear int(e), int(S), the filters, the least squares' information and the time."""
         m = self.config.neurons
-        self._mem = _Memory(t_prev=None, u_prev=np.zeros(2), int_e=np.zeros(2),
-                            int_S=np.zeros(2), x_prev=None, xi_prev=np.zeros(m),
-                            f_nom_prev=np.zeros(2),
+        self._mem = _Memory(t_prev=None, u_prev=_ZERO, int_e=_ZERO, int_S=_ZERO, x_prev=None,
+                            xi_prev=np.zeros(m), f_nom_prev=_ZERO,
                             reg=_Regression(np.zeros(2), np.zeros(m), np.zeros(2), False,
                                             np.zeros(2)),
                             R=None, engage=None)
@@ -449,10 +451,9 @@ class Smnac:
         """
         m = self.config.neurons
         mem = self._mem
-        self._mem = _Memory(t_prev=None, u_prev=np.zeros(2), int_e=np.zeros(2),
-                            int_S=np.zeros(2), x_prev=None, xi_prev=np.zeros(m),
-                            f_nom_prev=np.zeros(2), reg=mem.reg._replace(ready=False),
-                            R=mem.R, engage=mem.engage)
+        self._mem = _Memory(t_prev=None, u_prev=_ZERO, int_e=_ZERO, int_S=_ZERO, x_prev=None,
+                            xi_prev=np.zeros(m), f_nom_prev=_ZERO,
+                            reg=mem.reg._replace(ready=False), R=mem.R, engage=mem.engage)
         self._xref_dot.reset()
 
     def reset(self) -> None:
@@ -463,8 +464,8 @@ class Smnac:
 
     # the tests' window on the memory (read-only: a sample replaces the memory as a whole)
     _t_prev = property(lambda self: self._mem.t_prev)
-    _int_e = property(lambda self: self._mem.int_e)
-    _int_S = property(lambda self: self._mem.int_S)
+    _int_e = property(lambda self: np.array(self._mem.int_e))
+    _int_S = property(lambda self: np.array(self._mem.int_S))
     _reg = property(lambda self: self._mem.reg)
     _R = property(lambda self: self._mem.R)
 
@@ -613,7 +614,7 @@ class Smnac:
         off. Raises :class:`SampleError` (and changes nothing) unless ``command`` is two finite
         numbers (whether they are plausible is checked where they are used).
         """
-        u = check_pair(t, 'engage command', command, _FINITE)
+        u = checked_pair(t, 'engage command', command, _FINITE)
         self._mem = self._mem._replace(engage=u)
 
     def _engaged(self) -> _Memory:
@@ -621,8 +622,7 @@ class Smnac:
         mem = self._mem
         if mem.engage is None:
             return mem
-        return mem._replace(u_prev=mem.engage, int_e=np.zeros(2), int_S=np.zeros(2),
-                            engage=None)
+        return mem._replace(u_prev=mem.engage, int_e=_ZERO, int_S=_ZERO, engage=None)
 
     def observe(self, t: float, x_ref: tuple[float, float],
                 x: tuple[float, float] | None = None,
@@ -635,28 +635,28 @@ class Smnac:
         prediction-error term learns from the robot driven by someone else. Raises
         :class:`SampleError`, and changes nothing, as :meth:`update` does.
         """
-        t, x_arr, xr = self._check(t, x_ref if x is None else x, x_ref)
+        t, xm, xr = self._check(t, x_ref if x is None else x, x_ref)
         mem = self._engaged()
         dx, dt = self._xref_dot.propose(t, xr)
         L = self.learned
         if x is not None:
             u_applied = self._applied(t, applied, mem.u_prev)
-            xi = self._xi(L, x_arr)
-            f_nom = self.f_prior(x_arr)
+            xi = self._xi(L, *xm)
+            f_nom = self._f_nom(*xm)
             reg, R = mem.reg, mem.R
             if self.adapt and self.config.learn_while_off and dt > 0.0:
-                L, reg, R = self._predict(L, mem, dt, x_arr, xi, f_nom, u_applied)
-            mem = mem._replace(u_prev=xr, x_prev=x_arr, xi_prev=xi, f_nom_prev=f_nom,
+                L, reg, R = self._predict(L, mem, dt, xm, xi, f_nom, u_applied)
+            mem = mem._replace(u_prev=xr, x_prev=xm, xi_prev=xi, f_nom_prev=f_nom,
                                reg=reg if dt > 0.0 else reg._replace(ready=False), R=R)
         self._commit(t, L, mem._replace(t_prev=t), dx, None)
 
-    def _applied(self, t: float, applied: Any, u_prev: np.ndarray) -> np.ndarray:
+    def _applied(self, t: float, applied: Any, u_prev: Pair) -> Pair:
         """Return the command over the last interval: ``applied`` or the SMNAC's own, checked."""
-        return check_pair(t, 'applied command', u_prev if applied is None else applied,
-                          self._bounds)
+        return checked_pair(t, 'applied command', u_prev if applied is None else applied,
+                            self._bounds)
 
-    def _check(self, t: float, x: Any, x_ref: Any) -> tuple[float, np.ndarray, np.ndarray]:
-        return check_sample(t, self._mem.t_prev, x, x_ref, self._bounds)
+    def _check(self, t: float, x: Any, x_ref: Any) -> tuple[float, Pair, Pair]:
+        return checked_sample(t, self._mem.t_prev, x, x_ref, self._bounds)
 
     def update(self, t: float, x: tuple[float, float], x_ref: tuple[float, float],
                applied: tuple[float, float] | None = None) -> SmnacOutput:
@@ -673,6 +673,10 @@ class Smnac:
         ``PLAUSIBLE_FACTOR`` x the speed limits) or at a time that
         :func:`~smnac_ros.core.filters.check_time` rejects, it raises :class:`SampleError` and
         the controller is left exactly as it was.
+
+        The two channels are decoupled, so Eqs. 12-13, 28, 31 and 44 are worked out on plain
+        floats, channel by channel (:func:`_control_law`); the network and the least squares
+        work on every neuron at once.
         """
         t, x, xr = self._check(t, x, x_ref)
         mem = self._engaged()
@@ -680,53 +684,49 @@ class Smnac:
         cfg = self.config
         dx, dt = self._xref_dot.propose(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals
-            int_e0, int_S0 = np.zeros(2), np.zeros(2)
+            int_e0, int_S0 = _ZERO, _ZERO
         else:
             int_e0, int_S0 = mem.int_e, mem.int_S
         L = self.learned
-        xi = self._xi(L, x)
-        f_nom = self.f_prior(x)
+        xi = self._xi(L, *x)
+        f_nom = self._f_nom(*x)
         learn = self.adapt and dt > 0.0
         reg, R = mem.reg, mem.R
         if learn:
             # the last interval's regression first, so the command uses the newest f^, g^
             L, reg, R = self._predict(L, mem, dt, x, xi, f_nom, u_applied)
-        e = x - xr
-        int_e = np.clip(int_e0 + e * dt, -self._int_limit, self._int_limit)
-        S = e + self._lam * int_e
-        sat = np.clip(S / self._phi, -1.0, 1.0)
-        S_D = S - self._phi * sat
-        f_hat = f_nom + L.theta_f @ xi
-        int_S = np.clip(int_S0 + S * dt, -self._int_limit, self._int_limit)
-        delta_hat = L.kp * S + L.ki * int_S
-        v = -f_hat - self._lam * e - delta_hat + dx.value - self._eta * sat
-        u = v / L.theta_g
-        u_sat = np.clip(u, -self._limit, self._limit)
-        saturated = bool((u_sat != u).any())
-        # anti-windup: a saturated channel keeps its integrals
-        free = u_sat == u
+        # f^ = f_nom + theta_f xi (Eq. 29), then Eq. 28 on each channel
+        net = (L.theta_f @ xi).tolist()
+        kp, ki, g = L.kp.tolist(), L.ki.tolist(), L.theta_g.tolist()
+        dxr = dx.value.tolist()
+        ch = [_control_law(x[i], xr[i], int_e0[i], int_S0[i], dt, cfg.lambda_[i],
+                           cfg.boundary_layer[i], cfg.eta[i], cfg.integral_limit[i],
+                           f_nom[i] + net[i], kp[i], ki[i], dxr[i], g[i], self._limits[i])
+              for i in (0, 1)]
+        (u0, S0, e0, SD0, fh0, ie0, is0, free0), (u1, S1, e1, SD1, fh1, ie1, is1, free1) = ch
+        saturated = not (free0 and free1)
         # what this sample taught: the prediction term learns from the command applied over
         # the last interval even now; the S-driven laws and the PI gains wait while saturated
         adapted = learn and (cfg.adaptation != 'tracking' or not saturated)
         if learn:
-            L = self._track_step(L, dt, x, S, S_D, int_S, xi, u_applied, saturated)
+            L = self._track_step(L, dt, x, (S0, S1), (SD0, SD1), (is0, is1), xi, u_applied,
+                                 saturated)
         # the S-driven laws move the centres and spreads; otherwise xi(x) is still current
         moved = learn and cfg.adaptation != 'prediction'
-        new = _Memory(t_prev=t, u_prev=u_sat, int_e=np.where(free, int_e, int_e0),
-                      int_S=np.where(free, int_S, int_S0), x_prev=x,
-                      xi_prev=self._xi(L, x) if moved else xi, f_nom_prev=f_nom,
+        # anti-windup: a saturated channel keeps its integrals
+        new = _Memory(t_prev=t, u_prev=(u0, u1),
+                      int_e=(ie0 if free0 else int_e0[0], ie1 if free1 else int_e0[1]),
+                      int_S=(is0 if free0 else int_S0[0], is1 if free1 else int_S0[1]),
+                      x_prev=x, xi_prev=self._xi(L, *x) if moved else xi, f_nom_prev=f_nom,
                       reg=reg if dt > 0.0 else reg._replace(ready=False), R=R, engage=None)
-        self._commit(t, L, new, dx, u_sat)
-        g = L.theta_g
-        return SmnacOutput(float(u_sat[0]), float(u_sat[1]), (float(S[0]), float(S[1])),
-                           (float(e[0]), float(e[1])), (float(S_D[0]), float(S_D[1])),
-                           (float(f_hat[0]), float(f_hat[1])), (float(g[0]), float(g[1])),
-                           float(np.linalg.norm(L.theta_f)), saturated, adapted)
+        self._commit(t, L, new, dx, (u0, u1))
+        return SmnacOutput(u0, u1, (S0, S1), (e0, e1), (SD0, SD1), (fh0, fh1),
+                           tuple(L.theta_g.tolist()), _norm(L.theta_f), saturated, adapted)
 
     # -- the transaction ---------------------------------------------------------------------
 
     def _commit(self, t: float, L: _Learned, mem: _Memory, dx: DerivativeState,
-                cmd: np.ndarray | None) -> None:
+                cmd: Pair | None) -> None:
         """Install a sample's new state, or raise :class:`SampleError` and change nothing."""
         problem = self._invalid(L, mem, dx, cmd)
         if problem:
@@ -737,25 +737,32 @@ class Smnac:
         self._xref_dot.commit(dx)
 
     def _invalid(self, L: _Learned, mem: _Memory, dx: DerivativeState,
-                 cmd: np.ndarray | None) -> str:
-        """Say what of a sample's new state is non-finite or out of bounds ('' if nothing)."""
-        if cmd is not None and not (np.abs(cmd) <= self._limit).all():  # false for a NaN
-            return f'its command {cmd.tolist()} is not finite'
-        # everything in one vector against its bounds: the learned quantities' projection,
-        # the integrals' clamp, the largest float for the rest (so false for a NaN or an inf)
-        r = mem.reg
-        parts = [L.theta_f.ravel(), L.c.ravel(), L.zeta, L.theta_g, L.kp, L.ki, mem.int_e,
-                 mem.int_S, r.y, r.xi, r.u, r.eps2, mem.xi_prev, mem.f_nom_prev, dx.value]
-        lo, hi = self._lo, self._hi
-        if mem.R is not None:
-            parts.append(mem.R.ravel())
-            lo, hi = self._lo_R, self._hi_R
-        v = np.concatenate(parts)
-        if ((lo <= v) & (v <= hi)).all():
-            return ''
-        n = L.flat().size
-        if not ((lo[:n] <= v[:n]) & (v[:n] <= hi[:n])).all():
+                 cmd: Pair | None) -> str:
+        """
+        Say what of a sample's new state is non-finite or out of bounds ('' if nothing).
+
+        The learned quantities in one vector against the bounds of their projection, the
+        integrals against their clamp, the rest finite: the regression, f_nom, dx_ref/dt and
+        the information matrices (an array that is still the committed one was checked when
+        it was committed). Every comparison is false for a NaN.
+        """
+        if cmd is not None and not (abs(cmd[0]) <= self._limits[0]
+                                    and abs(cmd[1]) <= self._limits[1]):
+            return f'its command {list(cmd)} is not finite'
+        v = L.flat()
+        if not ((self._lo_L <= v) & (v <= self._hi_L)).all():
             return self._out_of_bounds(L)
+        old, r = self._mem, mem.reg
+        b0, b1 = self.config.integral_limit
+        (e0, e1), (s0, s1) = mem.int_e, mem.int_S
+        arrays = [a.ravel() for a, committed in ((r.xi, old.reg.xi), (mem.xi_prev, old.xi_prev),
+                                                 (mem.R, old.R))
+                  if a is not None and a is not committed]
+        if (abs(e0) <= b0 and abs(e1) <= b1 and abs(s0) <= b0 and abs(s1) <= b1
+                and _finite(*mem.f_nom_prev, *dx.value.tolist(), *r.y.tolist(), *r.u.tolist(),
+                            *r.eps2.tolist())
+                and (not arrays or np.isfinite(np.concatenate(arrays)).all())):
+            return ''
         return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
                 'of the least squares would not be finite')
 
@@ -776,18 +783,19 @@ class Smnac:
         """Keep this sample as the start of the next interval's regression (at once)."""
         mem = self._mem
         reg = mem.reg if dt != 0.0 else mem.reg._replace(ready=False)
-        self._mem = mem._replace(x_prev=x, xi_prev=xi, f_nom_prev=f_nom, reg=reg)
+        self._mem = mem._replace(x_prev=_floats(x), xi_prev=xi, f_nom_prev=_floats(f_nom),
+                                 reg=reg)
 
     def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray,
                       u_applied: np.ndarray) -> None:
         """Apply :meth:`_predict` to this controller at once (update does it in its commit)."""
-        L, reg, R = self._predict(self.learned, self._mem, dt, x, xi, f_nom, u_applied)
+        L, reg, R = self._predict(self.learned, self._mem, dt, _floats(x), xi, _floats(f_nom),
+                                  _floats(u_applied))
         self.learned = L
         self._mem = self._mem._replace(reg=reg, R=R)
 
-    def _predict(self, L: _Learned, mem: _Memory, dt: float, x: np.ndarray, xi: np.ndarray,
-                 f_nom: np.ndarray,
-                 u_applied: np.ndarray) -> tuple[_Learned, _Regression, np.ndarray | None]:
+    def _predict(self, L: _Learned, mem: _Memory, dt: float, x: Pair, xi: np.ndarray,
+                 f_nom: Pair, u_applied: Pair) -> tuple[_Learned, _Regression, np.ndarray | None]:
         """
         Learn f^ and g^ from the prediction error of the last interval (least squares).
 
@@ -811,47 +819,65 @@ class Smnac:
         Automatica 25 (1989); Ioannou and Sun, Robust Adaptive Control (1996), Sects. 4.3.6
         (least squares with forgetting) and 8.5.4 (dead zones); Kulhavy and Zarrop, "On a
         general concept of forgetting", Int. J. Control 58 (1993) (stabilised forgetting).
+
+        The scalars of each channel (the regression's left side, the error, its dead zone,
+        the forgetting) are plain floats; the regressors, the parameters and the information
+        matrices are arrays over the two channels, one numpy operation for both.
         """
         cfg = self.config
         reg, R_prev = mem.reg, mem.R
         if mem.x_prev is None or cfg.adaptation == 'tracking':
             return L, reg, R_prev
-        y = (x - mem.x_prev) / dt - 0.5 * (mem.f_nom_prev + f_nom)
+        (x0, x1), (xp0, xp1) = x, mem.x_prev
+        (fp0, fp1), (fn0, fn1) = mem.f_nom_prev, f_nom
+        y = ((x0 - xp0) / dt - 0.5 * (fp0 + fn0), (x1 - xp1) / dt - 0.5 * (fp1 + fn1))
         phi_xi = 0.5 * (mem.xi_prev + xi)
-        u = np.clip(u_applied, -self._limit, self._limit)
+        u = (_clip(u_applied[0], self._limits[0]), _clip(u_applied[1], self._limits[1]))
         alpha = dt / (cfg.prediction_filter + dt)
         if not reg.ready:
-            return L, _Regression(y, phi_xi, u, True, reg.eps2), R_prev
-        ry = reg.y + alpha * (y - reg.y)
+            return L, _Regression(np.array(y), phi_xi, np.array(u), True, reg.eps2), R_prev
+        ry = [a + alpha * (b - a) for a, b in zip(reg.y.tolist(), y)]
         rxi = reg.xi + alpha * (phi_xi - reg.xi)
-        ru = reg.u + alpha * (u - reg.u)
+        ru = [a + alpha * (b - a) for a, b in zip(reg.u.tolist(), u)]
         m = cfg.neurons
-        # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i)
-        p = np.concatenate([L.theta_f, L.theta_g[:, None]], axis=1)
-        phi = np.concatenate([np.broadcast_to(rxi, (2, m)), ru[:, None]], axis=1)
-        eps = ry - np.einsum('ij,ij->i', p, phi)
-        # noise of the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))
-        sigma_y = np.array(cfg.velocity_noise) * alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
-        d = cfg.dead_zone_sigmas * sigma_y
-        eps_D = eps - np.clip(eps, -d, d)
+        # the error eps_i = y_f,i - theta_f,i xi_f - g_i u_f,i, its dead zone (the noise of
+        # the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))) and the
         # variable forgetting: the memory shortens as the mean square error exceeds what
         # noise and the tolerance explain (Fortescue, Kershenbaum, Ydstie 1981)
+        net, g = (L.theta_f @ rxi).tolist(), L.theta_g.tolist()
+        noise = alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
         beta = dt / (1.0 + dt)
-        reg = _Regression(ry, rxi, ru, True, reg.eps2 + beta * (eps * eps - reg.eps2))
-        s0 = sigma_y * sigma_y + np.square(cfg.prediction_tolerance)
-        memory = np.maximum(cfg.prediction_memory / (1.0 + reg.eps2 / s0),
-                            cfg.prediction_memory_min)
-        lams = np.exp(-dt / memory)
         rho = cfg.prediction_prior / dt
+        eps_D, eps2, lams = [], [], []
+        for i, e2 in enumerate(reg.eps2.tolist()):
+            e = ry[i] - (net[i] + g[i] * ru[i])
+            sigma_y = cfg.velocity_noise[i] * noise
+            d = cfg.dead_zone_sigmas * sigma_y
+            eps_D.append(e - _clip(e, d))
+            e2 = e2 + beta * (e * e - e2)
+            tol = cfg.prediction_tolerance[i]
+            memory = max(cfg.prediction_memory / (1.0 + e2 / (sigma_y * sigma_y + tol * tol)),
+                         cfg.prediction_memory_min)
+            eps2.append(e2)
+            lams.append(math.exp(-dt / memory))
+        reg = _Regression(np.array(ry), rxi, np.array(ru), True, np.array(eps2))
         if R_prev is None:
-            R_prev = np.broadcast_to(rho * self._eye, (2, m + 1, m + 1)).copy()
-        active = eps_D != 0.0  # a channel inside its dead zone keeps p_i and R_i
-        if not active.any():
+            R_prev = rho * self._eyes
+        active = (eps_D[0] != 0.0, eps_D[1] != 0.0)  # inside its dead zone: keeps p_i, R_i
+        if not (active[0] or active[1]):
             return L, reg, R_prev
-        lam = lams[:, None, None]
-        R = lam * R_prev + phi[:, :, None] * phi[:, None, :]
-        R += ((1.0 - lams) * rho)[:, None, None] * self._eye
-        rhs = phi * eps_D[:, None] + ((1.0 - lams) * rho)[:, None] * (self._p0 - p)
+        # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i)
+        p = np.concatenate((L.theta_f, L.theta_g[:, None]), axis=1)
+        phi = np.empty((2, m + 1))
+        phi[:, :m] = rxi
+        phi[:, m] = ru
+        # per channel: lambda_i, (1 - lambda_i) rho, eps_D,i as a column
+        col = np.array([[lams[0], (1.0 - lams[0]) * rho, eps_D[0]],
+                        [lams[1], (1.0 - lams[1]) * rho, eps_D[1]]])
+        lam, prior, err = col[:, 0:1], col[:, 1:2], col[:, 2:3]
+        R = lam[:, :, None] * R_prev + phi[:, :, None] * phi[:, None, :]
+        R += prior[:, :, None] * self._eye
+        rhs = phi * err + prior * (self._p0 - p)
         try:
             step = np.linalg.solve(R, rhs[:, :, None])[:, :, 0]
         except np.linalg.LinAlgError as exc:
@@ -860,14 +886,17 @@ class Smnac:
         if not np.isfinite(step).all():  # the projection would hide an infinite step
             raise SampleError('sample rejected: the least-squares step would not be finite; '
                               'the controller is left as it was')
-        R = np.where(active[:, None, None], R, R_prev)
-        p = p + np.where(active[:, None], step, 0.0)
-        L = _Learned(p[:, :m].copy(), L.c, L.zeta, p[:, m].copy(), L.kp, L.ki)
+        if active[0] and active[1]:
+            p = p + step
+        else:
+            keep = np.array(active)
+            R = np.where(keep[:, None, None], R, R_prev)
+            p = p + np.where(keep[:, None], step, 0.0)
+        L = _Learned(p[:, :m], L.c, L.zeta, p[:, m], L.kp, L.ki)
         return self._project(L, everything=False), reg, R
 
-    def _track_step(self, L: _Learned, dt: float, x: np.ndarray, S: np.ndarray,
-                    S_D: np.ndarray, int_S: np.ndarray, xi: np.ndarray,
-                    u_applied: np.ndarray, saturated: bool) -> _Learned:
+    def _track_step(self, L: _Learned, dt: float, x: Pair, S: Pair, S_D: Pair, int_S: Pair,
+                    xi: np.ndarray, u_applied: Pair, saturated: bool) -> _Learned:
         """
         Eqs. 51-55 integrated over ``dt``, the leakage, then the projection onto the bounds.
 
@@ -885,19 +914,28 @@ class Smnac:
         theta_f, c, zeta, theta_g, kp, ki = L.theta_f, L.c, L.zeta, L.theta_g, L.kp, L.ki
         sigma = cfg.leakage
         if not saturated:
-            kp = kp + dt * g3 * S_D * S
-            ki = ki + dt * g3 * S_D * int_S
-        if cfg.adaptation != 'prediction' and not saturated:
+            kp = np.array([k + dt * g3 * sd * s for k, sd, s in zip(kp.tolist(), S_D, S)])
+            ki = np.array([k + dt * g3 * sd * s for k, sd, s in zip(ki.tolist(), S_D, int_S)])
+        s_driven = cfg.adaptation != 'prediction' and not saturated
+        if s_driven:
+            S = np.array(S)
             S_L = S - np.clip(S, -self._dz_S, self._dz_S)
-            dxi_dc, dxi_dzeta = rbf.gradients(x * self._scale, c * self._scale, zeta, xi)
+            dxi_dc, dxi_dzeta = rbf.gradients(np.array(x) * self._scale, c * self._scale, zeta,
+                                              xi)
             s = theta_f.T @ S_L  # sum_i S_L,i theta_f,ij
             theta_f = theta_f + dt * g1 * np.outer(S_L, xi)
-            theta_g = theta_g + dt * g2 * S_L * u_applied
+            theta_g = theta_g + dt * g2 * S_L * np.array(u_applied)
             c = c + dt * g4 * s[:, None] * dxi_dc * self._scale
             zeta = zeta + dt * g5 * s * dxi_dzeta
-        theta_f = theta_f - dt * sigma * (theta_f - self._prior.theta_f)
-        theta_g = theta_g - dt * sigma * (theta_g - self._prior.theta_g)
-        return self._project(_Learned(theta_f, c, zeta, theta_g, kp, ki))
+        if sigma != 0.0:
+            theta_f = theta_f - dt * sigma * (theta_f - self._prior.theta_f)
+            theta_g = theta_g - dt * sigma * (theta_g - self._prior.theta_g)
+        if s_driven or sigma != 0.0:
+            return self._project(_Learned(theta_f, c, zeta, theta_g, kp, ki))
+        # only the PI gains moved: the rest is where the last projection (or the commit's
+        # check) left it, within its bounds
+        return _Learned(theta_f, c, zeta, theta_g, _clip_pair(kp, 0.0, cfg.kp_max),
+                        _clip_pair(ki, 0.0, cfg.ki_max))
 
     def _project(self, L: _Learned, everything: bool = True) -> _Learned:
         """
@@ -908,11 +946,63 @@ class Smnac:
         term moves).
         """
         cfg = self.config
-        theta_g = np.clip(L.theta_g, cfg.g_min, cfg.g_max)
+        theta_g = _clip_pair(L.theta_g, cfg.g_min, cfg.g_max)
         theta_f = np.clip(L.theta_f, -cfg.weight_max, cfg.weight_max)
         if not everything:
             return _Learned(theta_f, L.c, L.zeta, theta_g, L.kp, L.ki)
         bound = 1.5 * self._limit
         return _Learned(theta_f, np.clip(L.c, -bound, bound),
                         np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max), theta_g,
-                        np.clip(L.kp, 0.0, cfg.kp_max), np.clip(L.ki, 0.0, cfg.ki_max))
+                        _clip_pair(L.kp, 0.0, cfg.kp_max), _clip_pair(L.ki, 0.0, cfg.ki_max))
+
+
+def _clip(v: float, bound: float) -> float:
+    """Return ``v`` clipped to ``[-bound, bound]`` (a NaN stays a NaN, as with np.clip)."""
+    return -bound if v < -bound else bound if v > bound else v
+
+
+def _clip_pair(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Return the two elements of ``a`` clipped to ``[lo, hi]``, as np.clip does, on floats."""
+    a0, a1 = a.tolist()
+    return np.array((lo if a0 < lo else hi if a0 > hi else a0,
+                     lo if a1 < lo else hi if a1 > hi else a1))
+
+
+def _floats(a: Any) -> Pair:
+    """Return the two elements of ``a`` as floats."""
+    return (float(a[0]), float(a[1]))
+
+
+def _finite(*values: float) -> bool:
+    """Say whether every one of ``values`` is finite."""
+    return all(map(math.isfinite, values))
+
+
+def _norm(a: np.ndarray) -> float:
+    """Return the Frobenius norm of ``a``, as np.linalg.norm computes it."""
+    v = a.ravel()
+    return math.sqrt(float(v @ v))
+
+
+def _control_law(x: float, x_ref: float, int_e0: float, int_S0: float, dt: float, lam: float,
+                 phi: float, eta: float, int_limit: float, f_hat: float, kp: float, ki: float,
+                 dx_ref: float, g: float,
+                 limit: float) -> tuple[float, float, float, float, float, float, float, bool]:
+    """
+    Return Eq. 28 on one channel: ``(u, S, e, S_D, f^, int(e), int(S), free)``.
+
+    ``e = x - x_ref`` (12), ``S = e + Lambda int(e)`` (13) with ``int(e)`` clamped,
+    ``S_D = S - Phi sat(S / Phi)`` (44), ``delta^ = kP S + kI int(S)`` (31) with ``int(S)``
+    clamped, and ``u = g^^-1 (-f^ - Lambda e - delta^ + dx_ref/dt - eta sat(S / Phi))``
+    saturated at ``limit``; ``free``: ``u`` did not saturate (false for a NaN).
+    """
+    e = x - x_ref
+    int_e = _clip(int_e0 + e * dt, int_limit)
+    S = e + lam * int_e
+    sat = _clip(S / phi, 1.0)
+    S_D = S - phi * sat
+    int_S = _clip(int_S0 + S * dt, int_limit)
+    delta_hat = kp * S + ki * int_S
+    u = (-f_hat - lam * e - delta_hat + dx_ref - eta * sat) / g
+    u_sat = _clip(u, limit)
+    return u_sat, S, e, S_D, f_hat, int_e, int_S, u_sat == u

@@ -1,0 +1,926 @@
+"""
+The reference SMNAC: the straightforward implementation the fast core is checked against.
+
+This is ``smnac_ros/core/smnac.py`` as it was before the fast core (issue 9), kept as it was
+apart from its imports (the reference RBF and filters beside it): numpy on every vector, one
+expression per equation. ``test/test_fast_core.py`` drives it and the package's fast
+:class:`~smnac_ros.core.smnac.Smnac` with the same samples and asks for the same commands
+and learned state to 1e-9. Do not optimise it.
+
+The sliding mode neuro-adaptive controller (SMNAC), Eqs. 12-31, 44 and 51-55.
+
+One :class:`Smnac` object is one dynamic controller: a node (or the offline loop) holds it and
+calls :meth:`Smnac.update` once per sample with the measured velocities ``x = (u, omega)``,
+the kinematic controller's references ``x_ref`` and the command the robot got over the last
+interval; it answers the velocity command for the robot's servos. While Sw1 is off,
+:meth:`Smnac.observe` keeps its filters (and, by default, its learning) running.
+
+The control law (Eq. 28)::
+
+    e   = x - x_ref                                   (12)
+    S   = e + Lambda int(e)                           (13)
+    S_D = S - Phi sat(S / Phi)                        (44)
+    u   = g^^-1 (-f^(x) - Lambda e - delta^(S) + dx_ref/dt - eta sat(S / Phi))
+
+with ``f^ = f_nom + theta_f xi(x)`` (Eqs. 26, 29: a nominal model plus an RBF network on a grid
+of centres), the input gain ``g^ = diag(theta_g)`` (Eq. 30) and the adaptive PI term
+``delta^ = kP S + kI int(S)`` (Eq. 31). What adapts (``SmnacConfig.adaptation``):
+
+- ``prediction`` (the default): ``theta_f`` and ``g^`` are the least-squares fit, with variable
+  forgetting and a weak prior at the start, of the filtered one-step prediction error
+  ``(x_k - x_{k-1}) / T - f^ - g^ u_{k-1}`` with the command actually applied
+  (:meth:`Smnac._predict_step`);
+- ``tracking``: the paper's S-driven laws, Eqs. 51-52 and 54-55 (:meth:`Smnac._track_step`),
+  with a dead zone of their own;
+- ``composite``: both (Slotine and Li's composite adaptation).
+
+The PI gains follow Eq. 53 in every mode. Projection keeps ``g^``, the weights, the spreads,
+the PI gains and the centres within bounds; saturated channels stop integrating. Nothing is
+learned from a first sample, after a gap, or from a rejected sample.
+
+Each sample is a transaction: :meth:`Smnac.update` and :meth:`Smnac.observe` compute the new
+state aside (the learned quantities, the integrals, the regression, the least squares'
+information and the dx_ref/dt filter) and commit it by assignment only when the command and
+every new value are finite and within their bounds; otherwise, as for a sample that is not
+finite, implausible or at a time that does not advance, they raise ``SampleError`` and the
+controller is left exactly as it was. :meth:`Smnac.restart` starts a new time base (inputs
+whose time jumped back) and keeps what was learned.
+
+``docs/equations.md`` of the package gives every equation as implemented, the table equation
+-> function -> test, and each departure from the paper with its reason and figure.
+
+References
+----------
+Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 43-44, 51-55. Slotine, Li,
+"Composite adaptive control of robot manipulators", Automatica 25 (1989). Ioannou, Sun,
+Robust Adaptive Control (1996). Fortescue, Kershenbaum, Ydstie, "Implementation of
+self-tuning regulators with variable forgetting factors", Automatica 17 (1981).
+
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from reference_core import rbf
+from reference_core.filters import (check_pair, check_sample, DerivativeState,
+                                    FilteredDerivative, PLAUSIBLE_FACTOR)
+from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
+from smnac_ros.core.model import PIONEER_2DX, Theta
+
+__all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'default_centres', 'grid_centres',
+           'STATE_FORMAT', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'PLAUSIBLE_FACTOR']
+
+#: ``format`` field of a learned-state file
+STATE_FORMAT = 'smnac_ros/learned_state/1'
+#: values of ``SmnacConfig.adaptation``
+ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
+#: values of ``SmnacConfig.centres``
+CENTRE_LAYOUTS = ('grid', 'axes')
+
+Pair = tuple[float, float]
+#: the bound of check_pair that only asks for two finite numbers
+_FINITE = (sys.float_info.max, sys.float_info.max)
+
+
+def default_centres(m: int, max_linear_speed: float = 0.75,
+                    max_angular_speed: float = 1.75) -> np.ndarray:
+    """
+    Return ``m`` RBF centres in the velocity plane ``(u, omega)``.
+
+    For m = 5 (the paper's size): the origin and one centre on each half-axis at 2/3 of the
+    speed limits, so that pairs of Gaussians span the linear part of ``f(x)``. Other sizes
+    put the centres on an ellipse of those half-axes around the origin.
+    """
+    cu, cw = 2.0 / 3.0 * max_linear_speed, 2.0 / 3.0 * max_angular_speed
+    if m == 5:
+        return np.array([[0.0, 0.0], [cu, 0.0], [-cu, 0.0], [0.0, cw], [0.0, -cw]])
+    phi = 2.0 * np.pi * np.arange(m) / m
+    return np.stack([cu * np.cos(phi), cw * np.sin(phi)], axis=1)
+
+
+def grid_centres(m: int, max_linear_speed: float = 0.75,
+                 max_angular_speed: float = 1.75) -> np.ndarray:
+    """
+    Return ``m = k^2`` centres on a k x k grid over ``[-v, v] x [-w, w]`` (the speed limits).
+
+    Row ``i k + j`` is ``(u_i, omega_j)``, ``u`` ascending first.
+    """
+    k = math.isqrt(m)
+    if k * k != m:
+        raise ConfigError(f'a grid of centres needs a square number of neurons, got {m}')
+    us = np.linspace(-max_linear_speed, max_linear_speed, k) if k > 1 else np.zeros(1)
+    ws = np.linspace(-max_angular_speed, max_angular_speed, k) if k > 1 else np.zeros(1)
+    return np.array([(u, w) for u in us for w in ws])
+
+
+def _pair(value: Any, name: str, positive: bool = True, allow_zero: bool = False) -> Pair:
+    """Coerce a scalar or two numbers into a pair and check its sign."""
+    if isinstance(value, (int, float)):
+        value = (value, value)
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ConfigError(f'{name} must be one number or two numbers, got {value!r}') from None
+    for v in (a, b):
+        if not math.isfinite(v):
+            raise ConfigError(f'{name} must be finite, got {value!r}')
+        if positive and (v < 0.0 or (v == 0.0 and not allow_zero)):
+            raise ConfigError(f'{name} must be {">=" if allow_zero else ">"} 0, got {value!r}')
+    return (a, b)
+
+
+@dataclass(frozen=True)
+class SmnacConfig:
+    """
+    Gains and limits of the SMNAC; units follow x: m/s for u, rad/s for omega.
+
+    Defaults are tuned for a Pioneer at a 0.1 s control period (a real Pioneer's) and work
+    at 0.01-0.02 s too; ``config/smnac_controller.yaml`` carries the same values.
+    """
+
+    #: Lambda of the sliding surface, Eq. 13 (1/s)
+    lambda_: Pair = (4.0, 4.0)
+    #: boundary-layer thickness Phi of Eq. 44
+    boundary_layer: Pair = (0.02, 0.1)
+    #: robust gain eta of u_s = -eta sat(S/Phi), Eq. 28
+    eta: Pair = (0.02, 0.1)
+    #: adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, spreads)
+    gamma: tuple[float, float, float, float, float] = (10.0, 5.0, 5.0, 0.5, 0.5)
+    #: which laws adapt f^ and g^: ``composite`` (the S-driven laws of Eqs. 51-52 plus the
+    #: prediction-error term), ``tracking`` (Eqs. 51-55 only, the paper) or ``prediction``
+    adaptation: str = 'prediction'
+    #: memory of the prediction-error least squares while the model predicts within
+    #: ``prediction_tolerance``: data older than this fades (s) ...
+    prediction_memory: float = 60.0
+    #: ... and the shortest memory, when the prediction error is large (a payload change)
+    prediction_memory_min: float = 1.0
+    #: prediction error (m/s^2, rad/s^2; on top of the noise) taken as a good fit
+    prediction_tolerance: Pair = (0.002, 0.004)
+    #: weight of the prior (the start of learning) in that least squares, in seconds of
+    #: unit-size data: where the data do not excite a direction, the estimate stays there
+    prediction_prior: float = 1e-4
+    #: time constant of the filter applied to both sides of the prediction regression (s)
+    prediction_filter: float = 0.2
+    #: odometry velocity noise (m/s, rad/s; std) that the prediction-error dead zone and the
+    #: variable forgetting are sized for
+    velocity_noise: Pair = (0.0, 0.0)
+    #: the prediction-error term also learns while Sw1 is off (the kinematic controller drives)
+    learn_while_off: bool = True
+    #: dead zone of the prediction-error term, in standard deviations of the noise it sees
+    dead_zone_sigmas: float = 1.0
+    #: dead zone of the S-driven laws (Eqs. 51-52, 54-55) on |S|, apart from Phi
+    tracking_dead_zone: Pair = (0.02, 0.1)
+    #: leakage sigma of the weights and of g^ towards their start (1/s; sigma-modification)
+    leakage: float = 0.0
+
+    #: number m of RBF neurons, Eq. 26 (``centres: grid`` needs a square: 9, 16, 25, ...)
+    neurons: int = 9
+    #: ``grid`` (a k x k grid over the velocity plane within the speed limits) or ``axes``
+    #: (the origin and points on the half-axes, the paper's m = 5)
+    centres: str = 'grid'
+    #: f^ = nominal f(x) + network (True), or the network alone as in the paper (False)
+    model_prior: bool = True
+    #: initial spread zeta of every neuron, on velocities scaled by the speed limits
+    spread: float = 1.0
+    #: initial PI gains kP, kI of Eq. 31
+    kp0: Pair = (1.0, 1.0)
+    ki0: Pair = (0.5, 0.5)
+    #: projection bounds
+    g_min: float = 0.5
+    g_max: float = 20.0
+    weight_max: float = 50.0
+    zeta_min: float = 0.1
+    zeta_max: float = 10.0
+    kp_max: float = 3.0
+    ki_max: float = 3.0
+    #: anti-windup clamps of int(e) and int(S)
+    integral_limit: Pair = (0.5, 1.0)
+
+    #: time constant tau of the dx_ref/dt filter (s)
+    derivative_time_constant: float = 0.05
+    #: command saturation (the robot's limits)
+    max_linear_speed: float = 0.75
+    max_angular_speed: float = 1.75
+    #: a sample after a longer gap restarts the integrators and filter, and is not learned
+    max_sample_gap: float = 0.5
+
+    def __post_init__(self) -> None:
+        """Check every gain and bound; raise :class:`ConfigError` naming the bad one."""
+        for name in ('lambda_', 'boundary_layer'):
+            object.__setattr__(self, name, _pair(getattr(self, name), name.rstrip('_')))
+        for name in ('eta', 'kp0', 'ki0'):
+            object.__setattr__(self, name, _pair(getattr(self, name), name, allow_zero=True))
+        object.__setattr__(self, 'integral_limit', _pair(self.integral_limit, 'integral_limit'))
+        object.__setattr__(self, 'prediction_tolerance',
+                           _pair(self.prediction_tolerance, 'prediction_tolerance'))
+        if self.prediction_memory_min > self.prediction_memory:
+            raise ConfigError(f'prediction_memory_min ({self.prediction_memory_min}) must not '
+                              f'exceed prediction_memory ({self.prediction_memory})')
+        object.__setattr__(self, 'tracking_dead_zone',
+                           _pair(self.tracking_dead_zone, 'tracking_dead_zone', allow_zero=True))
+        object.__setattr__(self, 'velocity_noise',
+                           _pair(self.velocity_noise, 'velocity_noise', allow_zero=True))
+        if self.adaptation not in ADAPTATION_LAWS:
+            raise ConfigError(f'adaptation must be one of {", ".join(ADAPTATION_LAWS)}, '
+                              f'got {self.adaptation!r}')
+        if self.centres not in CENTRE_LAYOUTS:
+            raise ConfigError(f'centres must be one of {", ".join(CENTRE_LAYOUTS)}, '
+                              f'got {self.centres!r}')
+        gamma = tuple(float(g) for g in self.gamma)
+        if len(gamma) != 5 or not all(math.isfinite(g) and g >= 0.0 for g in gamma):
+            raise ConfigError(f'gamma needs five numbers >= 0 (gamma1..gamma5), got {gamma}')
+        object.__setattr__(self, 'gamma', gamma)
+        if not (isinstance(self.neurons, int) and 1 <= self.neurons <= 100):
+            raise ConfigError(f'neurons must be an integer in 1..100, got {self.neurons!r}')
+        if self.centres == 'grid' and math.isqrt(self.neurons) ** 2 != self.neurons:
+            raise ConfigError(f'centres: grid needs a square number of neurons (9, 16, 25, '
+                              f'...), got {self.neurons}; or use centres: axes')
+        positive = ('spread', 'g_min', 'g_max', 'weight_max', 'zeta_min', 'zeta_max',
+                    'derivative_time_constant', 'max_linear_speed', 'max_angular_speed',
+                    'max_sample_gap', 'prediction_filter', 'dead_zone_sigmas',
+                    'prediction_memory', 'prediction_prior', 'prediction_memory_min')
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ConfigError(f'{name} must be a positive number, got {v!r}')
+        for name in ('kp_max', 'ki_max', 'leakage'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ConfigError(f'{name} must be a number >= 0, got {v!r}')
+        if self.g_min >= self.g_max:
+            raise ConfigError(f'g_min ({self.g_min}) must be below g_max ({self.g_max})')
+        if self.zeta_min >= self.zeta_max:
+            raise ConfigError(f'zeta_min ({self.zeta_min}) must be below zeta_max')
+        if not self.zeta_min <= self.spread <= self.zeta_max:
+            raise ConfigError(f'spread {self.spread} must lie in [zeta_min, zeta_max]')
+        if max(self.kp0) > self.kp_max or max(self.ki0) > self.ki_max:
+            raise ConfigError('kp0 / ki0 must not exceed kp_max / ki_max')
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> SmnacConfig:
+        """Build from a mapping; ``lambda`` is accepted for ``lambda_``; unknown keys fail."""
+        values = dict(values)
+        if 'lambda' in values:
+            values['lambda_'] = values.pop('lambda')
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(f'unknown SMNAC setting(s): {", ".join(unknown)}')
+        for key in ('gamma', 'lambda_', 'boundary_layer', 'eta', 'kp0', 'ki0',
+                    'integral_limit', 'velocity_noise', 'tracking_dead_zone',
+                    'prediction_tolerance'):
+            if key in values and isinstance(values[key], list):
+                values[key] = tuple(values[key])
+        return cls(**values)
+
+
+class SmnacOutput(NamedTuple):
+    """What one :meth:`Smnac.update` gives: the command and the internals to plot."""
+
+    u1: float
+    u2: float
+    S: tuple[float, float]
+    e: tuple[float, float]
+    S_D: tuple[float, float]
+    f_hat: tuple[float, float]
+    g_hat: tuple[float, float]
+    weight_norm: float
+    saturated: bool
+    adapted: bool
+
+
+@dataclass
+class _Learned:
+    """
+    The adapted quantities: what reset forgets and save_state writes.
+
+    The arrays are never changed in place: an adapted sample builds a new ``_Learned``.
+    """
+
+    theta_f: np.ndarray
+    c: np.ndarray
+    zeta: np.ndarray
+    theta_g: np.ndarray
+    kp: np.ndarray
+    ki: np.ndarray
+
+    def copy(self) -> _Learned:
+        return _Learned(*(np.array(getattr(self, f.name)) for f in fields(self)))
+
+    def flat(self) -> np.ndarray:
+        """Return every learned number in one vector (the order of the fields)."""
+        return np.concatenate((self.theta_f.ravel(), self.c.ravel(), self.zeta, self.theta_g,
+                               self.kp, self.ki))
+
+
+class _Regression(NamedTuple):
+    """The filtered one-step regression of the prediction-error term (both sides filtered)."""
+
+    y: np.ndarray       # filtered (x_k - x_{k-1}) / T - mean f_nom
+    xi: np.ndarray      # filtered mean activations, shape (m,)
+    u: np.ndarray       # filtered applied command
+    ready: bool
+    eps2: np.ndarray    # mean square prediction error (the variable forgetting's)
+
+
+class _Memory(NamedTuple):
+    """
+    What a sample changes apart from the learned quantities and the dx_ref/dt filter.
+
+    Never changed in place: a sample builds a new one, committed with the learned quantities
+    and the filter state once all of them are finite and within bounds.
+    """
+
+    t_prev: float | None          # time of the last accepted sample
+    u_prev: np.ndarray            # the SMNAC's last command (the applied one when not given)
+    int_e: np.ndarray             # int(e) of Eq. 13
+    int_S: np.ndarray             # int(S) of Eq. 31
+    x_prev: np.ndarray | None     # the last sample, its activations and f_nom: the start of
+    xi_prev: np.ndarray           # the next interval's regression (None: no sample to start
+    f_nom_prev: np.ndarray        # from)
+    reg: _Regression
+    R: np.ndarray | None          # information matrices of the least squares (None: not yet)
+    engage: np.ndarray | None     # command of an engage that the next sample applies
+
+
+@dataclass
+class Smnac:
+    """The SMNAC dynamic controller; see the module docstring for the equations."""
+
+    config: SmnacConfig = field(default_factory=SmnacConfig)
+    nominal_theta: Theta = PIONEER_2DX
+    adapt: bool = True
+
+    def __post_init__(self) -> None:
+        """Warm-start the network from the nominal model and clear the integrators."""
+        cfg = self.config
+        self._lam = np.array(cfg.lambda_)
+        self._phi = np.array(cfg.boundary_layer)
+        self._eta = np.array(cfg.eta)
+        self._limit = np.array([cfg.max_linear_speed, cfg.max_angular_speed])
+        self._bound = PLAUSIBLE_FACTOR * self._limit
+        self._bounds = (float(self._bound[0]), float(self._bound[1]))
+        self._scale = 1.0 / self._limit
+        self._int_limit = np.array(cfg.integral_limit)
+        self._dz_S = np.array(cfg.tracking_dead_zone)
+        self._nominal = self.nominal_theta.as_tuple()
+        self._eye = np.eye(cfg.neurons + 1)
+        # the bounds that _invalid checks a sample's new state against: _Learned.flat(), the
+        # integrals, then (finite is the bound) the regression, f_nom, dx_ref/dt and R
+        m = cfg.neurons
+        big = np.finfo(float).max
+        self._hi = np.concatenate((np.full(2 * m, cfg.weight_max),
+                                   np.tile(1.5 * self._limit, m), np.full(m, cfg.zeta_max),
+                                   np.full(2, cfg.g_max), np.full(2, cfg.kp_max),
+                                   np.full(2, cfg.ki_max), self._int_limit, self._int_limit,
+                                   np.full(2 + m + 2 + 2 + m + 2 + 2, big)))
+        self._lo = np.concatenate((np.full(2 * m, -cfg.weight_max),
+                                   np.tile(-1.5 * self._limit, m), np.full(m, cfg.zeta_min),
+                                   np.full(2, cfg.g_min), np.zeros(4), -self._int_limit,
+                                   -self._int_limit, np.full(2 + m + 2 + 2 + m + 2 + 2, -big)))
+        self._hi_R = np.concatenate((self._hi, np.full(2 * (m + 1) ** 2, big)))
+        self._lo_R = -np.concatenate((-self._lo, np.full(2 * (m + 1) ** 2, big)))
+        self._initial = self.nominal_start()
+        self.learned = self._initial.copy()
+        self._set_prior(self._initial.copy())
+        self._xref_dot = FilteredDerivative(cfg.derivative_time_constant, cfg.max_sample_gap,
+                                            bound=self._bound)
+        self.reset_integrators()
+
+    # -- state -------------------------------------------------------------------------------
+
+    def nominal_start(self) -> _Learned:
+        """Return the start of learning: zero network weights, g^ = the nominal g."""
+        cfg = self.config
+        if cfg.centres == 'grid':
+            c = grid_centres(cfg.neurons, cfg.max_linear_speed, cfg.max_angular_speed)
+        else:
+            c = default_centres(cfg.neurons, cfg.max_linear_speed, cfg.max_angular_speed)
+        zeta = np.full(cfg.neurons, cfg.spread)
+        g = np.clip(np.array(self.nominal_theta.g), cfg.g_min, cfg.g_max)
+        return _Learned(theta_f=np.zeros((2, cfg.neurons)), c=c, zeta=zeta, theta_g=g,
+                        kp=np.array(cfg.kp0), ki=np.array(cfg.ki0))
+
+    def f_prior(self, x: np.ndarray) -> np.ndarray:
+        """Nominal ``f(x)`` of Eq. 9 when ``model_prior`` is on, else zero."""
+        if not self.config.model_prior:
+            return np.zeros(2)
+        t1, t2, t3, t4, t5, t6 = self._nominal
+        u, w = x
+        return np.array([(t3 * w * w - t4 * u) / t1, (-t5 * u * w - t6 * w) / t2])
+
+    def activations(self, x: np.ndarray) -> np.ndarray:
+        """``xi(x)`` of Eq. 26 on velocities scaled by the speed limits."""
+        return self._xi(self.learned, x)
+
+    def _xi(self, L: _Learned, x: np.ndarray) -> np.ndarray:
+        return rbf.activations(x * self._scale, L.c * self._scale, L.zeta)
+
+    def f_hat(self, x: Any) -> np.ndarray:
+        """Return the learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
+        x = np.asarray(x, dtype=float)
+        return self.f_prior(x) + self.learned.theta_f @ self.activations(x)
+
+    def _set_prior(self, prior: _Learned) -> None:
+        """Make ``prior`` the start that leakage and the least-squares prior pull towards."""
+        self._prior = prior
+        self._p0 = np.concatenate([prior.theta_f, prior.theta_g[:, None]], axis=1)
+
+    def reset_integrators(self) -> None:
+        """Clear int(e), int(S), the filters, the least squares' information and the time."""
+        m = self.config.neurons
+        self._mem = _Memory(t_prev=None, u_prev=np.zeros(2), int_e=np.zeros(2),
+                            int_S=np.zeros(2), x_prev=None, xi_prev=np.zeros(m),
+                            f_nom_prev=np.zeros(2),
+                            reg=_Regression(np.zeros(2), np.zeros(m), np.zeros(2), False,
+                                            np.zeros(2)),
+                            R=None, engage=None)
+        self._xref_dot.reset()
+
+    def restart(self) -> None:
+        """
+        Start a new time base, keeping what was learned and the least squares' information.
+
+        For inputs whose time jumps back (a bag replayed again, a simulator restarted): the
+        time of the last sample, the integrals, the dx_ref/dt filter and the regression's last
+        sample are forgotten, as after a gap; the learned quantities, the information matrices
+        ``R`` of the least squares and their error estimate stay, so learning goes on from the
+        next sample (which, like a first sample, is not learned from).
+        """
+        m = self.config.neurons
+        mem = self._mem
+        self._mem = _Memory(t_prev=None, u_prev=np.zeros(2), int_e=np.zeros(2),
+                            int_S=np.zeros(2), x_prev=None, xi_prev=np.zeros(m),
+                            f_nom_prev=np.zeros(2), reg=mem.reg._replace(ready=False),
+                            R=mem.R, engage=mem.engage)
+        self._xref_dot.reset()
+
+    def reset(self) -> None:
+        """Forget what was learned (back to the nominal start) and clear the integrators."""
+        self.learned = self._initial.copy()
+        self._set_prior(self._initial.copy())
+        self.reset_integrators()
+
+    # the tests' window on the memory (read-only: a sample replaces the memory as a whole)
+    _t_prev = property(lambda self: self._mem.t_prev)
+    _int_e = property(lambda self: self._mem.int_e)
+    _int_S = property(lambda self: self._mem.int_S)
+    _reg = property(lambda self: self._mem.reg)
+    _R = property(lambda self: self._mem.R)
+
+    def state_dict(self) -> dict[str, Any]:
+        """
+        Return the learned state as plain lists (JSON-ready).
+
+        Once the least squares has started, three optional keys let learning resume where it
+        stopped: ``R``, its information matrices (2 x (m+1) x (m+1)), ``eps2``, the error
+        estimate of the variable forgetting, and ``p0``, the start its prior and the leakage
+        pull towards (row i: ``theta_f,i`` then ``g_i``).
+        """
+        d = {f.name: getattr(self.learned, f.name).tolist() for f in fields(_Learned)}
+        out = {'format': STATE_FORMAT, 'neurons': self.config.neurons, **d}
+        mem = self._mem
+        if mem.R is not None:
+            out.update(R=mem.R.tolist(), eps2=mem.reg.eps2.tolist(), p0=self._p0.tolist())
+        out['config'] = {k: list(v) if isinstance(v, tuple) else v
+                         for k, v in asdict(self.config).items()}
+        return out
+
+    def load_state_dict(self, d: dict[str, Any], source: str = 'state') -> None:
+        """
+        Install a learned state from :meth:`state_dict`; checks shapes, bounds, finiteness.
+
+        Without the optional ``R``, ``eps2`` and ``p0`` (a file of an earlier version), what
+        is loaded becomes the start that the least squares' prior pulls towards and the least
+        squares starts from that prior, as a fresh one. With them, learning resumes where it
+        stopped: the controller continues exactly as the one that wrote the state would have
+        after :meth:`restart`. ``R`` must be symmetric and positive definite (a Cholesky
+        factor exists), ``eps2`` >= 0; ``p0`` is projected onto the bounds of g^ and the
+        weights. Raises :class:`StateFileError` naming the key and what is wrong; nothing is
+        installed then.
+        """
+        if not isinstance(d, dict) or d.get('format') != STATE_FORMAT:
+            raise StateFileError(f'{source}: not a learned-state file (format {STATE_FORMAT})')
+        m = self.config.neurons
+        shapes = {'theta_f': (2, m), 'c': (m, 2), 'zeta': (m,), 'theta_g': (2,),
+                  'kp': (2,), 'ki': (2,)}
+        arrays = {name: self._state_array(d, name, shape, source, m)
+                  for name, shape in shapes.items()}
+        cfg = self.config
+        if np.any(arrays['theta_g'] < cfg.g_min) or np.any(arrays['theta_g'] > cfg.g_max):
+            raise StateFileError(
+                f'{source}: theta_g {arrays["theta_g"].tolist()} outside '
+                f'[g_min, g_max] = [{cfg.g_min}, {cfg.g_max}]')
+        if np.any(arrays['zeta'] <= 0.0):
+            raise StateFileError(f'{source}: spreads zeta must be > 0')
+        saved = d.get('config', {})
+        if isinstance(saved, dict) and saved.get('centres', cfg.centres) != cfg.centres:
+            raise StateFileError(
+                f'{source}: learned with centres: {saved.get("centres")}, this controller has '
+                f'centres: {cfg.centres}')
+        R, eps2, p0 = (self._state_array(d, name, shape, source, m) if name in d else None
+                       for name, shape in (('R', (2, m + 1, m + 1)), ('eps2', (2,)),
+                                           ('p0', (2, m + 1))))
+        if R is not None:
+            self._check_information(R, source)
+        if eps2 is not None and np.any(eps2 < 0.0):
+            raise StateFileError(f"{source}: 'eps2' {eps2.tolist()} must be >= 0 (a mean "
+                                 'square error)')
+        self.learned = self._project(_Learned(**arrays))
+        if p0 is None:
+            # what was loaded is the new start: leakage and the least-squares prior pull there
+            self._set_prior(self.learned.copy())
+        else:
+            start = self._project(_Learned(p0[:, :m].copy(), self.learned.c, self.learned.zeta,
+                                           p0[:, m].copy(), self.learned.kp, self.learned.ki),
+                                  everything=False)
+            self._set_prior(start)
+        mem = self._mem
+        reg = mem.reg if eps2 is None else mem.reg._replace(eps2=eps2)
+        self._mem = mem._replace(R=R, reg=reg)
+
+    @staticmethod
+    def _state_array(d: dict[str, Any], name: str, shape: tuple[int, ...], source: str,
+                     neurons: int) -> np.ndarray:
+        """Return ``d[name]`` as a finite float array of ``shape``, or raise StateFileError."""
+        try:
+            a = np.array(d[name], dtype=float)
+        except KeyError:
+            raise StateFileError(f'{source}: missing {name!r}') from None
+        except (TypeError, ValueError):
+            raise StateFileError(f'{source}: {name!r} is not an array of numbers') from None
+        if a.shape != shape:
+            raise StateFileError(
+                f'{source}: {name!r} has shape {a.shape}, this controller needs {shape} '
+                f'(neurons = {neurons})')
+        if not np.all(np.isfinite(a)):
+            raise StateFileError(f'{source}: {name!r} holds a non-finite value')
+        return a
+
+    @staticmethod
+    def _check_information(R: np.ndarray, source: str) -> None:
+        """Raise StateFileError unless each ``R_i`` is symmetric and positive definite."""
+        for i, Ri in enumerate(R):
+            scale = float(np.max(np.abs(Ri)))
+            asym = float(np.max(np.abs(Ri - Ri.T)))
+            if asym > 1e-9 * scale:
+                raise StateFileError(
+                    f"{source}: 'R' (information matrix of channel {i}) is not symmetric: "
+                    f'|R - R^T| reaches {asym:.3g} against {scale:.3g}')
+            try:
+                np.linalg.cholesky(Ri)
+            except np.linalg.LinAlgError:
+                raise StateFileError(
+                    f"{source}: 'R' (information matrix of channel {i}) is not positive "
+                    'definite (no Cholesky factor)') from None
+
+    def save_state(self, path: str | Path) -> None:
+        """Write the learned state to ``path`` as JSON (atomically: a temporary file renamed)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + '.tmp')
+        try:
+            tmp.write_text(json.dumps(self.state_dict(), indent=1) + '\n')
+            tmp.replace(path)
+        except OSError as exc:
+            raise StateFileError(f'{path}: cannot write learned state ({exc})') from None
+
+    def load_state(self, path: str | Path) -> None:
+        """Load a learned state written by :meth:`save_state`."""
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise StateFileError(f'{path}: no such learned-state file') from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise StateFileError(f'{path}: cannot read learned state ({exc})') from None
+        self.load_state_dict(d, str(path))
+
+    @property
+    def weight_norm(self) -> float:
+        """Frobenius norm of the network weights theta_f."""
+        return float(np.linalg.norm(self.learned.theta_f))
+
+    # -- control -----------------------------------------------------------------------------
+
+    def engage(self, t: float, command: tuple[float, float]) -> None:
+        """
+        Sw1 on at time ``t``, the robot having last received ``command``.
+
+        The next accepted sample (:meth:`update` or :meth:`observe`) restarts the integrals,
+        so that the surface starts from the current error, and takes ``command`` as the last
+        one; a sample rejected meanwhile leaves the engagement pending. The derivative filter
+        and the prediction regression keep running when :meth:`observe` fed them while Sw1 was
+        off. Raises :class:`SampleError` (and changes nothing) unless ``command`` is two finite
+        numbers (whether they are plausible is checked where they are used).
+        """
+        u = check_pair(t, 'engage command', command, _FINITE)
+        self._mem = self._mem._replace(engage=u)
+
+    def _engaged(self) -> _Memory:
+        """Return the memory with a pending engagement applied (not committed)."""
+        mem = self._mem
+        if mem.engage is None:
+            return mem
+        return mem._replace(u_prev=mem.engage, int_e=np.zeros(2), int_S=np.zeros(2),
+                            engage=None)
+
+    def observe(self, t: float, x_ref: tuple[float, float],
+                x: tuple[float, float] | None = None,
+                applied: tuple[float, float] | None = None) -> None:
+        """
+        Feed a sample while the SMNAC is out of the loop (Sw1 off).
+
+        The reference goes through the derivative filter. With the measured ``x`` and the
+        command ``applied`` over the last interval (what the kinematic controller sent), the
+        prediction-error term learns from the robot driven by someone else. Raises
+        :class:`SampleError`, and changes nothing, as :meth:`update` does.
+        """
+        t, x_arr, xr = self._check(t, x_ref if x is None else x, x_ref)
+        mem = self._engaged()
+        dx, dt = self._xref_dot.propose(t, xr)
+        L = self.learned
+        if x is not None:
+            u_applied = self._applied(t, applied, mem.u_prev)
+            xi = self._xi(L, x_arr)
+            f_nom = self.f_prior(x_arr)
+            reg, R = mem.reg, mem.R
+            if self.adapt and self.config.learn_while_off and dt > 0.0:
+                L, reg, R = self._predict(L, mem, dt, x_arr, xi, f_nom, u_applied)
+            mem = mem._replace(u_prev=xr, x_prev=x_arr, xi_prev=xi, f_nom_prev=f_nom,
+                               reg=reg if dt > 0.0 else reg._replace(ready=False), R=R)
+        self._commit(t, L, mem._replace(t_prev=t), dx, None)
+
+    def _applied(self, t: float, applied: Any, u_prev: np.ndarray) -> np.ndarray:
+        """Return the command over the last interval: ``applied`` or the SMNAC's own, checked."""
+        return check_pair(t, 'applied command', u_prev if applied is None else applied,
+                          self._bounds)
+
+    def _check(self, t: float, x: Any, x_ref: Any) -> tuple[float, np.ndarray, np.ndarray]:
+        return check_sample(t, self._mem.t_prev, x, x_ref, self._bounds)
+
+    def update(self, t: float, x: tuple[float, float], x_ref: tuple[float, float],
+               applied: tuple[float, float] | None = None) -> SmnacOutput:
+        """
+        One control step: measured ``x = (u, omega)`` and reference ``x_ref`` at time ``t``.
+
+        ``applied`` is the command the robot received over the last interval (Sw1 passes
+        what it sent, a blend included); without it the SMNAC's own previous command is
+        assumed. Returns the saturated command and the internals.
+
+        Transactional: the new state is computed aside and committed only when the command,
+        what was learned and every internal value are finite and within their bounds.
+        Otherwise, and for a sample that is not finite, implausible (beyond
+        ``PLAUSIBLE_FACTOR`` x the speed limits) or at a time that
+        :func:`~smnac_ros.core.filters.check_time` rejects, it raises :class:`SampleError` and
+        the controller is left exactly as it was.
+        """
+        t, x, xr = self._check(t, x, x_ref)
+        mem = self._engaged()
+        u_applied = self._applied(t, applied, mem.u_prev)
+        cfg = self.config
+        dx, dt = self._xref_dot.propose(t, xr)
+        if dt == 0.0:  # first sample or after a gap: restart the integrals
+            int_e0, int_S0 = np.zeros(2), np.zeros(2)
+        else:
+            int_e0, int_S0 = mem.int_e, mem.int_S
+        L = self.learned
+        xi = self._xi(L, x)
+        f_nom = self.f_prior(x)
+        learn = self.adapt and dt > 0.0
+        reg, R = mem.reg, mem.R
+        if learn:
+            # the last interval's regression first, so the command uses the newest f^, g^
+            L, reg, R = self._predict(L, mem, dt, x, xi, f_nom, u_applied)
+        e = x - xr
+        int_e = np.clip(int_e0 + e * dt, -self._int_limit, self._int_limit)
+        S = e + self._lam * int_e
+        sat = np.clip(S / self._phi, -1.0, 1.0)
+        S_D = S - self._phi * sat
+        f_hat = f_nom + L.theta_f @ xi
+        int_S = np.clip(int_S0 + S * dt, -self._int_limit, self._int_limit)
+        delta_hat = L.kp * S + L.ki * int_S
+        v = -f_hat - self._lam * e - delta_hat + dx.value - self._eta * sat
+        u = v / L.theta_g
+        u_sat = np.clip(u, -self._limit, self._limit)
+        saturated = bool((u_sat != u).any())
+        # anti-windup: a saturated channel keeps its integrals
+        free = u_sat == u
+        # what this sample taught: the prediction term learns from the command applied over
+        # the last interval even now; the S-driven laws and the PI gains wait while saturated
+        adapted = learn and (cfg.adaptation != 'tracking' or not saturated)
+        if learn:
+            L = self._track_step(L, dt, x, S, S_D, int_S, xi, u_applied, saturated)
+        # the S-driven laws move the centres and spreads; otherwise xi(x) is still current
+        moved = learn and cfg.adaptation != 'prediction'
+        new = _Memory(t_prev=t, u_prev=u_sat, int_e=np.where(free, int_e, int_e0),
+                      int_S=np.where(free, int_S, int_S0), x_prev=x,
+                      xi_prev=self._xi(L, x) if moved else xi, f_nom_prev=f_nom,
+                      reg=reg if dt > 0.0 else reg._replace(ready=False), R=R, engage=None)
+        self._commit(t, L, new, dx, u_sat)
+        g = L.theta_g
+        return SmnacOutput(float(u_sat[0]), float(u_sat[1]), (float(S[0]), float(S[1])),
+                           (float(e[0]), float(e[1])), (float(S_D[0]), float(S_D[1])),
+                           (float(f_hat[0]), float(f_hat[1])), (float(g[0]), float(g[1])),
+                           float(np.linalg.norm(L.theta_f)), saturated, adapted)
+
+    # -- the transaction ---------------------------------------------------------------------
+
+    def _commit(self, t: float, L: _Learned, mem: _Memory, dx: DerivativeState,
+                cmd: np.ndarray | None) -> None:
+        """Install a sample's new state, or raise :class:`SampleError` and change nothing."""
+        problem = self._invalid(L, mem, dx, cmd)
+        if problem:
+            raise SampleError(f'sample at t={t} rejected: {problem}; the controller is left '
+                              'as it was')
+        self.learned = L
+        self._mem = mem
+        self._xref_dot.commit(dx)
+
+    def _invalid(self, L: _Learned, mem: _Memory, dx: DerivativeState,
+                 cmd: np.ndarray | None) -> str:
+        """Say what of a sample's new state is non-finite or out of bounds ('' if nothing)."""
+        if cmd is not None and not (np.abs(cmd) <= self._limit).all():  # false for a NaN
+            return f'its command {cmd.tolist()} is not finite'
+        # everything in one vector against its bounds: the learned quantities' projection,
+        # the integrals' clamp, the largest float for the rest (so false for a NaN or an inf)
+        r = mem.reg
+        parts = [L.theta_f.ravel(), L.c.ravel(), L.zeta, L.theta_g, L.kp, L.ki, mem.int_e,
+                 mem.int_S, r.y, r.xi, r.u, r.eps2, mem.xi_prev, mem.f_nom_prev, dx.value]
+        lo, hi = self._lo, self._hi
+        if mem.R is not None:
+            parts.append(mem.R.ravel())
+            lo, hi = self._lo_R, self._hi_R
+        v = np.concatenate(parts)
+        if ((lo <= v) & (v <= hi)).all():
+            return ''
+        n = L.flat().size
+        if not ((lo[:n] <= v[:n]) & (v[:n] <= hi[:n])).all():
+            return self._out_of_bounds(L)
+        return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
+                'of the least squares would not be finite')
+
+    def _out_of_bounds(self, L: _Learned) -> str:
+        cfg = self.config
+        checks = (('g^', L.theta_g, cfg.g_min, cfg.g_max),
+                  ('the weights', L.theta_f, -cfg.weight_max, cfg.weight_max),
+                  ('the spreads', L.zeta, cfg.zeta_min, cfg.zeta_max),
+                  ('kP', L.kp, 0.0, cfg.kp_max), ('kI', L.ki, 0.0, cfg.ki_max))
+        for name, a, lo, hi in checks:
+            if not np.all((lo <= a) & (a <= hi)):
+                return f'{name} {a.tolist()} would leave [{lo:g}, {hi:g}] or not be finite'
+        return f'the centres {L.c.tolist()} would leave 1.5 x the speed limits or not be finite'
+
+    # -- adaptation --------------------------------------------------------------------------
+
+    def _remember(self, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray, dt: float) -> None:
+        """Keep this sample as the start of the next interval's regression (at once)."""
+        mem = self._mem
+        reg = mem.reg if dt != 0.0 else mem.reg._replace(ready=False)
+        self._mem = mem._replace(x_prev=x, xi_prev=xi, f_nom_prev=f_nom, reg=reg)
+
+    def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray,
+                      u_applied: np.ndarray) -> None:
+        """Apply :meth:`_predict` to this controller at once (update does it in its commit)."""
+        L, reg, R = self._predict(self.learned, self._mem, dt, x, xi, f_nom, u_applied)
+        self.learned = L
+        self._mem = self._mem._replace(reg=reg, R=R)
+
+    def _predict(self, L: _Learned, mem: _Memory, dt: float, x: np.ndarray, xi: np.ndarray,
+                 f_nom: np.ndarray,
+                 u_applied: np.ndarray) -> tuple[_Learned, _Regression, np.ndarray | None]:
+        """
+        Learn f^ and g^ from the prediction error of the last interval (least squares).
+
+        Returns the new learned quantities, regression and information matrices (``L`` and
+        ``mem`` are not changed). Over the interval ``[t_{k-1}, t_k]`` the command ``u`` was
+        held, so by the trapezoidal rule ``(x_k - x_{k-1}) / T = mean f(x) + g u``. Both
+        sides go through the same first-order filter (time constant ``prediction_filter``),
+        which keeps the relation for constant parameters and removes most of the difference
+        quotient's noise. With
+        ``phi_i = (xi_f, u_f,i)`` and the error ``eps_i = y_f,i - theta_f,i xi_f - g_i u_f,i``
+        outside a dead zone sized from ``velocity_noise``, ``p_i = (theta_f,i, g_i)`` is the
+        least-squares fit of the regression with exponential forgetting ``lambda = exp(-T /
+        prediction_memory)`` and a prior ``R0 = prediction_prior / T I`` at the start of
+        learning (stabilised forgetting: the information matrix never falls below ``R0``, so
+        the gain stays bounded where the data do not excite), in recursive form::
+
+            R_i   = lambda R_i + phi_i phi_i^T + (1 - lambda) R0
+            p_i  += R_i^-1 (phi_i eps_D,i + (1 - lambda) R0 (p0_i - p_i))
+
+        References: Slotine and Li, "Composite adaptive control of robot manipulators",
+        Automatica 25 (1989); Ioannou and Sun, Robust Adaptive Control (1996), Sects. 4.3.6
+        (least squares with forgetting) and 8.5.4 (dead zones); Kulhavy and Zarrop, "On a
+        general concept of forgetting", Int. J. Control 58 (1993) (stabilised forgetting).
+        """
+        cfg = self.config
+        reg, R_prev = mem.reg, mem.R
+        if mem.x_prev is None or cfg.adaptation == 'tracking':
+            return L, reg, R_prev
+        y = (x - mem.x_prev) / dt - 0.5 * (mem.f_nom_prev + f_nom)
+        phi_xi = 0.5 * (mem.xi_prev + xi)
+        u = np.clip(u_applied, -self._limit, self._limit)
+        alpha = dt / (cfg.prediction_filter + dt)
+        if not reg.ready:
+            return L, _Regression(y, phi_xi, u, True, reg.eps2), R_prev
+        ry = reg.y + alpha * (y - reg.y)
+        rxi = reg.xi + alpha * (phi_xi - reg.xi)
+        ru = reg.u + alpha * (u - reg.u)
+        m = cfg.neurons
+        # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i)
+        p = np.concatenate([L.theta_f, L.theta_g[:, None]], axis=1)
+        phi = np.concatenate([np.broadcast_to(rxi, (2, m)), ru[:, None]], axis=1)
+        eps = ry - np.einsum('ij,ij->i', p, phi)
+        # noise of the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))
+        sigma_y = np.array(cfg.velocity_noise) * alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
+        d = cfg.dead_zone_sigmas * sigma_y
+        eps_D = eps - np.clip(eps, -d, d)
+        # variable forgetting: the memory shortens as the mean square error exceeds what
+        # noise and the tolerance explain (Fortescue, Kershenbaum, Ydstie 1981)
+        beta = dt / (1.0 + dt)
+        reg = _Regression(ry, rxi, ru, True, reg.eps2 + beta * (eps * eps - reg.eps2))
+        s0 = sigma_y * sigma_y + np.square(cfg.prediction_tolerance)
+        memory = np.maximum(cfg.prediction_memory / (1.0 + reg.eps2 / s0),
+                            cfg.prediction_memory_min)
+        lams = np.exp(-dt / memory)
+        rho = cfg.prediction_prior / dt
+        if R_prev is None:
+            R_prev = np.broadcast_to(rho * self._eye, (2, m + 1, m + 1)).copy()
+        active = eps_D != 0.0  # a channel inside its dead zone keeps p_i and R_i
+        if not active.any():
+            return L, reg, R_prev
+        lam = lams[:, None, None]
+        R = lam * R_prev + phi[:, :, None] * phi[:, None, :]
+        R += ((1.0 - lams) * rho)[:, None, None] * self._eye
+        rhs = phi * eps_D[:, None] + ((1.0 - lams) * rho)[:, None] * (self._p0 - p)
+        try:
+            step = np.linalg.solve(R, rhs[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError as exc:
+            raise SampleError(f'sample rejected: the least squares cannot take it ({exc}); '
+                              'the controller is left as it was') from None
+        if not np.isfinite(step).all():  # the projection would hide an infinite step
+            raise SampleError('sample rejected: the least-squares step would not be finite; '
+                              'the controller is left as it was')
+        R = np.where(active[:, None, None], R, R_prev)
+        p = p + np.where(active[:, None], step, 0.0)
+        L = _Learned(p[:, :m].copy(), L.c, L.zeta, p[:, m].copy(), L.kp, L.ki)
+        return self._project(L, everything=False), reg, R
+
+    def _track_step(self, L: _Learned, dt: float, x: np.ndarray, S: np.ndarray,
+                    S_D: np.ndarray, int_S: np.ndarray, xi: np.ndarray,
+                    u_applied: np.ndarray, saturated: bool) -> _Learned:
+        """
+        Eqs. 51-55 integrated over ``dt``, the leakage, then the projection onto the bounds.
+
+        Returns the new learned quantities (``L`` is not changed). The weights and g^
+        (Eqs. 51-52) and the centres and spreads (Eqs. 54-55) learn from ``S`` outside a
+        dead zone sized from the odometry noise (``velocity_noise``), not from the robust
+        term's boundary layer; the PI gains (Eq. 53), which only grow, keep the boundary
+        layer's ``S_D``. g^ learns with the command applied over the last interval.
+        Nothing S-driven is learned while the command saturates (the robot did not get what
+        the law assumed) nor under ``adaptation: prediction``. The leakage towards the start
+        acts on every adapted sample.
+        """
+        cfg = self.config
+        g1, g2, g3, g4, g5 = cfg.gamma
+        theta_f, c, zeta, theta_g, kp, ki = L.theta_f, L.c, L.zeta, L.theta_g, L.kp, L.ki
+        sigma = cfg.leakage
+        if not saturated:
+            kp = kp + dt * g3 * S_D * S
+            ki = ki + dt * g3 * S_D * int_S
+        if cfg.adaptation != 'prediction' and not saturated:
+            S_L = S - np.clip(S, -self._dz_S, self._dz_S)
+            dxi_dc, dxi_dzeta = rbf.gradients(x * self._scale, c * self._scale, zeta, xi)
+            s = theta_f.T @ S_L  # sum_i S_L,i theta_f,ij
+            theta_f = theta_f + dt * g1 * np.outer(S_L, xi)
+            theta_g = theta_g + dt * g2 * S_L * u_applied
+            c = c + dt * g4 * s[:, None] * dxi_dc * self._scale
+            zeta = zeta + dt * g5 * s * dxi_dzeta
+        theta_f = theta_f - dt * sigma * (theta_f - self._prior.theta_f)
+        theta_g = theta_g - dt * sigma * (theta_g - self._prior.theta_g)
+        return self._project(_Learned(theta_f, c, zeta, theta_g, kp, ki))
+
+    def _project(self, L: _Learned, everything: bool = True) -> _Learned:
+        """
+        Return ``L`` projected onto the bounds (``L`` is not changed).
+
+        g^ in [g_min, g_max], zeta in [zeta_min, zeta_max], the weights, the PI gains and the
+        centres bounded; ``everything=False``: only the weights and g^ (what the prediction
+        term moves).
+        """
+        cfg = self.config
+        theta_g = np.clip(L.theta_g, cfg.g_min, cfg.g_max)
+        theta_f = np.clip(L.theta_f, -cfg.weight_max, cfg.weight_max)
+        if not everything:
+            return _Learned(theta_f, L.c, L.zeta, theta_g, L.kp, L.ki)
+        bound = 1.5 * self._limit
+        return _Learned(theta_f, np.clip(L.c, -bound, bound),
+                        np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max), theta_g,
+                        np.clip(L.kp, 0.0, cfg.kp_max), np.clip(L.ki, 0.0, cfg.ki_max))
