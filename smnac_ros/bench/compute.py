@@ -726,7 +726,13 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench compute',
     lines += ['', f'Load average (1, 5, 15 min) before the run: {_load_text(before)}, after: '
               f'{_load_text(after)}. Figures taken while other processes load the machine '
               'are not representative (every process of a chain competes for the same '
-              f'{m.get("nproc")} CPUs): re-run when the machine is quiet.', '']
+              f'{m.get("nproc")} CPUs): re-run when the machine is quiet.']
+    nproc = m.get('nproc') or 1
+    if before and before[0] > 0.25 * nproc:
+        lines += ['', f'**This run was taken on a loaded machine** (1-min load {before[0]:.2f} on '
+                  f'{nproc} CPUs before it started): its latencies, losses and rates say more '
+                  'about the competition for the CPUs than about the nodes.']
+    lines += ['']
     lines += _costs_section(result.get('costs'))
     lines += _offline_section(result.get('offline'))
     lines += _latency_section(result)
@@ -785,7 +791,9 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
            "message types and the controllers' QoS: subscriptions "
            f'{result.get("qos", {}).get("subscription", "?")}, publishers '
            f'{result.get("qos", {}).get("publisher", "?")}). A project chain labelled '
-           "`SMNAC_EXECUTOR=X` ran with that environment variable (the nodes' executor). "
+           "`SMNAC_EXECUTOR=X` ran with that environment variable (the nodes' executor; the "
+           'one that is their default repeats the first run, and the difference between the '
+           'two is run-to-run scatter). '
            'Odometry whose command had not come '
            f'{cfg.get("grace", 1.0):g} s after the last one counts as without a command. '
            f'Each rate: {cfg.get("warmup", 1.0):g} s of warm-up, then the measured seconds.',
