@@ -69,11 +69,16 @@ def run(as_json: bool = False) -> int:
     t0 = time.perf_counter()
     costs = step_costs()
     wall = time.perf_counter() - t0
+    smnac, kin = costs['smnac.update'], costs['kinematic.update']
+    ratios = {'smnac/kinematic.update': smnac / kin,
+              'smnac/kinematic_controller.compute': smnac / costs['kinematic_controller.compute']}
     if as_json:
-        print(json.dumps({'step_cost_us': costs, 'wall_time_s': wall}))
+        print(json.dumps({'step_cost_us': costs, 'ratios': ratios, 'wall_time_s': wall}))
         return 0
     print('Per-call cost (microseconds, median of 5 x 2000 calls, this machine):')
     for name, us in costs.items():
         print(f'  {name:34s} {us:8.1f} us')
-    print(f'\n({wall:.1f} s wall)')
+    print(f'\nSMNAC update / kinematic-only update: {ratios["smnac/kinematic.update"]:.1f}x; '
+          f'/ the kinematic law: {ratios["smnac/kinematic_controller.compute"]:.0f}x')
+    print(f'({wall:.1f} s wall)')
     return 0

@@ -14,6 +14,7 @@ state is computed aside and committed only when it is finite; a rejected sample 
 from __future__ import annotations
 
 import math
+import operator
 from typing import NamedTuple
 
 import numpy as np
@@ -206,7 +207,7 @@ class FilteredDerivative:
                               'rejected') from None
         # within the bound, element by element, on floats (false for a NaN)
         if not (x.shape == (self.size,)
-                and all(abs(v) <= b for v, b in zip(x.tolist(), self.bound.tolist()))):
+                and all(map(operator.le, map(abs, x.tolist()), self.bound.tolist()))):
             raise SampleError(f'derivative filter: sample {x.tolist()} at t={t} is not '
                               f'{self.size} finite numbers within {self.bound.tolist()}: '
                               'rejected')

@@ -148,31 +148,36 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     sw1 = Sw1(dyn, scn.blend_time, on=(scn.switch_at == 0.0 and not kinematic_only))
     T = scn.control_period
     n = int(math.floor(scn.duration / T + 1e-9)) + 1
-    rows = np.full((n, 20), np.nan)
     finite = True
-    k_used = n
+    nan2 = (math.nan, math.nan)
+    measure, sample, compute, step = model.measure, scn.trajectory.sample, kin.compute, sw1.step
+    isfinite = math.isfinite
+    rows = []   # one tuple per control instant: plain floats, one array at the end
     for k in range(n):
         t = k * T
         if not sw1.on and not kinematic_only and t >= scn.switch_at - 1e-9:
             sw1.set(True, t)
-        m = model.measure()
-        ref = scn.trajectory.sample(t)
-        u_ref, w_ref, _, _ = kin.compute(m.x, m.y, m.psi, ref.x, ref.y, ref.vx, ref.vy)
-        out = sw1.step(t, (m.u, m.omega), (u_ref, w_ref))
+        m = measure()
+        ref = sample(t)
+        u_ref, w_ref, _, _ = compute(m.x, m.y, m.psi, ref.x, ref.y, ref.vx, ref.vy)
+        out = step(t, (m.u, m.omega), (u_ref, w_ref))
         s = model.state
         hx, hy = point_h(s.x, s.y, s.psi, scn.a)
         inner = out.inner
-        S = inner.S if inner is not None and hasattr(inner, 'S') else (np.nan, np.nan)
-        g = inner.g_hat if inner is not None and hasattr(inner, 'g_hat') else (np.nan, np.nan)
-        wn = inner.weight_norm if inner is not None and hasattr(inner, 'weight_norm') else np.nan
-        rows[k] = (t, s.x, s.y, s.psi, m.u, m.omega, u_ref, w_ref, out.u1, out.u2,
-                   hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn)
-        if not np.all(np.isfinite(rows[k, :15])):
+        S = inner.S if inner is not None and hasattr(inner, 'S') else nan2
+        g = inner.g_hat if inner is not None and hasattr(inner, 'g_hat') else nan2
+        wn = inner.weight_norm if inner is not None and hasattr(inner, 'weight_norm') else math.nan
+        row = (t, s.x, s.y, s.psi, m.u, m.omega, u_ref, w_ref, out.u1, out.u2,
+               hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn)
+        rows.append(row)
+        if not (isfinite(t) and isfinite(s.x) and isfinite(s.y) and isfinite(s.psi)
+                and isfinite(m.u) and isfinite(m.omega) and isfinite(u_ref) and isfinite(w_ref)
+                and isfinite(out.u1) and isfinite(out.u2) and isfinite(hx) and isfinite(hy)
+                and isfinite(ref.x) and isfinite(ref.y)):
             finite = False
-            k_used = k + 1
             break
         model.step(out.u1, out.u2, T)
-    rows = rows[:k_used]
+    rows = np.array(rows, dtype=float)
     h, h_ref = rows[:, 10:12], rows[:, 12:14]
     err = distance_error(h_ref, h)
     switch_time = None if kinematic_only else scn.switch_at

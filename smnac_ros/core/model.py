@@ -174,7 +174,7 @@ class RobotState:
 
     def copy(self) -> RobotState:
         """Return an independent copy."""
-        return replace(self)
+        return RobotState(self.t, self.x, self.y, self.psi, self.u, self.omega)
 
 
 @dataclass
@@ -246,20 +246,29 @@ class PioneerModel:
         h = duration / n
         dist = self.disturbance
         dr1, dr2 = dist.delta_r
+        ps1, ps2 = dist.process_std
+        noisy = ps1 > 0.0 or ps2 > 0.0
         s = self.state
         x, y, psi, u, w, t = s.x, s.y, s.psi, s.u, s.omega, s.t
-        noisy = dist.process_std[0] > 0.0 or dist.process_std[1] > 0.0
+        cos, sin = math.cos, math.sin
+        theta = self.theta
+        t1, t2, t3, t4, t5, t6 = theta.as_tuple()
+        dx1, dx2 = dist.delta_x
+
+        def f(psi_, u_, w_):
+            # Eqs. 1-2 (velocity_derivative written out: this is the inner loop)
+            du = (t3 * w_ * w_ - t4 * u_ + u1) / t1 + dx1
+            dw = (-t5 * u_ * w_ - t6 * w_ + u2) / t2 + dx2
+            return (u_ * cos(psi_) + dr1, u_ * sin(psi_) + dr2, w_, du, dw)
+
         for _ in range(n):
-            theta = self.active_theta if self.load_change_time is not None else self.theta
+            if self.load_change_time is not None and self.active_theta is not theta:
+                theta = self.active_theta
+                t1, t2, t3, t4, t5, t6 = theta.as_tuple()
             dx1, dx2 = dist.delta_x
             if noisy:
-                dx1 += dist.process_std[0] * float(self._rng.standard_normal())
-                dx2 += dist.process_std[1] * float(self._rng.standard_normal())
-
-            def f(psi_, u_, w_):
-                du, dw = velocity_derivative(theta, u_, w_, u1, u2, dx1, dx2)
-                return (u_ * math.cos(psi_) + dr1, u_ * math.sin(psi_) + dr2, w_, du, dw)
-
+                dx1 += ps1 * float(self._rng.standard_normal())
+                dx2 += ps2 * float(self._rng.standard_normal())
             k1 = f(psi, u, w)
             k2 = f(psi + 0.5 * h * k1[2], u + 0.5 * h * k1[3], w + 0.5 * h * k1[4])
             k3 = f(psi + 0.5 * h * k2[2], u + 0.5 * h * k2[3], w + 0.5 * h * k2[4])
@@ -271,7 +280,7 @@ class PioneerModel:
             w += h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
             t += h
             s.t = t
-        psi = math.atan2(math.sin(psi), math.cos(psi))
+        psi = math.atan2(sin(psi), cos(psi))
         self.state = RobotState(t=t, x=x, y=y, psi=psi, u=u, omega=w)
         return self.state
 

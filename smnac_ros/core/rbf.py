@@ -23,7 +23,7 @@ def activations(x: np.ndarray, c: np.ndarray, zeta: np.ndarray) -> np.ndarray:
     ``x`` has shape ``(n,)``, the centres ``c`` shape ``(m, n)``, the spreads ``zeta``
     shape ``(m,)``.
     """
-    d = x[None, :] - c
+    d = x - c
     return np.exp(-(zeta * zeta) * np.einsum('ij,ij->i', d, d))
 
 
@@ -41,7 +41,7 @@ def gradients(x: np.ndarray, c: np.ndarray, zeta: np.ndarray,
     ``dxi_j/dzeta_j = -2 zeta_j |x - c_j|^2 xi_j`` (shape ``(m,)``); ``xi`` is
     :func:`activations` at the same point.
     """
-    d = x[None, :] - c
+    d = x - c
     dxi_dc = (2.0 * zeta * zeta * xi)[:, None] * d
     dxi_dzeta = -2.0 * zeta * np.einsum('ij,ij->i', d, d) * xi
     return dxi_dc, dxi_dzeta

@@ -41,6 +41,13 @@ whose time jumped back) and keeps what was learned.
 ``docs/equations.md`` of the package gives every equation as implemented, the table equation
 -> function -> test, and each departure from the paper with its reason and figure.
 
+The implementation is the fast one (issue 9): the two channels' quantities are plain floats
+(the control law channel by channel, the least squares' scalars, the projection and the
+checks of the pairs), the neurons and the least squares are vectorised over both channels,
+and a sample's checks look again at nothing that is still committed. The straightforward
+implementation it was derived from is kept as ``test/reference_core/smnac.py``;
+``test/test_fast_core.py`` asks both for the same commands and learned state to 1e-9.
+
 References
 ----------
 Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 43-44, 51-55. Slotine, Li,
@@ -365,19 +372,14 @@ class Smnac:
         self._scales = (1.0 / self._limits[0], 1.0 / self._limits[1])
         self._scale = np.array(self._scales)
         self._dz_S = np.array(cfg.tracking_dead_zone)
+        # Lambda, Phi, eta, the integrals' clamp and the speed limit of each channel (Eq. 28)
+        self._law = tuple(zip(cfg.lambda_, cfg.boundary_layer, cfg.eta, cfg.integral_limit,
+                              self._limits))
         self._nominal = self.nominal_theta.as_tuple()
         self._eye = np.eye(cfg.neurons + 1)
         self._eyes = np.stack((self._eye, self._eye))
-        # the bounds of the learned quantities in the order of _Learned.flat(): what the
-        # projection keeps them within, and what _invalid checks a sample's new state against
-        m = cfg.neurons
-        self._hi_L = np.concatenate((np.full(2 * m, cfg.weight_max),
-                                     np.tile(1.5 * self._limit, m), np.full(m, cfg.zeta_max),
-                                     np.full(2, cfg.g_max), np.full(2, cfg.kp_max),
-                                     np.full(2, cfg.ki_max)))
-        self._lo_L = np.concatenate((np.full(2 * m, -cfg.weight_max),
-                                     np.tile(-1.5 * self._limit, m), np.full(m, cfg.zeta_min),
-                                     np.full(2, cfg.g_min), np.zeros(4)))
+        # the centres' bound: 1.5 x the speed limits
+        self._c_bound = 1.5 * self._limit
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
         self._set_prior(self._initial.copy())
@@ -699,11 +701,13 @@ class Smnac:
         net = (L.theta_f @ xi).tolist()
         kp, ki, g = L.kp.tolist(), L.ki.tolist(), L.theta_g.tolist()
         dxr = dx.value.tolist()
-        ch = [_control_law(x[i], xr[i], int_e0[i], int_S0[i], dt, cfg.lambda_[i],
-                           cfg.boundary_layer[i], cfg.eta[i], cfg.integral_limit[i],
-                           f_nom[i] + net[i], kp[i], ki[i], dxr[i], g[i], self._limits[i])
-              for i in (0, 1)]
-        (u0, S0, e0, SD0, fh0, ie0, is0, free0), (u1, S1, e1, SD1, fh1, ie1, is1, free1) = ch
+        law0, law1 = self._law
+        u0, S0, e0, SD0, fh0, ie0, is0, free0 = _control_law(
+            x[0], xr[0], int_e0[0], int_S0[0], dt, *law0, f_nom[0] + net[0], kp[0], ki[0],
+            dxr[0], g[0])
+        u1, S1, e1, SD1, fh1, ie1, is1, free1 = _control_law(
+            x[1], xr[1], int_e0[1], int_S0[1], dt, *law1, f_nom[1] + net[1], kp[1], ki[1],
+            dxr[1], g[1])
         saturated = not (free0 and free1)
         # what this sample taught: the prediction term learns from the command applied over
         # the last interval even now; the S-driven laws and the PI gains wait while saturated
@@ -749,22 +753,37 @@ class Smnac:
         if cmd is not None and not (abs(cmd[0]) <= self._limits[0]
                                     and abs(cmd[1]) <= self._limits[1]):
             return f'its command {list(cmd)} is not finite'
-        v = L.flat()
-        if not ((self._lo_L <= v) & (v <= self._hi_L)).all():
+        if not self._within_bounds(L):
             return self._out_of_bounds(L)
         old, r = self._mem, mem.reg
         b0, b1 = self.config.integral_limit
         (e0, e1), (s0, s1) = mem.int_e, mem.int_S
-        arrays = [a.ravel() for a, committed in ((r.xi, old.reg.xi), (mem.xi_prev, old.xi_prev),
-                                                 (mem.R, old.R))
-                  if a is not None and a is not committed]
         if (abs(e0) <= b0 and abs(e1) <= b1 and abs(s0) <= b0 and abs(s1) <= b1
-                and _finite(*mem.f_nom_prev, *dx.value.tolist(), *r.y.tolist(), *r.u.tolist(),
-                            *r.eps2.tolist())
-                and (not arrays or np.isfinite(np.concatenate(arrays)).all())):
+                and _finite(*mem.f_nom_prev, *dx.value.tolist())
+                and (r is old.reg or _finite(*r.y.tolist(), *r.u.tolist(), *r.eps2.tolist()))
+                and (r.xi is old.reg.xi or _all_finite(r.xi))
+                and (mem.xi_prev is old.xi_prev or _all_finite(mem.xi_prev))
+                and (mem.R is None or mem.R is old.R or _all_finite(mem.R))):
             return ''
         return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
                 'of the least squares would not be finite')
+
+    def _within_bounds(self, L: _Learned) -> bool:
+        """
+        Say whether the learned quantities ``L`` are within the bounds of the projection.
+
+        False for a NaN. An array that is still the committed one is not looked at again: what
+        is committed was within its bounds (this check, the projection of a loaded state, or
+        the nominal start).
+        """
+        cfg, old = self.config, self.learned
+        return ((L.theta_g is old.theta_g or _within(L.theta_g, cfg.g_min, cfg.g_max))
+                and (L.kp is old.kp or _within(L.kp, 0.0, cfg.kp_max))
+                and (L.ki is old.ki or _within(L.ki, 0.0, cfg.ki_max))
+                and (L.theta_f is old.theta_f or np.abs(L.theta_f).max() <= cfg.weight_max)
+                and (L.zeta is old.zeta
+                     or (L.zeta.min() >= cfg.zeta_min and L.zeta.max() <= cfg.zeta_max))
+                and (L.c is old.c or bool((np.abs(L.c) <= self._c_bound).all())))
 
     def _out_of_bounds(self, L: _Learned) -> str:
         cfg = self.config
@@ -831,13 +850,14 @@ class Smnac:
         (x0, x1), (xp0, xp1) = x, mem.x_prev
         (fp0, fp1), (fn0, fn1) = mem.f_nom_prev, f_nom
         y = ((x0 - xp0) / dt - 0.5 * (fp0 + fn0), (x1 - xp1) / dt - 0.5 * (fp1 + fn1))
-        phi_xi = 0.5 * (mem.xi_prev + xi)
+        xi_sum = mem.xi_prev + xi  # twice the trapezoidal mean of the activations
         u = (_clip(u_applied[0], self._limits[0]), _clip(u_applied[1], self._limits[1]))
         alpha = dt / (cfg.prediction_filter + dt)
         if not reg.ready:
-            return L, _Regression(np.array(y), phi_xi, np.array(u), True, reg.eps2), R_prev
+            return L, _Regression(np.array(y), 0.5 * xi_sum, np.array(u), True, reg.eps2), R_prev
+        # the filter y += alpha (raw - y) on both sides of the regression
         ry = [a + alpha * (b - a) for a, b in zip(reg.y.tolist(), y)]
-        rxi = reg.xi + alpha * (phi_xi - reg.xi)
+        rxi = (1.0 - alpha) * reg.xi + (0.5 * alpha) * xi_sum
         ru = [a + alpha * (b - a) for a, b in zip(reg.u.tolist(), u)]
         m = cfg.neurons
         # the error eps_i = y_f,i - theta_f,i xi_f - g_i u_f,i, its dead zone (the noise of
@@ -848,19 +868,13 @@ class Smnac:
         noise = alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
         beta = dt / (1.0 + dt)
         rho = cfg.prediction_prior / dt
-        eps_D, eps2, lams = [], [], []
-        for i, e2 in enumerate(reg.eps2.tolist()):
-            e = ry[i] - (net[i] + g[i] * ru[i])
-            sigma_y = cfg.velocity_noise[i] * noise
-            d = cfg.dead_zone_sigmas * sigma_y
-            eps_D.append(e - _clip(e, d))
-            e2 = e2 + beta * (e * e - e2)
-            tol = cfg.prediction_tolerance[i]
-            memory = max(cfg.prediction_memory / (1.0 + e2 / (sigma_y * sigma_y + tol * tol)),
-                         cfg.prediction_memory_min)
-            eps2.append(e2)
-            lams.append(math.exp(-dt / memory))
-        reg = _Regression(np.array(ry), rxi, np.array(ru), True, np.array(eps2))
+        (n0, n1), (tol0, tol1), (e2_0, e2_1) = (cfg.velocity_noise, cfg.prediction_tolerance,
+                                                reg.eps2.tolist())
+        k = cfg.dead_zone_sigmas, beta, dt, cfg.prediction_memory, cfg.prediction_memory_min
+        eD0, e2_0, lam0 = _forgetting(ry[0] - (net[0] + g[0] * ru[0]), e2_0, n0 * noise, tol0, *k)
+        eD1, e2_1, lam1 = _forgetting(ry[1] - (net[1] + g[1] * ru[1]), e2_1, n1 * noise, tol1, *k)
+        eps_D, lams = (eD0, eD1), (lam0, lam1)
+        reg = _Regression(np.array(ry), rxi, np.array(ru), True, np.array((e2_0, e2_1)))
         if R_prev is None:
             R_prev = rho * self._eyes
         active = (eps_D[0] != 0.0, eps_D[1] != 0.0)  # inside its dead zone: keeps p_i, R_i
@@ -883,7 +897,7 @@ class Smnac:
         except np.linalg.LinAlgError as exc:
             raise SampleError(f'sample rejected: the least squares cannot take it ({exc}); '
                               'the controller is left as it was') from None
-        if not np.isfinite(step).all():  # the projection would hide an infinite step
+        if not _all_finite(step):  # the projection would hide an infinite step
             raise SampleError('sample rejected: the least-squares step would not be finite; '
                               'the controller is left as it was')
         if active[0] and active[1]:
@@ -913,10 +927,17 @@ class Smnac:
         g1, g2, g3, g4, g5 = cfg.gamma
         theta_f, c, zeta, theta_g, kp, ki = L.theta_f, L.c, L.zeta, L.theta_g, L.kp, L.ki
         sigma = cfg.leakage
-        if not saturated:
-            kp = np.array([k + dt * g3 * sd * s for k, sd, s in zip(kp.tolist(), S_D, S)])
-            ki = np.array([k + dt * g3 * sd * s for k, sd, s in zip(ki.tolist(), S_D, int_S)])
         s_driven = cfg.adaptation != 'prediction' and not saturated
+        if not saturated:
+            (kp0, kp1), (ki0, ki1), (SD0, SD1) = kp.tolist(), ki.tolist(), S_D
+            kp = (kp0 + dt * g3 * SD0 * S[0], kp1 + dt * g3 * SD1 * S[1])
+            ki = (ki0 + dt * g3 * SD0 * int_S[0], ki1 + dt * g3 * SD1 * int_S[1])
+            if not (s_driven or sigma != 0.0):
+                # only the PI gains moved: the rest is where the last projection (or the
+                # commit's check) left it, within its bounds
+                return _Learned(theta_f, c, zeta, theta_g, _clipped(kp, 0.0, cfg.kp_max),
+                                _clipped(ki, 0.0, cfg.ki_max))
+            kp, ki = np.array(kp), np.array(ki)
         if s_driven:
             S = np.array(S)
             S_L = S - np.clip(S, -self._dz_S, self._dz_S)
@@ -932,10 +953,7 @@ class Smnac:
             theta_g = theta_g - dt * sigma * (theta_g - self._prior.theta_g)
         if s_driven or sigma != 0.0:
             return self._project(_Learned(theta_f, c, zeta, theta_g, kp, ki))
-        # only the PI gains moved: the rest is where the last projection (or the commit's
-        # check) left it, within its bounds
-        return _Learned(theta_f, c, zeta, theta_g, _clip_pair(kp, 0.0, cfg.kp_max),
-                        _clip_pair(ki, 0.0, cfg.ki_max))
+        return L  # saturated under the prediction term: nothing moved
 
     def _project(self, L: _Learned, everything: bool = True) -> _Learned:
         """
@@ -947,10 +965,10 @@ class Smnac:
         """
         cfg = self.config
         theta_g = _clip_pair(L.theta_g, cfg.g_min, cfg.g_max)
-        theta_f = np.clip(L.theta_f, -cfg.weight_max, cfg.weight_max)
+        theta_f = np.minimum(np.maximum(L.theta_f, -cfg.weight_max), cfg.weight_max)  # np.clip
         if not everything:
             return _Learned(theta_f, L.c, L.zeta, theta_g, L.kp, L.ki)
-        bound = 1.5 * self._limit
+        bound = self._c_bound
         return _Learned(theta_f, np.clip(L.c, -bound, bound),
                         np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max), theta_g,
                         _clip_pair(L.kp, 0.0, cfg.kp_max), _clip_pair(L.ki, 0.0, cfg.ki_max))
@@ -963,9 +981,20 @@ def _clip(v: float, bound: float) -> float:
 
 def _clip_pair(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """Return the two elements of ``a`` clipped to ``[lo, hi]``, as np.clip does, on floats."""
-    a0, a1 = a.tolist()
+    return _clipped(a.tolist(), lo, hi)
+
+
+def _clipped(a: Pair, lo: float, hi: float) -> np.ndarray:
+    """Return the pair ``a`` clipped to ``[lo, hi]`` as an array (a NaN stays a NaN)."""
+    a0, a1 = a
     return np.array((lo if a0 < lo else hi if a0 > hi else a0,
                      lo if a1 < lo else hi if a1 > hi else a1))
+
+
+def _within(a: np.ndarray, lo: float, hi: float) -> bool:
+    """Say whether both elements of ``a`` lie in ``[lo, hi]`` (false for a NaN)."""
+    a0, a1 = a.tolist()
+    return lo <= a0 <= hi and lo <= a1 <= hi
 
 
 def _floats(a: Any) -> Pair:
@@ -978,16 +1007,40 @@ def _finite(*values: float) -> bool:
     return all(map(math.isfinite, values))
 
 
+def _all_finite(a: np.ndarray) -> bool:
+    """
+    Say whether every element of ``a`` is finite.
+
+    A finite sum says so at once (an inf or a NaN makes the sum an inf or a NaN); only a sum
+    that is not finite, which finite elements can also give by overflowing, asks each element.
+    """
+    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+
+
 def _norm(a: np.ndarray) -> float:
-    """Return the Frobenius norm of ``a``, as np.linalg.norm computes it."""
-    v = a.ravel()
-    return math.sqrt(float(v @ v))
+    """Return the Frobenius norm of ``a`` (np.linalg.norm's, to rounding)."""
+    return math.hypot(*a.ravel().tolist())
+
+
+def _forgetting(e: float, e2: float, sigma_y: float, tol: float, sigmas: float, beta: float,
+                dt: float, memory: float, memory_min: float) -> tuple[float, float, float]:
+    """
+    Return ``(eps_D, eps2, lambda)`` of one channel of the prediction error ``e``.
+
+    ``eps_D``: ``e`` outside its dead zone of ``sigmas`` x the noise ``sigma_y``; ``eps2``:
+    the mean square error, filtered with ``beta``; ``lambda = exp(-T / memory)``, the memory
+    shortened (down to ``memory_min``) as eps2 exceeds what the noise and ``tol`` explain.
+    """
+    eps_D = e - _clip(e, sigmas * sigma_y)
+    e2 = e2 + beta * (e * e - e2)
+    memory = max(memory / (1.0 + e2 / (sigma_y * sigma_y + tol * tol)), memory_min)
+    return eps_D, e2, math.exp(-dt / memory)
 
 
 def _control_law(x: float, x_ref: float, int_e0: float, int_S0: float, dt: float, lam: float,
-                 phi: float, eta: float, int_limit: float, f_hat: float, kp: float, ki: float,
-                 dx_ref: float, g: float,
-                 limit: float) -> tuple[float, float, float, float, float, float, float, bool]:
+                 phi: float, eta: float, int_limit: float, limit: float, f_hat: float,
+                 kp: float, ki: float, dx_ref: float,
+                 g: float) -> tuple[float, float, float, float, float, float, float, bool]:
     """
     Return Eq. 28 on one channel: ``(u, S, e, S_D, f^, int(e), int(S), free)``.
 

@@ -79,14 +79,14 @@ class Sw1:
         """Return the command for time ``t`` (raises :class:`SampleError` on a bad sample)."""
         try:
             t = float(t)
-            x = tuple(float(v) for v in x)
-            x_ref = tuple(float(v) for v in x_ref)
+            x = tuple(map(float, x))
+            x_ref = tuple(map(float, x_ref))
         except (TypeError, ValueError):
             raise SampleError(f'a sample needs a time and two pairs of numbers, got t={t!r}, '
                               f'x={x!r}, x_ref={x_ref!r}') from None
         if len(x) != 2 or len(x_ref) != 2:
             raise SampleError(f'x and x_ref need two numbers each, got {x}, {x_ref}')
-        if not (math.isfinite(t) and all(math.isfinite(v) for v in (*x, *x_ref))):
+        if not all(map(math.isfinite, (t, *x, *x_ref))):
             raise SampleError(f'non-finite sample rejected at t={t}')
         # the controller first: if it rejects the sample, nothing here has changed
         inner = None
