@@ -543,8 +543,11 @@ def test_killed_smnac_controller_stops_the_robot_and_resumes_from_its_saved_stat
     t0 = graph.restart('smnac_controller', initial_state_file=str(graph.state_file),
                        state_file=str(graph.tmp / 'state2.json'), adapt=False)
     first_cmd, moving, tracking, worst = graph.resume_figures(t0)
+    # the new process's state publisher may match the test's subscription after its commands
+    # started (discovery on two busy cores): wait for its rows
+    graph.spin_until(lambda: len(w.states) > n_states + 5, 15.0,
+                     'state rows of the restarted smnac_controller')
     rows = [row for _, row in w.states[n_states:]]
-    assert rows
     for row in rows:  # it drives with what was saved: g^ and |theta_f| of the file, exactly
         assert (row['g_hat1'], row['g_hat2']) == pytest.approx(tuple(g_saved), abs=1e-12)
         assert row['weight_norm'] == pytest.approx(norm_saved, abs=1e-12)
