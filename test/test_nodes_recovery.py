@@ -167,25 +167,10 @@ class Robot(TestNode):
         return first - start
 
 
-def _odom_case(path, value):
+def _field_case(factory, path, value):
+    """Return a message factory: ``factory``'s good message with ``path`` set to ``value``."""
     def make(robot, stamp):
-        msg = robot.odometry(stamp)
-        _set(msg, path, value)
-        return msg
-    return make
-
-
-def _traj_case(path, value):
-    def make(robot, stamp):
-        msg = robot.trajectory(stamp)
-        _set(msg, path, value)
-        return msg
-    return make
-
-
-def _vref_case(path, value):
-    def make(robot, stamp):
-        msg = robot.velocity_reference(stamp)
+        msg = factory(robot, stamp)
         _set(msg, path, value)
         return msg
     return make
@@ -224,12 +209,12 @@ FAR_AHEAD = 2 ** 31 - 1
 def matrix():
     """Return ``[(name, topic, factory)]``: every case the test drives."""
     cases = []
-    for topic, fields, make in (('odom', ODOM_FIELDS, _odom_case),
-                                ('traj', TRAJ_FIELDS, _traj_case),
-                                ('vref', VREF_FIELDS, _vref_case)):
+    for topic, fields, factory in (('odom', ODOM_FIELDS, Robot.odometry),
+                                   ('traj', TRAJ_FIELDS, Robot.trajectory),
+                                   ('vref', VREF_FIELDS, Robot.velocity_reference)):
         for path in fields:
             for v in VALUES:
-                cases.append((f'{topic} {path}={v:g}', topic, make(path, v)))
+                cases.append((f'{topic} {path}={v:g}', topic, _field_case(factory, path, v)))
     for topic, factory in (('odom', Robot.odometry), ('traj', Robot.trajectory),
                            ('vref', Robot.velocity_reference)):
         cases.append((f'{topic} stamped far ahead', topic, _stamp_case(factory, FAR_AHEAD)))

@@ -25,6 +25,7 @@ import math
 import os
 import signal
 import sys
+import time
 from typing import Any, Callable, Iterable, NamedTuple, Sequence
 
 from builtin_interfaces.msg import Duration, Time
@@ -51,7 +52,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
 from smnac_ros.core.model import RobotState
-from smnac_ros.core.plausibility import check_position, check_speed, Limits
+from smnac_ros.core.plausibility import check_position, check_speed, Limits, RejectionLog
 from smnac_ros.core.reference import Reference
 from smnac_ros.core.trajectory import Sample
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
@@ -290,6 +291,19 @@ class Diagnostics:
         """Add ``n`` to counter ``key``; return the new value."""
         self.counters[key] = self.counters.get(key, 0) + n
         return self.counters[key]
+
+    def reject(self, key: str, log: RejectionLog, reason: object) -> None:
+        """Count a rejected input under ``key``; log ``reason`` if it starts a burst of ``log``."""
+        self.count(key)
+        line = log.reject(time.monotonic(), str(reason))
+        if line is not None:
+            self._node.get_logger().warning(line)
+
+    def accepted(self, log: RejectionLog) -> None:
+        """Note a good input of ``log``'s stream; log the summary if it ends a burst."""
+        line = log.accept(time.monotonic())
+        if line is not None:
+            self._node.get_logger().info(line)
 
     def publish(self) -> None:
         """Publish one DiagnosticArray with this node's status."""

@@ -143,23 +143,12 @@ class KinematicControllerNode(Node):
         try:
             self._reference = trajectory_to_reference(msg, self._limits)
         except SampleError as exc:
-            self._reject('rejected_references', self._ref_log, exc)
+            self._diag.reject('rejected_references', self._ref_log, exc)
             return
-        self._accepted(self._ref_log)
+        self._diag.accepted(self._ref_log)
         self._ref_rx_ns = self.get_clock().now().nanoseconds
         if self._waiting is not None and self._reference.end >= self._waiting[1] / NS:
             self._release()
-
-    def _reject(self, counter: str, log: RejectionLog, exc: SampleError) -> None:
-        self._diag.count(counter)
-        line = log.reject(time.monotonic(), str(exc))
-        if line is not None:
-            self.get_logger().warning(line)
-
-    def _accepted(self, log: RejectionLog) -> None:
-        line = log.accept(time.monotonic())
-        if line is not None:
-            self.get_logger().info(line)
 
     def _on_wait_timer(self) -> None:
         if self._waiting is not None and time.monotonic() >= self._waiting[0]:
@@ -179,10 +168,10 @@ class KinematicControllerNode(Node):
             t_ns, s = odometry_to_state(msg, self._limits)
             self._guard.check(t_ns / NS, (s.u, s.omega))
         except SampleError as exc:
-            self._reject('rejected_odometry', self._odom_log, exc)
+            self._diag.reject('rejected_odometry', self._odom_log, exc)
             return
         self._guard.accept(t_ns / NS, (s.u, s.omega))
-        self._accepted(self._odom_log)
+        self._diag.accepted(self._odom_log)
         self._odom_rx_ns = self.get_clock().now().nanoseconds
         frame = msg.child_frame_id or 'base_link'
         if self._waiting is not None:  # a newer odometry: do not wait any longer

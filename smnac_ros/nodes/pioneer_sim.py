@@ -311,14 +311,9 @@ class PioneerSim(Node):
         try:
             u1, u2 = twist_to_pair(twist, self._limits, 'cmd_vel')
         except SampleError as exc:
-            self._diag.count('rejected_commands')
-            line = self._cmd_log.reject(time.monotonic(), str(exc))
-            if line is not None:
-                self.get_logger().warning(line)
+            self._diag.reject('rejected_commands', self._cmd_log, exc)
             return
-        line = self._cmd_log.accept(time.monotonic())
-        if line is not None:
-            self.get_logger().info(line)
+        self._diag.accepted(self._cmd_log)
         self._commands += 1
         if not self._lockstep:
             self._drive.command(self._now_rt(), u1, u2)

@@ -46,7 +46,6 @@ from collections import deque
 from dataclasses import fields
 import math
 import sys
-import time
 from typing import Any
 
 from geometry_msgs.msg import Twist, TwistStamped
@@ -316,9 +315,9 @@ class SmnacControllerNode(Node):
             t_ns, s = odometry_to_state(msg, self._limits)
             self._guard.check(t_ns / NS, (s.u, s.omega))
         except SampleError as exc:
-            self._reject('rejected_odometry', self._odom_log, exc)
+            self._diag.reject('rejected_odometry', self._odom_log, exc)
             return
-        self._accepted(self._odom_log)
+        self._diag.accepted(self._odom_log)
         self._odom_rx_ns = self._now_ns()
         if self._odom and t_ns <= self._odom[-1][0]:
             if t_ns == self._odom[-1][0]:
@@ -335,9 +334,9 @@ class SmnacControllerNode(Node):
         try:
             xref = twist_to_pair(msg.twist, self._limits, 'velocity_reference')
         except SampleError as exc:
-            self._reject('rejected_velocity_references', self._ref_log, exc)
+            self._diag.reject('rejected_velocity_references', self._ref_log, exc)
             return
-        self._accepted(self._ref_log)
+        self._diag.accepted(self._ref_log)
         t_ns = time_to_ns(msg.header.stamp)
         if self._last_t_ns is not None and t_ns <= self._last_t_ns:
             if t_ns == self._last_t_ns:  # the same step again: answer it again
@@ -354,17 +353,6 @@ class SmnacControllerNode(Node):
             self._diag.count('unmatched_velocity_references')
         self._pending = None
         self._compute(t_ns, xref, msg.header.frame_id or 'base_link')
-
-    def _reject(self, counter: str, log: RejectionLog, exc: SampleError) -> None:
-        self._diag.count(counter)
-        line = log.reject(time.monotonic(), str(exc))
-        if line is not None:
-            self.get_logger().warning(line)
-
-    def _accepted(self, log: RejectionLog) -> None:
-        line = log.accept(time.monotonic())
-        if line is not None:
-            self.get_logger().info(line)
 
     def _restart_time(self, t_ns: int) -> None:
         """Odometry stamped before the last one: start a new time base, keep the learning."""
