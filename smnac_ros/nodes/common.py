@@ -54,6 +54,14 @@ from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.plausibility import check_position, check_speed, Limits, RejectionLog
 from smnac_ros.core.reference import Reference
+from smnac_ros.core.stamps import (
+    NS,
+    quaternion_of_yaw,
+    QUATERNION_TOLERANCE,
+    split_ns,
+    stamp_ns,
+    yaw_of,
+)
 from smnac_ros.core.trajectory import Sample
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -90,8 +98,6 @@ __all__ = [
     'install_stop_handlers',
 ]
 
-#: nanoseconds per second
-NS = 1_000_000_000
 
 #: odometry, references, commands: reliable (lockstep must not lose a step), a short queue
 DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -332,19 +338,19 @@ def _kv(v: Any) -> str:
 
 def time_to_ns(stamp: Time) -> int:
     """Return a ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return int(stamp.sec) * NS + int(stamp.nanosec)
+    return stamp_ns(stamp.sec, stamp.nanosec)
 
 
 def ns_to_time(t_ns: int) -> Time:
     """Return integer nanoseconds (>= 0) as a ``builtin_interfaces/Time``."""
-    t_ns = int(t_ns)
-    return Time(sec=t_ns // NS, nanosec=t_ns % NS)
+    sec, nanosec = split_ns(t_ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def ns_to_duration(d_ns: int) -> Duration:
     """Return integer nanoseconds as a ``builtin_interfaces/Duration``."""
-    d_ns = int(d_ns)
-    return Duration(sec=d_ns // NS, nanosec=d_ns % NS)
+    sec, nanosec = split_ns(d_ns)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 # -- conversions -----------------------------------------------------------------------------
@@ -357,19 +363,13 @@ def all_finite(*values: float) -> bool:
 
 def yaw_to_quaternion(psi: float) -> Quaternion:
     """Return the rotation about z by ``psi`` (rad) as a quaternion."""
-    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi), w=math.cos(0.5 * psi))
-
-
-#: a quaternion whose norm is further than this from 1 is not a rotation (tf2's tolerance)
-QUATERNION_TOLERANCE = 0.01
+    x, y, z, w = quaternion_of_yaw(psi)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def quaternion_to_yaw(q: Quaternion) -> float:
     """
-    Return the heading (rad, in (-pi, pi]) of a unit quaternion.
-
-    A norm within :data:`QUATERNION_TOLERANCE` of 1 is accepted (the formula does not depend
-    on the norm); anything else is not a rotation.
+    Return the heading (rad, in (-pi, pi]) of a unit quaternion (:func:`stamps.yaw_of`).
 
     Raises
     ------
@@ -377,17 +377,7 @@ def quaternion_to_yaw(q: Quaternion) -> float:
         a non-finite component, or a norm not close to 1 (a zero or a huge quaternion).
 
     """
-    x, y, z, w = q.x, q.y, q.z, q.w
-    if not all_finite(x, y, z, w):
-        raise SampleError('orientation quaternion holds a non-finite value')
-    if max(abs(x), abs(y), abs(z), abs(w)) > 2.0:
-        raise SampleError(f'orientation quaternion ({x:.6g}, {y:.6g}, {z:.6g}, {w:.6g}) is not '
-                          'a unit quaternion')
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if abs(n - 1.0) > QUATERNION_TOLERANCE:
-        raise SampleError(f'orientation quaternion ({x:.6g}, {y:.6g}, {z:.6g}, {w:.6g}) has '
-                          f'norm {n:.6g}, not 1 (not a rotation)')
-    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+    return yaw_of(q.x, q.y, q.z, q.w)
 
 
 def odometry_to_state(msg: Odometry, limits: Limits | None = None
