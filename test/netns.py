@@ -395,12 +395,9 @@ def probe(out: str, namespace: str, topics: Sequence[str], name: str) -> int:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from smnac_ros.core.errors import SampleError
-    from smnac_ros.nodes.common import (
-        LATCHED_QOS,
-        quaternion_to_yaw,
-        time_to_ns,
-        trajectory_to_reference,
-    )
+    from smnac_ros.core.messages import trajectory_to_reference
+    from smnac_ros.nodes.convert import quaternion_to_yaw, time_to_ns
+    from smnac_ros.nodes.qos import LATCHED_QOS
     from std_msgs.msg import Bool, Float64MultiArray
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 

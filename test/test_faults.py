@@ -61,8 +61,10 @@ from smnac_ros.cli.demo import (
 )
 from smnac_ros.core.config import config_file
 from smnac_ros.core.errors import SampleError
+from smnac_ros.core.messages import trajectory_to_reference
 from smnac_ros.core.model import PIONEER_2DX, point_h
-from smnac_ros.nodes.common import NS, quaternion_to_yaw, time_to_ns, trajectory_to_reference
+from smnac_ros.core.stamps import NS
+from smnac_ros.nodes.convert import quaternion_to_yaw, time_to_ns
 from smnac_ros.nodes.smnac_controller import STATE_FIELDS
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger

@@ -14,7 +14,7 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from smnac_ros.core.model import RobotState
-from smnac_ros.nodes.common import ns_to_time, state_to_odometry
+from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
 from smnac_ros.nodes.smnac_controller import SmnacControllerNode
 
 

@@ -18,7 +18,9 @@ from smnac_ros.core.config import config_file
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX, RobotState
 from smnac_ros.core.trajectory import ellipse
-from smnac_ros.nodes.common import DATA_QOS, ns_to_time, state_to_odometry, steady_clock
+from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
+from smnac_ros.nodes.diagnostics import steady_clock
+from smnac_ros.nodes.qos import DATA_QOS
 from smnac_ros.nodes.smnac_controller import STATE_FIELDS
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger

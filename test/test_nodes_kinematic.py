@@ -21,15 +21,11 @@ from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import RobotState
+from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8
-from smnac_ros.nodes.common import (
-    DATA_QOS,
-    NS,
-    samples_to_trajectory,
-    state_to_odometry,
-    steady_clock,
-    time_to_ns,
-)
+from smnac_ros.nodes.convert import samples_to_trajectory, state_to_odometry, time_to_ns
+from smnac_ros.nodes.diagnostics import steady_clock
+from smnac_ros.nodes.qos import DATA_QOS
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 DOMAIN = 62

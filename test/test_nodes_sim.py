@@ -20,15 +20,11 @@ from rosgraph_msgs.msg import Clock
 
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
+from smnac_ros.core.messages import odometry_to_state
 from smnac_ros.core.model import PioneerModel
-from smnac_ros.nodes.common import (
-    DATA_QOS,
-    ns_to_time,
-    odometry_to_state,
-    quaternion_to_yaw,
-    steady_clock,
-    time_to_ns,
-)
+from smnac_ros.nodes.convert import ns_to_time, quaternion_to_yaw, time_to_ns
+from smnac_ros.nodes.diagnostics import steady_clock
+from smnac_ros.nodes.qos import DATA_QOS
 from std_srvs.srv import SetBool
 
 REAL_TIME, LOCKSTEP = 63, 64

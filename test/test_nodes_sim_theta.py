@@ -15,8 +15,9 @@ from ros_harness import running, TestNode
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.model import PIONEER_3DX
-from smnac_ros.nodes.common import DATA_QOS, LATCHED_QOS, ns_to_time, time_to_ns
+from smnac_ros.nodes.convert import ns_to_time, time_to_ns
 from smnac_ros.nodes.pioneer_sim import THETA_LABEL
+from smnac_ros.nodes.qos import DATA_QOS, LATCHED_QOS
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 

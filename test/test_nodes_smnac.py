@@ -20,13 +20,9 @@ from ros_harness import TestNode
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.model import RobotState
-from smnac_ros.nodes.common import (
-    DATA_QOS,
-    LATCHED_QOS,
-    ns_to_time,
-    state_to_odometry,
-    steady_clock,
-)
+from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
+from smnac_ros.nodes.diagnostics import steady_clock
+from smnac_ros.nodes.qos import DATA_QOS, LATCHED_QOS
 from smnac_ros.nodes.smnac_controller import STATE_FIELDS
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import SetBool, Trigger

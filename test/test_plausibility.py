@@ -6,6 +6,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 import pytest
 from smnac_ros.core.errors import ConfigError, SampleError
+from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference, twist_to_pair
 from smnac_ros.core.plausibility import (
     check_position,
     check_speed,
@@ -13,18 +14,10 @@ from smnac_ros.core.plausibility import (
     RejectionLog,
     VelocityGuard,
 )
+from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import Sample
-from smnac_ros.nodes.common import (
-    NS,
-    odometry_to_state,
-    plausibility_limits,
-    PLAUSIBILITY_PARAMS,
-    quaternion_to_yaw,
-    samples_to_trajectory,
-    trajectory_to_reference,
-    twist_to_pair,
-    yaw_to_quaternion,
-)
+from smnac_ros.nodes.convert import quaternion_to_yaw, samples_to_trajectory, yaw_to_quaternion
+from smnac_ros.nodes.params import plausibility_limits, PLAUSIBILITY_PARAMS
 
 LIMITS = Limits()
 NAMES = ('u', 'omega')

@@ -33,8 +33,10 @@ from smnac_ros.cli.demo import (
 from smnac_ros.core.config import config_file
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import parse_theta
+from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import ellipse
-from smnac_ros.nodes.common import CLOCK_QOS, DATA_QOS, NS, ns_to_time, time_to_ns
+from smnac_ros.nodes.convert import ns_to_time, time_to_ns
+from smnac_ros.nodes.qos import CLOCK_QOS, DATA_QOS
 from smnac_ros.report.data import load_reference
 from smnac_ros.report.simbag import write_sim_bag
 from trajectory_msgs.msg import MultiDOFJointTrajectory

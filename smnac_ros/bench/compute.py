@@ -101,7 +101,7 @@ class ComputeConfig:
     #: which chains the latency runs use (in this order)
     chains: tuple[str, ...] = ('project', 'bare')
     #: the project chain again with each of these ``SMNAC_EXECUTOR`` values (None: every
-    #: value of ``smnac_ros.nodes.common.EXECUTORS`` where the nodes have that choice)
+    #: value of ``smnac_ros.nodes.runner.EXECUTORS`` where the nodes have that choice)
     executors: tuple[str, ...] | None = None
     #: directory of the node processes' logs (None: a temporary one)
     log_dir: Path | None = None
@@ -246,7 +246,8 @@ class _Driver:
         from trajectory_msgs.msg import MultiDOFJointTrajectory
 
         from smnac_ros.core.model import RobotState
-        from smnac_ros.nodes.common import DATA_QOS, state_to_odometry
+        from smnac_ros.nodes.convert import state_to_odometry
+        from smnac_ros.nodes.qos import DATA_QOS
 
         self.node = Node('smnac_bench_driver', context=ctx, start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=ctx)
@@ -328,7 +329,7 @@ class _Driver:
             return
         self._next_ref = now + NS // 10
         from smnac_ros.core.trajectory import Sample
-        from smnac_ros.nodes.common import samples_to_trajectory
+        from smnac_ros.nodes.convert import samples_to_trajectory
 
         stamp = time.time_ns()
         t = (stamp - self._t0_ns) / NS
@@ -638,8 +639,8 @@ def _chain_runs(cfg: ComputeConfig) -> list[tuple[str, str, dict[str, str]]]:
     """Return (label, chain, environment) of each latency run, project variants included."""
     executors = cfg.executors
     if executors is None:
-        from smnac_ros.nodes import common
-        executors = tuple(getattr(common, 'EXECUTORS', ()))
+        from smnac_ros.nodes.runner import EXECUTORS
+        executors = EXECUTORS
     runs = []
     for chain in cfg.chains:
         runs.append((chain, chain, {}))

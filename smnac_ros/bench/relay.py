@@ -4,7 +4,7 @@ A bare rclpy relay: the yardstick of ``smnac bench compute``.
 It subscribes one topic and republishes each message on another as soon as it arrives,
 keeping the header (stamp and frame): nothing else, no timers, no checks, no parameters of
 its own. It has the project nodes' QoS (:func:`relay_qos`: the controllers' subscription
-profile, ``CONTROL_QOS`` where :mod:`smnac_ros.nodes.common` has it, else ``DATA_QOS``; their
+profile, ``CONTROL_QOS`` of :mod:`smnac_ros.nodes.qos`; their
 publisher profile ``DATA_QOS``) and spins the plain rclpy way (``rclpy.spin``: a
 SingleThreadedExecutor, whatever executor the project's nodes choose), so that it stays the
 same yardstick while the nodes change. A chain of two of them has the hops of the
@@ -35,9 +35,9 @@ INPUT_TYPES = ('odometry', 'twist_stamped')
 
 def relay_qos() -> tuple[Any, Any]:
     """Return the (subscription, publisher) QoS profiles: the project controllers'."""
-    from smnac_ros.nodes import common
+    from smnac_ros.nodes.qos import CONTROL_QOS, DATA_QOS
 
-    return getattr(common, 'CONTROL_QOS', common.DATA_QOS), common.DATA_QOS
+    return CONTROL_QOS, DATA_QOS
 
 
 def make_relay(input_topic: str, output_topic: str, input_type: str,

@@ -482,7 +482,8 @@ def _monitor_class() -> type:
     from std_srvs.srv import SetBool
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from smnac_ros.nodes.common import LATCHED_QOS, quaternion_to_yaw, time_to_ns
+    from smnac_ros.nodes.convert import quaternion_to_yaw, time_to_ns
+    from smnac_ros.nodes.qos import LATCHED_QOS
 
     deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -584,7 +585,7 @@ def _monitor_class() -> type:
         def references(self) -> list[Any]:
             """Return the received references as core Reference objects."""
             from smnac_ros.core.errors import SampleError
-            from smnac_ros.nodes.common import trajectory_to_reference
+            from smnac_ros.core.messages import trajectory_to_reference
 
             out = []
             for m in self.reference_msgs:

@@ -16,7 +16,7 @@ stamp of each odometry message, so that a slower reference stream adds no lag:
 Missing velocities are derived from the positions (finite differences; zero for a single
 point), missing accelerations from the velocities (zero for a single point).
 Everything is pure Python and numpy: the ROS message conversion lives in
-``smnac_ros.nodes.common``.
+``smnac_ros.core.messages``.
 """
 
 from __future__ import annotations

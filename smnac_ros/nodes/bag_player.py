@@ -39,7 +39,7 @@ from smnac_ros.bag.io import (
 )
 from smnac_ros.core.errors import BagError, ConfigError
 from smnac_ros.nodes.bag_recorder import declare, string_list_param
-from smnac_ros.nodes.common import run_until_stopped
+from smnac_ros.nodes.runner import run_until_stopped
 
 __all__ = ['BagPlayer', 'main']
 

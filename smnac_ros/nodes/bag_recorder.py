@@ -49,7 +49,8 @@ from smnac_ros.bag.io import (
     WRITE_ERRORS,
 )
 from smnac_ros.core.errors import BagError, ConfigError
-from smnac_ros.nodes.common import Diagnostics, run_until_stopped
+from smnac_ros.nodes.diagnostics import Diagnostics
+from smnac_ros.nodes.runner import run_until_stopped
 
 __all__ = ['BagRecorder', 'main', 'declare', 'string_list_param']
 

@@ -34,25 +34,21 @@ from rclpy.node import Node
 
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.kinematic import KinematicController
+from smnac_ros.core.messages import all_finite, odometry_to_state, trajectory_to_reference
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.reference import Reference
-from smnac_ros.nodes.common import (
-    all_finite,
-    CONTROL_QOS,
-    DATA_QOS,
+from smnac_ros.core.stamps import NS
+from smnac_ros.nodes.convert import ns_to_time
+from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
+from smnac_ros.nodes.params import (
     declare_params,
-    Diagnostics,
-    NS,
-    ns_to_time,
-    odometry_to_state,
     Param,
     plausibility_limits,
     PLAUSIBILITY_PARAMS,
-    run_node,
-    steady_clock,
-    trajectory_to_reference,
     validate_updates,
 )
+from smnac_ros.nodes.qos import CONTROL_QOS, DATA_QOS
+from smnac_ros.nodes.runner import run_node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 __all__ = ['KinematicControllerNode', 'main', 'PARAMETERS']

@@ -63,25 +63,14 @@ from rosgraph_msgs.msg import Clock
 
 from smnac_ros.core.drive import Drive, NS, PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError, SampleError
+from smnac_ros.core.messages import twist_to_pair
 from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerModel
 from smnac_ros.core.plausibility import Limits, RejectionLog
-from smnac_ros.nodes.common import (
-    CLOCK_QOS,
-    CONTROL_QOS,
-    DATA_QOS,
-    declare_params,
-    Diagnostics,
-    LATCHED_QOS,
-    ns_to_time,
-    Param,
-    PLAUSIBILITY_PARAMS,
-    run_node,
-    state_to_odometry,
-    steady_clock,
-    time_to_ns,
-    twist_to_pair,
-    validate_updates,
-)
+from smnac_ros.nodes.convert import ns_to_time, state_to_odometry, time_to_ns
+from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
+from smnac_ros.nodes.params import declare_params, Param, PLAUSIBILITY_PARAMS, validate_updates
+from smnac_ros.nodes.qos import CLOCK_QOS, CONTROL_QOS, DATA_QOS, LATCHED_QOS
+from smnac_ros.nodes.runner import run_node
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 

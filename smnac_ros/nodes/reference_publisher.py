@@ -41,17 +41,13 @@ from typing import Any
 from rclpy.node import Node
 
 from smnac_ros.core.errors import ConfigError
+from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import make_trajectory, TRAJECTORIES, Trajectory
-from smnac_ros.nodes.common import (
-    DATA_QOS,
-    declare_params,
-    Diagnostics,
-    NS,
-    Param,
-    run_node,
-    samples_to_trajectory,
-    steady_clock,
-)
+from smnac_ros.nodes.convert import samples_to_trajectory
+from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
+from smnac_ros.nodes.params import declare_params, Param
+from smnac_ros.nodes.qos import DATA_QOS
+from smnac_ros.nodes.runner import run_node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 __all__ = ['ReferencePublisher', 'main', 'PARAMETERS', 'load_trajectory']

@@ -56,28 +56,23 @@ from rclpy.node import Node
 from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.loop import make_controller
+from smnac_ros.core.messages import all_finite, odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.stamps import NS
 from smnac_ros.core.switch import Sw1
-from smnac_ros.nodes.common import (
-    all_finite,
-    CONTROL_QOS,
-    DATA_QOS,
+from smnac_ros.nodes.convert import ns_to_time, time_to_ns
+from smnac_ros.nodes.diagnostics import Diagnostics
+from smnac_ros.nodes.params import (
     declare_params,
-    Diagnostics,
-    LATCHED_QOS,
-    NS,
-    ns_to_time,
-    odometry_to_state,
     Param,
     plausibility_limits,
     PLAUSIBILITY_PARAMS,
-    run_node,
-    time_to_ns,
-    twist_to_pair,
     validate_updates,
 )
+from smnac_ros.nodes.qos import CONTROL_QOS, DATA_QOS, LATCHED_QOS
+from smnac_ros.nodes.runner import run_node
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool, Trigger
 

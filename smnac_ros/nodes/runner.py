@@ -1,0 +1,136 @@
+"""
+Running a node.
+
+The executor choice (``SMNAC_EXECUTOR``), the Jazzy spin-and-shutdown idiom, and a run that
+finishes its work on SIGINT or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from typing import Any, Callable
+
+import rclpy
+from rclpy.executors import (
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from smnac_ros.core.errors import ConfigError, SmnacError
+
+__all__ = [
+    'EXECUTORS',
+    'make_executor',
+    'run_node',
+    'install_stop_handlers',
+    'run_until_stopped',
+]
+
+
+#: values of the environment variable ``SMNAC_EXECUTOR``: the rclpy executor the nodes spin in
+EXECUTORS = ('single_threaded', 'multi_threaded')
+
+
+def make_executor(context: Any = None) -> Any:
+    """
+    Return the executor a node spins in: ``SMNAC_EXECUTOR`` names it (default single_threaded).
+
+    ``single_threaded`` is rclpy's SingleThreadedExecutor, ``multi_threaded`` its
+    MultiThreadedExecutor (callbacks of the node's default mutually exclusive group still run
+    one at a time). rclpy 7.1's experimental EventsExecutor is not offered: a node spinning in
+    it does not stop on SIGINT or SIGTERM and spins a core while idle. ``smnac bench compute``
+    measures the choices.
+    """
+    choice = os.environ.get('SMNAC_EXECUTOR', '') or 'single_threaded'
+    if choice not in EXECUTORS:
+        raise ConfigError(f'SMNAC_EXECUTOR must be one of {", ".join(EXECUTORS)}, got '
+                          f'{choice!r}')
+    if choice == 'multi_threaded':
+        return MultiThreadedExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """
+    Run a node the Jazzy way until Ctrl-C or shutdown; return the process exit code.
+
+    ``factory`` builds the node; an invalid parameter (a :class:`SmnacError` from it) prints
+    one line ``NAME: error: ...`` and returns 2. Otherwise spin, and on KeyboardInterrupt or
+    ExternalShutdownException destroy the node and shut down, returning 0.
+    """
+    rclpy.init(args=args)
+    try:
+        executor = make_executor()
+        node = factory()
+    except SmnacError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:
+        # a signal can interrupt rclpy inside take_message; after shutdown that is not an error
+        if rclpy.ok(context=node.context):
+            raise
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def install_stop_handlers(callback: Callable[[int], None]) -> None:
+    """Make SIGINT and SIGTERM call ``callback(signum)`` instead of killing the process."""
+    def handler(signum: int, _frame: Any) -> None:
+        callback(signum)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def run_until_stopped(name: str, factory: Callable[[], Any],
+                      run: Callable[[Any, SingleThreadedExecutor], None],
+                      args: list[str] | None = None) -> int:
+    """
+    Run a node that must finish its work on SIGINT or SIGTERM (close a bag, say).
+
+    rclpy's own signal handlers are off: a signal calls the node's ``request_stop(signum)``
+    (also when it arrives while the node is being built), and ``run(node, executor)`` returns
+    when the node has finished. An invalid parameter (:class:`SmnacError`) prints one line
+    ``NAME: error: ...`` and returns 2; a clean stop returns 0.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    stop = {'requested': False}
+
+    def on_signal(signum: int) -> None:
+        stop['requested'] = True
+        if node is not None:
+            node.request_stop(signum)
+
+    install_stop_handlers(on_signal)
+    try:
+        node = factory()
+        if stop['requested']:
+            node.request_stop()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        run(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SmnacError as exc:
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
