@@ -20,8 +20,8 @@ import numpy as np
 
 from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
 from smnac_ros.core.errors import ConfigError
+from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.kinematic import KinematicController
-from smnac_ros.core.metrics import command_step_at_switch, distance_error, summarize
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, point_h, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
@@ -178,15 +178,13 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
             break
         model.step(out.u1, out.u2, T)
     rows = np.array(rows, dtype=float)
-    h, h_ref = rows[:, 10:12], rows[:, 12:14]
-    err = distance_error(h_ref, h)
     switch_time = None if kinematic_only else scn.switch_at
-    metrics = summarize(rows[:, 0], err, rows[:, 8:10], switch_time)
-    metrics['finite'] = bool(finite and np.all(np.isfinite(err)))
-    metrics['command_step_at_switch'] = command_step_at_switch(
-        rows[:, 0], rows[:, 8:10], switch_time, scn.blend_time + T)
+    ev = evaluate(rows[:, 0], rows[:, 1:4], rows[:, 12:14], scn.a, cmd=rows[:, 8:10],
+                  switch_time=switch_time, step_window=scn.blend_time + T)
+    metrics = ev.metrics
+    metrics['finite'] = bool(finite and metrics['finite'])
     return SimResult(t=rows[:, 0], pose=rows[:, 1:4], x=rows[:, 4:6], x_ref=rows[:, 6:8],
-                     cmd=rows[:, 8:10], h=h, h_ref=h_ref, error=err, sw1=rows[:, 14] > 0.5,
-                     S=rows[:, 15:17], g_hat=rows[:, 17:19], weight_norm=rows[:, 19],
-                     finite=metrics['finite'], metrics=metrics,
+                     cmd=rows[:, 8:10], h=ev.h, h_ref=ev.h_ref, error=ev.error,
+                     sw1=rows[:, 14] > 0.5, S=rows[:, 15:17], g_hat=rows[:, 17:19],
+                     weight_norm=rows[:, 19], finite=metrics['finite'], metrics=metrics,
                      controller=dyn if keep_controller else None)

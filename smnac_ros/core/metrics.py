@@ -8,11 +8,16 @@ Integrals use the trapezoidal rule over the sample times.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
-__all__ = ['distance_error', 'rms', 'iae', 'summarize', 'command_step_at_switch']
+__all__ = ['distance_error', 'rms', 'iae', 'summarize', 'command_step_at_switch',
+           'windowed_rms', 'LEARNING_WINDOW_S']
+
+#: the learning figure's windows: RMS distance error over consecutive spans this long after Sw1
+LEARNING_WINDOW_S = 10.0
 
 
 def distance_error(h_ref: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -102,3 +107,37 @@ def summarize(t: np.ndarray, err: np.ndarray, cmd: np.ndarray | None = None,
         out['chattering'] = None
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
             for k, v in out.items()}
+
+
+def windowed_rms(t: np.ndarray, err: np.ndarray, start: float,
+                 window: float = LEARNING_WINDOW_S,
+                 end: float | None = None) -> list[list[float]]:
+    """
+    Return ``[t_start, t_end, rms]`` of ``err`` over consecutive windows from ``start`` on.
+
+    Windows are ``[start + k window, start + (k + 1) window]``, the last one cut at ``end``
+    (default: the last sample); each RMS is :func:`rms` (time-weighted,
+    trapezoidal) of the samples inside the window, both ends included, so that the windows
+    split the integral of ``err^2`` after ``start`` exactly when samples fall on their
+    boundaries. A window with fewer than two samples is left out.
+    """
+    if not (math.isfinite(window) and window > 0.0):
+        raise ValueError(f'window must be a positive number of seconds, got {window}')
+    t = np.asarray(t, dtype=float)
+    err = np.asarray(err, dtype=float)
+    if len(t) == 0:
+        return []
+    end = float(t[-1]) if end is None else float(end)
+    out = []
+    k = 0
+    while True:
+        lo = start + k * window
+        if lo >= end - 1e-9:
+            break
+        hi = min(start + (k + 1) * window, end)
+        inside = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+        value = rms(t[inside], err[inside])
+        if inside.sum() >= 2 and math.isfinite(value):
+            out.append([float(lo), float(hi), value])
+        k += 1
+    return out

@@ -25,7 +25,7 @@ import numpy as np
 
 from smnac_ros.bag.io import bag_info, read_messages
 from smnac_ros.core.errors import BagError
-from smnac_ros.core.metrics import distance_error, rms, summarize
+from smnac_ros.core.metrics import distance_error, LEARNING_WINDOW_S, summarize, windowed_rms
 from smnac_ros.core.trajectory import SampledTrajectory
 
 __all__ = ['RunData', 'load_run', 'load_reference', 'analyse', 'switch_time', 'REQUIRED_TOPICS',
@@ -47,8 +47,6 @@ OPTIONAL_TOPICS = {
 }
 #: stamps above this many seconds are wall-clock (epoch) time
 EPOCH_THRESHOLD_S = 1e6
-#: the learning figure's windows: RMS distance error over consecutive spans this long after Sw1
-LEARNING_WINDOW_S = 10.0
 
 
 @dataclass
@@ -347,40 +345,6 @@ def analyse(run: RunData, a: float = 0.2, start: float | None = None,
 
 
 # -- learning: the error in windows after Sw1, g^ and f^ against the simulated robot's truth --
-
-
-def windowed_rms(t: np.ndarray, err: np.ndarray, start: float,
-                 window: float = LEARNING_WINDOW_S,
-                 end: float | None = None) -> list[list[float]]:
-    """
-    Return ``[t_start, t_end, rms]`` of ``err`` over consecutive windows from ``start`` on.
-
-    Windows are ``[start + k window, start + (k + 1) window]``, the last one cut at ``end``
-    (default: the last sample); each RMS is :func:`smnac_ros.core.metrics.rms` (time-weighted,
-    trapezoidal) of the samples inside the window, both ends included, so that the windows
-    split the integral of ``err^2`` after ``start`` exactly when samples fall on their
-    boundaries. A window with fewer than two samples is left out.
-    """
-    if not (math.isfinite(window) and window > 0.0):
-        raise ValueError(f'window must be a positive number of seconds, got {window}')
-    t = np.asarray(t, dtype=float)
-    err = np.asarray(err, dtype=float)
-    if len(t) == 0:
-        return []
-    end = float(t[-1]) if end is None else float(end)
-    out = []
-    k = 0
-    while True:
-        lo = start + k * window
-        if lo >= end - 1e-9:
-            break
-        hi = min(start + (k + 1) * window, end)
-        inside = (t >= lo - 1e-9) & (t <= hi + 1e-9)
-        value = rms(t[inside], err[inside])
-        if inside.sum() >= 2 and math.isfinite(value):
-            out.append([float(lo), float(hi), value])
-        k += 1
-    return out
 
 
 def theta_changes(theta_t: np.ndarray | None, theta: np.ndarray | None) -> list[float]:
