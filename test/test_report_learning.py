@@ -117,10 +117,13 @@ def _theta_message(t, theta, lag=0.3):
 
 
 def test_six_numbers_alone_are_timed_by_their_receive_time():
+    from types import SimpleNamespace
+
     from smnac_ros.report.data import _thetas
-    t, theta = _thetas([(2_500_000_000, {'data': list(LOADED.as_tuple())}),
-                        (3_000_000_000, {'data': [1.0, *LOADED.as_tuple()]}),
-                        (4_000_000_000, {'data': [float('nan')] * 7})])
+    # the report reads message objects (rosbags' or rclpy's: the same field names)
+    t, theta = _thetas([(2_500_000_000, SimpleNamespace(data=list(LOADED.as_tuple()))),
+                        (3_000_000_000, SimpleNamespace(data=[1.0, *LOADED.as_tuple()])),
+                        (4_000_000_000, SimpleNamespace(data=[float('nan')] * 7))])
     assert t.tolist() == [1.0, 2.5]
     assert theta.tolist() == [list(LOADED.as_tuple())] * 2
 

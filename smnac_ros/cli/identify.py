@@ -23,6 +23,7 @@ from smnac_ros.cli.types import non_negative, positive
 from smnac_ros.core.errors import BagError, ConfigError, IdentificationError
 from smnac_ros.core.identify import (
     DEFAULT_FILTER_TIME_CONSTANT, DEFAULT_MAX_GAP, Identification, identify, MAX_DELAY)
+from smnac_ros.core.stamps import seconds, stamp_ns
 
 __all__ = ['add_parser', 'run', 'load_identification_data', 'write_params']
 
@@ -95,11 +96,6 @@ def _topic(name: str, namespace: str) -> str:
     return f'/{ns}/{name}' if ns else f'/{name}'
 
 
-def _stamp_s(header: dict[str, Any]) -> float:
-    s = header['stamp']
-    return (int(s['sec']) * 1_000_000_000 + int(s['nanosec'])) / 1e9
-
-
 def load_identification_data(bag: str | Path, odom: str = '/odom', cmd: str = '/cmd_vel'
                              ) -> tuple[np.ndarray, np.ndarray, str]:
     """
@@ -131,12 +127,14 @@ def load_identification_data(bag: str | Path, odom: str = '/odom', cmd: str = '/
     msgs = read_messages(bag, [odom, cmd])
     rows = []
     for _, m in msgs[odom]:
-        v = m['twist']['twist']
-        rows.append((_stamp_s(m['header']), float(v['linear']['x']), float(v['angular']['z'])))
+        v, s = m['twist']['twist'], m['header']['stamp']
+        rows.append((seconds(stamp_ns(s['sec'], s['nanosec'])), float(v['linear']['x']),
+                     float(v['angular']['z'])))
     crow = []
-    for stamp_ns, m in msgs[cmd]:
+    for receive_ns, m in msgs[cmd]:
         tw = m['twist'] if stamped else m
-        t = _stamp_s(m['header']) if stamped else stamp_ns / 1e9
+        s = m['header']['stamp'] if stamped else None
+        t = seconds(stamp_ns(s['sec'], s['nanosec']) if s is not None else receive_ns)
         crow.append((t, float(tw['linear']['x']), float(tw['angular']['z'])))
     timing = 'header stamps (TwistStamped)' if stamped else 'receive times (Twist)'
     return np.array(rows).reshape(-1, 3), np.array(crow).reshape(-1, 3), timing

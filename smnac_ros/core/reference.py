@@ -15,6 +15,9 @@ stamp of each odometry message, so that a slower reference stream adds no lag:
 
 Missing velocities are derived from the positions (finite differences; zero for a single
 point), missing accelerations from the velocities (zero for a single point).
+A recorded reference is replayed by :class:`ReferenceTrajectory` (``smnac sim
+--trajectory-bag``, the reference_publisher's ``trajectory: bag``) with the same
+interpolation.
 Everything is pure Python and numpy: the ROS message conversion lives in
 ``smnac_ros.core.messages``.
 """
@@ -26,10 +29,10 @@ from typing import Sequence
 
 import numpy as np
 
-from smnac_ros.core.errors import SampleError
-from smnac_ros.core.trajectory import Sample
+from smnac_ros.core.errors import ConfigError, SampleError
+from smnac_ros.core.trajectory import Sample, Trajectory
 
-__all__ = ['Reference', 'merge']
+__all__ = ['Reference', 'ReferenceTrajectory', 'merge']
 
 
 class Reference:
@@ -92,6 +95,27 @@ class Reference:
     def end(self) -> float:
         """Time of the last point (s)."""
         return float(self.t[-1])
+
+    def shifted(self, dt: float) -> Reference:
+        """
+        Return the same points ``dt`` seconds later (derived velocities kept as they were).
+
+        Raises
+        ------
+        SampleError
+            ``dt`` is not finite, or the shift merged two points (float rounding).
+
+        """
+        if not math.isfinite(dt):
+            raise SampleError(f'reference shifted by a non-finite time {dt}')
+        t = self.t + dt
+        if t.size > 1 and np.any(np.diff(t) <= 0.0):
+            raise SampleError(f'reference rejected: shifting by {dt} s merged two points')
+        out = object.__new__(Reference)
+        out.t, out.p, out.v, out.a = t, self.p, self.v, self.a
+        out.velocities_given = self.velocities_given
+        out.accelerations_given = self.accelerations_given
+        return out
 
     def age(self, t: float) -> float:
         """Return how far ``t`` lies outside the points (0 inside a horizon), in seconds."""
@@ -175,3 +199,52 @@ def merge(references: Sequence[Reference]) -> Reference:
     return Reference([p[0] for p in rows], [p[1] for p in rows],
                      [p[2] for p in rows] if with_v else None,
                      [p[3] for p in rows] if with_a else None)
+
+
+class ReferenceTrajectory(Trajectory):
+    """
+    A recorded :class:`Reference` replayed as a trajectory from its first point on.
+
+    Between its points, :meth:`Reference.evaluate` (the cubic Hermite interpolation the
+    kinematic controller uses, so that a replay and the graph read the points alike); before
+    the first point it holds the first position, after the last the last position, at rest
+    (a replay does not extrapolate a recording). ``time_scale`` k replays k times faster:
+    ``p_k(t) = p(k t)``, ``v_k = k v``, ``a_k = k^2 a``.
+    """
+
+    def __init__(self, reference: Reference, time_scale: float = 1.0,
+                 source: str = 'reference') -> None:
+        """
+        Replay ``reference`` (its first point at t = 0) ``time_scale`` times faster.
+
+        Raises
+        ------
+        ConfigError
+            ``time_scale`` is not a positive number.
+        SampleError
+            the reference has fewer than two points.
+
+        """
+        if not (math.isfinite(time_scale) and time_scale > 0.0):
+            raise ConfigError(f'time_scale must be a positive number, got {time_scale}')
+        if len(reference) < 2:
+            raise SampleError(f'{source}: a trajectory needs at least two reference points')
+        self.reference = reference.shifted(-reference.start)
+        self.time_scale = float(time_scale)
+        self.source = source
+
+    @property
+    def duration(self) -> float:
+        """Length of the replay in (scaled) seconds."""
+        return self.reference.end / self.time_scale
+
+    def sample(self, t: float) -> Sample:
+        """Return the reference at (scaled) time ``t``."""
+        k = self.time_scale
+        tau = t * k
+        ref = self.reference
+        if tau < 0.0 or tau > ref.end:
+            i = 0 if tau < 0.0 else len(ref) - 1
+            return Sample(float(ref.p[i, 0]), float(ref.p[i, 1]), 0.0, 0.0, 0.0, 0.0)
+        s = ref.evaluate(tau)
+        return Sample(s.x, s.y, k * s.vx, k * s.vy, k * k * s.ax, k * k * s.ay)

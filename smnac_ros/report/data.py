@@ -8,6 +8,10 @@ TwistStamped) and ``smnac_controller/sw1_state`` (std_msgs/Bool). It uses, when 
 ``velocity_reference``, ``smnac_controller/state`` and ``pioneer_sim/true_theta`` (the simulated
 robot's theta in force, latched: the truth the learning figure compares g^ and f^ with).
 
+Messages are read as the nodes read them (:mod:`smnac_ros.core.messages`: one yaw formula, a
+reference message with a bad point left out whole), the references joined and interpolated by
+:mod:`smnac_ros.core.reference`, the run evaluated by :func:`smnac_ros.core.evaluation.evaluate`.
+
 Time base: odometry and references by their header stamps (the kinematic controller evaluates
 the reference at the odometry stamp, so does the report); topics without a header by the
 bag's receive time. Sim-time runs keep their clock; wall-clock (epoch) runs are shifted so that
@@ -17,16 +21,18 @@ the first odometry message is at 0 s.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import math
 import os
 from typing import Any
 
 import numpy as np
 
 from smnac_ros.bag.io import bag_info, read_messages
-from smnac_ros.core.errors import BagError
-from smnac_ros.core.metrics import distance_error, LEARNING_WINDOW_S, summarize, windowed_rms
-from smnac_ros.core.trajectory import SampledTrajectory
+from smnac_ros.core.errors import BagError, SampleError
+from smnac_ros.core.evaluation import evaluate
+from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference
+from smnac_ros.core.metrics import LEARNING_WINDOW_S, windowed_rms
+from smnac_ros.core.reference import merge, Reference, ReferenceTrajectory
+from smnac_ros.core.stamps import seconds, stamp_ns
 
 __all__ = ['RunData', 'load_run', 'load_reference', 'analyse', 'switch_time', 'REQUIRED_TOPICS',
            'EPOCH_THRESHOLD_S', 'LEARNING_WINDOW_S', 'Learning', 'learning', 'windowed_rms',
@@ -56,9 +62,7 @@ class RunData:
     t: np.ndarray            # pose samples
     pose: np.ndarray         # x, y, yaw of base_link
     twist: np.ndarray        # u, omega (odometry)
-    ref_t: np.ndarray        # reference point times
-    ref_xy: np.ndarray
-    ref_v: np.ndarray | None
+    reference: Reference     # the reference points received, joined (core.reference.merge)
     cmd_t: np.ndarray
     cmd: np.ndarray
     sw1_t: np.ndarray
@@ -72,78 +76,71 @@ class RunData:
     path: str = ''
     theta_t: np.ndarray | None = None  # receive times of pioneer_sim/true_theta
     theta: np.ndarray | None = None    # (N, 6): theta1..theta6 in force from each time on
-
-
-def _seconds(ns: int) -> float:
-    """Return integer nanoseconds as seconds, rounded once (as ``stamp_ns / 1e9``)."""
-    return int(ns) / 1e9
-
-
-def _stamp(header: dict[str, Any]) -> float:
-    s = header['stamp']
-    return _seconds(int(s['sec']) * 1_000_000_000 + int(s['nanosec']))
-
-
-def _yaw(q: dict[str, Any]) -> float:
-    return math.atan2(2.0 * (q['w'] * q['z'] + q['x'] * q['y']),
-                      1.0 - 2.0 * (q['y'] ** 2 + q['z'] ** 2))
+    #: reference_trajectory messages left out whole (a bad point, as the nodes reject them)
+    rejected_references: int = 0
 
 
 def _odometry(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Parse Odometry messages with :func:`~smnac_ros.core.messages.odometry_to_state`.
+
+    A message the controllers would reject (non-finite, not a rotation) is skipped, and so is
+    a repeat of an instant already read (a lockstep sim waiting for its graph).
+    """
     t, pose, twist = [], [], []
-    seen: set[float] = set()
+    seen: set[int] = set()
     for _, m in msgs:
-        stamp = _stamp(m['header'])
+        stamp = stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)
         if stamp in seen:
-            continue  # a repeat of the same instant (a lockstep sim waiting for its graph)
+            continue
         seen.add(stamp)
-        p = m['pose']['pose']
-        v = m['twist']['twist']
-        row = (p['position']['x'], p['position']['y'], _yaw(p['orientation']))
-        vel = (v['linear']['x'], v['angular']['z'])
-        if not all(math.isfinite(float(x)) for x in (*row, *vel)):
-            continue  # the report, like the controllers, skips a non-finite sample
-        t.append(stamp)
-        pose.append(row)
-        twist.append(vel)
+        try:
+            _, s = odometry_to_state(m)
+        except SampleError:
+            continue
+        t.append(s.t)
+        pose.append((s.x, s.y, s.psi))
+        twist.append((s.u, s.omega))
     order = np.argsort(t, kind='stable')
-    return (np.array(t)[order], np.array(pose).reshape(-1, 3)[order],
-            np.array(twist).reshape(-1, 2)[order])
+    return (np.array(t, dtype=float)[order], np.array(pose, dtype=float).reshape(-1, 3)[order],
+            np.array(twist, dtype=float).reshape(-1, 2)[order])
 
 
-def _references(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    points: dict[float, tuple[float, float, float, float]] = {}
-    has_v = True
+def _references(msgs: list[tuple[int, Any]], what: str) -> tuple[Reference, int]:
+    """
+    Join the MultiDOFJointTrajectory messages into one reference; return it and the rejects.
+
+    Each message is read by :func:`~smnac_ros.core.messages.trajectory_to_reference`, as the
+    nodes read it: a message with a bad point is left out whole. The messages are joined by
+    :func:`~smnac_ros.core.reference.merge` (a later message re-plans the same instant).
+
+    Raises
+    ------
+    BagError
+        fewer than two reference points remain.
+
+    """
+    refs, rejected = [], 0
     for _, m in msgs:
-        s = m['header']['stamp']
-        base_ns = int(s['sec']) * 1_000_000_000 + int(s['nanosec'])
-        for pt in m['points']:
-            if not pt['transforms']:
-                continue
-            tf = pt['time_from_start']
-            tp = _seconds(base_ns + int(tf['sec']) * 1_000_000_000 + int(tf['nanosec']))
-            tr = pt['transforms'][0]['translation']
-            if pt['velocities']:
-                lin = pt['velocities'][0]['linear']
-                v = (float(lin['x']), float(lin['y']))
-            else:
-                has_v, v = False, (math.nan, math.nan)
-            row = (float(tr['x']), float(tr['y']), *v)
-            if all(math.isfinite(x) for x in row[:2]):
-                points[round(tp, 9)] = row  # a later message re-plans the same instant
-    if len(points) < 2:
-        raise BagError('the bag holds fewer than two reference points on reference_trajectory')
-    times = np.array(sorted(points))
-    arr = np.array([points[k] for k in times])
-    return times, arr[:, :2], (arr[:, 2:4] if has_v else None)
+        try:
+            refs.append(trajectory_to_reference(m))
+        except SampleError:
+            rejected += 1
+    ref = merge(refs) if refs else None
+    if ref is None or len(ref) < 2:
+        raise BagError(f'{what}: the bag holds fewer than two reference points on '
+                       f'reference_trajectory' + (f' ({rejected} messages rejected)'
+                                                  if rejected else ''))
+    return ref, rejected
 
 
 def _twists(msgs: list[tuple[int, Any]], stamped: bool) -> tuple[np.ndarray, np.ndarray]:
     t, v = [], []
-    for stamp_ns, m in msgs:
-        tw = m['twist'] if stamped else m
-        t.append(_stamp(m['header']) if stamped else _seconds(stamp_ns))
-        v.append((tw['linear']['x'], tw['angular']['z']))
+    for receive_ns, m in msgs:
+        tw = m.twist if stamped else m
+        t.append(seconds(stamp_ns(m.header.stamp.sec, m.header.stamp.nanosec)) if stamped
+                 else seconds(receive_ns))
+        v.append((tw.linear.x, tw.angular.z))
     # in stamp order; of several messages with one stamp the last received stays last
     order = np.argsort(t, kind='stable')
     return np.array(t, dtype=float)[order], np.array(v, dtype=float).reshape(-1, 2)[order]
@@ -153,18 +150,18 @@ def _state(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, dict[str, np
     """Parse Float64MultiArray state messages whose layout labels name the fields."""
     if not msgs:
         return None, {}
-    dims = msgs[0][1]['layout']['dim']
+    dims = msgs[0][1].layout.dim
     labels: list[str] = []
-    if len(dims) == 1 and ',' in dims[0]['label']:
-        labels = [s.strip() for s in dims[0]['label'].split(',')]
+    if len(dims) == 1 and ',' in dims[0].label:
+        labels = [s.strip() for s in dims[0].label.split(',')]
     elif dims:
-        labels = [d['label'] for d in dims]
-    n = len(np.asarray(msgs[0][1]['data']))
+        labels = [d.label for d in dims]
+    n = len(np.asarray(msgs[0][1].data))
     if len(labels) != n:
         labels = [f'x{i}' for i in range(n)]
-    t = np.array([_seconds(s) for s, _ in msgs])
-    data = np.array([np.asarray(m['data'], dtype=float) for _, m in msgs
-                     if len(m['data']) == n])
+    t = np.array([seconds(s) for s, _ in msgs])
+    data = np.array([np.asarray(m.data, dtype=float) for _, m in msgs
+                     if len(m.data) == n])
     if len(data) != len(t):
         return None, {}
     fields = {name: data[:, i] for i, name in enumerate(labels)}
@@ -181,11 +178,11 @@ def _thetas(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray | None, np.ndarray 
     are timed by their receive time; a non-finite message is skipped.
     """
     t, rows = [], []
-    for stamp_ns, m in msgs:
-        data = np.asarray(m['data'], dtype=float)
+    for receive_ns, m in msgs:
+        data = np.asarray(m.data, dtype=float)
         if data.shape not in ((6,), (7,)) or not np.all(np.isfinite(data)):
             continue
-        t.append(float(data[0]) if data.size == 7 else _seconds(stamp_ns))
+        t.append(float(data[0]) if data.size == 7 else seconds(receive_ns))
         rows.append(data[-6:])
     if not t:
         return None, None
@@ -224,7 +221,7 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
         meta = info.topics.get(full(name))
         if meta is not None and meta.msgtype == msgtype:
             wanted.append(full(name))
-    msgs = read_messages(path, wanted)
+    msgs = read_messages(path, wanted, plain=False)
     gt = msgs.get(full('pioneer_sim/ground_truth'))
     source = 'pioneer_sim/ground_truth' if gt else 'odom'
     t, pose, twist = _odometry(gt if gt else msgs[full('odom')])
@@ -234,14 +231,15 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
         t_odom, _, tw = _odometry(msgs[full('odom')])
         if len(t_odom) >= 2:
             twist = np.stack([np.interp(t, t_odom, tw[:, i]) for i in range(2)], axis=1)
-    ref_t, ref_xy, ref_v = _references(msgs[full('reference_trajectory')])
+    reference, rejected = _references(msgs[full('reference_trajectory')],
+                                      f'{info.path}: {full("reference_trajectory")}')
     stamped = info.topics[full('cmd_vel')].msgtype.endswith('TwistStamped')
     cmd_t, cmd = _twists(msgs[full('cmd_vel')], stamped)
     if len(cmd_t) == 0:
         raise BagError(f'{info.path}: no message on {full("cmd_vel")}')
     sw = msgs[full('smnac_controller/sw1_state')]
-    sw1_t = np.array([_seconds(s) for s, _ in sw])
-    sw1 = np.array([bool(m['data']) for _, m in sw], dtype=bool)
+    sw1_t = np.array([seconds(s) for s, _ in sw])
+    sw1 = np.array([bool(m.data) for _, m in sw], dtype=bool)
     vref_t = vref = None
     if msgs.get(full('velocity_reference')):
         vref_t, vref = _twists(msgs[full('velocity_reference')], True)
@@ -249,26 +247,31 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
     theta_t, theta = _thetas(msgs.get(full('pioneer_sim/true_theta'), []))
     t0 = float(t[0]) if t[0] > EPOCH_THRESHOLD_S else 0.0
     shift = (lambda a: None if a is None else a - t0)
-    return RunData(t=t - t0, pose=pose, twist=twist, ref_t=ref_t - t0, ref_xy=ref_xy,
-                   ref_v=ref_v, cmd_t=cmd_t - t0, cmd=cmd, sw1_t=sw1_t - t0, sw1=sw1,
+    return RunData(t=t - t0, pose=pose, twist=twist,
+                   reference=reference if t0 == 0.0 else reference.shifted(-t0),
+                   cmd_t=cmd_t - t0, cmd=cmd, sw1_t=sw1_t - t0, sw1=sw1,
                    vref_t=shift(vref_t), vref=vref, state_t=shift(state_t), state=state,
                    pose_source=source, t0=t0, path=str(info.path), theta_t=shift(theta_t),
-                   theta=theta)
+                   theta=theta, rejected_references=rejected)
 
 
 def load_reference(path: str | os.PathLike[str], namespace: str = '',
-                   time_scale: float = 1.0) -> SampledTrajectory:
+                   time_scale: float = 1.0) -> ReferenceTrajectory:
     """
     Return the reference recorded on ``reference_trajectory`` as a trajectory starting at 0 s.
 
-    This is how a run recorded on a real robot is re-run in simulation: the reference points
-    (header stamp + time_from_start) are shifted so that the first point is at t = 0, and
-    interpolated as a :class:`~smnac_ros.core.trajectory.SampledTrajectory`.
+    This is how a run recorded on a real robot is re-run (``smnac sim --trajectory-bag``, the
+    reference_publisher's ``trajectory: bag``): the messages are read as the nodes read them
+    and joined as the report joins them (:func:`_references`), shifted so that the first
+    point is at t = 0 and replayed by
+    :class:`~smnac_ros.core.reference.ReferenceTrajectory` (the Hermite interpolation of
+    :meth:`~smnac_ros.core.reference.Reference.evaluate`).
 
     Raises
     ------
     BagError
-        the bag is unreadable, or has no reference_trajectory of the right type.
+        the bag is unreadable, or has no reference_trajectory of the right type, or fewer
+        than two reference points.
 
     """
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
@@ -280,10 +283,12 @@ def load_reference(path: str | os.PathLike[str], namespace: str = '',
         raise BagError(f'{info.path}: no topic {topic} in the bag')
     if meta.msgtype != want:
         raise BagError(f'{info.path}: topic {topic} has type {meta.msgtype}, expected {want}')
-    t, xy, v = _references(read_messages(path, [topic])[topic])
-    return SampledTrajectory(t - t[0], xy[:, 0], xy[:, 1],
-                             None if v is None else v[:, 0], None if v is None else v[:, 1],
-                             time_scale=time_scale, source=f'{info.path}:{topic}')
+    ref, _ = _references(read_messages(path, [topic], plain=False)[topic],
+                         f'{info.path}: {topic}')
+    try:
+        return ReferenceTrajectory(ref, time_scale=time_scale, source=f'{info.path}:{topic}')
+    except SampleError as exc:
+        raise BagError(f'{info.path}: {topic}: {exc}') from None
 
 
 def switch_time(run: RunData) -> float | None:
@@ -301,46 +306,35 @@ def analyse(run: RunData, a: float = 0.2, start: float | None = None,
     """
     Return the summary (the keys of :func:`smnac_ros.core.metrics.summarize`) and the series.
 
-    The distance error is ``|h_ref(t) - h(t)|`` at each pose stamp, with ``h`` the point
-    ``a`` ahead of the axle and ``h_ref`` interpolated from the reference points (Fig. 7).
-    The command is held from each ``cmd_vel`` message to the next. ``start`` and ``until``
-    (s on the run's clock, as ``run.t``; 1 us slack) keep only the poses between them, e.g.
-    the duration of a demo whose recorder ran a few steps longer.
+    The evaluation is :func:`smnac_ros.core.evaluation.evaluate`'s: the distance error
+    ``|h_ref(t) - h(t)|`` at each pose stamp inside the reference's points, ``h`` the point
+    ``a`` ahead of the axle and ``h_ref`` the reference received, interpolated as the
+    kinematic controller does (Fig. 7); the command held from each ``cmd_vel`` message to the
+    next. ``start`` and ``until`` (s on the run's clock, as ``run.t``; 1 us slack) keep only
+    the poses between them, e.g. the duration of a demo whose recorder ran a few steps longer.
+
+    Raises
+    ------
+    BagError
+        fewer than two poses inside the reference (and ``[start, until]``).
+
     """
-    traj = SampledTrajectory(run.ref_t, run.ref_xy[:, 0], run.ref_xy[:, 1],
-                             None if run.ref_v is None else run.ref_v[:, 0],
-                             None if run.ref_v is None else run.ref_v[:, 1],
-                             source=run.path or 'reference_trajectory')
-    keep = (run.t >= run.ref_t[0]) & (run.t <= run.ref_t[-1])
-    if start is not None:
-        keep &= run.t >= start - 1e-6
-    if until is not None:
-        keep &= run.t <= until + 1e-6
-    if keep.sum() < 2:
+    ts = switch_time(run)
+    ev = evaluate(run.t, run.pose, run.reference, a, cmd=run.cmd, cmd_t=run.cmd_t,
+                  switch_time=ts, start=start, until=until, learning_window=LEARNING_WINDOW_S)
+    if len(ev.t) < 2:
         raise BagError(f'{run.path}: odometry and reference do not overlap in time'
                        + ('' if start is None and until is None else
                           f' between {start} s and {until} s'))
-    t = run.t[keep]
-    pose = run.pose[keep]
-    h = np.stack([pose[:, 0] + a * np.cos(pose[:, 2]), pose[:, 1] + a * np.sin(pose[:, 2])],
-                 axis=1)
-    h_ref = traj.sample_many(t)[:, :2]
-    err = distance_error(h_ref, h)
-    # the command in force at t: the last one received up to t (1 us slack for stamp rounding)
-    idx = np.searchsorted(run.cmd_t, t + 1e-6, side='right') - 1
-    cmd = np.where(idx[:, None] >= 0, run.cmd[np.clip(idx, 0, None)], 0.0)
-    ts = switch_time(run)
-    summary = summarize(t, err, cmd, ts)
-    summary['windowed_rms_after_switch_m'] = (None if ts is None else
-                                              windowed_rms(t, err, ts, LEARNING_WINDOW_S))
-    summary['learning_window_s'] = LEARNING_WINDOW_S
+    summary = ev.metrics
+    finite = summary.pop('finite')
     if run.theta is not None:
         summary['true_theta_change_times_s'] = theta_changes(run.theta_t, run.theta)
     summary['pose_source'] = run.pose_source
     summary['a_m'] = a
-    summary['finite'] = bool(np.all(np.isfinite(err)))
-    series = {'t': t, 'h': h, 'h_ref': h_ref, 'error': err, 'cmd': cmd,
-              'twist': run.twist[keep]}
+    summary['finite'] = finite
+    series = {'t': ev.t, 'h': ev.h, 'h_ref': ev.h_ref, 'error': ev.error, 'cmd': ev.cmd,
+              'twist': run.twist[ev.keep]}
     return summary, series
 
 

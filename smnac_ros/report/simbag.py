@@ -9,13 +9,13 @@ lets ``smnac report`` be checked against the core's own metrics for the same run
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 from typing import Iterable
 
 from smnac_ros.bag.io import write_bag
 from smnac_ros.core.loop import SimResult
+from smnac_ros.core.stamps import quaternion_of_yaw, split_ns, to_ns
 
 __all__ = ['write_sim_bag']
 
@@ -37,21 +37,21 @@ def write_sim_bag(res: SimResult, path: str | os.PathLike[str], a: float = 0.2,
     from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
     def stamp(t: float) -> Time:
-        ns = int(round(t * 1e9))
-        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        sec, nanosec = split_ns(to_ns(t))
+        return Time(sec=sec, nanosec=nanosec)
 
     msgs = []
     prev_sw1 = None
     for k, t in enumerate(res.t):
-        ns = int(round(t * 1e9))
+        ns = to_ns(t)
         odom = Odometry()
         odom.header.stamp = stamp(t)
         odom.header.frame_id = 'odom'
         odom.child_frame_id = 'base_link'
         x, y, psi = res.pose[k]
         odom.pose.pose.position.x, odom.pose.pose.position.y = float(x), float(y)
-        odom.pose.pose.orientation.z = math.sin(psi / 2.0)
-        odom.pose.pose.orientation.w = math.cos(psi / 2.0)
+        _, _, odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = quaternion_of_yaw(
+            float(psi))
         odom.twist.twist.linear.x = float(res.x[k, 0])
         odom.twist.twist.angular.z = float(res.x[k, 1])
         data = serialize_message(odom)
