@@ -51,7 +51,6 @@ Run::
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import Any
@@ -61,11 +60,20 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from smnac_ros.core.drive import Drive, NS, PROFILES, quantize_odometry, Resolution
+from smnac_ros.core.drive import PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.messages import twist_to_pair
-from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerModel
+from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.plausibility import Limits, RejectionLog
+from smnac_ros.core.simulator import (
+    odometry_variances,
+    Offer,
+    Resume,
+    Simulator,
+    STARTUP_REPUBLISH,
+    Wait,
+)
+from smnac_ros.core.stamps import NS
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry, time_to_ns
 from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
 from smnac_ros.nodes.params import declare_params, Param, PLAUSIBILITY_PARAMS, validate_updates
@@ -74,13 +82,14 @@ from smnac_ros.nodes.runner import run_node
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
-__all__ = ['PioneerSim', 'main', 'parameter_table', 'THETA_LABEL']
+__all__ = ['PioneerSim', 'main', 'parameter_table', 'THETA_LABEL', 'STARTUP_REPUBLISH']
 
 #: label of the one layout dimension of ``pioneer_sim/true_theta``
 THETA_LABEL = 't,theta1,theta2,theta3,theta4,theta5,theta6'
 
-#: how often (wall s) the lockstep sim republishes step 0 while it waits for the first command
-STARTUP_REPUBLISH = 0.2
+#: the parameters a running sim takes (checked by :meth:`Simulator.check_update`)
+RUNTIME = ['cmd_timeout', 'transport_delay', 'velocity_noise_std', 'process_noise_std',
+           'delta_r', 'delta_x', 'lockstep_timeout', 'pause_at', 'plausible_speed']
 
 _THETA = list(PIONEER_2DX.as_tuple())
 _LOADED = list(PIONEER_2DX.loaded(2.0).as_tuple())
@@ -151,43 +160,6 @@ def parameter_table(profile: str) -> list[Param]:
     ]
 
 
-def _numbers(values: Any, n: int, name: str) -> tuple[float, ...]:
-    try:
-        out = tuple(float(v) for v in values)
-    except (TypeError, ValueError):
-        raise ConfigError(f'{name} must be {n} numbers, got {values!r}') from None
-    if len(out) != n or not all(math.isfinite(v) for v in out):
-        raise ConfigError(f'{name} must be {n} finite numbers, got {list(out)}')
-    return out
-
-
-def disturbance_from(values: dict[str, Any]) -> Disturbance:
-    """Return the :class:`Disturbance` the parameters describe (ConfigError if invalid)."""
-    return Disturbance(delta_r=_numbers(values['delta_r'], 2, 'delta_r'),
-                       delta_x=_numbers(values['delta_x'], 2, 'delta_x'),
-                       process_std=_numbers(values['process_noise_std'], 2,
-                                            'process_noise_std'),
-                       velocity_noise_std=_numbers(values['velocity_noise_std'], 2,
-                                                   'velocity_noise_std'))
-
-
-def model_from(values: dict[str, Any]) -> PioneerModel:
-    """Return the validated :class:`PioneerModel` of the parameters, at its initial pose."""
-    theta = parse_theta(values['theta'], 'theta')
-    loaded = None
-    change = values['load_change_time']
-    if change >= 0.0:
-        loaded = parse_theta(values['loaded_theta'], 'loaded_theta')
-    model = PioneerModel(theta=theta, a=values['a'], max_linear_speed=values['max_linear_speed'],
-                         max_angular_speed=values['max_angular_speed'],
-                         internal_step=values['internal_step'],
-                         disturbance=disturbance_from(values),
-                         load_change_time=change if loaded is not None else None,
-                         loaded_theta=loaded, seed=values['seed'])
-    model.reset(*_numbers(values['initial_pose'], 3, 'initial_pose'))
-    return model
-
-
 class PioneerSim(Node):
     """Simulated Pioneer: ``cmd_vel`` in; ``odom``, ``~/ground_truth``, ``~/true_theta`` out."""
 
@@ -201,31 +173,17 @@ class PioneerSim(Node):
         if profile not in PROFILES:
             raise ConfigError(f'parameter profile must be one of {", ".join(PROFILES)}, '
                               f'got {profile!r}')
-        table = parameter_table(profile)
-        p = declare_params(self, table)
-        self._model = model_from(p)
-        self._drive = Drive(p['transport_delay'], p['cmd_timeout'])
+        p = declare_params(self, parameter_table(profile))
+        self._sim = Simulator.from_parameters(p, time.monotonic_ns())
         self._limits = Limits(speed=p['plausible_speed'])
         self._cmd_log = RejectionLog('cmd_vel')
         self._res = Resolution(p['position_resolution'], p['yaw_resolution'],
                                p['linear_velocity_resolution'],
                                p['angular_velocity_resolution'])
-        self._lockstep = bool(p['lockstep'])
         self._publish_clock = bool(p['publish_clock'])
-        if self._lockstep and not self._publish_clock:
-            raise ConfigError('lockstep needs publish_clock: true (in lockstep the sim drives '
-                              'the clock of the whole graph)')
-        self._period_ns = int(round(p['control_period'] * NS))
-        if self._lockstep and self._drive.delay_ns >= self._period_ns:
-            raise ConfigError(f'transport_delay ({p["transport_delay"]} s) must be below '
-                              f'control_period ({p["control_period"]} s) in lockstep')
-        self._lockstep_timeout = p['lockstep_timeout']
         self._frames = (p['odom_frame'], p['base_frame'])
-        su, sw = self._model.disturbance.velocity_noise_std
-        self._pose_var = (max(self._res.position ** 2 / 12.0, 1e-6),) * 2 + (
-            max(self._res.yaw ** 2 / 12.0, 1e-6),)
-        self._twist_var = (max(su * su + self._res.linear_velocity ** 2 / 12.0, 1e-6),
-                           max(sw * sw + self._res.angular_velocity ** 2 / 12.0, 1e-6))
+        self._pose_var, self._twist_var = odometry_variances(
+            self._res, self._sim.model.disturbance.velocity_noise_std)
 
         self._odom_pub = self.create_publisher(Odometry, 'odom', DATA_QOS)
         self._truth_pub = self.create_publisher(Odometry, '~/ground_truth', DATA_QOS)
@@ -236,30 +194,17 @@ class PioneerSim(Node):
                                      CONTROL_QOS)
         else:
             self.create_subscription(Twist, 'cmd_vel', self._on_cmd, CONTROL_QOS)
-
-        self._t_ns = 0                   # sim time since the start
-        self._wall_ns = time.monotonic_ns()  # real time: wall time of the last tick
-        self._paused = bool(p['start_paused'])
-        self._pause_at_ns = int(round(p['pause_at'] * NS)) if p['pause_at'] >= 0.0 else None
         self._paused_pub = self.create_publisher(Bool, '~/paused', LATCHED_QOS)
-        self._paused_pub.publish(Bool(data=self._paused))
+        self._paused_pub.publish(Bool(data=self._sim.paused))
         self._theta_pub = self.create_publisher(Float64MultiArray, '~/true_theta', LATCHED_QOS)
-        self._theta_sent: tuple[float, ...] | None = None
         self._publish_theta(0 if self._publish_clock else self.get_clock().now().nanoseconds)
-        self._held: tuple[float, float] | None = None  # lockstep: command kept while paused
         self.create_service(SetBool, '~/pause', self._on_pause)
-        self._steps = 0
-        self._started = False            # lockstep: a first command has arrived
-        self._awaiting: int | None = None
         self._published_wall = 0.0
         self._cached: tuple[Odometry, Odometry] | None = None
         self._commands = 0
         self._diag = Diagnostics(self, self._report)
-        validate_updates(self, ['cmd_timeout', 'transport_delay', 'velocity_noise_std',
-                                'process_noise_std', 'delta_r', 'delta_x', 'lockstep_timeout',
-                                'pause_at', 'plausible_speed'],
-                         self._check_update, self._apply_update)
-        if self._lockstep:
+        validate_updates(self, RUNTIME, self._check_update, self._apply_update)
+        if self._sim.lockstep:
             self.create_timer(0.01, self._on_lockstep_timer, clock=steady_clock())
             self._publish_step()
             self.get_logger().info(
@@ -273,19 +218,12 @@ class PioneerSim(Node):
     # -- parameters ----------------------------------------------------------------------------
 
     def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
-        disturbance_from(values)
-        Drive(values['transport_delay'], values['cmd_timeout'])
+        self._sim.check_update(values)
         Limits(speed=values['plausible_speed'])
-        if self._lockstep and values['transport_delay'] * NS >= self._period_ns:
-            raise ConfigError('transport_delay must stay below control_period in lockstep')
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
-        self._model.disturbance = disturbance_from(values)
+        self._sim.update(values)
         self._limits = Limits(speed=values['plausible_speed'])
-        self._drive.configure(values['transport_delay'], values['cmd_timeout'])
-        self._lockstep_timeout = values['lockstep_timeout']
-        self._pause_at_ns = (int(round(values['pause_at'] * NS)) if values['pause_at'] >= 0.0
-                             else None)
         self.get_logger().info(f'updated {", ".join(sorted(changed))}')
 
     # -- commands ------------------------------------------------------------------------------
@@ -304,74 +242,53 @@ class PioneerSim(Node):
             return
         self._diag.accepted(self._cmd_log)
         self._commands += 1
-        if not self._lockstep:
-            self._drive.command(self._now_rt(), u1, u2)
-            return
-        if self._awaiting is None:
-            return
-        if stamp_ns is not None:  # a stamped command belongs to the step with its stamp
-            if stamp_ns < self._awaiting:
-                self._diag.count('late_commands')
-                return
-            if stamp_ns > self._awaiting:
-                self._diag.count('unmatched_commands')
-                return
-        if self._paused:
-            self._held = (u1, u2)
-            self._started = True
-            return
-        self._advance((u1, u2))
-
-    def _now_rt(self) -> int:
-        """Real time: the sim time now (it stands still while paused)."""
-        if self._paused:
-            return self._t_ns
-        return self._t_ns + time.monotonic_ns() - self._wall_ns
+        offer = self._sim.offer(u1, u2, stamp_ns, time.monotonic_ns())
+        if offer is Offer.LATE:
+            self._diag.count('late_commands')
+        elif offer is Offer.UNMATCHED:
+            self._diag.count('unmatched_commands')
+        elif offer is Offer.STEP:
+            self._step((u1, u2))
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response
                   ) -> SetBool.Response:
         pause = bool(request.data)
+        sim = self._sim
         response.success = True
-        if pause == self._paused:
+        if pause == sim.paused:
             response.message = f'already {"paused" if pause else "running"}'
             return response
-        if not pause and not self._lockstep:
-            self._wall_ns = time.monotonic_ns()
-        self._set_paused(pause)
-        response.message = (f'paused at t={self._t_ns / NS:.3f} s' if pause
-                            else f'running from t={self._t_ns / NS:.3f} s')
-        if not pause and self._lockstep:
-            if self._awaiting is None:  # paused by pause_at before publishing this step
-                self._publish_step()
-            elif self._held is not None:
-                held, self._held = self._held, None
-                self._advance(held)
+        resume = Resume.NOTHING
+        if pause:
+            sim.pause()
+        else:
+            resume = sim.resume(time.monotonic_ns())
+        self._announce_paused()
+        response.message = (f'paused at t={sim.t_ns / NS:.3f} s' if pause
+                            else f'running from t={sim.t_ns / NS:.3f} s')
+        if resume is Resume.PUBLISH_STEP:
+            self._publish_step()
+        elif resume is Resume.STEP_HELD:
+            self._step(sim.take_held())
         return response
 
-    def _set_paused(self, pause: bool) -> None:
-        self._paused = pause
-        self._paused_pub.publish(Bool(data=pause))
-        self.get_logger().info(f'{"paused" if pause else "running"} at t={self._t_ns / NS:.3f} s')
+    def _announce_paused(self) -> None:
+        paused = self._sim.paused
+        self._paused_pub.publish(Bool(data=paused))
+        self.get_logger().info(f'{"paused" if paused else "running"} at '
+                               f't={self._sim.t_ns / NS:.3f} s')
 
     # -- stepping ------------------------------------------------------------------------------
 
-    def _advance(self, cmd: tuple[float, float] | None) -> None:
-        """Lockstep: apply the command of the current step (None: keep the last), step once."""
-        t0 = self._t_ns
-        if cmd is not None:
-            self._drive.command(t0, *cmd)
-            self._started = True
-        self._drive.advance(self._model, t0, t0 + self._period_ns)
-        self._t_ns = t0 + self._period_ns
-        self._steps += 1
-        if self._pause_at_ns is not None and self._t_ns >= self._pause_at_ns:
-            # the clock shows the new time, the odometry of this step waits for the resume
-            self._pause_at_ns = None
-            self._awaiting = None
+    def _step(self, cmd: tuple[float, float] | None) -> None:
+        """Lockstep: advance one step with ``cmd`` (None: the last), then publish it."""
+        if self._sim.step(cmd):
+            # pause_at: the clock shows the new time, the odometry of this step comes on resume
+            t = self._sim.t_ns
             if self._clock_pub is not None:
-                self._clock_pub.publish(Clock(clock=ns_to_time(self._t_ns)))
-            self._publish_theta(self._t_ns)
-            self._set_paused(True)
+                self._clock_pub.publish(Clock(clock=ns_to_time(t)))
+            self._publish_theta(t)
+            self._announce_paused()
             return
         self._publish_step()
 
@@ -382,22 +299,21 @@ class PioneerSim(Node):
         ``t`` is ``stamp_ns`` in seconds, the stamp of the odometry of the step that brought the
         change (the message has no header; a receive time lags under load).
         """
-        theta = tuple(float(v) for v in self._model.active_theta.as_tuple())
-        if theta == self._theta_sent:
+        first = not self._sim.theta_announced
+        theta = self._sim.theta_change()
+        if theta is None:
             return
-        if self._theta_sent is not None:
-            self.get_logger().info(f'theta in force from t={self._t_ns / NS:.3f} s: '
+        if not first:
+            self.get_logger().info(f'theta in force from t={self._sim.t_ns / NS:.3f} s: '
                                    f'{list(theta)} (payload picked up)')
-        self._theta_sent = theta
         dim = MultiArrayDimension(label=THETA_LABEL, size=len(theta) + 1, stride=len(theta) + 1)
         msg = Float64MultiArray(data=[stamp_ns / NS, *theta])
         msg.layout.dim = [dim]
         self._theta_pub.publish(msg)
 
     def _publish_step(self) -> None:
-        stamp = self._t_ns
+        stamp = self._sim.await_step()
         self._cached = self._messages(stamp)
-        self._awaiting = stamp
         self._send(stamp)
         self._publish_theta(stamp)
 
@@ -410,45 +326,38 @@ class PioneerSim(Node):
         self._published_wall = time.monotonic()
 
     def _messages(self, stamp: int) -> tuple[Odometry, Odometry]:
-        measured = quantize_odometry(self._model.measure(), self._res)
+        model = self._sim.model
+        measured = quantize_odometry(model.measure(), self._res)
         odom = state_to_odometry(measured, stamp, *self._frames, self._pose_var,
                                  self._twist_var)
-        truth = state_to_odometry(self._model.state, stamp, *self._frames)
+        truth = state_to_odometry(model.state, stamp, *self._frames)
         return odom, truth
 
     def _on_lockstep_timer(self) -> None:
-        waited = time.monotonic() - self._published_wall
-        if not self._started or self._paused:
-            # repeat the step while waiting (lost messages, late subscribers such as a
-            # recorder); the controllers answer a repeated stamp with the same command
-            if waited >= STARTUP_REPUBLISH and self._awaiting is not None:
-                self._send(self._awaiting)
-                if not self._started:
-                    self.get_logger().info('waiting for the first cmd_vel',
-                                           throttle_duration_sec=10.0)
-            return
-        if waited >= self._lockstep_timeout:
+        sim = self._sim
+        wait = sim.wait(time.monotonic() - self._published_wall)
+        if wait is Wait.REPEAT:
+            # lost messages, late subscribers such as a recorder; the controllers answer a
+            # repeated stamp with the same command
+            self._send(sim.awaiting)
+            if not sim.started:
+                self.get_logger().info('waiting for the first cmd_vel',
+                                       throttle_duration_sec=10.0)
+        elif wait is Wait.TIMEOUT:
             n = self._diag.count('lockstep_timeouts')
             self.get_logger().warning(
-                f'no cmd_vel for step t={self._t_ns / NS:.3f} s within {self._lockstep_timeout}'
+                f'no cmd_vel for step t={sim.t_ns / NS:.3f} s within {sim.lockstep_timeout}'
                 f' s: advancing with the last command ({n} so far)', throttle_duration_sec=5.0)
-            self._advance(None)
+            self._step(None)
 
     def _on_tick(self) -> None:
-        wall = time.monotonic_ns()
-        if not self._paused:
-            now = self._t_ns + wall - self._wall_ns
-            if self._pause_at_ns is not None and now >= self._pause_at_ns:
-                now = max(self._pause_at_ns, self._t_ns)
-                self._pause_at_ns = None
-                self._set_paused(True)
-            if now - self._t_ns > NS:
-                self._diag.count('overruns')
-            self._drive.advance(self._model, self._t_ns, now)
-            self._t_ns = now
-            self._steps += 1
-        self._wall_ns = wall
-        stamp = self._t_ns if self._publish_clock else self.get_clock().now().nanoseconds
+        tick = self._sim.tick(time.monotonic_ns())
+        if tick.paused:
+            self._announce_paused()
+        if tick.overrun:
+            self._diag.count('overruns')
+        t = self._sim.t_ns
+        stamp = t if self._publish_clock else self.get_clock().now().nanoseconds
         self._cached = self._messages(stamp)
         self._send(stamp)
         self._publish_theta(stamp)
@@ -456,16 +365,17 @@ class PioneerSim(Node):
     # -- diagnostics ---------------------------------------------------------------------------
 
     def _report(self) -> tuple[int, str, dict[str, Any]]:
-        s = self._model.state
-        extra = {'sim_time_s': self._t_ns / NS, 'steps': self._steps,
-                 'commands': self._commands, 'watchdog_stops': self._drive.timeouts,
-                 'theta': list(self._model.active_theta.as_tuple()), 'x': s.x, 'y': s.y,
+        sim = self._sim
+        s = sim.model.state
+        extra = {'sim_time_s': sim.t_ns / NS, 'steps': sim.steps,
+                 'commands': self._commands, 'watchdog_stops': sim.drive.timeouts,
+                 'theta': list(sim.model.active_theta.as_tuple()), 'x': s.x, 'y': s.y,
                  'u': s.u, 'omega': s.omega}
-        if self._paused:
-            return Diagnostics.OK, f'paused at t={self._t_ns / NS:.3f} s', extra
-        if self._lockstep and not self._started:
+        if sim.paused:
+            return Diagnostics.OK, f'paused at t={sim.t_ns / NS:.3f} s', extra
+        if sim.lockstep and not sim.started:
             return Diagnostics.OK, 'lockstep: waiting for the first cmd_vel', extra
-        if self._drive.stopped and self._commands:
+        if sim.drive.stopped and self._commands:
             return (Diagnostics.WARN, 'no cmd_vel within cmd_timeout: the robot is stopped',
                     extra)
         if self._diag.counters.get('rejected_commands'):

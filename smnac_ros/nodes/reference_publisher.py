@@ -33,7 +33,6 @@ Run::
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import Any
@@ -41,7 +40,7 @@ from typing import Any
 from rclpy.node import Node
 
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.stamps import NS
+from smnac_ros.core.horizon import HorizonGrid
 from smnac_ros.core.trajectory import make_trajectory, TRAJECTORIES, Trajectory
 from smnac_ros.nodes.convert import samples_to_trajectory
 from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
@@ -106,15 +105,11 @@ class ReferencePublisher(Node):
         self._trajectory = load_trajectory(p)
         self._name = (p['trajectory'] if p['trajectory'] != 'bag'
                       else f'the reference recorded in {p["trajectory_bag"]}')
-        self._horizon_ns = int(round(p['horizon'] * NS))
-        self._step_ns = max(1, int(round(p['horizon_step'] * NS)))
+        self._grid = HorizonGrid(p['horizon'], p['horizon_step'], p['start_time'])
         self._frame = p['frame_id']
-        self._t0_ns: int | None = (int(round(p['start_time'] * NS))
-                                   if p['start_time'] >= 0.0 else None)
         self._pub = self.create_publisher(MultiDOFJointTrajectory, 'reference_trajectory',
                                           DATA_QOS)
         self._published = 0
-        self._last_ns: int | None = None
         self._diag = Diagnostics(self, self._report)
         self.create_timer(1.0 / p['rate'], self.publish)
         # while the clock stands still (sim time before the first step, a paused bag), the
@@ -123,7 +118,7 @@ class ReferencePublisher(Node):
         self.create_timer(STANDSTILL_REPEAT, self._on_standstill, clock=steady_clock())
         self.get_logger().info(
             f'{self._name} at time scale {p["time_scale"]}, {p["rate"]} Hz, '
-            + (f'horizon {p["horizon"]} s' if self._horizon_ns else 'streaming set-point'))
+            + ('streaming set-point' if self._grid.streaming else f'horizon {p["horizon"]} s'))
         self.publish()
 
     def _on_standstill(self) -> None:
@@ -133,35 +128,23 @@ class ReferencePublisher(Node):
     def publish(self) -> None:
         """Publish the reference around the current time of the node's clock."""
         self._last_wall = time.monotonic()
-        now = self.get_clock().now().nanoseconds
-        if self._t0_ns is None:
-            self._t0_ns = now
-        if self._last_ns is not None and now < self._last_ns:
+        points = self._grid.points(self.get_clock().now().nanoseconds)
+        if points.clock_went_back:
             self._diag.count('clock_jumps_back')
             self.get_logger().warning('the clock went back: publishing from the new time',
                                       throttle_duration_sec=5.0)
-        self._last_ns = now
-        t0 = self._t0_ns
-        if self._horizon_ns == 0:
-            stamp, times = now, [now]
-        else:
-            k = max((now - t0) // self._step_ns - 2, 0)
-            n = -(-self._horizon_ns // self._step_ns) + 3
-            times = [t0 + (k + i) * self._step_ns for i in range(n)]
-            stamp = times[0]
-        samples = [self._trajectory.sample((t - t0) / NS) for t in times]
-        if not all(math.isfinite(v) for s in samples for v in s):
+        samples = self._grid.samples(self._trajectory, points.times_ns)
+        if samples is None:
             self._diag.count('non_finite_samples')
             return
-        self._pub.publish(samples_to_trajectory(stamp, [t - stamp for t in times], samples,
-                                                self._frame))
+        stamp = points.stamp_ns
+        self._pub.publish(samples_to_trajectory(stamp, [t - stamp for t in points.times_ns],
+                                                samples, self._frame))
         self._published += 1
 
     def _report(self) -> tuple[int, str, dict[str, Any]]:
-        t = None if self._t0_ns is None or self._last_ns is None else (
-            (self._last_ns - self._t0_ns) / NS)
         return (Diagnostics.OK, f'publishing {self._name}',
-                {'published': self._published, 'trajectory_time_s': t})
+                {'published': self._published, 'trajectory_time_s': self._grid.elapsed()})
 
 
 def main(args: list[str] | None = None) -> int:
