@@ -6,7 +6,8 @@ each ``odom`` message (not on a timer): the reference is evaluated at the odomet
 (a received horizon is interpolated, a single set-point extrapolated with its velocity, see
 :mod:`smnac_ros.core.reference`), so a slower reference stream adds no lag, and the
 ``velocity_reference`` (geometry_msgs/TwistStamped: ``linear.x`` = u_ref, ``angular.z`` =
-omega_ref) carries the odometry's stamp.
+omega_ref) carries the odometry's stamp. Odometry beyond a received horizon waits up to
+``horizon_wait`` for the next one (:class:`smnac_ros.core.inputs.HorizonWait`).
 
 Safety: a malformed, non-finite or implausible message (a pose, speed, velocity change or
 reference point beyond the ``plausible_*`` parameters, see
@@ -14,7 +15,7 @@ reference point beyond the ``plausible_*`` parameters, see
 burst with the field and its value, and never used. Until a first reference has come
 nothing is published. A reference older than ``reference_timeout`` (by its receipt or by the
 distance of the odometry stamp from its points) gives zero velocity references; so does, on a
-watchdog, odometry older than ``odom_timeout``.
+watchdog (:class:`smnac_ros.core.inputs.Watchdog`), odometry older than ``odom_timeout``.
 
 Run::
 
@@ -33,8 +34,10 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from smnac_ros.core.errors import SampleError
+from smnac_ros.core.inputs import HeldOdometry, HorizonWait, Watchdog
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.messages import all_finite, odometry_to_state, trajectory_to_reference
+from smnac_ros.core.model import RobotState
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.reference import Reference
 from smnac_ros.core.stamps import NS
@@ -95,17 +98,14 @@ class KinematicControllerNode(Node):
                                     p['odom_timeout'])
         self._odom_log = RejectionLog('odometry')
         self._ref_log = RejectionLog('reference_trajectory')
-        self._odom_timeout_ns = int(p['odom_timeout'] * NS)
+        self._watch = Watchdog({'odometry': int(p['odom_timeout'] * NS)}, armed_by='odometry')
         self._ref_timeout = p['reference_timeout']
-        self._horizon_wait = p['horizon_wait']
-        self._waiting: tuple[float, int, Any, str] | None = None  # odometry held for a horizon
+        self._wait = HorizonWait(p['horizon_wait'])  # odometry held for a horizon
         self._pub = self.create_publisher(TwistStamped, 'velocity_reference', DATA_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, CONTROL_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
                                  self._on_reference, CONTROL_QOS)
         self._reference: Reference | None = None
-        self._ref_rx_ns = 0
-        self._odom_rx_ns: int | None = None
         self._frame = 'base_link'
         self._state = 'waiting for odometry and reference_trajectory'
         self._level = Diagnostics.OK
@@ -128,9 +128,9 @@ class KinematicControllerNode(Node):
         self._limits = plausibility_limits(values)
         self._guard.limits = self._limits
         self._guard.reset_gap = float(values['odom_timeout'])
-        self._odom_timeout_ns = int(values['odom_timeout'] * NS)
+        self._watch.timeouts_ns['odometry'] = int(values['odom_timeout'] * NS)
         self._ref_timeout = values['reference_timeout']
-        self._horizon_wait = values['horizon_wait']
+        self._wait.wait = values['horizon_wait']
         self.get_logger().info(f'updated {", ".join(sorted(changed))}')
 
     # -- inputs --------------------------------------------------------------------------------
@@ -142,22 +142,20 @@ class KinematicControllerNode(Node):
             self._diag.reject('rejected_references', self._ref_log, exc)
             return
         self._diag.accepted(self._ref_log)
-        self._ref_rx_ns = self.get_clock().now().nanoseconds
-        if self._waiting is not None and self._reference.end >= self._waiting[1] / NS:
-            self._release()
+        self._release(self._wait.reached(self._reference))
 
     def _on_wait_timer(self) -> None:
-        if self._waiting is not None and time.monotonic() >= self._waiting[0]:
+        held = self._wait.expired(time.monotonic())
+        if held is not None:
             n = self._diag.count('late_horizons')
             self.get_logger().warning(
-                f'no horizon reaching t={self._waiting[1] / NS:.3f} s came within '
-                f'{self._horizon_wait} s: extrapolating ({n} so far)', throttle_duration_sec=5.0)
-            self._release()
+                f'no horizon reaching t={held.t_ns / NS:.3f} s came within '
+                f'{self._wait.wait} s: extrapolating ({n} so far)', throttle_duration_sec=5.0)
+        self._release(held)
 
-    def _release(self) -> None:
-        _, t_ns, s, frame = self._waiting
-        self._waiting = None
-        self._compute(t_ns, s, frame)
+    def _release(self, held: HeldOdometry | None) -> None:
+        if held is not None:
+            self._compute(held.t_ns, held.state, held.frame)
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -168,20 +166,17 @@ class KinematicControllerNode(Node):
             return
         self._guard.accept(t_ns / NS, (s.u, s.omega))
         self._diag.accepted(self._odom_log)
-        self._odom_rx_ns = self.get_clock().now().nanoseconds
+        self._watch.received('odometry', self.get_clock().now().nanoseconds)
         frame = msg.child_frame_id or 'base_link'
-        if self._waiting is not None:  # a newer odometry: do not wait any longer
-            self._release()
-        ref = self._reference
-        if (ref is not None and len(ref) > 1 and self._horizon_wait > 0.0
-                and t_ns / NS > ref.end):
+        self._release(self._wait.release())  # a newer odometry: do not wait any longer
+        if self._wait.needed(self._reference, t_ns / NS):
             # the horizon does not reach this stamp yet (a lagging reference stream, e.g. in
             # lockstep sim time): wait a moment for the next one rather than extrapolate
-            self._waiting = (time.monotonic() + self._horizon_wait, t_ns, s, frame)
+            self._wait.hold(time.monotonic(), t_ns, s, frame)
             return
         self._compute(t_ns, s, frame)
 
-    def _compute(self, t_ns: int, s: Any, frame: str) -> None:
+    def _compute(self, t_ns: int, s: RobotState, frame: str) -> None:
         """Publish the velocity reference of the odometry ``s`` at ``t_ns``."""
         self._frame = frame
         ref = self._reference
@@ -224,16 +219,16 @@ class KinematicControllerNode(Node):
         self._published += 1
 
     def _watchdog(self) -> None:
-        if self._odom_rx_ns is None:
-            return
         now = self.get_clock().now().nanoseconds
-        if now - self._odom_rx_ns > self._odom_timeout_ns:
-            if self._state != 'odometry stale: zero velocity references':
-                self._diag.count('stale_odometry')
-                self.get_logger().warning('odometry stale: publishing zero velocity references')
-            self._state, self._level = ('odometry stale: zero velocity references',
-                                        Diagnostics.WARN)
-            self._publish(now, 0.0, 0.0)
+        stop = self._watch.check(now)
+        if stop is None:
+            return
+        if stop.new:
+            self._diag.count('stale_odometry')
+            self.get_logger().warning('odometry stale: publishing zero velocity references')
+        self._state, self._level = ('odometry stale: zero velocity references',
+                                    Diagnostics.WARN)
+        self._publish(now, 0.0, 0.0)
 
     def _report(self) -> tuple[int, str, dict[str, Any]]:
         extra = {'published': self._published, 'h_error_m': self._error}

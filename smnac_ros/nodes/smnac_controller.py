@@ -4,12 +4,15 @@ smnac_controller: the SMNAC dynamic controller of Fig. 2 with the Sw1 switch.
 A thin adapter around one :class:`smnac_ros.core.switch.Sw1` holding one
 :class:`smnac_ros.core.smnac.Smnac` (built by :func:`smnac_ros.core.loop.make_controller`
 from :func:`smnac_ros.core.config.smnac_config` of the parameters): the objects the offline
-loop (``smnac sim``) uses. It computes on each ``velocity_reference`` with the odometry of the
-same stamp (it waits for that odometry when the reference comes first), and publishes
-``cmd_vel`` stamped with that stamp. Sw1 off: ``cmd_vel`` is the velocity reference unchanged.
-Sw1 on: the SMNAC command. At each switch the command blends from what the robot last got
-over ``switch_blend_time`` (core.switch does the blend); a switch requested through the service
-takes effect at the next control step, so the first command after it equals the last one.
+loop (``smnac sim``) uses. It computes on each ``velocity_reference`` with the odometry of its
+stamp, the newest not newer than it (it waits for that odometry when the reference comes
+first; a reference older than every odometry held is dropped and counted), and publishes
+``cmd_vel`` stamped with that stamp; :class:`smnac_ros.core.inputs.ReferenceMatcher` pairs
+them and :class:`smnac_ros.core.inputs.Watchdog` judges the inputs' age. Sw1 off:
+``cmd_vel`` is the velocity reference unchanged. Sw1 on: the SMNAC command. At each switch
+the command blends from what the robot last got over ``switch_blend_time`` (core.switch does
+the blend); a switch requested through the service takes effect at the next control step, so
+the first command after it equals the last one.
 
 Topics: ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stamped``),
 ``smnac_controller/sw1_state`` (std_msgs/Bool, reliable, transient-local, depth 1: published
@@ -42,7 +45,6 @@ again), the controller restarts its time base and integrators and keeps what it 
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import fields
 import math
 import sys
@@ -55,6 +57,7 @@ from rclpy.node import Node
 
 from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
+from smnac_ros.core.inputs import Match, ReferenceMatcher, VelocityReference, Verdict, Watchdog
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import all_finite, odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
@@ -207,8 +210,10 @@ class SmnacControllerNode(Node):
         self._sw1 = Sw1(ctrl, p['switch_blend_time'], on=p['sw1_initially_on'])
         self._sw1_requested = bool(p['sw1_initially_on'])
         self._switch_request: bool | None = None
-        self._odom_timeout_ns = int(p['odom_timeout'] * NS)
-        self._ref_timeout_ns = int(p['reference_timeout'] * NS)
+        self._inputs = ReferenceMatcher(int(p['odom_timeout'] * NS))
+        self._watch = Watchdog({'velocity_reference': int(p['reference_timeout'] * NS),
+                                'odometry': int(p['odom_timeout'] * NS)},
+                               armed_by='velocity_reference')
         self._stamped = bool(p['cmd_vel_stamped'])
         self._state_period_ns = int(round(p['state_period'] * NS))
         self._state_ns: int | None = None  # stamp of the last published state
@@ -230,15 +235,9 @@ class SmnacControllerNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/save_state', self._on_save_state)
 
-        self._odom: deque[tuple[int, tuple[float, float]]] = deque(maxlen=50)
-        self._odom_rx_ns: int | None = None
-        self._ref_rx_ns: int | None = None
-        self._pending: tuple[int, tuple[float, float], str] | None = None
-        self._last_t_ns: int | None = None
         self._last_cmd: tuple[float, float] = (0.0, 0.0)
         self._frame = 'base_link'
         self._stale = ''
-        self._watchdog_reason = ''
         self._samples = 0
         self._saturated = 0
         self._last_inner: Any = None
@@ -288,8 +287,9 @@ class SmnacControllerNode(Node):
             self._sw1.controller = new
         self.controller.adapt = bool(values['adapt'])
         self._sw1.blend_time = float(values['switch_blend_time'])
-        self._odom_timeout_ns = int(values['odom_timeout'] * NS)
-        self._ref_timeout_ns = int(values['reference_timeout'] * NS)
+        self._inputs.timeout_ns = int(values['odom_timeout'] * NS)
+        self._watch.timeouts_ns['odometry'] = int(values['odom_timeout'] * NS)
+        self._watch.timeouts_ns['velocity_reference'] = int(values['reference_timeout'] * NS)
         self._state_period_ns = int(round(values['state_period'] * NS))
         self._limits = plausibility_limits(values)
         self._guard.limits = self._limits
@@ -313,17 +313,15 @@ class SmnacControllerNode(Node):
             self._diag.reject('rejected_odometry', self._odom_log, exc)
             return
         self._diag.accepted(self._odom_log)
-        self._odom_rx_ns = self._now_ns()
-        if self._odom and t_ns <= self._odom[-1][0]:
-            if t_ns == self._odom[-1][0]:
-                return  # the same step again (a lockstep sim waiting for its command)
-            self._restart_time(t_ns)
+        self._watch.received('odometry', self._now_ns())
+        arrival = self._inputs.odometry(t_ns, (s.u, s.omega))
+        if arrival.repeated:
+            return  # the same step again (a lockstep sim waiting for its command)
+        if arrival.restarted_from is not None:
+            self._restart_time(t_ns, arrival.restarted_from)
         self._guard.accept(t_ns / NS, (s.u, s.omega))
-        self._odom.append((t_ns, (s.u, s.omega)))
-        if self._pending is not None and t_ns >= self._pending[0]:
-            t_ref, xref, frame = self._pending
-            self._pending = None
-            self._compute(t_ref, xref, frame)
+        if arrival.released is not None:
+            self._act(arrival.released)
 
     def _on_reference(self, msg: TwistStamped) -> None:
         try:
@@ -333,54 +331,58 @@ class SmnacControllerNode(Node):
             return
         self._diag.accepted(self._ref_log)
         t_ns = time_to_ns(msg.header.stamp)
-        if self._last_t_ns is not None and t_ns <= self._last_t_ns:
-            if t_ns == self._last_t_ns:  # the same step again: answer it again
-                self._diag.count('repeated_steps')
-                self._publish_cmd(t_ns, self._last_cmd)
-                return
+        match = self._inputs.reference(
+            VelocityReference(t_ns, xref, msg.header.frame_id or 'base_link'))
+        if match.verdict is Verdict.REPEAT:  # the same step again: answer it again
+            self._diag.count('repeated_steps')
+            self._publish_cmd(t_ns, self._last_cmd)
+            return
+        if match.verdict is Verdict.OUT_OF_ORDER:
             self._diag.count('out_of_order_velocity_references')
             self.get_logger().warning(
                 f'velocity reference stamped {t_ns / NS:.3f} s, before the last one '
-                f'({self._last_t_ns / NS:.3f} s): ignored', throttle_duration_sec=5.0)
+                f'({self._inputs.last_sample_ns / NS:.3f} s): ignored',
+                throttle_duration_sec=5.0)
             return
-        self._ref_rx_ns = self._now_ns()
-        if self._pending is not None:
+        self._watch.received('velocity_reference', self._now_ns())
+        if match.replaced is not None:
             self._diag.count('unmatched_velocity_references')
-        self._pending = None
-        self._compute(t_ns, xref, msg.header.frame_id or 'base_link')
+        self._act(match)
 
-    def _restart_time(self, t_ns: int) -> None:
+    def _restart_time(self, t_ns: int, last_ns: int) -> None:
         """Odometry stamped before the last one: start a new time base, keep the learning."""
         n = self._diag.count('odometry_time_jumps_back')
         self.get_logger().warning(
             f'odometry stamped {t_ns / NS:.3f} s, before the last one '
-            f'({self._odom[-1][0] / NS:.3f} s): time went back (a sim or bag started again?); '
+            f'({last_ns / NS:.3f} s): time went back (a sim or bag started again?); '
             f'restarting the time base and integrators, keeping what was learned ({n} so far)')
-        self._odom.clear()
-        self._pending = None
-        self._last_t_ns = None
         self._guard.reset()
         self.controller.restart()
 
-    def _compute(self, t_ns: int, xref: tuple[float, float], frame: str) -> None:
-        """Compute the command of the sample at ``t_ns`` once its odometry is there."""
-        odom = self._odometry_at(t_ns)
-        if odom is None:
-            self._pending = (t_ns, xref, frame)
+    def _act(self, match: Match) -> None:
+        """Carry out the matcher's decision on a velocity reference."""
+        verdict, ref, odom = match.verdict, match.reference, match.odometry
+        if verdict is Verdict.PENDING:
             return
-        self._frame = frame
-        t_odom, x = odom
-        if abs(t_ns - t_odom) > self._odom_timeout_ns:
-            # the stamp does not advance the time base: a reference stamped far ahead of
-            # every odometry must not make the good ones that follow look out of order
+        if verdict is Verdict.UNMATCHED:
+            # older than every odometry held (at start, after a restart, or behind by more
+            # than the history): no measurement of its time, so no command of its time
+            self._diag.count('unmatched_velocity_references')
+            return
+        self._frame = ref.frame
+        t_ns = ref.t_ns
+        if verdict is Verdict.STALE:
             n = self._diag.count('stale_odometry')
-            self._stale = (f'odometry {abs(t_ns - t_odom) / NS:.3g} s away from the velocity '
+            self._stale = (f'odometry {(t_ns - odom.t_ns) / NS:.3g} s away from the velocity '
                            'reference: zero command')
             self.get_logger().warning(f'{self._stale} ({n} so far)', throttle_duration_sec=5.0)
             self._send(t_ns, (0.0, 0.0))
             return
         self._stale = ''
-        self._last_t_ns = t_ns
+        self._compute(t_ns, odom.x, ref.xref)
+
+    def _compute(self, t_ns: int, x: tuple[float, float], xref: tuple[float, float]) -> None:
+        """Step Sw1 on the sample at ``t_ns`` and send its command."""
         t = t_ns / NS
         if self._switch_request is not None:
             message = self._sw1.set(self._switch_request, t)
@@ -408,19 +410,6 @@ class SmnacControllerNode(Node):
         if last is None or t_ns - last >= self._state_period_ns - 1000 or t_ns < last:
             self._state_ns = t_ns
             self._publish_state(t, x, xref, cmd, out)
-
-    def _odometry_at(self, t_ns: int) -> tuple[int, tuple[float, float]] | None:
-        """Odometry of stamp ``t_ns`` (or the latest before it); None: wait for it."""
-        if not self._odom:
-            return None
-        latest = self._odom[-1]
-        if latest[0] < t_ns:
-            return latest if t_ns - latest[0] > self._odom_timeout_ns else None
-        best = None
-        for o in self._odom:
-            if o[0] <= t_ns:
-                best = o
-        return best or self._odom[0]
 
     # -- outputs -------------------------------------------------------------------------------
 
@@ -460,30 +449,22 @@ class SmnacControllerNode(Node):
         self._sw1_pub.publish(Bool(data=self._sw1_requested))
 
     def _watchdog(self) -> None:
-        if self._ref_rx_ns is None:
-            return  # never commanded: leave cmd_vel to others
         now = self._now_ns()
-        reason = ''
-        if now - self._ref_rx_ns > self._ref_timeout_ns:
-            reason = 'no velocity_reference'
-        elif self._odom_rx_ns is None or now - self._odom_rx_ns > self._odom_timeout_ns:
-            reason = 'no odometry'
-        if not reason:
-            self._watchdog_reason = ''
-            return
+        stop = self._watch.check(now)
+        if stop is None:
+            return  # inputs fresh, or never commanded: leave cmd_vel to others
+        reason = f'no {stop.stale}'
         # count and warn once per outage (the sample path may rewrite self._stale meanwhile)
-        if reason != self._watchdog_reason:
+        if stop.new:
             self._diag.count('stale_input_stops')
             self.get_logger().warning(f'{reason} within the timeout: zero command')
-        self._watchdog_reason = reason
         self._stale = f'{reason} within the timeout: zero command'
         self._send(now, (0.0, 0.0))
 
     # -- services ------------------------------------------------------------------------------
 
     def _active(self) -> bool:
-        return (self._ref_rx_ns is not None
-                and self._now_ns() - self._ref_rx_ns <= self._ref_timeout_ns)
+        return self._watch.fresh('velocity_reference', self._now_ns())
 
     def _on_sw1(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         on = bool(request.data)
@@ -500,7 +481,7 @@ class SmnacControllerNode(Node):
                                 f'step, blending from the last command over {blend:g} s')
         else:
             self._switch_request = None
-            t = (self._last_t_ns or 0) / NS
+            t = (self._inputs.last_sample_ns or 0) / NS
             self._sw1.set(on, t)
             response.message = (f'Sw1 {"on" if on else "off"}: {what} (no control step is '
                                 'running: it takes over at the first one)')
