@@ -1,8 +1,18 @@
-"""Tests of smnac_ros.bag.io: round trip, QoS conversion and clear errors for bad bags."""
+"""
+Tests of smnac_ros.bag.io: round trip, QoS conversion, one open per read, typed errors.
+
+Each error class of a bad bag is made for real in tmp_path (a truncated or corrupt storage
+file, an unknown storage, no metadata.yaml, foreign metadata, a broken definition hash, an
+undecodable message); a programming error in or under a read surfaces as itself; a failed
+write leaves no bag that reads as complete.
+"""
 
 from __future__ import annotations
 
+import errno
 from pathlib import Path
+import struct
+from typing import Any, Iterator
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -10,9 +20,26 @@ import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosReliability
+from rosbags.rosbag2.storage_mcap import McapReader, McapWriter
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from smnac_ros.bag import io
-from smnac_ros.core.errors import BagError
+from smnac_ros.core.errors import (
+    BagAccessError,
+    BagError,
+    BagMetadataError,
+    BagNotFoundError,
+    BagTopicError,
+    BagWriteError,
+    CorruptBagError,
+    MessageDecodeError,
+    MessageDefinitionError,
+    NotABagError,
+    UnclosedBagError,
+    UnknownMessageTypeError,
+    UnknownStorageError,
+)
 from std_msgs.msg import Bool
 
 
@@ -96,10 +123,37 @@ def test_round_trip(tmp_path: Path, storage: str) -> None:
     assert io.read_topic(bag, 'cmd_vel', 'geometry_msgs/msg/Twist')[0][1]['linear']['x'] == 0.25
 
 
+def storage_file(bag: Path) -> Path:
+    """Return the one storage file of ``bag`` (rosbags names it after the directory)."""
+    (file,) = [p for p in bag.iterdir() if p.suffix in ('.mcap', '.db3')]
+    return file
+
+
+def test_one_open_per_read(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """read_topic with a type check, and open_bag's info + messages, open the bag once."""
+    bag = make_bag(tmp_path / 'bag')
+    opens = []
+    real_open = AnyReader.open
+
+    def counting_open(self: AnyReader) -> None:
+        opens.append(self)
+        real_open(self)
+
+    monkeypatch.setattr(AnyReader, 'open', counting_open)
+    assert io.read_topic(bag, 'cmd_vel', 'geometry_msgs/msg/Twist')[0][1]['linear']['x'] == 0.25
+    assert len(opens) == 1
+    with io.open_bag(bag) as opened:
+        assert opened.info.topics['/odom'].message_count == 10
+        assert len(opened.read_messages(['odom'])['odom']) == 10
+        assert len(list(opened.iter_raw(['/cmd_vel']))) == 1
+    assert len(opens) == 2
+    assert opened.info == io.bag_info(bag)
+
+
 def test_storage_file_path_is_accepted(tmp_path: Path) -> None:
     """The path of the .mcap file inside a bag resolves to the bag directory."""
     bag = make_bag(tmp_path / 'bag')
-    assert io.resolve_bag_path(bag / 'bag.mcap') == bag
+    assert io.resolve_bag_path(storage_file(bag)) == bag
 
 
 def test_qos_round_trip() -> None:
@@ -119,85 +173,312 @@ def test_qos_round_trip() -> None:
 
 
 def test_missing_bag(tmp_path: Path) -> None:
-    """A missing directory is named in the error."""
-    with pytest.raises(BagError, match=r'nope: no such bag directory'):
+    """A missing directory, or no path at all, is a BagNotFoundError naming it."""
+    with pytest.raises(BagNotFoundError, match=r'nope: no such bag directory'):
         io.bag_info(tmp_path / 'nope')
-    with pytest.raises(BagError, match='no bag given'):
+    with pytest.raises(BagNotFoundError, match='no bag given'):
         io.bag_info('')
 
 
 def test_not_a_bag(tmp_path: Path) -> None:
     """An empty directory or a plain file is not a rosbag2 bag."""
-    with pytest.raises(BagError, match=r'not a rosbag2 bag \(no metadata.yaml\)'):
+    with pytest.raises(NotABagError, match=r'not a rosbag2 bag \(no metadata.yaml\)'):
         io.bag_info(tmp_path)
     (tmp_path / 'notes.txt').write_text('hello')
-    with pytest.raises(BagError, match=r'notes.txt: not a rosbag2 bag'):
+    with pytest.raises(NotABagError, match=r'notes.txt: not a rosbag2 bag'):
         io.bag_info(tmp_path / 'notes.txt')
-
-
-def test_foreign_metadata(tmp_path: Path) -> None:
-    """A metadata.yaml that is not rosbag2's is reported with its directory."""
-    bag = tmp_path / 'foreign'
-    bag.mkdir()
-    (bag / 'metadata.yaml').write_text('name: my robot\nversion: [1, 2]\n')
-    with pytest.raises(BagError, match=r'foreign: cannot read bag'):
-        io.bag_info(bag)
-    (bag / 'metadata.yaml').write_text('{{{ not yaml')
-    with pytest.raises(BagError, match=r'foreign'):
-        io.bag_info(bag)
 
 
 def test_missing_metadata_after_kill(tmp_path: Path) -> None:
     """A bag directory with a storage file but no metadata.yaml says it was not closed."""
     bag = make_bag(tmp_path / 'bag')
     (bag / 'metadata.yaml').unlink()
-    with pytest.raises(BagError, match=r'metadata.yaml: missing, so .*bag was not closed'):
+    with pytest.raises(UnclosedBagError,
+                       match=r'metadata.yaml: missing, so .*bag was not closed.*recover_bag'):
         io.bag_info(bag)
+    with pytest.raises(UnclosedBagError):
+        list(io.iter_raw(bag))
+
+
+@pytest.mark.parametrize('text', [
+    'name: my robot\nversion: [1, 2]\n',   # YAML, but not rosbag2's
+    '{{{ not yaml',                         # not YAML
+])
+def test_foreign_metadata(tmp_path: Path, text: str) -> None:
+    """A metadata.yaml that is not rosbag2's is a BagMetadataError naming that file."""
+    bag = tmp_path / 'foreign'
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_text(text)
+    with pytest.raises(BagMetadataError) as err:
+        io.bag_info(bag)
+    assert str(err.value).startswith(f'{bag / "metadata.yaml"}: cannot read bag metadata (')
+    assert '\n' not in str(err.value)
+
+
+def test_unsupported_metadata_version(tmp_path: Path) -> None:
+    """A rosbag2 version rosbags does not know is a metadata error, not a storage one."""
+    bag = make_bag(tmp_path / 'bag')
+    meta = bag / 'metadata.yaml'
+    meta.write_text(meta.read_text().replace('version: 9', 'version: 99'))
+    with pytest.raises(BagMetadataError, match=r'metadata.yaml: cannot read bag metadata.*99') \
+            as err:
+        io.bag_info(bag)
+    assert not isinstance(err.value, UnknownStorageError)
+
+
+def test_unknown_storage(tmp_path: Path) -> None:
+    """metadata.yaml naming another storage, or a writer asked for one: UnknownStorageError."""
+    bag = make_bag(tmp_path / 'bag')
+    meta = bag / 'metadata.yaml'
+    meta.write_text(meta.read_text().replace('storage_identifier: mcap',
+                                             'storage_identifier: hdf5'))
+    with pytest.raises(UnknownStorageError,
+                       match=r"metadata.yaml: storage 'hdf5' is not one rosbags reads "
+                             r'\(mcap, sqlite3\)'):
+        io.read_messages(bag)
+    with pytest.raises(UnknownStorageError, match=r"unknown bag storage 'hdf5'"):
+        io.write_bag(tmp_path / 'new', sample_messages(), storage='hdf5')
+    assert not (tmp_path / 'new').exists()
+    with pytest.raises(UnknownStorageError):
+        io.CheckpointWriter(tmp_path / 'new', storage='hdf5')
+    assert not (tmp_path / 'new').exists()
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_truncated_storage(tmp_path: Path, storage: str) -> None:
-    """A truncated or overwritten storage file gives one line naming that file."""
+    """A truncated or overwritten storage file is a one-line CorruptBagError naming it."""
     bag = make_bag(tmp_path / 'bag', storage)
-    name = 'bag.mcap' if storage == 'mcap' else 'bag.db3'
-    data = (bag / name).read_bytes()
-    (bag / name).write_bytes(data[: len(data) // 2])
-    with pytest.raises(BagError, match=rf'{name}: truncated or corrupt|{name}: cannot read'):
+    file = storage_file(bag)
+    data = file.read_bytes()
+    file.write_bytes(data[: len(data) // 2])   # rosbags refuses it at open
+    with pytest.raises(CorruptBagError,
+                       match=rf'{file.name}: truncated or corrupt bag storage file \('):
         list(io.iter_raw(bag))
-    (bag / name).write_bytes(b'\0garbage' * 64)
-    with pytest.raises(BagError) as err:
+    file.write_bytes(b'\0garbage' * 64)
+    with pytest.raises(CorruptBagError) as err:
         io.read_messages(bag)
-    assert name in str(err.value) and '\n' not in str(err.value)
+    assert str(err.value).startswith(str(file)) and '\n' not in str(err.value)
+
+
+def test_sqlite3_corrupt_while_reading(tmp_path: Path) -> None:
+    """A .db3 cut at 90 % opens, then fails part-way: apsw's error, typed, with the count."""
+    bag = make_bag(tmp_path / 'bag', 'sqlite3')
+    file = storage_file(bag)
+    data = file.read_bytes()
+    file.write_bytes(data[: len(data) * 9 // 10])
+    with pytest.raises(CorruptBagError,
+                       match=rf'{file.name}: truncated or corrupt .*after \d+ message\(s\)\)$'):
+        io.read_messages(bag)
+
+
+def _message_record(data: bytes, nth: int) -> int:
+    """Return the offset of the ``nth`` message record (op 0x05) in the first MCAP chunk."""
+    # magic (8), header record, then the chunk: op (1), length (8), start, end, size (8 each),
+    # crc (4), compression (4 + 0 bytes: none), records length (8), its records
+    offset = 8 + 9 + struct.unpack_from('<Q', data, 9)[0]
+    assert data[offset] == 0x06, 'rosbags wrote no chunk after the header'
+    offset += 9 + 8 + 8 + 8 + 4 + 4 + 8
+    seen = 0
+    while True:
+        op, length = data[offset], struct.unpack_from('<Q', data, offset + 1)[0]
+        if op == 0x05:
+            seen += 1
+            if seen == nth:
+                return offset
+        offset += 9 + length
+
+
+def test_mcap_bad_record_length(tmp_path: Path) -> None:
+    """A message record's length field overwritten: rosbags' struct.error becomes typed."""
+    bag = make_bag(tmp_path / 'bag')
+    file = storage_file(bag)
+    data = bytearray(file.read_bytes())
+    struct.pack_into('<Q', data, _message_record(data, 3) + 1, 3)   # under the record's header
+    file.write_bytes(bytes(data))
+    assert io.bag_info(bag).message_count == 13                     # the index is intact
+    with pytest.raises(CorruptBagError, match=rf'{file.name}: truncated or corrupt'):
+        list(io.iter_raw(bag))
 
 
 def test_missing_storage_file(tmp_path: Path) -> None:
-    """metadata.yaml naming a storage file that is gone is reported."""
+    """metadata.yaml naming a storage file that is gone is a metadata error naming the file."""
     bag = make_bag(tmp_path / 'bag')
-    (bag / 'bag.mcap').unlink()
-    with pytest.raises(BagError, match=r'missing'):
+    storage_file(bag).unlink()
+    with pytest.raises(BagMetadataError, match=r'metadata.yaml: .*missing.*bag.mcap'):
         io.bag_info(bag)
+
+
+def test_unreadable_storage_file(tmp_path: Path) -> None:
+    """A storage file that cannot be opened (here a directory) is an access error, not corrupt."""
+    bag = make_bag(tmp_path / 'bag')
+    file = storage_file(bag)
+    file.unlink()
+    file.mkdir()
+    with pytest.raises(BagAccessError, match=rf'{file}: cannot read bag file'):
+        io.bag_info(bag)
+
+
+def test_definition_hash_mismatch(tmp_path: Path) -> None:
+    """A type hash in metadata.yaml that the definitions do not give: MessageDefinitionError."""
+    bag = make_bag(tmp_path / 'bag')
+    meta = bag / 'metadata.yaml'
+    text = meta.read_text()
+    assert 'RIHS01_feb9' in text, 'std_msgs/Bool hash expected in metadata.yaml'
+    meta.write_text(text.replace('RIHS01_feb9', 'RIHS01_0000'))
+    with pytest.raises(MessageDefinitionError, match=r'bag: the message definitions .*'
+                                                     r"'std_msgs/msg/Bool' hash mismatch"):
+        io.read_messages(bag)
+
+
+def test_undecodable_message(tmp_path: Path) -> None:
+    """Bytes that are not the declared type read raw, but not decoded: MessageDecodeError."""
+    bag = io.write_bag(tmp_path / 'bag', [
+        ('/odom', 'nav_msgs/msg/Odometry', 5, b'\x00\x01\x00\x00\xff\xff\xff\xff')])
+    assert [m.data for m in io.iter_raw(bag)] == [b'\x00\x01\x00\x00\xff\xff\xff\xff']
+    with pytest.raises(MessageDecodeError,
+                       match=r'bag: message on /odom at 5 ns does not decode as '
+                             r'nav_msgs/msg/Odometry \('):
+        io.read_messages(bag)
 
 
 def test_missing_topic_and_wrong_type(tmp_path: Path) -> None:
     """Asking for a topic that is not there, or with another type, names bag and topic."""
     bag = make_bag(tmp_path / 'bag')
-    with pytest.raises(BagError, match=r'topic\(s\) /reference_trajectory not in bag'):
+    with pytest.raises(BagTopicError, match=r'topic\(s\) /reference_trajectory not in bag'):
         io.read_messages(bag, ['reference_trajectory'])
-    with pytest.raises(BagError, match=r'/odom has type nav_msgs/msg/Odometry, expected'):
+    with pytest.raises(BagTopicError, match=r'/odom has type nav_msgs/msg/Odometry, expected'):
         io.read_topic(bag, 'odom', 'geometry_msgs/msg/TwistStamped')
 
 
+# --- programming errors surface as themselves -----------------------------------------------
+
+def test_error_under_rosbags_surfaces(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An IndexError or KeyError raised in rosbags (a bug) is not reported as a bad bag."""
+    bag = make_bag(tmp_path / 'bag')
+
+    def broken_messages(*args: Any, **kwargs: Any) -> Iterator[Any]:
+        raise IndexError('a bug in the storage reader')
+        yield  # a generator, as McapReader.messages
+
+    with monkeypatch.context() as patch:
+        patch.setattr(McapReader, 'messages', broken_messages)
+        with pytest.raises(IndexError, match='a bug in the storage reader'):
+            list(io.iter_raw(bag))
+
+    def broken_deserialize(*args: Any) -> Any:
+        raise KeyError('a bug in deserialize')
+
+    monkeypatch.setattr(AnyReader, 'deserialize', broken_deserialize)
+    with pytest.raises(KeyError, match='a bug in deserialize'):
+        io.read_messages(bag)
+
+
+def test_error_of_the_caller_surfaces(tmp_path: Path) -> None:
+    """What the caller raises while a bag is open is the caller's, not the bag's."""
+    bag = make_bag(tmp_path / 'bag')
+    with pytest.raises(AssertionError, match='the caller'):
+        with io.open_bag(bag):
+            raise AssertionError('the caller')
+    with pytest.raises(TypeError, match='the caller'):
+        with io.open_bag(bag) as opened:
+            for _ in opened.iter_raw():
+                raise TypeError('the caller')
+
+
+# --- a failed write leaves no bag that reads as complete ------------------------------------
+
+def test_unknown_type_midway_removes_the_bag(tmp_path: Path) -> None:
+    """An unknown type at the 4th message: UnknownMessageTypeError and no bag at all."""
+    msgs = sample_messages()
+    msgs.insert(3, ('/x', 'my_msgs/msg/Thing', msgs[3][2], b'\0\1\0\0'))
+    with pytest.raises(UnknownMessageTypeError, match=r'bag: unknown message type '
+                                                      r'my_msgs/msg/Thing \(topic /x\)'):
+        make_bag(tmp_path / 'bag', messages=msgs)
+    assert not (tmp_path / 'bag').exists()
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_disk_failure_removes_the_bag(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                      storage: str) -> None:
+    """The storage writer failing at the 5th message (disk full): BagWriteError, no bag."""
+    cls = McapWriter if storage == 'mcap' else Sqlite3Writer
+    real_write = cls.write
+    calls = []
+
+    def failing_write(self: Any, *args: Any) -> None:
+        calls.append(1)
+        if len(calls) == 5:
+            raise OSError(errno.ENOSPC, 'No space left on device')
+        real_write(self, *args)
+
+    monkeypatch.setattr(cls, 'write', failing_write)
+    with pytest.raises(BagWriteError, match=r'bag: cannot write message 4 \(.*No space left.*'
+                                            r'the partial bag was removed'):
+        make_bag(tmp_path / 'bag', storage)
+    assert not (tmp_path / 'bag').exists()
+
+
+@pytest.mark.parametrize('error', [KeyError, KeyboardInterrupt])
+def test_error_of_the_messages_removes_the_bag(tmp_path: Path, error: type) -> None:
+    """A bug in the caller's messages (or Ctrl-C) surfaces as itself, and leaves no bag."""
+    def messages() -> Iterator[tuple[str, str, int, bytes]]:
+        yield from sample_messages()[:4]
+        raise error('from the messages')
+
+    with pytest.raises(error, match='from the messages'):
+        io.write_bag(tmp_path / 'bag', messages())
+    assert not (tmp_path / 'bag').exists()
+
+
+def test_partial_bag_that_cannot_be_removed_is_not_complete(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """When the removal fails too, the partial bag has no metadata.yaml: never read as whole."""
+    def failing_rmtree(path: Any, *args: Any, **kwargs: Any) -> None:
+        raise OSError(errno.EBUSY, 'Device or resource busy', str(path))
+
+    monkeypatch.setattr(io.shutil, 'rmtree', failing_rmtree)
+    msgs = sample_messages() + [('/x', 'my_msgs/msg/Thing', 2_000_000_000_000_000_000, b'')]
+    with pytest.raises(UnknownMessageTypeError):
+        make_bag(tmp_path / 'bag', messages=msgs)
+    assert (tmp_path / 'bag').is_dir()
+    with pytest.raises(UnclosedBagError):
+        io.bag_info(tmp_path / 'bag')
+
+
+def test_recover_bag_into_an_existing_path(tmp_path: Path) -> None:
+    """recover_bag refuses an existing destination and names it; the source stays."""
+    bag = make_bag(tmp_path / 'bag')
+    (bag / 'metadata.yaml').unlink()
+    (tmp_path / 'out').mkdir()
+    with pytest.raises(BagWriteError, match=r'out: cannot create bag \(.*exists'):
+        io.recover_bag(bag, tmp_path / 'out')
+    assert list((tmp_path / 'out').iterdir()) == []
+    with pytest.raises(NotABagError, match='no .mcap or .db3 storage file'):
+        io.recover_bag(tmp_path / 'out', tmp_path / 'out2')
+    assert not (tmp_path / 'out2').exists()
+
+
 def test_message_class() -> None:
-    """Message types import; unknown or malformed ones are a BagError."""
+    """Message types import; unknown or malformed ones are an UnknownMessageTypeError."""
     assert io.message_class('nav_msgs/msg/Odometry') is Odometry
     assert io.message_class('std_msgs/Bool') is Bool
-    with pytest.raises(BagError, match='not installed'):
+    with pytest.raises(UnknownMessageTypeError, match='not installed'):
         io.message_class('no_such_pkg/msg/Thing')
-    with pytest.raises(BagError, match='malformed'):
+    with pytest.raises(UnknownMessageTypeError, match='malformed'):
         io.message_class('Odometry')
 
 
 def test_write_bag_refuses_existing(tmp_path: Path) -> None:
-    """write_bag never overwrites."""
-    with pytest.raises(BagError, match='exists'):
+    """write_bag never overwrites, and leaves what was there."""
+    (tmp_path / 'keep.txt').write_text('mine')
+    with pytest.raises(BagWriteError, match='exists'):
         io.write_bag(tmp_path, [], storage='mcap')
+    assert (tmp_path / 'keep.txt').read_text() == 'mine'
+
+
+def test_every_bag_error_is_a_bag_error() -> None:
+    """Callers that catch BagError catch each of its subclasses."""
+    for cls in (BagAccessError, BagMetadataError, BagNotFoundError, BagTopicError,
+                BagWriteError, CorruptBagError, MessageDecodeError, MessageDefinitionError,
+                NotABagError, UnclosedBagError, UnknownMessageTypeError, UnknownStorageError):
+        assert issubclass(cls, BagError)

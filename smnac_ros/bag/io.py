@@ -1,14 +1,29 @@
 # noqa: A005 (the design names this module io; import it as smnac_ros.bag.io)
 """
-Read and validate rosbag2 bags, and convert QoS profiles to and from bag metadata.
+Read, write and validate rosbag2 bags, and convert QoS profiles to and from bag metadata.
 
 Pure helpers on top of :mod:`rosbags`: nothing here needs a running ROS graph, and
 :mod:`rclpy` is imported only by the two QoS functions that produce or take an rclpy
 :class:`~rclpy.qos.QoSProfile`.
 
-Every problem a user can cause (missing directory, no ``metadata.yaml``, truncated or corrupt
-storage file, a directory that is not a rosbag2 bag, a missing topic) is raised as
-:class:`smnac_ros.core.errors.BagError` with a one-line message that names the file.
+A bag is opened once per read: :func:`open_bag` gives a :class:`Bag` whose summary
+(:attr:`Bag.info`) and messages come through the same rosbags reader; :func:`bag_info`,
+:func:`iter_raw`, :func:`read_messages` and :func:`read_topic` each open and close one.
+
+Every problem a bag can have is a :class:`~smnac_ros.core.errors.BagError` subclass with one
+line naming the file, built from the type of what rosbags raised and where it was raised
+(never from the words of its message): :class:`~smnac_ros.core.errors.BagNotFoundError`,
+:class:`~smnac_ros.core.errors.NotABagError`, :class:`~smnac_ros.core.errors.UnclosedBagError`,
+:class:`~smnac_ros.core.errors.BagMetadataError`,
+:class:`~smnac_ros.core.errors.UnknownStorageError`,
+:class:`~smnac_ros.core.errors.CorruptBagError`, :class:`~smnac_ros.core.errors.BagAccessError`,
+:class:`~smnac_ros.core.errors.MessageDefinitionError`,
+:class:`~smnac_ros.core.errors.MessageDecodeError`,
+:class:`~smnac_ros.core.errors.UnknownMessageTypeError`,
+:class:`~smnac_ros.core.errors.BagTopicError`, :class:`~smnac_ros.core.errors.BagWriteError`.
+Only rosbags' own calls are guarded, and only for the errors a bad file makes them raise:
+an AssertionError, KeyError, TypeError or IndexError (a bug, here or in rosbags) surfaces as
+itself.
 """
 
 from __future__ import annotations
@@ -19,10 +34,12 @@ from dataclasses import dataclass, field, fields, is_dataclass
 from io import BytesIO
 import os
 from pathlib import Path
+import shutil
 import sqlite3
 from struct import error as struct_error
 from typing import Any, Iterable, Iterator, Sequence
 
+import apsw
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import (
@@ -34,21 +51,41 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import ReaderError
+from rosbags.rosbag2 import ReaderError, WriterError
 from rosbags.serde import SerdeError
 from rosbags.typesys import get_typestore, Stores
+from rosbags.typesys.base import TypesysError
 from rosbags.typesys.store import Typestore
+from ruamel.yaml import YAML, YAMLError
 
-from smnac_ros.core.errors import BagError
+from smnac_ros.core.errors import (
+    BagAccessError,
+    BagError,
+    BagMetadataError,
+    BagNotFoundError,
+    BagTopicError,
+    BagWriteError,
+    CorruptBagError,
+    MessageDecodeError,
+    MessageDefinitionError,
+    NotABagError,
+    UnclosedBagError,
+    UnknownMessageTypeError,
+    UnknownStorageError,
+)
+from smnac_ros.core.stamps import seconds, split_ns, stamp_ns
 
 __all__ = [
+    'Bag',
     'BagInfo',
     'TopicMeta',
     'RawMessage',
+    'READ_ERRORS',
+    'STORAGES',
     'jazzy_typestore',
     'resolve_bag_path',
+    'open_bag',
     'bag_info',
-    'open_reader',
     'iter_raw',
     'read_messages',
     'read_topic',
@@ -62,10 +99,30 @@ __all__ = [
     'recover_bag',
     'CheckpointWriter',
     'Salvage',
+    'WRITE_ERRORS',
 ]
+
+#: exceptions a storage file's write, flush or commit raises when the disk fails under it
+#: (rosbags writes sqlite3 with the standard library's module, reads it with apsw)
+WRITE_ERRORS = (OSError, sqlite3.Error)
 
 _NS_INFINITE = 2**63 - 1
 _TYPESTORE: Typestore | None = None
+
+#: the storage formats rosbags reads and writes (0.11: DirectoryReader.STORAGE_PLUGINS), by
+#: their metadata.yaml identifier
+STORAGES = ('mcap', 'sqlite3')
+_SUFFIX = {'.mcap': 'mcap', '.db3': 'sqlite3'}
+
+#: what rosbags' reader raises for a bad file: its own errors (AnyReaderError wraps the
+#: rosbag2 reader's and the type system's), the sqlite3 storage plugin's apsw errors, and
+#: OSError; its MCAP plugin lets a corrupt length field escape as OverflowError or
+#: struct.error. A rosbags call is guarded for these only, and they are classified by the
+#: module that raised them (:func:`_raised_in`).
+READ_ERRORS = (AnyReaderError, ReaderError, TypesysError, SerdeError, apsw.Error, OSError,
+               OverflowError, struct_error)
+#: what rosbags wraps in a ReaderError when a file cannot be opened or read at all
+_ACCESS_ERRORS = (OSError, apsw.CantOpenError, apsw.IOError)
 
 
 def jazzy_typestore() -> Typestore:
@@ -102,7 +159,7 @@ class BagInfo:
         """Return the time between the first and the last message, in seconds."""
         if self.message_count == 0:
             return 0.0
-        return max(0, self.end_ns - self.start_ns) / 1e9
+        return seconds(max(0, self.end_ns - self.start_ns))
 
 
 @dataclass(frozen=True)
@@ -115,6 +172,13 @@ class RawMessage:
     data: bytes
 
 
+def _storage_files(bag: Path) -> list[Path]:
+    """Return the storage files (``*.mcap``, ``*.db3``) directly in ``bag``, sorted."""
+    if not bag.is_dir():
+        return []
+    return sorted(p for p in bag.iterdir() if p.suffix in _SUFFIX)
+
+
 def resolve_bag_path(path: str | os.PathLike[str]) -> Path:
     """
     Check that ``path`` looks like a rosbag2 bag directory and return it as a Path.
@@ -124,73 +188,286 @@ def resolve_bag_path(path: str | os.PathLike[str]) -> Path:
 
     Raises
     ------
-    BagError
-        the path is missing, is not a directory, has no ``metadata.yaml`` or names
-        storage files that are missing.
+    BagNotFoundError
+        no path, or nothing at it.
+    NotABagError
+        the path is not a directory, or a directory without ``metadata.yaml`` nor storage.
+    UnclosedBagError
+        storage files but no ``metadata.yaml`` (the writer was killed).
 
     """
     if str(path) == '':
-        raise BagError('no bag given: pass the path of a rosbag2 bag directory')
+        raise BagNotFoundError('no bag given: pass the path of a rosbag2 bag directory')
     bag = Path(path).expanduser()
-    if bag.is_file() and bag.suffix in {'.mcap', '.db3'} and (
-            bag.parent / 'metadata.yaml').is_file():
+    if bag.is_file() and bag.suffix in _SUFFIX and (bag.parent / 'metadata.yaml').is_file():
         bag = bag.parent
     if not bag.exists():
-        raise BagError(f'{bag}: no such bag directory')
+        raise BagNotFoundError(f'{bag}: no such bag directory')
     if not bag.is_dir():
-        raise BagError(f'{bag}: not a rosbag2 bag (expected a directory holding metadata.yaml)')
+        raise NotABagError(f'{bag}: not a rosbag2 bag (expected a directory holding '
+                           'metadata.yaml)')
     meta = bag / 'metadata.yaml'
     if not meta.is_file():
-        storage = sorted(p.name for p in bag.iterdir() if p.suffix in {'.mcap', '.db3'})
+        storage = [p.name for p in _storage_files(bag)]
         if storage:
-            raise BagError(
+            raise UnclosedBagError(
                 f'{meta}: missing, so {bag} was not closed properly (recorder killed?); '
                 f'its storage file(s) {", ".join(storage)} may be partly readable with the '
-                'mcap or sqlite3 tools')
-        raise BagError(f'{bag}: not a rosbag2 bag (no metadata.yaml)')
+                'mcap or sqlite3 tools, or copied with smnac_ros.bag.io.recover_bag')
+        raise NotABagError(f'{bag}: not a rosbag2 bag (no metadata.yaml)')
     return bag
 
 
-def _bag_error(bag: Path, exc: BaseException) -> BagError:
-    """Turn a rosbags / sqlite3 / parsing exception into a one-line BagError naming the file."""
-    text = ' '.join(str(exc).split()) or type(exc).__name__
-    storage = sorted(p.name for p in bag.iterdir() if p.suffix in {'.mcap', '.db3'}) \
-        if bag.is_dir() else []
-    where = bag / storage[0] if len(storage) == 1 else bag
-    if isinstance(exc, (sqlite3.DatabaseError, OSError)) or 'magic' in text.lower() \
-            or 'truncat' in text.lower() or 'footer' in text.lower():
-        return BagError(f'{where}: truncated or corrupt bag storage file ({text})')
-    return BagError(f'{where}: cannot read bag ({text})')
+def _raised_in(exc: BaseException) -> tuple[BaseException, str]:
+    """
+    Return the exception rosbags raised for ``exc`` and the rosbags module that raised it.
+
+    AnyReader re-raises the rosbag2 reader's and the type system's errors as
+    ``AnyReaderError(*args) from None``: the original is then its ``__context__``. The module
+    is that of the innermost rosbags frame of the original's traceback (so a standard-library
+    or C function that rosbags called counts as rosbags' caller); '' when no rosbags code ran.
+    """
+    if isinstance(exc, AnyReaderError) and exc.__context__ is not None:
+        exc = exc.__context__
+    module = ''
+    tb = exc.__traceback__
+    while tb is not None:
+        name = tb.tb_frame.f_globals.get('__name__', '')
+        if name.startswith('rosbags.'):
+            module = name
+        tb = tb.tb_next
+    return exc, module
+
+
+def _one_line(exc: BaseException) -> str:
+    """Return the text of ``exc`` on one line (its type's name when it has none)."""
+    return ' '.join(str(exc).split()) or type(exc).__name__
+
+
+def _declared_storage(meta: Path) -> str | None:
+    """Return the ``storage_identifier`` metadata.yaml declares (None if it cannot say)."""
+    with suppress(OSError, YAMLError, TypeError, KeyError, AttributeError):
+        value = YAML(typ='safe').load(meta.read_text())['rosbag2_bagfile_information'][
+            'storage_identifier']
+        return value if isinstance(value, str) else None
+    return None
+
+
+def _storage_file(bag: Path) -> Path:
+    """Return the one storage file of ``bag`` to name in a message (the bag if not one)."""
+    files = _storage_files(bag)
+    return files[0] if len(files) == 1 else bag
+
+
+def _read_error(bag: Path, exc: BaseException, doing: str = '') -> BagError:
+    """
+    Return the BagError for ``exc``, one of :data:`READ_ERRORS` a rosbags call raised.
+
+    The storage plugins' errors (and apsw's) mean the storage file is truncated or corrupt;
+    the rosbag2 reader's and its metadata parser's mean metadata.yaml; the type system's and
+    AnyReader's own mean the message definitions. An OSError, or an error rosbags raised for
+    one (or for apsw's CantOpenError or IOError), is an access problem whatever the module.
+    ``doing`` is added to the message (e.g. where in the bag the read stopped).
+    """
+    text = _one_line(exc) + doing
+    original, module = _raised_in(exc)
+    # what the original was raised for ('raise ... from err', or inside 'except ...:')
+    reason = original.__cause__ or original.__context__
+    if isinstance(original, OSError) or isinstance(reason, _ACCESS_ERRORS):
+        filename = getattr(original, 'filename', None) or getattr(reason, 'filename', None)
+        return BagAccessError(f'{filename or _storage_file(bag)}: cannot read bag file ({text})')
+    if isinstance(original, apsw.Error) or module.startswith('rosbags.rosbag2.storage_'):
+        return CorruptBagError(
+            f'{_storage_file(bag)}: truncated or corrupt bag storage file ({text})')
+    meta = bag / 'metadata.yaml'
+    if module.startswith(('rosbags.rosbag2.reader', 'rosbags.rosbag2.metadata')):
+        storage = _declared_storage(meta)
+        if storage is not None and storage not in STORAGES:
+            return UnknownStorageError(
+                f'{meta}: storage {storage!r} is not one rosbags reads ({", ".join(STORAGES)})')
+        return BagMetadataError(f'{meta}: cannot read bag metadata ({text})')
+    if module.startswith(('rosbags.typesys', 'rosbags.highlevel')):
+        return MessageDefinitionError(
+            f'{bag}: the message definitions in the bag do not fit their types ({text})')
+    return CorruptBagError(f'{_storage_file(bag)}: cannot read bag ({text})')
+
+
+class Bag:
+    """
+    An open bag (see :func:`open_bag`): its summary and its messages through one reader.
+
+    ``reader`` is the rosbags AnyReader, for what this class does not offer.
+    """
+
+    def __init__(self, path: Path, reader: AnyReader) -> None:
+        """Wrap the open ``reader`` of the bag directory ``path``; read its summary."""
+        self.path = path
+        self.reader = reader
+        self.info = self._summary()
+
+    def _summary(self) -> BagInfo:
+        reader = self.reader
+        topics: dict[str, TopicMeta] = {}
+        for conn in reader.connections:
+            old = topics.get(conn.topic)
+            qos = _connection_qos(conn)
+            if old is None:
+                topics[conn.topic] = TopicMeta(conn.topic, conn.msgtype, conn.msgcount, qos)
+            else:
+                topics[conn.topic] = TopicMeta(
+                    conn.topic, old.msgtype, old.message_count + conn.msgcount,
+                    old.offered_qos + qos)
+        storage = 'unknown'
+        for name in _storage_files(self.path):
+            storage = _SUFFIX[name.suffix]
+        count = reader.message_count
+        return BagInfo(
+            path=Path(self.path),
+            storage=storage,
+            start_ns=reader.start_time if count else 0,
+            end_ns=reader.end_time - 1 if count else 0,  # rosbags: exclusive
+            message_count=count,
+            topics=topics,
+        )
+
+    def connections(self, topics: Iterable[str] | None = None) -> list[Connection]:
+        """
+        Return the connections of ``topics`` (names with or without leading '/'; None: all).
+
+        Raises
+        ------
+        BagTopicError
+            a topic is not in the bag.
+
+        """
+        conns = list(self.reader.connections)
+        if topics is None:
+            return conns
+        wanted = {_absolute(t) for t in topics}
+        present = {c.topic for c in conns}
+        missing = sorted(wanted - present)
+        if missing:
+            raise BagTopicError(
+                f'{self.path}: topic(s) {", ".join(missing)} not in bag '
+                f'(it has: {", ".join(sorted(present)) or "no topics"})')
+        return [c for c in conns if c.topic in wanted]
+
+    def check_type(self, topic: str, msgtype: str) -> None:
+        """
+        Check that ``topic`` (if in the bag) has type ``msgtype``.
+
+        Raises
+        ------
+        BagTopicError
+            it has another type.
+
+        """
+        name = _absolute(topic)
+        meta = self.info.topics.get(name)
+        if meta is not None and meta.msgtype != msgtype:
+            raise BagTopicError(
+                f'{self.path}: topic {name} has type {meta.msgtype}, expected {msgtype}')
+
+    def _messages(self, conns: list[Connection],
+                  start_ns: int | None) -> Iterator[tuple[Connection, int, bytes]]:
+        """Yield rosbags' messages of ``conns``; a bad storage file raises its BagError."""
+        messages = self.reader.messages(connections=conns, start=start_ns)
+        count = 0
+        while True:
+            try:
+                conn, stamp, data = next(messages)
+            except StopIteration:
+                return
+            except READ_ERRORS as exc:
+                raise _read_error(self.path, exc, f'; after {count} message(s)') from None
+            count += 1
+            yield conn, stamp, data
+
+    def iter_raw(self, topics: Iterable[str] | None = None,
+                 start_ns: int | None = None) -> Iterator[RawMessage]:
+        """Yield the serialized messages of ``topics`` (all when None) in timestamp order."""
+        conns = self.connections(topics)
+        if not conns:
+            return
+        for conn, stamp, data in self._messages(conns, start_ns):
+            yield RawMessage(conn.topic, conn.msgtype, stamp, bytes(data))
+
+    def deserialize(self, conn: Connection, stamp: int, data: bytes) -> Any:
+        """
+        Return the rosbags message object of one serialized message of ``conn``.
+
+        Raises
+        ------
+        UnknownMessageTypeError
+            the bag carries no definition of its type and the Jazzy typestore has none.
+        MessageDecodeError
+            the data does not deserialize as its type.
+
+        """
+        if conn.msgtype not in self.reader.typestore.types:
+            raise UnknownMessageTypeError(
+                f'{self.path}: no definition of {conn.msgtype} (topic {conn.topic}) in the bag '
+                'nor in the ROS 2 Jazzy typestore')
+        try:
+            return self.reader.deserialize(data, conn.msgtype)
+        except (AnyReaderError, SerdeError) as exc:
+            raise MessageDecodeError(
+                f'{self.path}: message on {conn.topic} at {stamp} ns does not decode as '
+                f'{conn.msgtype} ({_one_line(exc)})') from None
+
+    def read_messages(self, topics: Sequence[str] | None = None,
+                      plain: bool = True) -> dict[str, list[tuple[int, Any]]]:
+        """Return the messages of ``topics`` by topic, as :func:`read_messages` does."""
+        conns = self.connections(topics)
+        alias = {_absolute(name): name for name in topics or [c.topic for c in conns]}
+        out: dict[str, list[tuple[int, Any]]] = {alias[c.topic]: [] for c in conns}
+        for conn, stamp, data in self._messages(conns, None):
+            msg = self.deserialize(conn, stamp, data)
+            out[alias[conn.topic]].append((stamp, to_plain(msg) if plain else msg))
+        return out
+
+    def read_topic(self, topic: str, msgtype: str | None = None) -> list[tuple[int, Any]]:
+        """Return one topic's plain messages, as :func:`read_topic` does."""
+        if msgtype is not None:
+            self.check_type(topic, msgtype)
+        return self.read_messages([topic])[topic]
+
+
+def _absolute(topic: str) -> str:
+    """Return ``topic`` with its leading '/'."""
+    return topic if topic.startswith('/') else '/' + topic
 
 
 @contextmanager
-def open_reader(path: str | os.PathLike[str]) -> Iterator[AnyReader]:
+def open_bag(path: str | os.PathLike[str]) -> Iterator[Bag]:
     """
-    Open a bag with rosbags' AnyReader (Jazzy typestore as fallback) as a context manager.
+    Open the bag at ``path`` once, for its summary and its messages; close it on the way out.
 
     Raises
     ------
     BagError
-        the bag is missing, foreign, truncated or corrupt.
+        a subclass naming the file: the bag is missing, not a bag, not closed, or its
+        metadata, storage file or message definitions are bad (see the module's list).
 
     """
     bag = resolve_bag_path(path)
-    reader = AnyReader([bag], default_typestore=jazzy_typestore())
     try:
+        reader = AnyReader([bag], default_typestore=jazzy_typestore())
         reader.open()
-    except (AnyReaderError, ReaderError, sqlite3.Error, OSError, KeyError, ValueError,
-            TypeError, IndexError, AssertionError, FileNotFoundError) as exc:
-        raise _bag_error(bag, exc) from None
+    except READ_ERRORS as exc:
+        raise _read_error(bag, exc) from None
     try:
-        yield reader
-    except (ReaderError, sqlite3.Error, OSError, AssertionError, IndexError,
-            ValueError) as exc:
-        raise _bag_error(bag, exc) from None
-    finally:
-        try:
+        opened = Bag(bag, reader)
+    except READ_ERRORS as exc:
+        with suppress(Exception):
             reader.close()
-        except Exception:  # noqa: B902 - closing a broken reader must not mask the error
-            pass
+        raise _read_error(bag, exc) from None
+    try:
+        yield opened
+    finally:
+        # a read-only reader loses nothing when its close fails; the caller's error wins
+        with suppress(*READ_ERRORS):
+            reader.close()
 
 
 def _connection_qos(conn: Connection) -> tuple[Qos, ...]:
@@ -204,52 +481,16 @@ def bag_info(path: str | os.PathLike[str]) -> BagInfo:
     """
     Return a summary of the bag at ``path`` (topics, types, counts, QoS, time span).
 
+    To read messages too, open it once with :func:`open_bag` and use :attr:`Bag.info`.
+
     Raises
     ------
     BagError
-        the bag is missing, foreign, truncated or corrupt.
+        the bag is missing, foreign, truncated or corrupt (see :func:`open_bag`).
 
     """
-    with open_reader(path) as reader:
-        topics: dict[str, TopicMeta] = {}
-        for conn in reader.connections:
-            old = topics.get(conn.topic)
-            qos = _connection_qos(conn)
-            if old is None:
-                topics[conn.topic] = TopicMeta(conn.topic, conn.msgtype, conn.msgcount, qos)
-            else:
-                topics[conn.topic] = TopicMeta(
-                    conn.topic, old.msgtype, old.message_count + conn.msgcount,
-                    old.offered_qos + qos)
-        storage = 'unknown'
-        for name in reader.paths[0].iterdir():
-            if name.suffix == '.mcap':
-                storage = 'mcap'
-            elif name.suffix == '.db3':
-                storage = 'sqlite3'
-        return BagInfo(
-            path=Path(reader.paths[0]),
-            storage=storage,
-            start_ns=reader.start_time if reader.message_count else 0,
-            end_ns=reader.end_time - 1 if reader.message_count else 0,  # rosbags: exclusive
-            message_count=reader.message_count,
-            topics=topics,
-        )
-
-
-def _normalize_topics(reader: AnyReader, topics: Iterable[str] | None) -> list[Connection]:
-    """Select the connections of ``topics`` (names with or without leading '/')."""
-    conns = list(reader.connections)
-    if topics is None:
-        return conns
-    wanted = {t if t.startswith('/') else '/' + t for t in topics}
-    present = {c.topic for c in conns}
-    missing = sorted(wanted - present)
-    if missing:
-        raise BagError(
-            f'{reader.paths[0]}: topic(s) {", ".join(missing)} not in bag '
-            f'(it has: {", ".join(sorted(present)) or "no topics"})')
-    return [c for c in conns if c.topic in wanted]
+    with open_bag(path) as bag:
+        return bag.info
 
 
 def iter_raw(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
@@ -269,15 +510,12 @@ def iter_raw(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
     Raises
     ------
     BagError
-        the bag is unreadable, or a requested topic is not in it.
+        the bag is unreadable (see :func:`open_bag`), or a requested topic is not in it
+        (:class:`~smnac_ros.core.errors.BagTopicError`).
 
     """
-    with open_reader(path) as reader:
-        conns = _normalize_topics(reader, topics)
-        if not conns:
-            return
-        for conn, stamp, data in reader.messages(connections=conns, start=start_ns):
-            yield RawMessage(conn.topic, conn.msgtype, stamp, bytes(data))
+    with open_bag(path) as bag:
+        yield from bag.iter_raw(topics, start_ns)
 
 
 def to_plain(msg: Any) -> Any:
@@ -319,30 +557,19 @@ def read_messages(path: str | os.PathLike[str], topics: Sequence[str] | None = N
     Raises
     ------
     BagError
-        the bag is unreadable, a topic is missing, or a message does not decode.
+        the bag is unreadable (see :func:`open_bag`), a topic is missing
+        (:class:`~smnac_ros.core.errors.BagTopicError`), or a message does not decode
+        (:class:`~smnac_ros.core.errors.MessageDecodeError`).
 
     """
-    with open_reader(path) as reader:
-        conns = _normalize_topics(reader, topics)
-        alias = {}
-        for name in topics or [c.topic for c in conns]:
-            alias[name if name.startswith('/') else '/' + name] = name
-        out: dict[str, list[tuple[int, Any]]] = {alias[c.topic]: [] for c in conns}
-        for conn, stamp, data in reader.messages(connections=conns):
-            try:
-                msg = reader.deserialize(data, conn.msgtype)
-            except (SerdeError, KeyError, ValueError, IndexError, AssertionError) as exc:
-                raise BagError(
-                    f'{reader.paths[0]}: message on {conn.topic} at {stamp} ns does not decode '
-                    f'as {conn.msgtype} ({exc})') from None
-            out[alias[conn.topic]].append((stamp, to_plain(msg) if plain else msg))
-        return out
+    with open_bag(path) as bag:
+        return bag.read_messages(topics, plain)
 
 
 def read_topic(path: str | os.PathLike[str], topic: str,
                msgtype: str | None = None) -> list[tuple[int, Any]]:
     """
-    Read one topic as ``[(timestamp_ns, plain message dict), ...]``.
+    Read one topic as ``[(timestamp_ns, plain message dict), ...]`` (one open of the bag).
 
     Raises
     ------
@@ -351,21 +578,15 @@ def read_topic(path: str | os.PathLike[str], topic: str,
         ``msgtype`` (e.g. ``'nav_msgs/msg/Odometry'``) when that is given.
 
     """
-    if msgtype is not None:
-        info = bag_info(path)
-        name = topic if topic.startswith('/') else '/' + topic
-        meta = info.topics.get(name)
-        if meta is not None and meta.msgtype != msgtype:
-            raise BagError(
-                f'{info.path}: topic {name} has type {meta.msgtype}, expected {msgtype}')
-    return read_messages(path, [topic])[topic]
+    with open_bag(path) as bag:
+        return bag.read_topic(topic, msgtype)
 
 
 # --- QoS ------------------------------------------------------------------------------------
 
 def _time_from_ns(nanoseconds: int) -> QosTime:
     """Split nanoseconds into a rosbags QosTime (sec, nsec)."""
-    return QosTime(int(nanoseconds // 1_000_000_000), int(nanoseconds % 1_000_000_000))
+    return QosTime(*split_ns(nanoseconds))
 
 
 def _enum_by_name(enum_cls: Any, name: str, default: Any) -> Any:
@@ -439,7 +660,7 @@ def qos_to_rclpy(qos: Qos, depth: int | None = None) -> Any:
     )
 
     def duration(t: QosTime) -> Duration:
-        ns = t.sec * 1_000_000_000 + t.nsec
+        ns = stamp_ns(t.sec, t.nsec)
         if ns <= 0 or ns >= _NS_INFINITE or t.sec >= 9223372036:
             return Duration(nanoseconds=0)
         return Duration(nanoseconds=ns)
@@ -474,7 +695,7 @@ def message_class(msgtype: str) -> type:
 
     Raises
     ------
-    BagError
+    UnknownMessageTypeError
         the type name is malformed or its python package is not installed.
 
     """
@@ -482,15 +703,72 @@ def message_class(msgtype: str) -> type:
     if len(parts) == 2:
         parts = [parts[0], 'msg', parts[1]]
     if len(parts) != 3 or not all(parts):
-        raise BagError(f'malformed message type name {msgtype!r} (expected pkg/msg/Type)')
+        raise UnknownMessageTypeError(
+            f'malformed message type name {msgtype!r} (expected pkg/msg/Type)')
     import importlib
     try:
         module = importlib.import_module(f'{parts[0]}.{parts[1]}')
         return getattr(module, parts[2])
     except (ImportError, AttributeError):
-        raise BagError(
+        raise UnknownMessageTypeError(
             f'message type {msgtype} is not installed (no python module {parts[0]}.{parts[1]}'
             f' with {parts[2]})') from None
+
+
+def _storage_plugin(storage: str) -> Any:
+    """
+    Return the rosbags StoragePlugin of ``storage`` (``'mcap'`` or ``'sqlite3'``).
+
+    Raises
+    ------
+    UnknownStorageError
+        another name.
+
+    """
+    from rosbags.rosbag2 import StoragePlugin
+
+    plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+    if storage not in plugins:
+        raise UnknownStorageError(f'unknown bag storage {storage!r}: use mcap or sqlite3')
+    return plugins[storage]
+
+
+def _new_writer(path: Path, plugin: Any) -> Any:
+    """
+    Create the bag directory ``path`` and open a rosbags Writer (rosbag2 version 9) in it.
+
+    Raises
+    ------
+    BagWriteError
+        ``path`` exists, or the directory or its storage file cannot be created.
+
+    """
+    from rosbags.rosbag2 import Writer
+
+    try:
+        writer = Writer(path, version=9, storage_plugin=plugin)
+    except WriterError as exc:
+        raise BagWriteError(f'{path}: cannot create bag ({_one_line(exc)})') from None
+    try:
+        writer.open()
+    except (WriterError, *WRITE_ERRORS) as exc:
+        _discard(path, writer)
+        raise BagWriteError(f'{path}: cannot create bag ({_one_line(exc)})') from None
+    return writer
+
+
+def _discard(path: Path, writer: Any) -> None:
+    """
+    Remove the partial bag ``path`` that ``writer`` created (it refuses existing paths).
+
+    The writer is aborted first (no index, no ``metadata.yaml``), so that if the removal fails
+    too (an I/O error, a file held open), what is left is a bag without ``metadata.yaml``: one
+    that :func:`resolve_bag_path` refuses as not closed, never one that reads as complete.
+    """
+    with suppress(Exception):  # the writer is being thrown away: only the removal matters
+        writer.abort()
+    with suppress(OSError):
+        shutil.rmtree(path)
 
 
 def write_bag(path: str | os.PathLike[str],
@@ -499,6 +777,12 @@ def write_bag(path: str | os.PathLike[str],
               qos: dict[str, Sequence[Qos]] | None = None) -> Path:
     """
     Write a new rosbag2 (version 9) bag, e.g. for tests or converted data.
+
+    The bag is all or nothing: if anything fails before it is closed (a bad message, the
+    disk, an exception from ``messages`` itself, Ctrl-C), the directory is removed and the
+    error raised. A partial bag would read as a complete one with fewer messages, and
+    ``messages`` can be written again; the recorder, whose messages cannot, keeps what it
+    has instead (:class:`CheckpointWriter`).
 
     Parameters
     ----------
@@ -514,38 +798,44 @@ def write_bag(path: str | os.PathLike[str],
 
     Raises
     ------
-    BagError
-        the path exists, or storage or a message type is unknown.
+    UnknownStorageError
+        ``storage`` is not mcap nor sqlite3 (nothing is created).
+    UnknownMessageTypeError
+        a message type is not in the Jazzy typestore.
+    BagWriteError
+        the path exists, or a message cannot be serialized or written.
 
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
-
-    plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-    if storage not in plugins:
-        raise BagError(f'unknown bag storage {storage!r}: use mcap or sqlite3')
+    path = Path(path)
+    plugin = _storage_plugin(storage)
     store = jazzy_typestore()
     qos = qos or {}
-    try:
-        writer = Writer(path, version=9, storage_plugin=plugins[storage])
-        writer.open()
-    except WriterError as exc:
-        raise BagError(f'{path}: cannot create bag ({exc})') from None
+    writer = _new_writer(path, plugin)
     conns: dict[tuple[str, str], Connection] = {}
+    index = 0
     try:
-        for topic, msgtype, stamp, msg in messages:
+        for index, (topic, msgtype, stamp, msg) in enumerate(messages):
             key = (topic, msgtype)
             if key not in conns:
                 if msgtype not in store.types:
-                    raise BagError(f'{path}: unknown message type {msgtype}')
+                    raise UnknownMessageTypeError(
+                        f'{path}: unknown message type {msgtype} (topic {topic}): not in the '
+                        'ROS 2 Jazzy typestore; nothing written')
                 conns[key] = writer.add_connection(
                     topic, msgtype, typestore=store,
                     offered_qos_profiles=list(qos.get(topic, ())))
             data = msg if isinstance(msg, (bytes, bytearray, memoryview)) \
                 else store.serialize_cdr(msg, msgtype)
             writer.write(conns[key], int(stamp), bytes(data))
-    finally:
         writer.close()
-    return Path(path)
+    except (WriterError, SerdeError, *WRITE_ERRORS) as exc:
+        _discard(path, writer)
+        raise BagWriteError(f'{path}: cannot write message {index} ({_one_line(exc)}); the '
+                            'partial bag was removed') from None
+    except BaseException:
+        _discard(path, writer)
+        raise
+    return path
 
 
 def _recover_connections_sqlite(db3: Path) -> Iterator[tuple[Connection, int, bytes]]:
@@ -590,7 +880,8 @@ def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int
     MCAP: every complete record up to the truncated tail is read with the ``mcap`` library's
     stream reader (the file has no footer or summary, so seeking readers and rosbags refuse
     it). sqlite3: the committed rows are read (an open transaction is rolled back by SQLite).
-    The original is left untouched; ``dst`` is written in the same storage format.
+    The original is left untouched; ``dst`` is written in the same storage format, and
+    removed again if the copy fails (as :func:`write_bag`).
 
     Parameters
     ----------
@@ -606,10 +897,12 @@ def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int
     Raises
     ------
     BagError
-        nothing to recover from, or ``dst`` exists.
+        nothing to recover from (:class:`~smnac_ros.core.errors.NotABagError`), the
+        storage file is unreadable where a complete record should be
+        (:class:`~smnac_ros.core.errors.CorruptBagError`), or ``dst`` exists or cannot be
+        written (:class:`~smnac_ros.core.errors.BagWriteError`).
 
     """
-    from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
     from rosbags.rosbag2.metadata import parse_qos
     from rosbags.typesys import get_types_from_msg
 
@@ -617,14 +910,10 @@ def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int
     bag = src.parent if src.is_file() else src
     files = sorted(bag.glob('*.mcap')) + sorted(bag.glob('*.db3')) if bag.is_dir() else []
     if not files:
-        raise BagError(f'{src}: no .mcap or .db3 storage file to recover from')
+        raise NotABagError(f'{src}: no .mcap or .db3 storage file to recover from')
     storage = files[0]
-    try:
-        writer = Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP
-                        if storage.suffix == '.mcap' else StoragePlugin.SQLITE3)
-        writer.open()
-    except WriterError as exc:
-        raise BagError(f'{dst}: cannot create bag ({exc})') from None
+    dst = Path(dst)
+    writer = _new_writer(dst, _storage_plugin(_SUFFIX[storage.suffix]))
     conns: dict[tuple[str, str], Connection] = {}
     count = 0
 
@@ -651,17 +940,22 @@ def recover_bag(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> int
                 writer.write(connection(conn.topic, conn.msgtype, conn.msgdef.data, qos),
                              stamp, data)
                 count += 1
-    except (ReaderError, sqlite3.Error, OSError) as exc:
         writer.close()
-        raise BagError(f'{storage}: cannot recover ({exc})') from None
-    writer.close()
+    except (ReaderError, apsw.Error, TypesysError) as exc:
+        _discard(dst, writer)
+        raise CorruptBagError(f'{storage}: cannot recover, unreadable after {count} '
+                              f'message(s) ({_one_line(exc)}); {dst} was not kept') from None
+    except (WriterError, *WRITE_ERRORS) as exc:
+        _discard(dst, writer)
+        raise BagWriteError(f'{dst}: cannot write the recovered bag ({_one_line(exc)}); it '
+                            'was removed') from None
+    except BaseException:
+        _discard(dst, writer)
+        raise
     return count
 
 
 # --- a writer that survives a full disk -----------------------------------------------------
-
-#: exceptions a storage file's write, flush or commit raises when the disk fails under it
-WRITE_ERRORS = (OSError, sqlite3.Error)
 
 
 @dataclass(frozen=True)
@@ -721,19 +1015,19 @@ class CheckpointWriter:
 
         Raises
         ------
+        UnknownStorageError
+            ``storage`` is not mcap nor sqlite3.
         rosbags.rosbag2.WriterError
             ``path`` exists.
         OSError, sqlite3.Error
             the directory or the storage file cannot be created or written.
 
         """
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import Writer
 
-        plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-        if storage not in plugins:
-            raise BagError(f'unknown bag storage {storage!r}: use mcap or sqlite3')
+        plugin = _storage_plugin(storage)
         self.storage = storage
-        self.writer = Writer(path, version=9, storage_plugin=plugins[storage])
+        self.writer = Writer(path, version=9, storage_plugin=plugin)
         self.writer.open()
         self._storage = self.writer.storage
         self.storage_file = Path(self._storage.path)
