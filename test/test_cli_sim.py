@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 CMD = [sys.executable, '-m', 'smnac_ros.cli', 'sim']
@@ -31,13 +32,94 @@ def test_human_summary():
     assert 'distance error' in proc.stdout and 'RMS' in proc.stdout
 
 
+def _json(*args):
+    """Return the JSON of a run without its wall time (the one value that varies)."""
+    proc = _run(*args, '--json')
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(proc.stdout)
+    assert m.pop('wall_time_s') >= 0.0
+    return m
+
+
+#: what the SMNAC learns: the RBF weights of f^ and the input gains of g^ (the state file's keys)
+LEARNED = ('theta_f', 'theta_g')
+
+
 def test_train_on_ellipse_then_start_from_it(tmp_path):
     state = tmp_path / 'ellipse.json'
     assert _run('--trajectory', 'ellipse', '--duration', '20', '--save-state',
                 str(state)).returncode == 0
-    assert json.loads(state.read_text())['format'].startswith('smnac_ros/')
-    proc = _run('--initial-state', str(state), '--duration', '20', '--json')
-    assert proc.returncode == 0, proc.stderr
+    trained = json.loads(state.read_text())
+    assert trained['format'].startswith('smnac_ros/')
+    # frozen, a run started from the file ends with the file's learned values: it was loaded
+    again, fresh = tmp_path / 'again.json', tmp_path / 'fresh.json'
+    loaded = _json('--initial-state', str(state), '--no-adapt', '--duration', '5',
+                   '--save-state', str(again))
+    saved = json.loads(again.read_text())
+    for key in LEARNED:
+        assert saved[key] == trained[key], key
+    # ... which a run without it does not (frozen at the untrained network), and the learned
+    # f^ changes the commands
+    plain = _json('--no-adapt', '--duration', '5', '--save-state', str(fresh))
+    untrained = json.loads(fresh.read_text())
+    assert untrained['theta_f'] != trained['theta_f']
+    assert loaded['control_effort'] != plain['control_effort']
+
+
+def test_no_adapt_freezes_what_the_smnac_learns(tmp_path):
+    frozen, adapting = tmp_path / 'frozen.json', tmp_path / 'adapting.json'
+    _json('--no-adapt', '--duration', '10', '--save-state', str(frozen))
+    _json('--duration', '10', '--save-state', str(adapting))
+    frozen, adapting = (json.loads(p.read_text()) for p in (frozen, adapting))
+    # the network starts at zero weights and g^ at the nominal 1/theta1, 1/theta2
+    assert np.all(np.array(frozen['theta_f']) == 0.0)
+    assert frozen['theta_g'] == pytest.approx([1 / 0.3037, 1 / 0.2768], rel=1e-12)
+    assert np.any(np.array(adapting['theta_f']) != 0.0)
+    assert adapting['theta_g'] != frozen['theta_g']
+
+
+def test_velocity_noise_is_in_the_odometry_velocities():
+    common = ('--duration', '10', '--seed', '3')
+    for controller in ('kinematic', 'smnac'):
+        quiet = _json('--controller', controller, *common)
+        noisy = _json('--controller', controller, *common, '--velocity-noise', '0.01,0.02')
+        if controller == 'kinematic':
+            # the kinematic law reads the pose only: the noise does not reach its commands
+            assert noisy == quiet
+        else:
+            # the SMNAC reads the measured velocities: its commands get noisy (0.08 -> 0.54)
+            assert noisy['chattering'] > 3.0 * quiet['chattering']
+    # the noise is drawn from --seed: the same seed gives the same run, another one not
+    assert _json('--controller', 'smnac', *common, '--velocity-noise', '0.01,0.02') == noisy
+    other = _json('--controller', 'smnac', '--duration', '10', '--seed', '4',
+                  '--velocity-noise', '0.01,0.02')
+    assert other['chattering'] != noisy['chattering']
+
+
+def test_nominal_theta_is_what_the_controller_believes():
+    from smnac_ros.core.model import PIONEER_3DX
+    common = ('--robot-theta', 'pioneer3dx', '--no-adapt', '--duration', '20',
+              '--switch-at', '5')
+    wrong = _json(*common)
+    right = _json(*common, '--nominal-theta', 'pioneer3dx')
+    assert wrong['nominal_theta'] == [0.3037, 0.2768, -0.0004018, 0.9835, 0.003818, 1.0725]
+    assert right['nominal_theta'] == list(PIONEER_3DX.as_tuple())
+    # frozen, the model-based SMNAC tracks the 3DX better believing the 3DX (16 against 71 um)
+    assert right['steady_rms_error_m'] < 0.5 * wrong['steady_rms_error_m']
+    six = _json(*common, '--nominal-theta', ','.join(str(v) for v in PIONEER_3DX.as_tuple()))
+    assert six == right
+
+
+def test_load_change_time_loads_the_robot_from_that_time_on():
+    common = ('--duration', '10', '--switch-at', '5')
+    none = _json(*common)
+    loaded = _json(*common, '--load-change-time', '5', '--load-factor', '3')
+    unit = _json(*common, '--load-change-time', '5', '--load-factor', '1')
+    # before the payload the runs are the same, after it the robot is heavier
+    assert loaded['rms_error_before_switch_m'] == none['rms_error_before_switch_m']
+    assert loaded['rms_error_after_switch_m'] > 1.1 * none['rms_error_after_switch_m']
+    # a payload of factor 1 changes nothing: the factor is what loads the robot
+    assert unit == none
 
 
 @pytest.mark.parametrize('args, message', [

@@ -5,6 +5,7 @@ import pytest
 
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.metrics import rms
 from smnac_ros.core.model import PIONEER_2DX, PIONEER_3DX
 from smnac_ros.core.smnac import SmnacConfig
 from smnac_ros.core.switch import Sw1
@@ -62,6 +63,17 @@ def test_sw1_kinematic_before_switch_then_smnac_without_a_kick():
     assert not res.sw1[before].any() and res.sw1[~before].all()
     m = res.metrics
     assert m['rms_error_after_switch_m'] < 0.25 * m['rms_error_before_switch_m']
+    # the before/after ratio alone holds for kinematic-only control too (the initial 0.2 m
+    # offset is before Sw1): after Sw1 the dynamic controller must be in the loop, sending
+    # its own command, and track the loaded robot far better than kinematic-only control
+    # over the same span (measured 0.36 mm against 5.97 mm)
+    after = ~before
+    assert np.all(np.isfinite(res.g_hat[after])) and np.all(np.isnan(res.g_hat[before]))
+    assert np.max(np.abs(res.cmd[after] - res.x_ref[after])) > 1e-3
+    kin = simulate(Scenario(controller='kinematic', robot_theta=ROBOTS['loaded2dx'],
+                            switch_at=40.0, duration=80.0))
+    assert np.array_equal(kin.t, res.t)
+    assert m['rms_error_after_switch_m'] < 0.25 * rms(kin.t[after], kin.error[after])
     # the blended switch steps the command no more than normal tracking does at 10 Hz
     steps = np.hypot(*np.diff(res.cmd, axis=0).T)
     typical = np.max(steps[(res.t[1:] > 20.0) & (res.t[1:] < 39.0)])
