@@ -1,9 +1,12 @@
 """
-smnac_controller's runtime gain updates, in-process (a private rclpy Context, no traffic).
+smnac_controller's runtime updates, in-process (a private rclpy Context, no traffic).
 
 The node's callbacks are driven directly with messages; what is checked is what the rebuilt
-SMNAC keeps: the learned state always, the least squares' information unless the regression
-itself changes (nominal_theta, model_prior, a speed limit).
+SMNAC keeps after a gain update (the learned state always, the least squares' information
+unless the regression itself changes: nominal_theta, model_prior, a speed limit), that
+``adapt: false`` freezes what was learned while the node goes on controlling, and that a new
+``switch_blend_time`` is the blend of the next switch. The commands are taken where the node
+publishes them.
 """
 
 from geometry_msgs.msg import TwistStamped
@@ -15,7 +18,23 @@ from rclpy.parameter import Parameter
 
 from smnac_ros.core.model import RobotState
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
-from smnac_ros.nodes.smnac_controller import SmnacControllerNode
+from smnac_ros.nodes.smnac_controller import SmnacControllerNode, STATE_FIELDS
+from std_srvs.srv import SetBool
+
+XREF = (0.22, 0.12)   # the velocity reference _drive sends
+PERIOD = 0.02         # of _drive's samples (s)
+#: what the SMNAC learns (core.smnac.Smnac.state_dict)
+LEARNED = ('theta_f', 'theta_g', 'c', 'zeta', 'kp', 'ki')
+
+
+class Recorder:
+    """Stands in for a publisher: keeps what the node publishes."""
+
+    def __init__(self):
+        self.messages = []
+
+    def publish(self, msg):
+        self.messages.append(msg)
 
 
 @pytest.fixture
@@ -38,8 +57,13 @@ def _drive(node, samples=60, t0=0):
         node._on_odom(state_to_odometry(RobotState(u=u, omega=0.1 * np.cos(0.2 * k)), stamp))
         ref = TwistStamped()
         ref.header.stamp = ns_to_time(stamp)
-        ref.twist.linear.x, ref.twist.angular.z = 0.22, 0.12
+        ref.twist.linear.x, ref.twist.angular.z = XREF
         node._on_reference(ref)
+
+
+def _learned(node):
+    d = node.controller.state_dict()
+    return {key: np.array(d[key]) for key in LEARNED}
 
 
 @pytest.mark.parametrize('name, value, keeps', [
@@ -66,3 +90,44 @@ def test_a_gain_update_keeps_the_learning_and_the_information_unless_the_regress
         assert 'R' not in after
     _drive(node, t0=100)  # and it goes on controlling
     assert 'R' in node.controller.state_dict()
+
+
+def test_adapt_false_freezes_what_was_learned_while_the_node_goes_on_controlling(node):
+    node._state_pub = states = Recorder()
+    _drive(node)
+    learning = _learned(node)
+    _drive(node, samples=20, t0=60)
+    assert any(not np.array_equal(_learned(node)[k], learning[k]) for k in LEARNED)
+    assert node.set_parameters([Parameter('adapt', value=False)])[0].successful
+    frozen = _learned(node)
+    states.messages.clear()
+    _drive(node, t0=80)
+    for key in LEARNED:
+        assert np.array_equal(_learned(node)[key], frozen[key]), key
+    # it controlled all along (Sw1 on: the SMNAC's commands), and the state rows say frozen
+    rows = [dict(zip(STATE_FIELDS, m.data)) for m in states.messages]
+    assert len(rows) == 60 and all(r['sw1'] == 1.0 and r['adapted'] == 0.0 for r in rows)
+    assert all(np.isfinite([r['u_cmd'], r['omega_cmd']]).all() for r in rows)
+    assert node.set_parameters([Parameter('adapt', value=True)])[0].successful
+    _drive(node, samples=20, t0=140)
+    assert any(not np.array_equal(_learned(node)[k], frozen[k]) for k in LEARNED)
+
+
+def test_a_runtime_switch_blend_time_is_the_blend_of_the_next_switch(node):
+    blend = 0.25   # s; the default is 1.0 (config/smnac_controller.yaml)
+    node._cmd_pub = cmds = Recorder()
+    _drive(node, samples=30)
+    assert node.set_parameters([Parameter('switch_blend_time', value=blend)])[0].successful
+    last = (cmds.messages[-1].linear.x, cmds.messages[-1].angular.z)
+    res = node._on_sw1(SetBool.Request(data=False), SetBool.Response())
+    assert res.success and f'over {blend:g} s' in res.message, res.message
+    cmds.messages.clear()
+    _drive(node, samples=16, t0=30)
+    # Sw1 off: the target is x_ref; the blend (core.switch.Sw1) starts at the next step from
+    # the last command and reaches x_ref linearly in switch_blend_time: after k steps,
+    # cmd = last + r (x_ref - last), r = min(k dt / blend, 1)
+    assert max(abs(a - b) for a, b in zip(last, XREF)) > 1e-3   # a blend one can see
+    for k, msg in enumerate(cmds.messages):
+        r = min(k * PERIOD / blend, 1.0)
+        expected = [b + r * (x - b) for b, x in zip(last, XREF)]
+        assert (msg.linear.x, msg.angular.z) == pytest.approx(expected, abs=1e-9), k

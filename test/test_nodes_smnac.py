@@ -14,12 +14,14 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 import pytest
 
 from ros_harness import TestNode
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
-from smnac_ros.core.config import config_file
-from smnac_ros.core.model import RobotState
+from smnac_ros.core.config import config_file, load_params, smnac_config
+from smnac_ros.core.loop import make_controller
+from smnac_ros.core.model import parse_theta, RobotState
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
 from smnac_ros.nodes.diagnostics import steady_clock
 from smnac_ros.nodes.qos import DATA_QOS, LATCHED_QOS
@@ -30,6 +32,9 @@ from std_srvs.srv import SetBool, Trigger
 DOMAIN = 60
 XREF = (0.3, 0.25)
 TIMEOUT = 0.3  # odom_timeout and reference_timeout of the controller under test
+SATURATION = (0.75, 1.75)  # max_linear_speed, max_angular_speed of config/smnac_controller.yaml
+#: what the SMNAC learns (core.smnac.Smnac.state_dict)
+LEARNED = ('theta_f', 'theta_g', 'c', 'zeta', 'kp', 'ki')
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -87,6 +92,17 @@ class Harness(TestNode):
         self.spin_until(lambda: len(self.cmds) >= n, 5.0, f'{n} commands')
         return [(c.linear.x, c.angular.z) for c in self.cmds[-n:]]
 
+    def rows(self):
+        """Return the state messages received as ``{field: value}`` rows."""
+        return [dict(zip(STATE_FIELDS, m.data)) for m in self.states]
+
+    def sw1_on(self, on):
+        """Switch Sw1 and wait for a state row of a control step with Sw1 so."""
+        res = self.call(self.sw1_client, SetBool.Request(data=on))
+        assert res.success, res.message
+        self.spin_until(lambda: self.states and self.states[-1].data[1] == float(on), 3.0,
+                        f'a state row with sw1 {on}')
+
 
 @pytest.fixture(scope='module')
 def ros(tmp_path_factory):
@@ -113,10 +129,23 @@ def test_sw1_off_sends_the_velocity_reference_unchanged(ros):
 
 
 def test_sw1_service_toggles_both_ways_and_sw1_state_is_latched(ros):
+    ros.states.clear()
     res = ros.call(ros.sw1_client, SetBool.Request(data=True))
     assert res.success and res.message.startswith('Sw1 on'), res.message
     ros.spin_until(lambda: ros.sw1[-1] is True, 2.0, 'sw1_state true')
-    # the SMNAC is in the loop: the first command is the last one (the blend starts there),
+    ros.spin_until(lambda: sum(m.data[1] for m in ros.states) >= 3, 3.0, 'steps with Sw1 on')
+    # the SMNAC is in the loop from the next control step: its first command is the last one
+    # (the blend starts there, r = 0), the next moves at most r = dt / switch_blend_time of
+    # the way to the SMNAC's command, which the saturation bounds
+    rows = ros.rows()
+    k = next(i for i, r in enumerate(rows) if r['sw1'] == 1.0)
+    before, first, second = rows[k - 1], rows[k], rows[k + 1]
+    assert k > 0 and before['sw1'] == 0.0 and (before['u_cmd'], before['omega_cmd']) == XREF
+    assert first['blending'] == 1.0
+    assert (first['u_cmd'], first['omega_cmd']) == pytest.approx(XREF, abs=1e-12)
+    r = (second['t'] - first['t']) / 1.0   # switch_blend_time of config/smnac_controller.yaml
+    for cmd, ref, bound in zip(('u_cmd', 'omega_cmd'), XREF, SATURATION):
+        assert abs(second[cmd] - ref) <= r * (bound + abs(ref)) + 1e-12, (cmd, second[cmd])
     # then the command is the SMNAC's own, finite, and the state says so
     ros.spin_for(0.2)
     cmds = ros.last_cmds(5)
@@ -170,8 +199,28 @@ def test_a_refused_update_names_the_reason_and_changes_nothing(ros, name, value,
 def test_an_accepted_gain_update_rebuilds_the_smnac_and_keeps_running(ros):
     assert ros.set_param('leakage', 0.2).successful
     assert ros.get_param('leakage') == pytest.approx(0.2)
-    assert ros.set_param('lambda', [3.0, 3.0]).successful
-    assert len(ros.last_cmds(3)) == 3
+    ros.sw1_on(True)   # S is NaN while Sw1 is off: the update must be seen in the SMNAC's S
+    try:
+        ros.spin_for(0.2)
+        assert ros.set_param('lambda', [3.0, 2.0]).successful
+        ros.states.clear()
+        ros.spin_until(lambda: len(ros.states) >= 10, 5.0, 'state rows')
+        rows = ros.rows()
+        # the rebuilt SMNAC restarts its integrators: its first sample has int(e) = 0, S = e
+        k = next(i for i, r in enumerate(rows) if r['S1'] == r['e1'] and r['S2'] == r['e2'])
+        # S = e + Lambda int(e) with int(e) += e dt (Eq. 13, core.smnac._control_law): from
+        # one sample to the next S - e grows by Lambda e dt (integrals far from their clamp,
+        # no saturation: the anti-windup would hold them)
+        pairs = [(a, b) for a, b in zip(rows[k:], rows[k + 1:])
+                 if not a['saturated'] and not b['saturated']]
+        assert len(pairs) >= 3, rows
+        for a, b in pairs:
+            for i, lam in ((1, 3.0), (2, 2.0)):
+                grown = (b[f'S{i}'] - b[f'e{i}']) - (a[f'S{i}'] - a[f'e{i}'])
+                assert grown == pytest.approx(lam * b[f'e{i}'] * (b['t'] - a['t']), rel=1e-6)
+        assert len(ros.last_cmds(3)) == 3
+    finally:
+        ros.sw1_on(False)
     assert ros.set_param('leakage', 0.1).successful
     assert ros.set_param('lambda', [4.0, 4.0]).successful
 
@@ -222,8 +271,25 @@ def test_save_state_and_reset(ros, tmp_path):
     assert ros.set_param('state_file', str(tmp_path / 'no' / 'such' / 'dir.json')).successful
     res = ros.call(ros.save_client, Trigger.Request())
     assert not res.success and 'cannot write' in res.message
-    res = ros.call(ros.reset_client, Trigger.Request())
-    assert res.success and 'forgot what was learned' in res.message
+    # what was learned since the start is saved; reset brings the nominal start back (adapt
+    # frozen, so that nothing is learned again before save_state)
+    assert ros.set_param('state_file', str(path)).successful
+    learned = json.loads(path.read_text())
+    params = load_params('smnac_controller')
+    start = make_controller('smnac', parse_theta(params['nominal_theta']),
+                            smnac_config(params)).state_dict()
+    assert not np.array_equal(learned['theta_f'], start['theta_f'])
+    assert ros.set_param('adapt', False).successful
+    try:
+        res = ros.call(ros.reset_client, Trigger.Request())
+        assert res.success and 'forgot what was learned' in res.message
+        res = ros.call(ros.save_client, Trigger.Request())
+        assert res.success, res.message
+    finally:
+        assert ros.set_param('adapt', True).successful
+    after = json.loads(path.read_text())
+    for key in LEARNED:
+        assert np.array_equal(after[key], start[key]), key
 
 
 @pytest.mark.parametrize('args,expected', [
