@@ -458,6 +458,18 @@ def test_recover_bag_into_an_existing_path(tmp_path: Path) -> None:
     assert not (tmp_path / 'out2').exists()
 
 
+def test_failed_recovery_removes_its_copy(tmp_path: Path) -> None:
+    """recover_bag from an unreadable .db3: CorruptBagError, and no copy left at dst."""
+    bag = make_bag(tmp_path / 'bag', 'sqlite3')
+    (bag / 'metadata.yaml').unlink()
+    storage_file(bag).write_bytes(b'\0garbage' * 64)
+    with pytest.raises(CorruptBagError, match=r'bag.db3: cannot recover, unreadable after 0 '
+                                              r'message\(s\) .*fixed was not kept'):
+        io.recover_bag(bag, tmp_path / 'fixed')
+    assert not (tmp_path / 'fixed').exists()
+    assert storage_file(bag).read_bytes() == b'\0garbage' * 64
+
+
 def test_message_class() -> None:
     """Message types import; unknown or malformed ones are an UnknownMessageTypeError."""
     assert io.message_class('nav_msgs/msg/Odometry') is Odometry
