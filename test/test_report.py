@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from smnac_ros.bag.io import write_bag
+from smnac_ros.bag.io import iter_raw, write_bag
 from smnac_ros.core.errors import BagError
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX
@@ -145,3 +145,20 @@ def test_cli_start_until_limit_the_span(sim_run, sim_bag, tmp_path):
     assert m['max_error_m'] == pytest.approx(float(np.max(sim_run.error[keep])))
     _one_line_error(_report_cli(str(sim_bag), '--start', '20', '--until', '10'),
                     'must be after --start')
+
+
+def test_cli_namespace_reads_the_topics_under_it(sim_bag, tmp_path):
+    ns_bag = write_bag(tmp_path / 'ns_bag', [(f'/robot1{m.topic}', m.msgtype, m.timestamp_ns,
+                                              m.data) for m in iter_raw(sim_bag)])
+    plain = _report_cli(str(sim_bag), '--output', str(tmp_path / 'r'), '--json',
+                        '--no-figures')
+    under = _report_cli(str(ns_bag), '--output', str(tmp_path / 'r_ns'), '--json',
+                        '--no-figures', '--namespace', '/robot1')
+    assert plain.returncode == 0 and under.returncode == 0, plain.stderr + under.stderr
+    plain, under = json.loads(plain.stdout), json.loads(under.stdout)
+    assert under.pop('bag') != plain.pop('bag')
+    assert under == plain
+    _one_line_error(_report_cli(str(ns_bag), '--no-figures', '--output', str(tmp_path / 'x')),
+                    'no topic /odom')
+    _one_line_error(_report_cli(str(sim_bag), '--no-figures', '--namespace', 'robot1',
+                                '--output', str(tmp_path / 'y')), 'no topic /robot1/odom')
