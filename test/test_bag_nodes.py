@@ -240,7 +240,7 @@ def test_replay_then_rerecord(tmp_path: Path, rate: float, domain: int,
     rec = start('bag_recorder', domain, tmp_path, output=str(tmp_path / 'copy'),
                 topics=f'[odom, {SW1}]', discovery_period='0.1')
     try:
-        play = start('bag_player', domain, tmp_path, bag=str(src), rate=f'{rate:g}',  # int ok
+        play = start('bag_player', domain, tmp_path, bag=str(src), rate=f'{rate}',
                      wait_for_subscribers='1', wait_timeout='20.0')
         assert finish(play, timeout=30) == 0, (tmp_path / 'bag_player.log').read_text()
         assert finish(rec, signal.SIGINT) == 0

@@ -25,6 +25,7 @@ from typing import Any
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -37,11 +38,35 @@ from smnac_ros.bag.io import (
     qos_is_transient_local,
     qos_to_rclpy,
 )
+from smnac_ros.bag.playback import begin_ns, latched_state, MAX_SPIN, PlaybackClock, SPIN_MARGIN
+from smnac_ros.bag.topics import CLOCK, replay_topics, topic_list
 from smnac_ros.core.errors import BagError, ConfigError
-from smnac_ros.nodes.bag_recorder import declare, string_list_param
+from smnac_ros.nodes.convert import ns_to_time
+from smnac_ros.nodes.params import declare_params, Param
 from smnac_ros.nodes.runner import run_until_stopped
 
-__all__ = ['BagPlayer', 'main']
+__all__ = ['BagPlayer', 'main', 'PARAMETERS']
+
+#: the player's parameters (all given at start)
+PARAMETERS = [
+    Param('bag', '', 'rosbag2 bag directory to replay', read_only=True),
+    Param('rate', 1.0, 'playback speed: 1.0 = recorded timing, 2.0 = twice as fast',
+          (0.001, 1000.0), True),
+    Param('loop', False, 'start again at the end of the bag', read_only=True),
+    Param('topics', Parameter.Type.STRING_ARRAY, 'topics to replay (a subset of the bag); '
+          'empty = all', read_only=True, constraints='a list of topic names'),
+    Param('start_offset', 0.0, 'seconds into the bag to start at', (0.0, 1e9), True),
+    Param('publish_clock', False, 'publish rosgraph_msgs/Clock on /clock from the bag time '
+          '(the own /clock of the bag is then not replayed)', read_only=True),
+    Param('clock_rate', 50.0, 'how often /clock is published, in Hz of wall time',
+          (1.0, 1000.0), True),
+    Param('wait_for_subscribers', 0, 'before playing, wait until every topic (and /clock) '
+          'has this many subscribers', (0, 1000), True),
+    Param('wait_timeout', 10.0, 'give up waiting for subscribers after this many seconds',
+          (0.0, 3600.0), True),
+    Param('start_delay', 0.0, 'seconds to wait (for discovery) before playing', (0.0, 3600.0),
+          True),
+]
 
 
 class BagPlayer(Node):
@@ -53,48 +78,25 @@ class BagPlayer(Node):
         self._stop_requested = False
         self.published = 0
         self.passes = 0
-        bag = declare(self, 'bag', '', 'rosbag2 bag directory to replay')
-        self._rate = declare(self, 'rate', 1.0, 'playback speed: 1.0 = recorded timing, '
-                             '2.0 = twice as fast', float_range=(0.001, 1000.0))
-        self._loop = declare(self, 'loop', False, 'start again at the end of the bag')
-        declare(self, 'topics', [], 'topics to replay (a subset of the bag); empty = all',
-                dynamic=True)
-        self._offset = declare(self, 'start_offset', 0.0, 'seconds into the bag to start at',
-                               float_range=(0.0, 1e9))
-        self._publish_clock = declare(
-            self, 'publish_clock', False,
-            "publish rosgraph_msgs/Clock on /clock from the bag time (the bag's own /clock is "
-            'then not replayed)')
-        self._clock_rate = declare(self, 'clock_rate', 50.0,
-                                   'how often /clock is published, in Hz of wall time',
-                                   float_range=(1.0, 1000.0))
-        self._wait_subs = declare(
-            self, 'wait_for_subscribers', 0,
-            'before playing, wait until every topic (and /clock) has this many subscribers',
-            int_range=(0, 1000))
-        self._wait_timeout = declare(self, 'wait_timeout', 10.0,
-                                     'give up waiting for subscribers after this many seconds',
-                                     float_range=(0.0, 3600.0))
-        self._start_delay = declare(self, 'start_delay', 0.0,
-                                    'seconds to wait (for discovery) before playing',
-                                    float_range=(0.0, 3600.0))
+        p = declare_params(self, PARAMETERS)
+        bag = p['bag']
+        self._rate = p['rate']
+        self._loop = p['loop']
+        self._publish_clock = p['publish_clock']
+        self._clock_rate = p['clock_rate']
+        self._wait_subs = p['wait_for_subscribers']
+        self._wait_timeout = p['wait_timeout']
+        self._start_delay = p['start_delay']
         if not isinstance(bag, str) or not bag.strip():
             raise ConfigError('parameter bag is required: the rosbag2 directory to replay, '
                               'e.g. -p bag:=run1')
         self.info: BagInfo = bag_info(bag)
         self._bag = self.info.path
-        wanted = string_list_param(self, 'topics')
-        names = [t if t.startswith('/') else '/' + t for t in wanted]
-        missing = [t for t in names if t not in self.info.topics]
-        if missing:
-            raise BagError(f'{self._bag}: topic(s) {", ".join(missing)} not in bag (it has: '
-                           f'{", ".join(sorted(self.info.topics)) or "no topics"})')
-        selected = names or sorted(self.info.topics)
-        if self._publish_clock and '/clock' in selected:
-            selected.remove('/clock')
-        if self._offset > self.info.duration_s:
-            raise ConfigError(f'parameter start_offset ({self._offset} s) is past the end of '
-                              f'{self._bag} ({self.info.duration_s:.3f} s long)')
+        selected = replay_topics(topic_list(p['topics'], 'topics'), self.info.topics,
+                                 self._publish_clock, self._bag)
+        self._begin_ns = begin_ns(self.info.start_ns, p['start_offset'], self.info.duration_s,
+                                  self._bag)
+        self._offset = p['start_offset']
 
         self._pubs: dict[str, Any] = {}
         self._latched: list[str] = []
@@ -115,7 +117,7 @@ class BagPlayer(Node):
         self._clock_pub = None
         if self._publish_clock:
             self._clock_pub = self.create_publisher(
-                Clock, '/clock', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+                Clock, CLOCK, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.get_logger().info(
             f'playing {self._bag} ({self.info.message_count} messages, '
             f'{self.info.duration_s:.3f} s) at rate {self._rate}: {", ".join(self._pubs)}')
@@ -129,26 +131,18 @@ class BagPlayer(Node):
         """Ask the player to stop (called from the signal handler)."""
         self._stop_requested = True
 
-    def _publish_clock_at(self, bag_ns: int) -> None:
-        """Publish /clock with the given bag time."""
-        msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = divmod(int(bag_ns), 1_000_000_000)
-        self._clock_pub.publish(msg)
-
-    def _wait_until(self, executor: Any, target: float, wall0: float, bag0: int) -> None:
+    def _wait_until(self, executor: Any, target: float, clock: PlaybackClock) -> None:
         """Spin until the steady clock reaches ``target``, publishing /clock on the way."""
-        period = 1.0 / self._clock_rate
         while not self._stop_requested and rclpy.ok(context=self.context):
             now = time.monotonic()
-            if self._clock_pub is not None and now >= self._next_clock:
-                self._publish_clock_at(bag0 + (now - wall0) * self._rate * 1e9)
-                self._next_clock = max(self._next_clock + period, now)
-            remaining = target - now
-            if remaining <= 0:
+            bag_ns = clock.clock_tick(now)
+            if bag_ns is not None:
+                self._clock_pub.publish(Clock(clock=ns_to_time(bag_ns)))
+            wake = clock.wake(now, target)
+            if wake is None:
                 return
-            wake = min(remaining, self._next_clock - now if self._clock_pub else remaining)
-            if wake > 0.003:
-                executor.spin_once(timeout_sec=min(wake - 0.002, 0.05))
+            if wake > SPIN_MARGIN:
+                executor.spin_once(timeout_sec=min(wake - 0.002, MAX_SPIN))
             elif wake > 0:
                 time.sleep(wake)
 
@@ -163,7 +157,7 @@ class BagPlayer(Node):
         while not self._stop_requested:
             pubs = dict(self._pubs)
             if self._clock_pub is not None:
-                pubs['/clock'] = self._clock_pub
+                pubs[CLOCK] = self._clock_pub
             lacking = [t for t, p in pubs.items() if p.get_subscription_count() < self._wait_subs]
             if not lacking:
                 return
@@ -177,26 +171,22 @@ class BagPlayer(Node):
     def play(self, executor: Any) -> int:
         """Play the bag (repeatedly with loop); return the number of messages published."""
         self._wait_for_subscribers(executor)
-        begin = self.info.start_ns + int(round(self._offset * 1e9))
+        begin = self._begin_ns
+        clock = PlaybackClock(begin, self._rate,
+                              self._clock_rate if self._clock_pub is not None else None)
         topics = list(self._pubs)
         while not self._stop_requested and rclpy.ok(context=self.context):
             if self._offset > 0 and self._latched:
                 # A latched topic's last value before the offset is the state at the offset.
-                last: dict[str, bytes] = {}
-                for msg in iter_raw(self._bag, self._latched):
-                    if msg.timestamp_ns >= begin:
-                        break
-                    last[msg.topic] = msg.data
-                for topic, data in last.items():
+                for topic, data in latched_state(iter_raw(self._bag, self._latched),
+                                                 begin).items():
                     self._pubs[topic].publish(data)
                     self.published += 1
             messages = iter_raw(self._bag, topics, start_ns=begin)
             first = next(messages, None)  # opens the bag: do it before starting the clock
-            wall0 = time.monotonic()
-            self._next_clock = wall0
+            clock.start(time.monotonic())
             for msg in itertools.chain([first] if first else [], messages):
-                target = wall0 + (msg.timestamp_ns - begin) / 1e9 / self._rate
-                self._wait_until(executor, target, wall0, begin)
+                self._wait_until(executor, clock.due(msg.timestamp_ns), clock)
                 if self._stop_requested:
                     break
                 self._pubs[msg.topic].publish(msg.data)

@@ -30,10 +30,7 @@ import sys
 import time
 from typing import Any, Callable
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
-from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.rosbag2 import WriterError
@@ -48,80 +45,39 @@ from smnac_ros.bag.io import (
     qos_to_rclpy,
     WRITE_ERRORS,
 )
+from smnac_ros.bag.recording import (
+    check_output,
+    check_storage,
+    Drain,
+    failure_line,
+    why_not_created,
+)
+from smnac_ros.bag.topics import RecordFilter, topic_list
 from smnac_ros.core.errors import BagError, ConfigError
-from smnac_ros.nodes.diagnostics import Diagnostics
+from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
+from smnac_ros.nodes.params import declare_params, Param
 from smnac_ros.nodes.runner import run_until_stopped
 
-__all__ = ['BagRecorder', 'main', 'declare', 'string_list_param']
+__all__ = ['BagRecorder', 'main', 'PARAMETERS']
 
-STORAGES = ('mcap', 'sqlite3')
-
-
-def declare(node: Node, name: str, default: Any, description: str, *,
-            float_range: tuple[float, float] | None = None,
-            int_range: tuple[int, int] | None = None, dynamic: bool = False) -> Any:
-    """
-    Declare a parameter with a descriptor and return its value.
-
-    Raises
-    ------
-    ConfigError
-        the value given on the command line or in a params file has the wrong
-        type or is out of range (the message names the parameter and what is allowed).
-
-    """
-    desc = ParameterDescriptor(description=description, dynamic_typing=dynamic)
-    allowed = ''
-    if float_range is not None:
-        desc.floating_point_range = [
-            FloatingPointRange(from_value=float(float_range[0]), to_value=float(float_range[1]))]
-        allowed = f'; allowed: a decimal number in [{float_range[0]}, {float_range[1]}]'
-    if int_range is not None:
-        desc.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1],
-                                           step=1)]
-        allowed = f'; allowed: an integer in [{int_range[0]}, {int_range[1]}]'
-    try:
-        return node.declare_parameter(name, default, desc).value
-    except InvalidParameterTypeException as exc:
-        if float_range is None:
-            raise ConfigError(f'parameter {name} ({description}): {exc}{allowed}') from None
-        error = exc
-    except ParameterException as exc:
-        raise ConfigError(f'parameter {name} ({description}): {exc}{allowed}') from None
-    # A double parameter given as an integer (rate:=2): accept it as 2.0, check the range.
-    value = node.declare_parameter(
-        name, default, ParameterDescriptor(description=description, dynamic_typing=True)).value
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f'parameter {name} ({description}): {error}{allowed}')
-    if not float_range[0] <= value <= float_range[1]:
-        raise ConfigError(f'parameter {name} ({description}): {value} is out of range{allowed}')
-    return float(value)
-
-
-def string_list_param(node: Node, name: str) -> list[str]:
-    """
-    Return a dynamically typed string-list parameter as a list of non-empty strings.
-
-    Accepts a string array, an empty array (which ROS types as byte array or unset) and a
-    single string with comma-separated names.
-
-    Raises
-    ------
-    ConfigError
-        the parameter has another type.
-
-    """
-    param = node.get_parameter(name)
-    value = param.value
-    if param.type_ in (Parameter.Type.NOT_SET, Parameter.Type.BYTE_ARRAY) and not value:
-        return []
-    if param.type_ == Parameter.Type.STRING:
-        return [v.strip() for v in value.split(',') if v.strip()]
-    if param.type_ == Parameter.Type.STRING_ARRAY:
-        return [v.strip() for v in value if v.strip()]
-    raise ConfigError(
-        f'parameter {name!r} must be a list of topic names such as "[odom, cmd_vel]", '
-        f'got {value!r}')
+#: the recorder's parameters (all given at start)
+PARAMETERS = [
+    Param('output', '', 'bag directory to create; must not exist yet', read_only=True),
+    Param('storage', 'mcap', 'storage format of the bag: mcap or sqlite3', read_only=True),
+    Param('topics', Parameter.Type.STRING_ARRAY, 'topics to record (relative names resolve '
+          'in the node namespace); empty = every topic of the graph, including topics '
+          'appearing later', read_only=True, constraints='a list of topic names'),
+    Param('exclude', ['/rosout', '/parameter_events'], 'topics never recorded when recording '
+          'every topic', read_only=True, constraints='a list of topic names'),
+    Param('discovery_period', 0.5, 'seconds between two scans of the graph for new topics',
+          (0.05, 60.0), True),
+    Param('status_period', 5.0, 'seconds between two "messages written" log lines (0 = never)',
+          (0.0, 3600.0), True),
+    Param('flush_period', 1.0, 'seconds between two flushes of written messages to disk, so '
+          'that a killed recorder loses at most this much (0 = only on close)', (0.0, 3600.0),
+          True),
+    Param('queue_depth', 1000, 'depth of each recording subscription', (1, 100000), True),
+]
 
 
 class BagRecorder(Node):
@@ -142,58 +98,37 @@ class BagRecorder(Node):
         self._written = 0
         self._warned_zero_time = False
 
-        output = declare(self, 'output', '', 'bag directory to create; must not exist yet')
-        storage = declare(self, 'storage', 'mcap', 'storage format of the bag: mcap or sqlite3')
-        declare(self, 'topics', [], 'topics to record (relative names resolve in the node '
-                'namespace); empty = every topic of the graph, including topics appearing later',
-                dynamic=True)
-        declare(self, 'exclude', ['/rosout', '/parameter_events'],
-                'topics never recorded when recording every topic', dynamic=True)
-        discovery = declare(self, 'discovery_period', 0.5,
-                            'seconds between two scans of the graph for new topics',
-                            float_range=(0.05, 60.0))
-        status = declare(self, 'status_period', 5.0,
-                         'seconds between two "messages written" log lines (0 = never)',
-                         float_range=(0.0, 3600.0))
-        flush = declare(self, 'flush_period', 1.0,
-                        'seconds between two flushes of written messages to disk, so that a '
-                        'killed recorder loses at most this much (0 = only on close)',
-                        float_range=(0.0, 3600.0))
-        self._queue_depth = declare(self, 'queue_depth', 1000,
-                                    'depth of each recording subscription',
-                                    int_range=(1, 100000))
-        if not isinstance(output, str) or not output.strip():
-            raise ConfigError('parameter output is required: the bag directory to create, '
-                              'e.g. -p output:=run1')
-        if storage not in STORAGES:
-            raise ConfigError(f'parameter storage must be mcap or sqlite3, got {storage!r}')
-        self._storage = storage
-        self._explicit = [self._resolve(t) for t in string_list_param(self, 'topics')]
-        self._exclude = {self._resolve(t) for t in string_list_param(self, 'exclude')}
-
+        p = declare_params(self, PARAMETERS)
+        output = check_output(p['output'])
+        self._storage = check_storage(p['storage'])
+        self._queue_depth = p['queue_depth']
+        self._filter = RecordFilter([self._resolve(t) for t in topic_list(p['topics'], 'topics')],
+                                    [self._resolve(t) for t in topic_list(p['exclude'],
+                                                                          'exclude')])
+        if Path(output).exists():
+            raise BagError(f'{output}: refusing to record, the output path already exists; '
+                           'choose a new directory')
         try:
-            self._writer = CheckpointWriter(output, storage)
+            self._writer = CheckpointWriter(output, self._storage)
         except WriterError as exc:
             self._writer = None
-            raise BagError(f'{output}: refusing to record, the output path already exists; '
-                           'choose a new directory' if 'exists' in str(exc)
-                           else f'{output}: cannot create bag ({exc})') from None
+            raise BagError(f'{output}: cannot create bag ({exc})') from None
         except WRITE_ERRORS as exc:
             self._writer = None
-            raise BagError(f'{output}: cannot create bag ({_why_not_created(output, exc)})'
+            raise BagError(f'{output}: cannot create bag ({why_not_created(output, exc)})'
                            ) from None
         self._output = output
         self._typestore = jazzy_typestore()
 
         # Wall-clock (steady) timers: with use_sim_time they must run before /clock starts.
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(discovery, self._on_discovery, clock=steady)
-        if status > 0:
-            self.create_timer(status, self._on_status, clock=steady)
-        if flush > 0:
-            self.create_timer(flush, self._on_flush, clock=steady)
-        what = ', '.join(self._explicit) if self._explicit else 'every topic'
-        self.get_logger().info(f'recording {what} to {output} ({storage})')
+        steady = steady_clock()
+        self.create_timer(p['discovery_period'], self._on_discovery, clock=steady)
+        if p['status_period'] > 0:
+            self.create_timer(p['status_period'], self._on_status, clock=steady)
+        if p['flush_period'] > 0:
+            self.create_timer(p['flush_period'], self._on_flush, clock=steady)
+        what = 'every topic' if self._filter.everything else ', '.join(self._filter.explicit)
+        self.get_logger().info(f'recording {what} to {output} ({self._storage})')
         self._on_discovery()
 
     # -- helpers -------------------------------------------------------------------------------
@@ -267,12 +202,8 @@ class BagRecorder(Node):
         if self._writer is None:
             return
         for topic, types in self.get_topic_names_and_types():
-            if self._explicit:
-                if topic not in self._explicit:
-                    continue
-            elif topic in self._exclude:
-                continue
-            self._subscribe(topic, types)
+            if self._filter.wants(topic):
+                self._subscribe(topic, types)
 
     def _on_message(self, topic: str, data: bytes) -> None:
         """Write one serialized message, stamped with the node clock (sim time aware)."""
@@ -329,15 +260,8 @@ class BagRecorder(Node):
         if writer is None:
             return
         got = writer.salvage()
-        lost = max(0, self._received - got.kept)
-        where = f'cannot write {got.storage_file}: {_cause(exc)}; recording stopped'
-        if got.closed:
-            self._failed = (f'{where}, the bag {self._output} is closed with the {got.kept} '
-                            f'messages of the last flush that fits ({lost} later ones lost)')
-        else:
-            self._failed = (f'{where}, no room to close the bag {self._output}: its {got.kept} '
-                            'messages up to the last flush are recoverable with '
-                            f'smnac_ros.bag.io.recover_bag ({lost} later ones lost)')
+        self._failed = failure_line(got.storage_file, exc, self._output, got.kept,
+                                    self._received, got.closed)
         self.get_logger().error(self._failed)
         if self._diag is None:
             self._diag = Diagnostics(self, self._report)
@@ -354,14 +278,10 @@ class BagRecorder(Node):
         """Spin until a stop is requested, then take and write every queued message."""
         while rclpy.ok(context=self.context) and not self._stop_requested:
             executor.spin_once(timeout_sec=0.1)
-        # Drain: keep taking messages until nothing arrived for 0.2 s (bounded).
-        deadline = time.monotonic() + drain_timeout
-        last_count, last_change = self._written, time.monotonic()
-        while rclpy.ok(context=self.context) and time.monotonic() < deadline:
+        drain = Drain(time.monotonic(), self._written, drain_timeout)
+        while rclpy.ok(context=self.context):
             executor.spin_once(timeout_sec=0.05)
-            if self._written != last_count:
-                last_count, last_change = self._written, time.monotonic()
-            elif time.monotonic() - last_change > 0.2:
+            if drain.done(time.monotonic(), self._written):
                 break
 
     def close_bag(self) -> None:
@@ -382,25 +302,6 @@ class BagRecorder(Node):
         """Close the bag, then destroy the node."""
         self.close_bag()
         super().destroy_node()
-
-
-def _cause(exc: BaseException) -> str:
-    """Return what went wrong in a write error, as the system (or SQLite) says it."""
-    if isinstance(exc, OSError) and exc.strerror:
-        return exc.strerror
-    text = ' '.join(str(exc).split()) or type(exc).__name__
-    name = getattr(exc, 'sqlite_errorname', None)
-    return f'{text} ({name})' if name else text
-
-
-def _why_not_created(output: str, exc: BaseException) -> str:
-    """Return why ``output`` could not be created, naming the directory it was to go in."""
-    for parent in Path(output).expanduser().absolute().parents:
-        if parent.exists():
-            if not parent.is_dir():
-                return f'{parent} is not a directory'
-            return f'{_cause(exc)}: {parent}'
-    return _cause(exc)
 
 
 def main(args: list[str] | None = None) -> int:
