@@ -120,7 +120,7 @@ def test_a_runtime_switch_blend_time_is_the_blend_of_the_next_switch(node):
     assert node.set_parameters([Parameter('switch_blend_time', value=blend)])[0].successful
     last = (cmds.messages[-1].linear.x, cmds.messages[-1].angular.z)
     res = node._on_sw1(SetBool.Request(data=False), SetBool.Response())
-    assert res.success and f'over {blend:g} s' in res.message, res.message
+    assert res.success, res.message
     cmds.messages.clear()
     _drive(node, samples=16, t0=30)
     # Sw1 off: the target is x_ref; the blend (core.switch.Sw1) starts at the next step from
@@ -131,3 +131,4 @@ def test_a_runtime_switch_blend_time_is_the_blend_of_the_next_switch(node):
         r = min(k * PERIOD / blend, 1.0)
         expected = [b + r * (x - b) for b, x in zip(last, XREF)]
         assert (msg.linear.x, msg.angular.z) == pytest.approx(expected, abs=1e-9), k
+    assert f'over {blend:g} s' in res.message, res.message

@@ -61,6 +61,7 @@ class Harness(TestNode):
         self.reset_client = n.create_client(Trigger, 'smnac_controller/reset')
         self.save_client = n.create_client(Trigger, 'smnac_controller/save_state')
         self.send_odom = True
+        self.send_ref = True
         self.nan_odom = 0
         self.nan_ref = 0
         n.create_timer(0.05, self._publish, clock=steady_clock())
@@ -85,7 +86,8 @@ class Harness(TestNode):
         if self.nan_ref:
             self.nan_ref -= 1
             ref.twist.angular.z = math.inf
-        self.ref_pub.publish(ref)
+        if self.send_ref:
+            self.ref_pub.publish(ref)
 
     def last_cmds(self, n):
         self.cmds.clear()
@@ -141,8 +143,8 @@ def test_sw1_service_toggles_both_ways_and_sw1_state_is_latched(ros):
     k = next(i for i, r in enumerate(rows) if r['sw1'] == 1.0)
     before, first, second = rows[k - 1], rows[k], rows[k + 1]
     assert k > 0 and before['sw1'] == 0.0 and (before['u_cmd'], before['omega_cmd']) == XREF
-    assert first['blending'] == 1.0
     assert (first['u_cmd'], first['omega_cmd']) == pytest.approx(XREF, abs=1e-12)
+    assert first['blending'] == 1.0
     r = (second['t'] - first['t']) / 1.0   # switch_blend_time of config/smnac_controller.yaml
     for cmd, ref, bound in zip(('u_cmd', 'omega_cmd'), XREF, SATURATION):
         assert abs(second[cmd] - ref) <= r * (bound + abs(ref)) + 1e-12, (cmd, second[cmd])
@@ -207,7 +209,9 @@ def test_an_accepted_gain_update_rebuilds_the_smnac_and_keeps_running(ros):
         ros.spin_until(lambda: len(ros.states) >= 10, 5.0, 'state rows')
         rows = ros.rows()
         # the rebuilt SMNAC restarts its integrators: its first sample has int(e) = 0, S = e
-        k = next(i for i, r in enumerate(rows) if r['S1'] == r['e1'] and r['S2'] == r['e2'])
+        restarts = [i for i, r in enumerate(rows) if r['S1'] == r['e1'] and r['S2'] == r['e2']]
+        assert restarts, 'no sample with int(e) = 0 after the update: the SMNAC was not rebuilt'
+        k = restarts[0]
         # S = e + Lambda int(e) with int(e) += e dt (Eq. 13, core.smnac._control_law): from
         # one sample to the next S - e grows by Lambda e dt (integrals far from their clamp,
         # no saturation: the anti-windup would hold them)
@@ -256,6 +260,22 @@ def test_stale_odometry_gives_a_zero_command_within_the_timeout(ros):
         assert int(ros.diag.get('stale_input_stops', '0')) == before
     finally:
         ros.send_odom = True
+    ros.spin_until(lambda: ros.cmds and ros.cmds[-1].linear.x == XREF[0], 3.0, 'control again')
+
+
+def test_no_velocity_reference_makes_the_watchdog_stop_the_robot_within_the_timeout(ros):
+    import time
+    ros.last_cmds(3)
+    ros.send_ref = False   # nothing to compute on: only the watchdog can stop the robot
+    t0 = time.monotonic()
+    try:
+        ros.spin_until(lambda: ros.cmds and ros.cmds[-1].linear.x == 0.0
+                       and ros.cmds[-1].angular.z == 0.0, 3.0, 'a zero command')
+        assert time.monotonic() - t0 < TIMEOUT + 0.3
+        ros.spin_until(lambda: 'no velocity_reference' in ros.diag.get('_message', ''), 3.0,
+                       'diagnostics to name the stop')
+    finally:
+        ros.send_ref = True
     ros.spin_until(lambda: ros.cmds and ros.cmds[-1].linear.x == XREF[0], 3.0, 'control again')
 
 
