@@ -11,83 +11,40 @@ control period per command; cmd_vel is TwistStamped so that stamps match steps).
 the SMNAC in: ros2 service call /smnac_controller/sw1 std_srvs/srv/SetBool "{data: true}".
 Only one lockstep sim may publish /clock in a ROS domain: for a second graph in the same
 domain pass own_clock:=true (every node then remaps /clock into its namespace).
-Without a ROS install, ``smnac demo`` starts the same graph.
+
+The nodes and their parameters are the rows of smnac_ros.graph.table (launch_nodes of the
+launch arguments): the table ``smnac demo`` starts its processes from, so that the two cannot
+drift apart. Without a ROS install, ``smnac demo`` starts the same graph.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition, UnlessCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
-
-ARGUMENTS = [
-    ('namespace', '', 'namespace of the whole graph, e.g. robot1'),
-    ('use_sim_time', 'true', 'sim time: the sim publishes /clock, every node follows it'),
-    ('lockstep', 'true', 'advance one control period per command (needs use_sim_time)'),
-    ('control_period', '0.1', 'lockstep step (s)'),
-    ('profile', 'ideal', 'odometry of the simulated robot: ideal or pioneer2dx_real'),
-    ('trajectory', 'figure8', 'figure8, ellipse, circle, file or bag'),
-    ('trajectory_file', '', 'CSV file for trajectory:=file'),
-    ('trajectory_bag', '', 'bag directory whose reference_trajectory trajectory:=bag replays'),
-    ('time_scale', '1.0', 'run the trajectory this many times faster'),
-    ('sw1_initially_on', 'false', 'start with the SMNAC in the loop'),
-    ('own_clock', 'false', 'remap /clock into the namespace (a second sim in the domain)'),
-]
+from smnac_ros.graph.table import LAUNCH_ARGUMENTS, launch_nodes
 
 
-def _config(name):
-    return PathJoinSubstitution([FindPackageShare('smnac_ros'), 'config', name])
+def _value(value):
+    """Return a parameter value for a Node action (a string stays a string, also when empty)."""
+    return ParameterValue(value, value_type=str) if isinstance(value, str) else value
+
+
+def _nodes(context):
+    """Return the Node actions of the graph's rows for the launch arguments given."""
+    values = {a.name: LaunchConfiguration(a.name).perform(context) for a in LAUNCH_ARGUMENTS}
+    return [
+        Node(package='smnac_ros', executable=row.executable, name=row.name,
+             namespace=row.namespace, output='screen', remappings=list(row.remappings),
+             parameters=[PathJoinSubstitution([FindPackageShare('smnac_ros'), 'config',
+                                               row.config]),
+                         {key: _value(value) for key, value in row.parameters.items()}])
+        for row in launch_nodes(values)]
 
 
 def generate_launch_description():
-    """Return the four nodes with their parameter files and launch arguments."""
-    arg = {name: LaunchConfiguration(name) for name, _, _ in ARGUMENTS}
-    sim_time = ParameterValue(arg['use_sim_time'], value_type=bool)
-    lockstep = ParameterValue(arg['lockstep'], value_type=bool)
-    start_time = ParameterValue(PythonExpression(
-        ["0.0 if '", arg['use_sim_time'], "'.lower() == 'true' else -1.0"]), value_type=float)
-    common = {'use_sim_time': sim_time}
-
-    def text(name):  # a string parameter stays a string, also when empty
-        return ParameterValue(arg[name], value_type=str)
-
-    def nodes(remappings, condition):
-        return [
-            Node(package='smnac_ros', executable='pioneer_sim', name='pioneer_sim',
-                 namespace=arg['namespace'], output='screen', remappings=remappings,
-                 condition=condition,
-                 parameters=[_config('pioneer_sim.yaml'), common, {
-                     'publish_clock': sim_time, 'lockstep': lockstep,
-                     'cmd_vel_stamped': lockstep, 'profile': text('profile'),
-                     'control_period': ParameterValue(arg['control_period'],
-                                                      value_type=float)}]),
-            Node(package='smnac_ros', executable='reference_publisher',
-                 name='reference_publisher', namespace=arg['namespace'], output='screen',
-                 remappings=remappings, condition=condition,
-                 parameters=[_config('reference_publisher.yaml'), common, {
-                     'trajectory': text('trajectory'),
-                     'trajectory_file': text('trajectory_file'),
-                     'trajectory_bag': text('trajectory_bag'),
-                     'time_scale': ParameterValue(arg['time_scale'], value_type=float),
-                     'start_time': start_time}]),
-            Node(package='smnac_ros', executable='kinematic_controller',
-                 name='kinematic_controller', namespace=arg['namespace'], output='screen',
-                 remappings=remappings, condition=condition,
-                 parameters=[_config('kinematic_controller.yaml'), common]),
-            Node(package='smnac_ros', executable='smnac_controller', name='smnac_controller',
-                 namespace=arg['namespace'], output='screen', remappings=remappings,
-                 condition=condition,
-                 parameters=[_config('smnac_controller.yaml'), common, {
-                     'cmd_vel_stamped': lockstep,
-                     'sw1_initially_on': ParameterValue(arg['sw1_initially_on'],
-                                                        value_type=bool)}]),
-        ]
-
-    # the same four nodes, with /clock as it is or remapped into the namespace
-    shared = nodes([], UnlessCondition(arg['own_clock']))
-    own = nodes([('/clock', 'clock')], IfCondition(arg['own_clock']))
+    """Return the launch arguments and the four nodes of the graph."""
     return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=description)
-         for name, default, description in ARGUMENTS] + shared + own)
+        [DeclareLaunchArgument(a.name, default_value=a.default, description=a.description)
+         for a in LAUNCH_ARGUMENTS] + [OpaqueFunction(function=_nodes)])

@@ -1,4 +1,14 @@
-"""Shared pytest fixtures of the smnac_ros tests."""
+"""
+Shared pytest fixtures of the smnac_ros tests, and what a skip means.
+
+Under `make test` (SMNAC_TEST_STRICT=1) whatever the Makefile or CI provides is a failure when
+it is missing, never a skip (:func:`skip_or_fail`): a tool, the installed package, colcon,
+iproute2, root for the network namespaces of test_distributed.py, tc netem or a TUN device.
+Two kinds of test are skipped also there: those run only on request (test_soak.py's full soak,
+SMNAC_SOAK_HOURS) and those the kernel or container forbids outright, which no install can
+change (:func:`skip_forbidden`: network namespaces refused). Every skip names its reason in
+the short test summary (``-rs`` is on for every run of the suite).
+"""
 
 import os
 from pathlib import Path
@@ -13,6 +23,14 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 STRICT = os.environ.get('SMNAC_TEST_STRICT', '') not in ('', '0')
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_configure(config):
+    """Show every skip's reason in the short test summary (as ``-rs`` would)."""
+    chars = config.option.reportchars or ''
+    if not set(chars) & set('saAN'):
+        config.option.reportchars = chars + 's'
+
+
 def skip_or_fail(reason):
     """
     Skip the calling test, or fail it under `make test` (SMNAC_TEST_STRICT=1).
@@ -23,6 +41,17 @@ def skip_or_fail(reason):
     if STRICT:
         pytest.fail(reason + ' (SMNAC_TEST_STRICT is set, so this is a failure)')
     pytest.skip(reason)
+
+
+def skip_forbidden(reason):
+    """
+    Skip the calling test, also under `make test`: the kernel or container forbids it here.
+
+    Only for what no install can change (a container that refuses network namespaces); the
+    reason says so in the summary line.
+    """
+    pytest.skip(f'{reason} (forbidden by the kernel or container: no install can change it, '
+                'so this is a skip also under SMNAC_TEST_STRICT)')
 
 
 @pytest.fixture(scope='session')

@@ -8,7 +8,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
-from smnac_ros.cli.demo import spin_until
+from smnac_ros.graph import spin_until
 
 
 class TestNode:

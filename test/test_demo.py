@@ -1,9 +1,10 @@
 """
-``smnac demo`` and ``smnac switch`` from the command line (ROS domains 80..82).
+``smnac demo`` and ``smnac switch`` from the command line (ROS domains 80..82 and 100).
 
 One full default demo (two laps of the figure eight, 160 s of sim time; the nominal 2DX picks
 up a payload after Sw1) compared with ``smnac sim`` for the same scenario, adapting and frozen;
-Ctrl-C stops every process; bad options are one line.
+Ctrl-C stops every process; bad options are one line; a short demo recording sqlite3 under
+the pioneer2dx_real odometry profile.
 """
 
 import json
@@ -14,10 +15,12 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
+from smnac_ros.bag.io import bag_info, read_messages
 from smnac_ros.cli import main as smnac_main
-from smnac_ros.cli.demo import (
+from smnac_ros.graph import (
     DEFAULT_CONTROL_PERIOD,
     DEFAULT_DURATION,
     DEFAULT_LOAD_CHANGE_TIME,
@@ -28,10 +31,13 @@ from smnac_ros.cli.demo import (
     DEFAULT_TRAJECTORY,
     graph_env,
 )
+from smnac_ros.nodes.pioneer_sim import parameter_table
 
 pytestmark = pytest.mark.timeout(240)
 
 SMNAC = [sys.executable, '-m', 'smnac_ros.cli']
+#: what pioneer_sim accepts as its control_period: what --control-period must accept
+PERIOD_RANGE = next(p.limits for p in parameter_table('ideal') if p.name == 'control_period')
 #: ``smnac sim`` for the demo's default scenario
 SIM_ARGS = ['sim', '--controller', 'smnac', '--trajectory', DEFAULT_TRAJECTORY,
             '--robot-theta', DEFAULT_ROBOT, '--switch-at', f'{DEFAULT_SWITCH_AT!r}',
@@ -156,7 +162,9 @@ def test_ctrl_c_stops_the_demo_and_every_process_it_started(tmp_path):
     (['--switch-at', '200'], '--switch-at must be in [0, --duration)'),
     (['--robot-theta', '1,2,3'], '--robot-theta needs six numbers'),
     (['--domain-id', '300'], '--domain-id must be in 0..101'),
-    (['--control-period', '5'], '--control-period must be in [0.01, 1] s'),
+    (['--control-period', '5'],
+     f'--control-period must be in [{PERIOD_RANGE[0]:g}, {PERIOD_RANGE[1]:g}] s'),
+    (['--control-period', f'{PERIOD_RANGE[0] / 2:g}'], '--control-period must be in'),
     (['--storage', 'zip'], "invalid choice: 'zip'"),
     (['--load-factor', '0'], '--load-factor must be > 0'),
     (['--load-change-time', '90', '--no-load-change'], 'not allowed with argument'),
@@ -171,6 +179,30 @@ def test_a_bad_demo_option_is_a_one_line_error(args, expected, capsys, tmp_path)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and expected in err[0], err
     assert not (tmp_path / 'x').exists()
+
+
+def test_demo_records_sqlite3_under_the_pioneer2dx_real_profile(tmp_path):
+    """The shortest demo with both options: a sqlite3 bag, quantised odometry, the report."""
+    out = tmp_path / 'demo'
+    proc = subprocess.run([*SMNAC, 'demo', '--domain-id', '100', '--output', str(out),
+                           '--duration', '3', '--switch-at', '1', '--no-load-change',
+                           '--storage', 'sqlite3', '--profile', 'pioneer2dx_real'],
+                          env=graph_env(100), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert '(sqlite3)' in proc.stdout and 'not comparable' in proc.stdout
+    demo = json.loads((out / 'summary.json').read_text())
+    assert demo['profile'] == 'pioneer2dx_real'
+    assert 'without the odometry profile pioneer2dx_real' in demo['frozen_scenario']
+    assert demo['samples'] == demo['expected_samples'] == 31
+    assert demo['switch_time_s'] == 1.0
+    info = bag_info(out / 'bag')
+    assert info.storage == 'sqlite3' and list((out / 'bag').glob('*.db3'))
+    # the profile's odometry: whole millimetres, a 1/4096 turn (ideal odometry is neither)
+    odom = read_messages(out / 'bag', ['/odom'], plain=False)['/odom']
+    x = np.array([m.pose.pose.position.x for _, m in odom])
+    assert len(x) >= 30 and np.any(np.abs(x) > 0.01)
+    assert np.allclose(x, np.round(x * 1000.0) / 1000.0, atol=1e-12)
+    assert (out / 'report' / 'summary.json').is_file()
 
 
 def test_smnac_switch_without_a_controller_exits_non_zero_in_time():

@@ -19,10 +19,10 @@ import pytest
 from rosbags.interfaces import QosDurability
 
 from smnac_ros.bag.io import bag_info, read_messages
-from smnac_ros.cli.demo import DEFAULT_TIME_SCALE, graph_env
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.trajectory import figure8
+from smnac_ros.graph import DEFAULT_TIME_SCALE, graph_env
 import yaml
 
 pytestmark = pytest.mark.timeout(180)

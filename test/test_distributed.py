@@ -11,7 +11,8 @@ other with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (multicast over the link) or
 both namespaces are deleted when a test ends, also on failure.
 
 Needs root and ``ip netns`` (iproute2): skipped otherwise, a failure under
-``SMNAC_TEST_STRICT=1`` (``make test``) unless the kernel itself forbids network namespaces.
+``SMNAC_TEST_STRICT=1`` (``make test``, as test/conftest.py says); a skip also there only where
+the kernel or container forbids network namespaces (conftest.skip_forbidden).
 The figures are printed (``pytest -s``) and quoted in docs/distributed.md.
 """
 
@@ -26,15 +27,15 @@ import sys
 import time
 from typing import Any, Callable
 
-from conftest import skip_or_fail
+from conftest import skip_forbidden, skip_or_fail
 import netns
 from netns import all_finite, ProbeLog, TwoHosts
 import numpy as np
 import pytest
-from smnac_ros.cli.demo import NodeProcess, ProcessGroup
 from smnac_ros.core.config import config_file, load_params
 from smnac_ros.core.model import point_h
 from smnac_ros.core.reference import merge, Reference
+from smnac_ros.graph import NodeProcess, ProcessGroup
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
 
@@ -73,7 +74,7 @@ def hosts():
     if problem is not None:
         reason, kernel_forbids = problem
         if kernel_forbids:
-            pytest.skip(f'{reason} (the kernel forbids network namespaces here)')
+            skip_forbidden(reason)
         skip_or_fail(reason)
     netns.remove_stale_namespaces()
     with TwoHosts() as h:

@@ -1,7 +1,7 @@
 """
 End to end: the four nodes as separate processes over real DDS (ROS domains 70..75).
 
-Every run goes through smnac_ros.cli.demo.run_graph, the code ``smnac demo`` runs: the nodes
+Every run goes through smnac_ros.graph.run_graph, the code ``smnac demo`` runs: the nodes
 start the way ``ros2 run`` would, the sim paused until the graph is connected, Sw1 through
 its service. The figures each test measures are printed (``pytest -s`` shows them).
 """
@@ -11,7 +11,12 @@ import pytest
 
 from rclpy.executors import SingleThreadedExecutor
 
-from smnac_ros.cli.demo import (
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.metrics import distance_error
+from smnac_ros.core.model import PIONEER_2DX, point_h
+from smnac_ros.core.reference import merge
+from smnac_ros.core.trajectory import figure8
+from smnac_ros.graph import (
     graph_env,
     graph_processes,
     GraphConfig,
@@ -24,11 +29,6 @@ from smnac_ros.cli.demo import (
     spin_until,
     start_graph,
 )
-from smnac_ros.core.loop import Scenario, simulate
-from smnac_ros.core.metrics import distance_error
-from smnac_ros.core.model import PIONEER_2DX, point_h
-from smnac_ros.core.reference import merge
-from smnac_ros.core.trajectory import figure8
 from std_srvs.srv import SetBool
 
 pytestmark = pytest.mark.timeout(180)
@@ -123,9 +123,9 @@ def test_real_time_graph_under_the_pioneer2dx_real_profile(tmp_path):
 def test_a_namespaced_graph_beside_an_unnamespaced_one(tmp_path):
     """Two lockstep graphs in one domain: each its own topics, references and clock."""
     domain = 73
-    cfgs = [GraphConfig(time_scale=4.0, sw1_initially_on=True),
+    cfgs = [GraphConfig(time_scale=4.0, sw1_initially_on=True, start_paused=True),
             GraphConfig(namespace='/robot1', own_clock=True, trajectory='circle',
-                        time_scale=2.0, sw1_initially_on=True)]
+                        time_scale=2.0, sw1_initially_on=True, start_paused=True)]
     groups = [ProcessGroup(graph_env(domain), tmp_path / str(i)) for i in range(2)]
     duration = 15.0
     with ros_context(domain) as ctx:

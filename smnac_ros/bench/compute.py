@@ -205,8 +205,8 @@ def chain_processes(chain: str) -> list[Any]:
     velocity_reference -> cmd_vel).
     """
     from smnac_ros.bench.relay import relay_process
-    from smnac_ros.cli.demo import NodeProcess
     from smnac_ros.core.config import config_file
+    from smnac_ros.graph import NodeProcess
 
     if chain == 'project':
         return [NodeProcess('kinematic_controller', 'kinematic_controller', {},
@@ -425,7 +425,7 @@ def measure_chain(chain: str, rates: Sequence[tuple[float, float]], domain_id: i
         a process exited, or the chain did not connect or answer within ``timeout``.
 
     """
-    from smnac_ros.cli.demo import DemoError, graph_env, ProcessGroup, ros_context
+    from smnac_ros.graph import DemoError, graph_env, ProcessGroup, ros_context
 
     out: dict[str, Any] = {'chain': chain, 'env': dict(env or {}), 'rates': []}
     group = ProcessGroup({**graph_env(domain_id), **(env or {})}, log_dir)
@@ -503,7 +503,7 @@ def lockstep_rate(domain_id: int, duration: float = 60.0,
     period, ``pioneer_sim`` publishing /clock in lockstep, the controllers on sim time) with
     Sw1 on from the start and no recorder; steps per wall second from the unpause to the end.
     """
-    from smnac_ros.cli.demo import DEFAULT_CONTROL_PERIOD, GraphConfig, run_graph
+    from smnac_ros.graph import DEFAULT_CONTROL_PERIOD, GraphConfig, run_graph
 
     cfg = GraphConfig(control_period=DEFAULT_CONTROL_PERIOD)
     # it runs faster than real time, or it is broken: give up after the start and 1x
