@@ -3,9 +3,10 @@ Replay a recorded reference: ``reference_publisher`` with ``trajectory: bag`` (R
 
 The recorded run is an offline ellipse (core.loop.simulate) written as a bag
 (report.simbag.write_sim_bag): one set-point of point h every 0.1 s. Publishers on sim time,
-driven by the test's ``/clock``, must publish the recorded points (and what lies linearly
-between them); ``smnac demo --trajectory-bag`` must run the graph on it as the offline loop runs
-on it; a missing bag or a bag without the reference is one line and exit status 2.
+driven by the test's ``/clock``, must publish the recorded points (and between them their
+Hermite interpolation, as the kinematic controller reads a reference); ``smnac demo
+--trajectory-bag`` must run the graph on it as the offline loop runs on it; a missing bag or a
+bag without the reference is one line and exit status 2.
 """
 
 import json
@@ -48,9 +49,11 @@ RECORDED = 30.0
 SMNAC = [sys.executable, '-m', 'smnac_ros.cli']
 #: a published point on a recorded instant against the recorded value (m): float rounding
 EXACT = 1e-9
-#: between two recorded instants (0.1 s apart) against the true ellipse: linear interpolation
-#: of positions (T^2/8 |a| = 1.2e-5 m) and central differences for velocities (2e-6 m/s)
-BETWEEN_M, VELOCITY_M_S = 2e-5, 1e-4
+#: between two recorded instants (0.1 s apart) against the true ellipse: the cubic Hermite
+#: interpolation of the kinematic controller (core.reference) over the recorded positions and
+#: their central-difference velocities (measured 1.2e-8 m and 1.2e-6 m/s; linear interpolation
+#: of the positions would be 1.2e-5 m off)
+BETWEEN_M, VELOCITY_M_S = 1e-7, 1e-5
 
 
 @pytest.fixture(scope='module')

@@ -120,8 +120,10 @@ def test_recorded_reference_replays_as_a_trajectory(sim_run, sim_bag):
     fig8 = figure8()
     for t in (0.0, 7.3, 33.35, 59.9):
         s, ref = traj.sample(t), fig8.sample(t)
-        assert (s.x, s.y) == pytest.approx((ref.x, ref.y), abs=2e-4)   # linear between 0.1 s
-        assert (s.vx, s.vy) == pytest.approx((ref.vx, ref.vy), abs=1e-3)  # derived
+        # the Hermite interpolation of core.reference between points 0.1 s apart (linear
+        # interpolation would be 1e-5 m off), velocities derived by central differences
+        assert (s.x, s.y) == pytest.approx((ref.x, ref.y), abs=1e-7)
+        assert (s.vx, s.vy) == pytest.approx((ref.vx, ref.vy), abs=1e-5)
     assert traj.duration == pytest.approx(60.0)
     with pytest.raises(BagError, match='no topic /robot1/reference_trajectory'):
         load_reference(sim_bag, namespace='robot1')
