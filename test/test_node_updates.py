@@ -6,7 +6,7 @@ SMNAC keeps after a gain update (the learned state always, the least squares' in
 unless the regression itself changes: nominal_theta, model_prior, a speed limit), that
 ``adapt: false`` freezes what was learned while the node goes on controlling, and that a new
 ``switch_blend_time`` is the blend of the next switch. The commands are taken where the node
-publishes them.
+publishes them. And nodes/params.py's declare_params: a wrong start value names the type.
 """
 
 from geometry_msgs.msg import TwistStamped
@@ -16,8 +16,10 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
+from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import RobotState
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
+from smnac_ros.nodes.params import declare_params, Param
 from smnac_ros.nodes.smnac_controller import SmnacControllerNode, STATE_FIELDS
 from std_srvs.srv import SetBool
 
@@ -132,3 +134,41 @@ def test_a_runtime_switch_blend_time_is_the_blend_of_the_next_switch(node):
         expected = [b + r * (x - b) for b, x in zip(last, XREF)]
         assert (msg.linear.x, msg.angular.z) == pytest.approx(expected, abs=1e-9), k
     assert f'over {blend:g} s' in res.message, res.message
+
+
+@pytest.mark.parametrize('param, given, expected', [
+    (Param('names', Parameter.Type.STRING_ARRAY, 'names'), [1.0, 2.0],
+     "expected a list of strings such as ['a', 'b']"),
+    (Param('exclude', ['/rosout'], 'exclude'), 3, "expected a list of strings such as ['a', 'b']"),
+    (Param('gains', [1.0, 2.0], 'gains'), 'x',
+     'expected a list of decimal numbers such as [1.0, 2.0]'),
+    (Param('rate', 1.0, 'rate', (0.1, 10.0)), 20.0, 'expected a decimal number such as 1.0 in '
+     '[0.1, 10.0]'),
+    (Param('count', 3, 'count'), True, 'expected an integer'),
+])
+def test_a_wrong_start_value_names_the_parameter_and_the_type_expected(param, given, expected):
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=230)
+    try:
+        n = rclpy.create_node('params', context=ctx,
+                              parameter_overrides=[Parameter(param.name, value=given)])
+        with pytest.raises(ConfigError, match=f'parameter {param.name} .*') as err:
+            declare_params(n, [param])
+        assert str(err.value).endswith(expected), str(err.value)
+        n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_a_typed_parameter_without_a_default_is_none_unless_given():
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=230)
+    try:
+        n = rclpy.create_node('params', context=ctx,
+                              parameter_overrides=[Parameter('given', value=['/a'])])
+        table = [Param('absent', Parameter.Type.STRING_ARRAY, 'absent'),
+                 Param('given', Parameter.Type.STRING_ARRAY, 'given')]
+        assert declare_params(n, table) == {'absent': None, 'given': ['/a']}
+        n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -26,9 +26,6 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
-# -- diagnostics -----------------------------------------------------------------------------
-
-
 class Diagnostics:
     """
     Health of one node on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), about 1 Hz.

@@ -44,9 +44,11 @@ class Param(NamedTuple):
     """
     One row of a node's parameter table.
 
-    ``limits`` is ``(low, high)`` (inclusive) for a scalar number; ``read_only`` parameters can
-    only be given at start (``--ros-args -p`` or ``--params-file``); ``constraints`` is shown
-    to a user as the descriptor's ``additional_constraints``.
+    ``default`` is the value, or a ``rclpy.parameter.Parameter.Type`` for a parameter of that
+    type without a default (its value is None unless given). ``limits`` is ``(low, high)``
+    (inclusive) for a scalar number; ``read_only`` parameters can only be given at start
+    (``--ros-args -p`` or ``--params-file``); ``constraints`` is shown to a user as the
+    descriptor's ``additional_constraints``.
     """
 
     name: str
@@ -72,20 +74,31 @@ def _descriptor(p: Param) -> ParameterDescriptor:
     return desc
 
 
+#: what a value of each parameter type looks like, for the error of a wrong one
+_TYPE_HINTS = {
+    Parameter.Type.BOOL: 'true or false',
+    Parameter.Type.INTEGER: 'an integer',
+    Parameter.Type.DOUBLE: 'a decimal number such as 1.0',
+    Parameter.Type.STRING: 'a string',
+    Parameter.Type.BOOL_ARRAY: 'a list of true or false',
+    Parameter.Type.INTEGER_ARRAY: 'a list of integers such as [1, 2]',
+    Parameter.Type.DOUBLE_ARRAY: 'a list of decimal numbers such as [1.0, 2.0]',
+    Parameter.Type.STRING_ARRAY: "a list of strings such as ['a', 'b']",
+    Parameter.Type.BYTE_ARRAY: 'a list of bytes',
+}
+
+
 def _type_hint(default: Any) -> str:
-    if isinstance(default, bool):
-        return 'true or false'
-    if isinstance(default, int):
-        return 'an integer'
-    if isinstance(default, float):
-        return 'a decimal number such as 1.0'
-    if isinstance(default, str):
-        return 'a string'
-    if isinstance(default, (list, tuple)):
-        if default and isinstance(default[0], float):
-            return 'a list of decimal numbers such as [1.0, 2.0]'
+    if isinstance(default, Parameter.Type):
+        kind = default
+    elif isinstance(default, (list, tuple)) and not default:
         return 'a list'
-    return type(default).__name__
+    else:
+        try:
+            kind = Parameter.Type.from_parameter_value(default)
+        except TypeError:  # not a parameter value: declare_parameter refuses it anyway
+            return type(default).__name__
+    return _TYPE_HINTS.get(kind, kind.name.lower())
 
 
 def declare_params(node: Node, table: Sequence[Param]) -> dict[str, Any]:
