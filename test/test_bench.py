@@ -1,4 +1,8 @@
-"""The tracking benchmark's own logic: settling time, target checks, scenarios (hand values)."""
+"""The benchmarks: tracking logic by hand (settling, targets, scenarios), `smnac bench` output."""
+
+import json
+import math
+import re
 
 import numpy as np
 import pytest
@@ -83,3 +87,62 @@ def test_one_case_runs_every_controller_and_reports():
         row['smnac']['steady_rms_error_m'] / row['oracle']['steady_rms_error_m'])
     text = tracking.format_report([row], command='test')
     assert '| loaded2dx/short/0.1 |' in text and '## Targets missed' in text
+
+
+# --- `smnac bench` (cost, the default and fastest benchmark), through the command line -----
+
+def _cost_names():
+    from smnac_ros.core.loop import CONTROLLERS
+    return [f'{name}.update' for name in CONTROLLERS] + [
+        'kinematic_controller.compute', 'pioneer_model.step(0.1 s)']
+
+
+def test_smnac_bench_json_figures(capsys):
+    # the default benchmark is cost; one JSON object whose ratios are the costs' quotients
+    from smnac_ros.cli import main
+    assert main(['bench', '--json']) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {'step_cost_us', 'ratios', 'wall_time_s'}
+    costs = out['step_cost_us']
+    assert list(costs) == _cost_names()
+    assert all(math.isfinite(us) and us > 0.0 for us in costs.values())
+    assert out['ratios'] == {
+        'smnac/kinematic.update': costs['smnac.update'] / costs['kinematic.update'],
+        'smnac/kinematic_controller.compute':
+            costs['smnac.update'] / costs['kinematic_controller.compute'],
+    }
+    assert out['wall_time_s'] > 0.0
+
+
+def test_smnac_bench_table(capsys):
+    # the table: a heading, one row per name in the JSON's order, the ratio line, the wall time
+    from smnac_ros.cli import main
+    assert main(['bench', 'cost']) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == 'Per-call cost (microseconds, median of 5 x 2000 calls, this machine):'
+    rows = [re.fullmatch(r'  (\S.*?) +(\d+\.\d) us', ln) for ln in lines[1:7]]
+    assert all(rows), lines[1:7]
+    assert [m.group(1) for m in rows] == _cost_names()
+    us = {m.group(1): float(m.group(2)) for m in rows}
+    assert lines[7] == ''
+    ratio = re.fullmatch(r'SMNAC update / kinematic-only update: (\d+\.\d)x; '
+                         r'/ the kinematic law: (\d+)x', lines[8])
+    assert ratio, lines[8]
+    # the printed ratio is the printed costs' quotient, to their rounding (0.05 us each)
+    kin, smnac = us['kinematic.update'], us['smnac.update']
+    slack = 0.05 * (1.0 / kin + smnac / kin ** 2) + 0.05
+    assert float(ratio.group(1)) == pytest.approx(smnac / kin, abs=slack)
+    assert re.fullmatch(r'\(\d+\.\d s wall\)', lines[9]) and len(lines) == 10
+
+
+@pytest.mark.parametrize('argv', [
+    ['bench', 'nothing'], ['bench', 'soak', '--hours', '0'], ['bench', 'soak', '--seed', '-1'],
+    ['bench', 'compute', '--domain-id', '100'], ['bench', 'tracking', '--jobs', '0'],
+])
+def test_smnac_bench_usage_errors(argv, capsys):
+    from smnac_ros.cli import main
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith('smnac bench: error: ') and err.count('\n') == 1, err
