@@ -4,6 +4,8 @@ kinematic_controller as a separate process over real DDS (ROS domain 62).
 The test process publishes ``odom`` (20 Hz, stamped 0.3 s in the past, as a slow driver
 would) and ``reference_trajectory`` (a 1 s horizon at 5 Hz, or streaming set-points) and checks
 every ``velocity_reference`` against Eq. 4 with the reference evaluated at the odometry stamp.
+``horizon_wait`` is tested in-process (a private rclpy Context, domain 145, the callbacks called
+directly): odometry beyond the received horizon waits for the next one, or for the wait.
 """
 
 import math
@@ -14,21 +16,28 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.parameter import Parameter
 
 from ros_harness import TestNode
 from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.kinematic import KinematicController
+from smnac_ros.core.messages import trajectory_to_reference
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8
 from smnac_ros.nodes.convert import samples_to_trajectory, state_to_odometry, time_to_ns
 from smnac_ros.nodes.diagnostics import steady_clock
+from smnac_ros.nodes.kinematic_controller import KinematicControllerNode
 from smnac_ros.nodes.qos import DATA_QOS
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 DOMAIN = 62
+IN_PROCESS_DOMAIN = 145  # no traffic: the in-process node's callbacks are called directly
 TIMEOUT = 0.3
 DELAY_NS = 300_000_000
 POSE = RobotState(x=0.1, y=-0.05, psi=0.3, u=0.1, omega=0.0)
@@ -236,3 +245,92 @@ def test_a_bad_start_up_gain_is_a_one_line_error():
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines()[-1] == (
         'kinematic_controller: error: kinematic controller kx must be > 0, got 0.0')
+
+
+# -- horizon_wait, in-process ------------------------------------------------------------------
+
+WAIT = 0.05   # horizon_wait of the in-process node (s)
+
+
+class Recorder:
+    """Stands in for the node's publisher: keeps what it publishes."""
+
+    def __init__(self):
+        self.messages = []
+
+    def publish(self, msg):
+        self.messages.append(msg)
+
+
+@pytest.fixture
+def kin():
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=IN_PROCESS_DOMAIN)
+    node = KinematicControllerNode(context=ctx, parameter_overrides=[
+        Parameter('horizon_wait', value=WAIT)])
+    node._pub = out = Recorder()
+    try:
+        yield node, out.messages
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _horizon(start, end):
+    """Return the figure eight from ``start`` to ``end`` (s) at 50 ms as a trajectory message."""
+    times = [int(round(t * NS)) for t in np.arange(start, end + 1e-9, 0.05)]
+    samples = [TRAJ.sample(t / NS) for t in times]
+    return samples_to_trajectory(times[0], [t - times[0] for t in times], samples)
+
+
+def _law(msg, t):
+    """Return (u_ref, omega_ref) of Eq. 4 at POSE with the reference of ``msg`` at ``t`` (s)."""
+    r = trajectory_to_reference(msg).evaluate(t)
+    return KinematicController().compute(POSE.x, POSE.y, POSE.psi, r.x, r.y, r.vx, r.vy)[:2]
+
+
+def _odom(node, t):
+    node._on_odom(state_to_odometry(POSE, int(round(t * NS))))
+
+
+def test_odometry_beyond_the_horizon_waits_for_the_next_one_and_uses_it(kin):
+    node, out = kin
+    first, second = _horizon(1.0, 1.5), _horizon(1.0, 2.0)
+    node._on_reference(first)
+    _odom(node, 1.6)          # 0.1 s beyond the horizon: held, not extrapolated
+    assert out == []
+    node._on_reference(second)
+    assert len(out) == 1 and time_to_ns(out[0].header.stamp) == int(round(1.6 * NS))
+    got = (out[0].twist.linear.x, out[0].twist.angular.z)
+    assert got == pytest.approx(_law(second, 1.6), abs=1e-12)
+    # what extrapolating the first horizon would have given is another command
+    assert max(abs(a - b) for a, b in zip(got, _law(first, 1.6))) > 1e-4
+
+
+def test_a_held_odometry_is_extrapolated_when_the_wait_ends_or_a_newer_one_comes(kin):
+    node, out = kin
+    first = _horizon(1.0, 1.5)
+    node._on_reference(first)
+    _odom(node, 1.6)
+    node._on_wait_timer()     # within the wait: still held
+    assert out == []
+    time.sleep(WAIT + 0.01)
+    node._on_wait_timer()
+    assert len(out) == 1 and node._diag.counters['late_horizons'] == 1
+    assert (out[0].twist.linear.x, out[0].twist.angular.z) == pytest.approx(
+        _law(first, 1.6), abs=1e-12)
+    _odom(node, 1.65)         # held again; a newer odometry releases it at once
+    _odom(node, 1.7)
+    assert [time_to_ns(m.header.stamp) for m in out[1:]] == [int(round(1.65 * NS))]
+    assert node._diag.counters['late_horizons'] == 1   # released by odometry: not late
+
+
+def test_horizon_wait_zero_never_waits(kin):
+    node, out = kin
+    assert node.set_parameters([Parameter('horizon_wait', value=0.0)])[0].successful
+    first = _horizon(1.0, 1.5)
+    node._on_reference(first)
+    _odom(node, 1.6)
+    assert len(out) == 1
+    assert (out[0].twist.linear.x, out[0].twist.angular.z) == pytest.approx(
+        _law(first, 1.6), abs=1e-12)
