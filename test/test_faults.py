@@ -50,7 +50,12 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from smnac_ros.bag import io
-from smnac_ros.cli.demo import (
+from smnac_ros.core.config import config_file
+from smnac_ros.core.errors import SampleError
+from smnac_ros.core.messages import trajectory_to_reference
+from smnac_ros.core.model import PIONEER_2DX, point_h
+from smnac_ros.core.stamps import NS
+from smnac_ros.graph import (
     graph_env,
     graph_processes,
     GraphConfig,
@@ -59,11 +64,6 @@ from smnac_ros.cli.demo import (
     ros_context,
     spin_until,
 )
-from smnac_ros.core.config import config_file
-from smnac_ros.core.errors import SampleError
-from smnac_ros.core.messages import trajectory_to_reference
-from smnac_ros.core.model import PIONEER_2DX, point_h
-from smnac_ros.core.stamps import NS
 from smnac_ros.nodes.convert import quaternion_to_yaw, time_to_ns
 from smnac_ros.nodes.smnac_controller import STATE_FIELDS
 from std_msgs.msg import Float64MultiArray

@@ -15,10 +15,10 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
 
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
 from smnac_ros.core.config import config_file
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8, load_csv
+from smnac_ros.graph import graph_env, NodeProcess, ProcessGroup, ros_context, spin_until
 from smnac_ros.nodes.convert import ns_to_time, time_to_ns
 from smnac_ros.nodes.qos import CLOCK_QOS, DATA_QOS
 from trajectory_msgs.msg import MultiDOFJointTrajectory

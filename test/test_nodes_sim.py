@@ -18,10 +18,10 @@ import pytest
 from ros_harness import TestNode
 from rosgraph_msgs.msg import Clock
 
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.messages import odometry_to_state
 from smnac_ros.core.model import PioneerModel
+from smnac_ros.graph import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.nodes.convert import ns_to_time, quaternion_to_yaw, time_to_ns
 from smnac_ros.nodes.diagnostics import steady_clock
 from smnac_ros.nodes.qos import DATA_QOS
@@ -122,15 +122,27 @@ def test_a_command_drives_the_robot_and_cmd_timeout_stops_it(real_time):
     h.spin_until(lambda: 'stopped' in h.diag.get('_message', ''), 3.0, 'diagnostics: stopped')
 
 
-def test_non_finite_commands_are_rejected_and_counted(real_time):
+def test_non_finite_commands_are_rejected_counted_and_are_no_command(real_time):
     h = real_time
-    h.cmd, h.send = (math.nan, 0.2), True
+    h.spin_until(lambda: 'watchdog_stops' in h.diag, 3.0, 'diagnostics')
+    stops = int(h.diag['watchdog_stops'])
+    rejected = int(h.diag.get('rejected_commands', 0))
+    h.cmd, h.send = (0.3, 0.0), True
     try:
-        h.spin_until(lambda: int(h.diag.get('rejected_commands', 0)) >= 3, 4.0, 'rejections')
+        h.spin_until(lambda: h.truth[-1].twist.twist.linear.x > 0.28, 4.0, 'u near 0.3 m/s')
+        h.cmd = (math.nan, 0.2)
+        h.spin_until(lambda: int(h.diag.get('rejected_commands', 0)) >= rejected + 3, 4.0,
+                     'rejections')
+        # a rejected command is no command: the robot keeps the last good one until the
+        # watchdog stops it (a NaN reaching the model would stop it at once, the model
+        # saturating it to zero, with commands arriving and the watchdog never firing)
+        h.spin_until(lambda: int(h.diag['watchdog_stops']) > stops, 4.0,
+                     'the watchdog to stop the robot')
     finally:
         h.send = False
-    _, s = odometry_to_state(h.odom[-1])  # raises on a non-finite message
-    assert abs(s.u) < 0.05
+    h.spin_until(lambda: abs(h.truth[-1].twist.twist.linear.x) < 0.01, 4.0, 'the robot to stop')
+    _, s = odometry_to_state(h.truth[-1])  # raises on a non-finite message
+    assert abs(s.omega) < 0.05
 
 
 @pytest.mark.parametrize('bad', [(1e308, 0.0), (0.0, -1e30), (3.8, 0.0), (math.inf, 0.0)])
@@ -246,6 +258,56 @@ def test_lockstep_ignores_a_foreign_stamp_and_advances_after_the_timeout(lockste
     assert time_to_ns(h.odom[-1].header.stamp) >= start + 2 * 10 ** 8
     # and after cmd_timeout of sim time without commands the robot stops
     h.spin_until(lambda: abs(h.truth[-1].twist.twist.linear.x) < 0.05, 10.0, 'a stop')
+    assert 'paused' in h.call(h.pause, True).message
+
+
+def test_lockstep_a_non_finite_command_is_no_command_and_the_model_steps_with_the_last(
+        lockstep):
+    h = lockstep
+    good = (0.3, 0.4)
+    h.spin_until(lambda: h.diag, 3.0, 'diagnostics')
+    rejected = int(h.diag.get('rejected_commands', 0))
+    timeouts = int(h.diag.get('lockstep_timeouts', 0))
+    plan = {}
+
+    def answer(msg):
+        stamp = time_to_ns(msg.header.stamp)
+        plan.setdefault('nan_at', stamp + 3 * 100_000_000)
+        if stamp > plan['nan_at']:
+            return
+        cmd = TwistStamped()
+        cmd.header.stamp = ns_to_time(stamp)
+        cmd.twist.linear.x, cmd.twist.angular.z = (
+            (math.nan, 0.1) if stamp == plan['nan_at'] else good)
+        h.cmd_pub.publish(cmd)
+
+    h.on_odom = answer
+    h.truth.clear()
+    assert 'running' in h.call(h.pause, False).message  # running from ... or already running
+    h.spin_until(lambda: 'nan_at' in plan and any(
+        time_to_ns(m.header.stamp) == plan['nan_at'] + 100_000_000 for m in h.truth),
+        10.0, 'the step after the non-finite command')
+    h.on_odom = None
+    truth = {time_to_ns(m.header.stamp): m for m in h.truth}
+    before, after = truth[plan['nan_at']], truth[plan['nan_at'] + 100_000_000]
+
+    def stepped(cmd):
+        model = PioneerModel()
+        _, s = odometry_to_state(before)
+        model.reset(s.x, s.y, s.psi, s.t)
+        model.state.u, model.state.omega = s.u, s.omega
+        return model.step(*cmd, 0.1)
+
+    _, got = odometry_to_state(after)
+    held, stopped = stepped(good), stepped((0.0, 0.0))
+    assert abs(held.u - stopped.u) > 1e-3           # the two cases can be told apart
+    # the model advanced with the last good command, after lockstep_timeout
+    assert (got.x, got.y, got.u, got.omega) == pytest.approx(
+        (held.x, held.y, held.u, held.omega), abs=1e-9)
+    assert got.psi == pytest.approx(held.psi, abs=1e-9)
+    h.spin_until(lambda: int(h.diag.get('rejected_commands', 0)) > rejected
+                 and int(h.diag.get('lockstep_timeouts', 0)) > timeouts, 3.0,
+                 'the rejection and the timeout counted')
     assert 'paused' in h.call(h.pause, True).message
 
 

@@ -2,8 +2,9 @@
 pioneer_sim publishes the robot's true theta, latched (ROS domain 66).
 
 The test process plays the controllers of a lockstep sim whose robot picks up a payload at
-``load_change_time``: a subscriber that joins late still gets the theta in force, and a new one
-comes right after the step that reaches the payload time, not before.
+``load_change_time``: a subscriber that joins late still gets the theta in force, a new one
+comes right after the step that reaches the payload time, not before, and the robot's motion
+(the ground truth) is the model's with the payload from that time on.
 """
 
 from geometry_msgs.msg import TwistStamped
@@ -12,9 +13,10 @@ import pytest
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from ros_harness import running, TestNode
 
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
-from smnac_ros.core.model import PIONEER_3DX
+from smnac_ros.core.messages import odometry_to_state
+from smnac_ros.core.model import PIONEER_3DX, PioneerModel
+from smnac_ros.graph import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.nodes.convert import ns_to_time, time_to_ns
 from smnac_ros.nodes.pioneer_sim import THETA_LABEL
 from smnac_ros.nodes.qos import DATA_QOS, LATCHED_QOS
@@ -40,8 +42,9 @@ def sim(tmp_path_factory):
     group = ProcessGroup(graph_env(DOMAIN), tmp_path_factory.mktemp('theta_logs'))
     with ros_context(DOMAIN) as ctx:
         h = TestNode(ctx, 'test_true_theta', 'pioneer_sim')
-        h.odom = []
+        h.odom, h.truth = [], []
         h.node.create_subscription(Odometry, 'odom', h.odom.append, DATA_QOS)
+        h.node.create_subscription(Odometry, 'pioneer_sim/ground_truth', h.truth.append, 100)
         h.cmd_pub = h.node.create_publisher(TwistStamped, 'cmd_vel', DATA_QOS)
         h.pause = h.node.create_client(SetBool, 'pioneer_sim/pause')
         spec = NodeProcess('pioneer_sim', 'pioneer_sim', params, config_file('pioneer_sim'))
@@ -49,10 +52,13 @@ def sim(tmp_path_factory):
             yield h
 
 
+COMMAND = (0.2, 0.3)
+
+
 def _answer(h, stamp_ns):
     cmd = TwistStamped()
     cmd.header.stamp = ns_to_time(stamp_ns)
-    cmd.twist.linear.x, cmd.twist.angular.z = 0.2, 0.3
+    cmd.twist.linear.x, cmd.twist.angular.z = COMMAND
     h.cmd_pub.publish(cmd)
 
 
@@ -105,3 +111,29 @@ def test_the_true_theta_changes_right_after_the_step_that_reaches_load_change_ti
     h.spin_until(lambda: late, 5.0, 'the latched loaded theta')
     h.spin_for(0.2)
     assert [tuple(m.data) for m in late] == [(0.5, *LOADED.as_tuple())]
+
+
+def test_from_load_change_time_the_robot_moves_as_the_loaded_model(sim):
+    h = sim
+    step = 100_000_000
+    # the previous test left the sim waiting at 0.5 s; answer 0.5 .. 0.9 s
+    for k in range(5, 10):
+        h.spin_until(lambda: _latest_stamp(h) >= k * step, 5.0, f'step {k}')
+        _answer(h, k * step)
+    h.spin_until(lambda: any(time_to_ns(m.header.stamp) == 10 * step for m in h.truth), 5.0,
+                 'the ground truth at 1.0 s')
+    truth = {time_to_ns(m.header.stamp): odometry_to_state(m)[1] for m in h.truth}
+    loaded = PioneerModel(theta=ROBOT, load_change_time=LOAD_CHANGE, loaded_theta=LOADED)
+    unloaded = PioneerModel(theta=ROBOT)
+    for k in range(11):
+        s, m = truth[k * step], loaded.state
+        assert (s.x, s.y, s.u, s.omega) == (m.x, m.y, m.u, m.omega), f'step {k}'
+        assert s.psi == pytest.approx(m.psi, abs=1e-15)
+        if k <= 4:  # before the payload the two models agree ...
+            assert (unloaded.state.u, unloaded.state.omega) == (m.u, m.omega)
+        if k < 10:
+            loaded.step(*COMMAND, 0.1)
+            unloaded.step(*COMMAND, 0.1)
+    # ... after it the robot moves as the loaded one, not as the one without payload
+    assert unloaded.state.t == pytest.approx(1.0, abs=1e-12)
+    assert abs(unloaded.state.u - truth[10 * step].u) > 1e-3
