@@ -21,8 +21,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from smnac_ros.core.config import load_params
-from smnac_ros.core.metrics import command_step_at_switch, distance_error, summarize
-from smnac_ros.core.model import Disturbance, parse_theta, point_h
+from smnac_ros.core.model import Disturbance, parse_theta
 from smnac_ros.core.stamps import NS
 from smnac_ros.graph.processes import DemoError, graph_env, NodeProcess, ProcessGroup
 from smnac_ros.graph.readiness import call_service, start_graph, STOP, wait
@@ -129,19 +128,23 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
 def run_metrics(monitor: Any, a: float, duration: float, switch_time: float | None,
                 blend_time: float = 1.0) -> dict[str, Any]:
     """
-    Return the metrics of a collected run (core.metrics.summarize) and what they rest on.
+    Return the metrics of a collected run (:func:`smnac_ros.core.evaluation.evaluate`).
 
-    The distance error is ``|h_ref(t) - h(t)|`` at every ground-truth stamp ``t`` up to
-    ``duration`` after the first one (in lockstep the first is 0):
-    ``h`` from the ground truth, ``h_ref`` from the references received, joined
-    (core.reference.merge) and evaluated at ``t``; commands are matched by stamp.
+    The samples are the ground-truth stamps ``t`` up to ``duration`` after the first one (in
+    lockstep the first is 0); the distance error is ``|h_ref(t) - h(t)|`` with ``h`` from the
+    ground truth and ``h_ref`` from the references received, joined (core.reference.merge)
+    and evaluated at ``t`` (a stamp outside them is left out); the commands are matched by
+    stamp (none unless every sample has one). Besides the evaluation's metrics: ``samples``,
+    and ``command_step_at_switch`` from the switch to one blend time and one control step
+    after it, as ``smnac sim``.
 
     Raises
     ------
     DemoError
-        fewer than two ground-truth samples were received.
+        fewer than two ground-truth samples were received (inside the references).
 
     """
+    from smnac_ros.core.evaluation import evaluate
     from smnac_ros.core.reference import merge
 
     first = min(monitor.truth) if monitor.truth else 0
@@ -149,18 +152,18 @@ def run_metrics(monitor: Any, a: float, duration: float, switch_time: float | No
     if len(stamps) < 2:
         raise DemoError('fewer than two ground-truth samples were received')
     t = np.array(stamps, dtype=float) / NS
-    h = np.array([point_h(*monitor.truth[k], a) for k in stamps])
-    ref = merge(monitor.references())
-    h_ref = np.array([ref.evaluate(ti)[:2] for ti in t])
-    err = distance_error(h_ref, h)
     cmd = None
     if monitor.cmd and all(k in monitor.cmd for k in stamps):
         cmd = np.array([monitor.cmd[k] for k in stamps])
-    metrics = summarize(t, err, cmd, switch_time)
-    metrics['samples'] = len(stamps)
-    # as smnac sim: from the switch to one blend time and one control step after it
-    metrics['command_step_at_switch'] = None if cmd is None else command_step_at_switch(
-        t, cmd, switch_time, blend_time + (t[1] - t[0]))
+    run = evaluate(t, [monitor.truth[k] for k in stamps], merge(monitor.references()), a,
+                   cmd, switch_time=switch_time, step_window=blend_time + (t[1] - t[0]))
+    if len(run.t) < 2:
+        raise DemoError(f'fewer than two of the {len(stamps)} ground-truth samples lie inside '
+                        'the references received')
+    metrics = dict(run.metrics)
+    step = metrics.pop('command_step_at_switch')
+    metrics['samples'] = len(run.t)
+    metrics['command_step_at_switch'] = step
     return metrics
 
 
