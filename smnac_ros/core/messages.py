@@ -5,7 +5,7 @@ The functions read fields by name and import no message type, so they take an rc
 and a rosbags message alike (the same field names): ``nav_msgs/Odometry`` ->
 :class:`~smnac_ros.core.model.RobotState`, ``geometry_msgs/Twist`` -> ``(u, omega)``,
 ``trajectory_msgs/MultiDOFJointTrajectory`` -> :class:`~smnac_ros.core.reference.Reference`
-(interpolated by :meth:`Reference.at`, the one interpolation of a reference). Every reader
+(interpolated by :meth:`Reference.evaluate`, the one interpolation of a reference). Every reader
 raises :class:`~smnac_ros.core.errors.SampleError` on a non-finite or malformed message and,
 given :class:`~smnac_ros.core.plausibility.Limits`, on a finite but implausible one (the
 field, its value and the bound named): a message is taken whole or not at all.
