@@ -9,7 +9,9 @@ with Sw1 on, so that switching it off shows in what it sends: the velocity refer
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -33,6 +35,8 @@ from std_msgs.msg import Bool
 DOMAIN = 180
 XREF = (0.3, 0.25)
 BLEND = 0.2   # switch_blend_time of the controller under test (s)
+#: prctl option: the signal a child gets when its parent dies (linux/prctl.h)
+PR_SET_PDEATHSIG = 1
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -44,6 +48,11 @@ def ros_env() -> dict[str, str]:
                PYTHONUNBUFFERED='1')
     env.pop('ROS_STATIC_PEERS', None)
     return env
+
+
+def _die_with_the_test() -> None:
+    """In the child before exec: get SIGTERM when the test process dies (Linux prctl)."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 class Robot:
@@ -118,7 +127,8 @@ def robot(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Robot]:
         [sys.executable, '-m', 'smnac_ros.nodes.smnac_controller', '--ros-args',
          '--params-file', str(config_file('smnac_controller')),
          '-p', 'sw1_initially_on:=true', '-p', f'switch_blend_time:={BLEND!r}'],
-        env=ros_env(), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        env=ros_env(), stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+        preexec_fn=_die_with_the_test if sys.platform.startswith('linux') else None)
     r = Robot()
     try:
         r.spin_until(lambda: r.sw1 and len(r.cmds) > 5, 30.0, 'commands of smnac_controller')
