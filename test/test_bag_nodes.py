@@ -1,8 +1,9 @@
 """
 End-to-end tests of bag_recorder and bag_player as separate processes over DDS.
 
-Each test uses its own ROS domain (40..59) on localhost. The test side is an in-process node in
-a private rclpy Context. Waits are conditions with deadlines, never bare sleeps.
+Each test uses its own ROS domain (40..59, 160..169) on localhost. The test side is an
+in-process node in a private rclpy Context. Waits are conditions with deadlines, never bare
+sleeps.
 """
 
 from __future__ import annotations
@@ -11,12 +12,16 @@ import os
 from pathlib import Path
 import signal
 import sqlite3
+import struct
 import subprocess
 import sys
 import time
 from typing import Callable, Iterator
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Message as McapMessage
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry
 import pytest
@@ -340,6 +345,84 @@ def test_player_start_offset_and_subset(tmp_path: Path,
     assert sws == [False]
 
 
+def test_player_loops_until_stopped(tmp_path: Path, peer_factory: Callable[[int], Peer]) -> None:
+    """With loop the bag is played again and again, each pass whole and in order."""
+    src = player_bag(tmp_path / 'src', duration=0.5)   # odom 0..10
+    peer = peer_factory(160)
+    odoms: list[float] = []
+    peer.node.create_subscription(
+        Odometry, '/odom', lambda m: odoms.append(m.pose.pose.position.x), 100)
+    play = start('bag_player', 160, tmp_path, bag=str(src), topics='[odom]', loop='true',
+                 rate='2.0', wait_for_subscribers='1', wait_timeout='20.0')
+    try:
+        peer.wait_for(lambda: len(odoms) >= 33, 20.0, 'three passes')
+        assert play.poll() is None                  # still playing: a loop never ends
+        assert finish(play, signal.SIGINT) == 0
+    finally:
+        if play.poll() is None:
+            play.kill()
+    one = [float(i) for i in range(11)]
+    assert odoms[:33] == one * 3
+    log = (tmp_path / 'bag_player.log').read_text()
+    passes = int(log.rsplit(' pass(es)', 1)[0].rsplit(' in ', 1)[1])
+    assert passes >= 3, log
+
+
+def _log_time(log: str, text: str) -> float:
+    """Return the time stamp (s, system clock) of the first ROS log line containing ``text``."""
+    line = next(x for x in log.splitlines() if text in x)
+    return float(line.split('] [', 2)[1])
+
+
+def test_player_waits_start_delay_before_playing(tmp_path: Path,
+                                                 peer_factory: Callable[[int], Peer]) -> None:
+    """start_delay: nothing is played for that long after start, so nothing is lost."""
+    delay = 2.5
+    src = player_bag(tmp_path / 'src', duration=0.5)   # first odom 0.1 s into the bag
+    peer = peer_factory(161)
+    got: list[tuple[float, float]] = []
+    peer.node.create_subscription(
+        Odometry, '/odom', lambda m: got.append((time.time(), m.pose.pose.position.x)), 100)
+    play = start('bag_player', 161, tmp_path, bag=str(src), topics='[odom]',
+                 start_delay=f'{delay}')
+    try:
+        peer.wait_for(lambda: len(got) >= 11, 30.0, 'the replayed odometry')
+        assert finish(play, timeout=20) == 0
+    finally:
+        if play.poll() is None:
+            play.kill()
+    assert [x for _, x in got] == [float(i) for i in range(11)]   # discovery had time
+    ready = _log_time((tmp_path / 'bag_player.log').read_text(), 'playing ')
+    assert got[0][0] - ready >= delay + 0.1 - 0.05, (got[0][0] - ready)
+
+
+def test_recorder_leaves_out_the_excluded_topics(tmp_path: Path,
+                                                 peer_factory: Callable[[int], Peer]) -> None:
+    """A topic of ``exclude`` (a relative name too) is never subscribed nor recorded."""
+    peer = peer_factory(162)
+    odom = peer.node.create_publisher(Odometry, 'odom', 10)
+    skip = peer.node.create_publisher(Odometry, 'skip', 10)
+    bag = tmp_path / 'bag'
+    proc = start('bag_recorder', 162, tmp_path, output=str(bag), discovery_period='0.1',
+                 exclude='[/rosout, /parameter_events, skip]')
+    try:
+        peer.wait_for(lambda: odom.get_subscription_count() > 0, 20.0, 'recorder subscription')
+        deadline = time.monotonic() + 1.0          # ten discovery scans
+        peer.wait_for(lambda: time.monotonic() > deadline, 2.0, 'a second')
+        assert skip.get_subscription_count() == 0
+        for i in range(5):
+            odom.publish(odom_msg(i))
+            skip.publish(odom_msg(100 + i))
+        assert odom.wait_for_all_acked(Duration(seconds=5))
+        assert finish(proc, signal.SIGINT) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    info = io.bag_info(bag)
+    assert set(info.topics) == {'/odom'}, info.topics
+    assert info.topics['/odom'].message_count == 5
+
+
 @pytest.mark.parametrize('what', ['missing', 'truncated', 'foreign', 'topic', 'rate'])
 def test_player_bad_bag(tmp_path: Path, what: str) -> None:
     """A missing, truncated or foreign bag, a missing topic, a bad rate: one line, exit 2."""
@@ -371,18 +454,36 @@ def test_player_bad_bag(tmp_path: Path, what: str) -> None:
     assert expect in lines[0] and (what == 'rate' or str(bag) in lines[0])
 
 
-def _flushed_count(bag: Path, storage: str) -> int:
-    """Count the messages that are on disk in a bag that is still being written."""
+def _on_disk(bag: Path, storage: str) -> list[tuple[int, bytes]]:
+    """
+    Return (stamp, data) of the messages on disk in a bag that is still being written.
+
+    Read with the storage's own library, not with smnac_ros.bag.io (whose recovery is under
+    test): the mcap library's stream reader up to the truncated tail, or SQLite's committed
+    rows.
+    """
     if storage == 'sqlite3':
         db3 = bag / f'{bag.name}.db3'
         if not db3.exists():
-            return 0
+            return []
         try:
             with sqlite3.connect(f'file:{db3}?mode=ro', uri=True) as conn:
-                return conn.execute('SELECT COUNT(*) FROM messages').fetchone()[0]
+                return [(t, bytes(d)) for t, d in conn.execute(
+                    'SELECT timestamp, data FROM messages ORDER BY id')]
         except sqlite3.Error:
-            return 0
-    return sum(1 for _ in io._recover_mcap(bag / f'{bag.name}.mcap'))
+            return []
+    path = bag / f'{bag.name}.mcap'
+    got: list[tuple[int, bytes]] = []
+    if not path.exists():
+        return got
+    with open(path, 'rb') as f:
+        try:
+            for rec in StreamReader(f).records:
+                if isinstance(rec, McapMessage):
+                    got.append((rec.log_time, bytes(rec.data)))
+        except (McapError, EOFError, ValueError, struct.error):
+            pass  # the tail that was never flushed
+    return got
 
 
 @pytest.mark.parametrize('storage,domain', [('mcap', 50), ('sqlite3', 51)])
@@ -400,7 +501,7 @@ def test_sigkill_survival_and_recovery(tmp_path: Path, peer_factory: Callable[[i
         for i in range(n_odom):
             odom.publish(odom_msg(i))
         assert odom.wait_for_all_acked(Duration(seconds=5))
-        peer.wait_for(lambda: _flushed_count(bag, storage) == n_odom, 10.0, 'periodic flush')
+        peer.wait_for(lambda: len(_on_disk(bag, storage)) == n_odom, 10.0, 'periodic flush')
         proc.send_signal(signal.SIGKILL)
         assert finish(proc) == -signal.SIGKILL
     finally:
@@ -416,7 +517,12 @@ def test_sigkill_survival_and_recovery(tmp_path: Path, peer_factory: Callable[[i
     else:
         with Reader(bag / 'bag.db3') as reader:  # committed rows are readable as a raw file
             assert reader.message_count == n_odom
+    on_disk = _on_disk(bag, storage)
+    published = [serialize_message(odom_msg(i)) for i in range(n_odom)]
+    assert [d for _, d in on_disk] == published
     assert io.recover_bag(bag, tmp_path / 'fixed') == n_odom
-    data = io.read_messages(tmp_path / 'fixed', ['odom'])['odom']
-    assert [m['pose']['pose']['position']['x'] for _, m in data] == [
-        float(i) for i in range(n_odom)]
+    # the recovered bag, read by rosbags: what the test published, at the stamps on disk
+    with Reader(tmp_path / 'fixed') as reader:
+        assert reader.message_count == n_odom
+        got = [(c.topic, c.msgtype, t, bytes(d)) for c, t, d in reader.messages()]
+    assert got == [('/odom', 'nav_msgs/msg/Odometry', t, d) for t, d in on_disk]
