@@ -42,7 +42,10 @@ from smnac_ros.core.errors import ConfigError, SmnacError
 from smnac_ros.core.model import parse_theta, ROBOTS
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import TRAJECTORIES
-# the graph's names the tests not yet moved to smnac_ros.graph import from here
+# graph_env, graph_processes, NodeProcess, ProcessGroup, ros_context and spin_until are not
+# used here: they stay importable from this module only for the tests that still import them
+# from it (test_faults, test_identify_bags, test_reference_bag, test_nodes_*); their home is
+# smnac_ros.graph
 from smnac_ros.graph import (
     DEFAULT_CONTROL_PERIOD,
     default_domain_id,
