@@ -109,22 +109,23 @@ def load_identification_data(bag: str | Path, odom: str = '/odom', cmd: str = '/
         the bag is unreadable, a topic is missing or has another type, or holds no message.
 
     """
-    from smnac_ros.bag.io import bag_info, read_messages
+    from smnac_ros.bag.io import open_bag
 
-    info = bag_info(bag)
-    for name, types in ((odom, (ODOM_TYPE,)), (cmd, CMD_TYPES)):
-        meta = info.topics.get(name)
-        if meta is None:
-            raise BagError(f'{info.path}: no topic {name} in the bag (it has: '
-                           f'{", ".join(sorted(info.topics)) or "no topics"}; see --odom, '
-                           '--cmd, --namespace)')
-        if meta.msgtype not in types:
-            raise BagError(f'{info.path}: topic {name} has type {meta.msgtype}, expected '
-                           f'{" or ".join(types)}')
-        if meta.message_count == 0:
-            raise BagError(f'{info.path}: no message on {name}')
+    with open_bag(bag) as opened:  # one open: the summary and the messages
+        info = opened.info
+        for name, types in ((odom, (ODOM_TYPE,)), (cmd, CMD_TYPES)):
+            meta = info.topics.get(name)
+            if meta is None:
+                raise BagError(f'{info.path}: no topic {name} in the bag (it has: '
+                               f'{", ".join(sorted(info.topics)) or "no topics"}; see --odom, '
+                               '--cmd, --namespace)')
+            if meta.msgtype not in types:
+                raise BagError(f'{info.path}: topic {name} has type {meta.msgtype}, expected '
+                               f'{" or ".join(types)}')
+            if meta.message_count == 0:
+                raise BagError(f'{info.path}: no message on {name}')
+        msgs = opened.read_messages([odom, cmd])
     stamped = info.topics[cmd].msgtype.endswith('TwistStamped')
-    msgs = read_messages(bag, [odom, cmd])
     rows = []
     for _, m in msgs[odom]:
         v, s = m['twist']['twist'], m['header']['stamp']

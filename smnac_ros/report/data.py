@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from smnac_ros.bag.io import bag_info, read_messages
+from smnac_ros.bag.io import open_bag
 from smnac_ros.core.errors import BagError, SampleError
 from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference
@@ -201,27 +201,28 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
 
     """
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
-    info = bag_info(path)
 
     def full(name: str) -> str:
         return f'{ns}/{name}'
 
-    wanted = []
-    for name, types in REQUIRED_TOPICS.items():
-        meta = info.topics.get(full(name))
-        types = types if isinstance(types, tuple) else (types,)
-        if meta is None:
-            raise BagError(f'{info.path}: no topic {full(name)} in the bag (a report needs '
-                           f'{", ".join(full(n) for n in REQUIRED_TOPICS)})')
-        if meta.msgtype not in types:
-            raise BagError(f'{info.path}: topic {full(name)} has type {meta.msgtype}, '
-                           f'expected {" or ".join(types)}')
-        wanted.append(full(name))
-    for name, msgtype in OPTIONAL_TOPICS.items():
-        meta = info.topics.get(full(name))
-        if meta is not None and meta.msgtype == msgtype:
+    with open_bag(path) as bag:  # one open: the summary and the messages
+        info = bag.info
+        wanted = []
+        for name, types in REQUIRED_TOPICS.items():
+            meta = info.topics.get(full(name))
+            types = types if isinstance(types, tuple) else (types,)
+            if meta is None:
+                raise BagError(f'{info.path}: no topic {full(name)} in the bag (a report needs '
+                               f'{", ".join(full(n) for n in REQUIRED_TOPICS)})')
+            if meta.msgtype not in types:
+                raise BagError(f'{info.path}: topic {full(name)} has type {meta.msgtype}, '
+                               f'expected {" or ".join(types)}')
             wanted.append(full(name))
-    msgs = read_messages(path, wanted, plain=False)
+        for name, msgtype in OPTIONAL_TOPICS.items():
+            meta = info.topics.get(full(name))
+            if meta is not None and meta.msgtype == msgtype:
+                wanted.append(full(name))
+        msgs = bag.read_messages(wanted, plain=False)
     gt = msgs.get(full('pioneer_sim/ground_truth'))
     source = 'pioneer_sim/ground_truth' if gt else 'odom'
     t, pose, twist = _odometry(gt if gt else msgs[full('odom')])
@@ -276,15 +277,17 @@ def load_reference(path: str | os.PathLike[str], namespace: str = '',
     """
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     topic = f'{ns}/reference_trajectory'
-    info = bag_info(path)
-    meta = info.topics.get(topic)
     want = REQUIRED_TOPICS['reference_trajectory']
-    if meta is None:
-        raise BagError(f'{info.path}: no topic {topic} in the bag')
-    if meta.msgtype != want:
-        raise BagError(f'{info.path}: topic {topic} has type {meta.msgtype}, expected {want}')
-    ref, _ = _references(read_messages(path, [topic], plain=False)[topic],
-                         f'{info.path}: {topic}')
+    with open_bag(path) as bag:
+        info = bag.info
+        meta = info.topics.get(topic)
+        if meta is None:
+            raise BagError(f'{info.path}: no topic {topic} in the bag')
+        if meta.msgtype != want:
+            raise BagError(f'{info.path}: topic {topic} has type {meta.msgtype}, expected '
+                           f'{want}')
+        msgs = bag.read_messages([topic], plain=False)[topic]
+    ref, _ = _references(msgs, f'{info.path}: {topic}')
     try:
         return ReferenceTrajectory(ref, time_scale=time_scale, source=f'{info.path}:{topic}')
     except SampleError as exc:
