@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from ros_harness import running, TestNode
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX, RobotState
 from smnac_ros.core.trajectory import ellipse
+from smnac_ros.graph import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
 from smnac_ros.nodes.diagnostics import steady_clock
 from smnac_ros.nodes.qos import DATA_QOS

@@ -23,13 +23,13 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from ros_harness import TestNode
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.messages import trajectory_to_reference
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8
+from smnac_ros.graph import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.nodes.convert import samples_to_trajectory, state_to_odometry, time_to_ns
 from smnac_ros.nodes.diagnostics import steady_clock
 from smnac_ros.nodes.kinematic_controller import KinematicControllerNode

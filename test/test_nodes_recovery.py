@@ -25,11 +25,11 @@ from nav_msgs.msg import Odometry
 import pytest
 
 from ros_harness import running, TestNode
-from smnac_ros.cli.demo import DemoError, graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import Sample
+from smnac_ros.graph import DemoError, graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.nodes.convert import ns_to_time, samples_to_trajectory, state_to_odometry
 from smnac_ros.nodes.diagnostics import steady_clock
 from smnac_ros.nodes.qos import DATA_QOS

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 from ros_harness import TestNode
-from smnac_ros.cli.demo import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.core.config import config_file, load_params, smnac_config
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.model import parse_theta, RobotState
+from smnac_ros.graph import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
 from smnac_ros.nodes.diagnostics import steady_clock
 from smnac_ros.nodes.qos import DATA_QOS, LATCHED_QOS
