@@ -12,7 +12,8 @@ Run::
 Timing: message ``k`` with bag time ``t_k`` is published at wall (steady) time
 ``w_0 + (t_k - t_start) / rate``, computed from the start of each pass, so that delays do not
 accumulate. The player exits when playback ends (never with ``loop:=true``; stop it with
-SIGINT or SIGTERM).
+SIGINT or SIGTERM). The timing and the choice of topics are
+:mod:`smnac_ros.bag.playback` and :mod:`smnac_ros.bag.topics`.
 """
 
 from __future__ import annotations

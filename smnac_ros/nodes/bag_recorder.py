@@ -20,7 +20,9 @@ not even the index fits, the storage file is left ending at that flush, for
 :func:`smnac_ros.bag.io.recover_bag`), stops subscribing, and stays up idle reporting ERROR
 on ``/diagnostics``, so a launch or ``smnac demo`` keeps the robot's graph running. Stopped
 after that, it exits with code 1. An output that cannot be created at all (read-only, no
-permission, not a directory) is refused at start: one line, exit code 2.
+permission, not a directory) is refused at start: one line, exit code 2. The choice of topics,
+the failure line and the drain are :mod:`smnac_ros.bag.topics` and
+:mod:`smnac_ros.bag.recording`.
 """
 
 from __future__ import annotations

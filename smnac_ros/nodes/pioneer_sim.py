@@ -1,9 +1,11 @@
 """
 pioneer_sim: a simulated Pioneer 2DX that takes ``cmd_vel`` and publishes ``odom``.
 
-A thin adapter around :class:`smnac_ros.core.model.PioneerModel` (Eqs. 1-2, RK4 at
-``internal_step``) and :class:`smnac_ros.core.drive.Drive` (transport delay and the firmware's
-command watchdog, ``cmd_timeout``). Two time modes:
+A thin adapter around :class:`smnac_ros.core.simulator.Simulator`, which steps a
+:class:`smnac_ros.core.model.PioneerModel` (Eqs. 1-2, RK4 at ``internal_step``) behind a
+:class:`smnac_ros.core.drive.Drive` (transport delay and the firmware's command watchdog,
+``cmd_timeout``) and makes every decision below; the node reads the clocks and publishes. Two
+time modes:
 
 - real time (default): a steady-clock timer at ``odom_rate`` advances the model by the wall
   time elapsed since the last tick and publishes ``odom`` and ``pioneer_sim/ground_truth``,

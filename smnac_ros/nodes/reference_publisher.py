@@ -2,7 +2,8 @@
 reference_publisher: the reference trajectory of point h on ``reference_trajectory``.
 
 A thin adapter around :func:`smnac_ros.core.trajectory.make_trajectory` (figure eight of
-Eq. 57 by default, ellipse, circle, or a CSV file) publishing
+Eq. 57 by default, ellipse, circle, or a CSV file) and
+:class:`smnac_ros.core.horizon.HorizonGrid` (the point times of each message) publishing
 ``trajectory_msgs/MultiDOFJointTrajectory`` at ``rate`` on the node's clock, so that it follows
 sim time with ``use_sim_time:=true``. Each point: ``transforms[0].translation`` = (x_d, y_d),
 ``velocities[0].linear`` = (vx_d, vy_d), ``accelerations[0].linear``; point time =
