@@ -33,6 +33,7 @@ setup(
             'reference_publisher = smnac_ros.nodes.reference_publisher:main',
             'kinematic_controller = smnac_ros.nodes.kinematic_controller:main',
             'smnac_controller = smnac_ros.nodes.smnac_controller:main',
+            'controllers = smnac_ros.nodes.controllers:main',
             'bag_recorder = smnac_ros.nodes.bag_recorder:main',
             'bag_player = smnac_ros.nodes.bag_player:main',
             'smnac = smnac_ros.cli:main',

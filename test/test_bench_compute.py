@@ -7,12 +7,15 @@ wiring, and one short end-to-end run of the latency harness (domain 95): both ch
 """
 
 import math
+import subprocess
+import sys
 
 import pytest
 
 from smnac_ros.bench import compute
 from smnac_ros.bench.relay import relay_process
 from smnac_ros.cli import build_parser
+from smnac_ros.graph import graph_env
 
 DOMAIN = 95
 MS = 1_000_000
@@ -157,8 +160,9 @@ def test_relay_process_and_quick_config():
         ('project', 'project', {}),
         ('project SMNAC_EXECUTOR=a', 'project', {'SMNAC_EXECUTOR': 'a'}),
         ('project SMNAC_EXECUTOR=b', 'project', {'SMNAC_EXECUTOR': 'b'}),
+        ('composed', 'composed', {}),
         ('bare', 'bare', {})]
-    assert [r[0] for r in compute._chain_runs(quick)] == ['project', 'bare']
+    assert [r[0] for r in compute._chain_runs(quick)] == ['project', 'composed', 'bare']
 
 
 def test_offline_sections_are_finite():
@@ -169,7 +173,7 @@ def test_offline_sections_are_finite():
     assert all(r['steps'] == 101 and r['finite'] and r['rtf'] > 0.0 for r in rows)
 
 
-@pytest.mark.parametrize('chain', ['bare', 'project'])
+@pytest.mark.parametrize('chain', ['bare', 'project', 'composed'])
 def test_latency_harness_end_to_end(chain):
     """Two seconds at 100 Hz through a chain; the figures are there and finite."""
     res = compute.measure_chain(chain, [(100.0, 2.0)], DOMAIN, warmup=0.5, grace=0.5,
@@ -183,3 +187,14 @@ def test_latency_harness_end_to_end(chain):
     assert set(row['cpu_percent']) >= {'driver'}
     rt = res['round_trips']
     assert rt['round_trips'] > 0 and math.isfinite(rt['per_s'])
+
+
+def test_the_composed_controllers_refuse_a_bad_parameter_with_one_line():
+    """Either node's bad start value ends the one process with exit 2 and one line."""
+    for arg, expected in (('kx:=-1.0', 'kx'), ('switch_blend_time:=-1.0', 'switch_blend_time')):
+        proc = subprocess.run([sys.executable, '-m', 'smnac_ros.nodes.controllers',
+                               '--ros-args', '-p', arg], env=graph_env(DOMAIN + 3),
+                              capture_output=True, text=True, timeout=30)
+        assert proc.returncode == 2, proc.stderr
+        line = proc.stderr.strip().splitlines()[-1]
+        assert line.startswith('controllers: error: ') and expected in line, proc.stderr

@@ -40,7 +40,7 @@ SCRIPTS = console_scripts()
 def test_console_scripts_are_the_interface():
     assert set(SCRIPTS) == {
         'pioneer_sim', 'reference_publisher', 'kinematic_controller', 'smnac_controller',
-        'bag_recorder', 'bag_player', 'smnac'}
+        'controllers', 'bag_recorder', 'bag_player', 'smnac'}
 
 
 # --------------------------------------------------------------------------- pip layout

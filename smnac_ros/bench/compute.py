@@ -9,7 +9,8 @@ In one run, side by side (issue 9):
    :func:`smnac_ros.core.loop.simulate` of the figure eight at a 0.01 s control period (100 Hz),
    sim seconds per wall second.
 3. **Latency** odom -> cmd_vel through the two controller processes (``kinematic_controller``,
-   ``smnac_controller`` with Sw1 on and cmd_vel stamped) against a bare rclpy relay chain with
+   ``smnac_controller`` with Sw1 on and cmd_vel stamped), through the same two nodes composed
+   in one process (``controllers``: one executor) and through a bare rclpy relay chain with
    the same hops and message types (:mod:`smnac_ros.bench.relay`), at 100 Hz and 1 kHz. A
    driver node in this process publishes Odometry at the rate, each with a unique stamp (and,
    for the kinematic controller, a 1 s reference horizon at 10 Hz), and matches the cmd_vel
@@ -99,7 +100,7 @@ class ComputeConfig:
     #: ROS domains: this one (the controllers), +1 (the bare chain), +2 (lockstep)
     domain_id: int = DEFAULT_DOMAIN
     #: which chains the latency runs use (in this order)
-    chains: tuple[str, ...] = ('project', 'bare')
+    chains: tuple[str, ...] = ('project', 'composed', 'bare')
     #: the project chain again with each of these ``SMNAC_EXECUTOR`` values (None: every
     #: value of ``smnac_ros.nodes.runner.EXECUTORS`` where the nodes have that choice)
     executors: tuple[str, ...] | None = None
@@ -198,11 +199,12 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
 
 def chain_processes(chain: str) -> list[Any]:
     """
-    Return the processes of one chain: ``project`` or ``bare``.
+    Return the processes of one chain: ``project``, ``composed`` or ``bare``.
 
     project: ``kinematic_controller`` and ``smnac_controller`` (``sw1_initially_on``,
-    ``cmd_vel_stamped``) with their config files; bare: two relays (odom ->
-    velocity_reference -> cmd_vel).
+    ``cmd_vel_stamped``) with their config files; composed: the same two nodes in one process
+    (``controllers``; the two parameters reach only smnac_controller, which declares them);
+    bare: two relays (odom -> velocity_reference -> cmd_vel).
     """
     from smnac_ros.bench.relay import relay_process
     from smnac_ros.core.config import config_file
@@ -214,15 +216,21 @@ def chain_processes(chain: str) -> list[Any]:
                 NodeProcess('smnac_controller', 'smnac_controller',
                             {'sw1_initially_on': True, 'cmd_vel_stamped': True},
                             config_file('smnac_controller'))]
+    if chain == 'composed':
+        # both files first: a -p given before a later --params-file loses to the file
+        return [NodeProcess('controllers', 'controllers', {}, config_file('kinematic_controller'),
+                            ['--params-file', str(config_file('smnac_controller')),
+                             '-p', 'sw1_initially_on:=true', '-p', 'cmd_vel_stamped:=true'])]
     if chain == 'bare':
         return [relay_process('relay_kinematic', 'odom', 'velocity_reference', 'odometry'),
                 relay_process('relay_smnac', 'velocity_reference', 'cmd_vel',
                               'twist_stamped')]
-    raise ValueError(f'unknown chain {chain!r} (project or bare)')
+    raise ValueError(f'unknown chain {chain!r} (project, composed or bare)')
 
 
 #: subscriptions each chain must have before the driver starts: topic -> count
 _READY = {'project': {'odom': 2, 'reference_trajectory': 1, 'velocity_reference': 1},
+          'composed': {'odom': 2, 'reference_trajectory': 1, 'velocity_reference': 1},
           'bare': {'odom': 1, 'velocity_reference': 1}}
 
 
@@ -672,7 +680,7 @@ def compare(result: dict[str, Any]) -> dict[str, Any]:
     bare = {r['target_hz']: r for r in chains.get('bare', {}).get('rates', [])}
     rows = []
     for label, data in chains.items():
-        if data.get('chain', label) != 'project':
+        if data.get('chain', label) not in ('project', 'composed'):
             continue
         project = {r['target_hz']: r for r in data.get('rates', [])}
         for rate in sorted(set(project) & set(bare)):
@@ -787,7 +795,8 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
            'the rate, each with a unique stamp (and a 1 s reference horizon at 10 Hz on '
            '`reference_trajectory`), and matches the stamps of the geometry_msgs/TwistStamped '
            'on `cmd_vel`: latency = receipt - publication. **project**: kinematic_controller '
-           '-> smnac_controller (Sw1 on, cmd_vel stamped), two processes. **bare**: two '
+           '-> smnac_controller (Sw1 on, cmd_vel stamped), two processes. **composed**: the '
+           'same two nodes in one process and one executor (`controllers`). **bare**: two '
            'processes of smnac_ros.bench.relay (rclpy.spin, republish at once, the same '
            "message types and the controllers' QoS: subscriptions "
            f'{result.get("qos", {}).get("subscription", "?")}, publishers '
@@ -799,7 +808,7 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
            f'{cfg.get("grace", 1.0):g} s after the last one counts as without a command. '
            f'Each rate: {cfg.get("warmup", 1.0):g} s of warm-up, then the measured seconds.',
            'CPU: % of one CPU while measuring, of the driver (this process), the first and '
-           'the second hop.',
+           'the second hop (composed: the one process of both).',
            '', '| chain | rate | measured s | sent | achieved Hz | median ms | p90 ms | '
            'p99 ms | max ms | without a command | CPU % driver / hop 1 / hop 2 |',
            '| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |']

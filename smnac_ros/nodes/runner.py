@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import rclpy
 from rclpy.executors import (
@@ -26,6 +26,7 @@ __all__ = [
     'EXECUTORS',
     'make_executor',
     'run_node',
+    'run_nodes',
     'install_stop_handlers',
     'run_until_stopped',
 ]
@@ -62,26 +63,44 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     one line ``NAME: error: ...`` and returns 2. Otherwise spin, and on KeyboardInterrupt or
     ExternalShutdownException destroy the node and shut down, returning 0.
     """
+    return run_nodes(name, (factory,), args)
+
+
+def run_nodes(name: str, factories: Sequence[Callable[[], Node]],
+              args: list[str] | None = None) -> int:
+    """
+    Run several nodes in one process and one executor (composition), as :func:`run_node`.
+
+    The nodes share the process's context (one DDS participant) and are spun by one
+    executor; their parameters come from the same ``--ros-args`` (a params file keyed by node
+    name gives each its own). If building one fails, the ones already built are destroyed.
+    """
     rclpy.init(args=args)
+    nodes: list[Node] = []
     try:
         executor = make_executor()
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
     except SmnacError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
         return 2
     try:
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
         # a signal can interrupt rclpy inside take_message; after shutdown that is not an error
-        if rclpy.ok(context=node.context):
+        if rclpy.ok(context=nodes[0].context):
             raise
     finally:
         executor.shutdown()
-        node.destroy_node()
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
 
