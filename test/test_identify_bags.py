@@ -20,13 +20,13 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
 from smnac_ros.cli import main
-from smnac_ros.cli.demo import (
-    graph_env, GraphConfig, NodeProcess, ProcessGroup, recorder_process, ros_context, run_graph)
 from smnac_ros.core.config import load_params
 from smnac_ros.core.identify import identify
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PioneerModel, ROBOTS
 from smnac_ros.core.trajectory import excitation
+from smnac_ros.graph import (
+    graph_env, GraphConfig, NodeProcess, ProcessGroup, recorder_process, ros_context, run_graph)
 
 pytestmark = pytest.mark.timeout(240)
 

@@ -87,7 +87,8 @@ def test_closing_the_loop_on_a_robot_the_package_does_not_know():
 
 def test_smnac_demo_runs_the_excitation_at_its_own_time_scale():
     from smnac_ros.cli import build_parser
-    from smnac_ros.cli.demo import _options, DEFAULT_TIME_SCALE
+    from smnac_ros.cli.demo import _options
+    from smnac_ros.graph import DEFAULT_TIME_SCALE
 
     parser = build_parser()
     opt = _options(parser.parse_args(['demo', '--trajectory', 'excitation', '--domain-id', '1']))

@@ -21,7 +21,12 @@ from rosgraph_msgs.msg import Clock
 
 from smnac_ros.bag.io import iter_raw, read_messages, write_bag
 from smnac_ros.cli import main as smnac_main
-from smnac_ros.cli.demo import (
+from smnac_ros.core.config import config_file
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.model import parse_theta
+from smnac_ros.core.stamps import NS
+from smnac_ros.core.trajectory import ellipse
+from smnac_ros.graph import (
     DEFAULT_LOAD_CHANGE_TIME,
     DEFAULT_LOAD_FACTOR,
     DEFAULT_ROBOT,
@@ -31,11 +36,6 @@ from smnac_ros.cli.demo import (
     ros_context,
     spin_until,
 )
-from smnac_ros.core.config import config_file
-from smnac_ros.core.loop import Scenario, simulate
-from smnac_ros.core.model import parse_theta
-from smnac_ros.core.stamps import NS
-from smnac_ros.core.trajectory import ellipse
 from smnac_ros.nodes.convert import ns_to_time, time_to_ns
 from smnac_ros.nodes.qos import CLOCK_QOS, DATA_QOS
 from smnac_ros.report.data import load_reference

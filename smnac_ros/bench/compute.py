@@ -506,8 +506,8 @@ def lockstep_rate(domain_id: int, duration: float = 60.0,
     """
     Run the demo's graph in lockstep for ``duration`` sim seconds; return its step rate.
 
-    ``smnac demo``'s processes (:func:`~smnac_ros.cli.demo.run_graph` of the default
-    :class:`~smnac_ros.cli.demo.GraphConfig`: the figure eight at the demo's 0.1 s control
+    ``smnac demo``'s processes (:func:`~smnac_ros.graph.run.run_graph` of the default
+    :class:`~smnac_ros.graph.table.GraphConfig`: the figure eight at the demo's 0.1 s control
     period, ``pioneer_sim`` publishing /clock in lockstep, the controllers on sim time) with
     Sw1 on from the start and no recorder; steps per wall second from the unpause to the end.
     """

@@ -17,7 +17,7 @@ types (nav_msgs/Odometry in; geometry_msgs/TwistStamped out of both hops)::
         --input-type twist_stamped
 
 ROS arguments follow ``--ros-args`` as for any node. :func:`relay_process` returns a process
-description (:class:`RelayProcess`) for :meth:`smnac_ros.cli.demo.ProcessGroup.start`.
+description (:class:`RelayProcess`) for :meth:`smnac_ros.graph.ProcessGroup.start`.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def make_relay(input_topic: str, output_topic: str, input_type: str,
 
 @dataclass
 class RelayProcess:
-    """One relay as a process of a :class:`~smnac_ros.cli.demo.ProcessGroup`."""
+    """One relay as a process of a :class:`~smnac_ros.graph.ProcessGroup`."""
 
     name: str
     input_topic: str
