@@ -1,5 +1,6 @@
 """``smnac report``: numbers equal the core's for the same run; one-line errors on bad bags."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -12,7 +13,7 @@ from smnac_ros.core.errors import BagError
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.report import make_report
-from smnac_ros.report.data import load_run
+from smnac_ros.report.data import analyse, load_run, switch_time
 from smnac_ros.report.simbag import write_sim_bag
 
 KEYS = ('rms_error_m', 'steady_rms_error_m', 'max_error_m', 'iae_m_s',
@@ -164,3 +165,19 @@ def test_cli_namespace_reads_the_topics_under_it(sim_bag, tmp_path):
                     'no topic /odom')
     _one_line_error(_report_cli(str(sim_bag), '--no-figures', '--namespace', 'robot1',
                                 '--output', str(tmp_path / 'y')), 'no topic /robot1/odom')
+
+
+def test_the_switch_time_is_the_controllers_not_the_recorders(sim_run, sim_bag):
+    """sw1_state received late (a loaded recorder) does not move the switch: state rows do."""
+    run = load_run(sim_bag)
+    assert switch_time(run) == pytest.approx(20.0) and not run.state  # from sw1_state
+    # the controller's state rows: the SMNAC in the loop from the sample at 20 s on
+    rows = {'t': run.t, 'sw1': (run.t >= 20.0 - 1e-9).astype(float)}
+    late = dataclasses.replace(run, sw1_t=run.sw1_t + 1.3, state_t=run.t, state=rows)
+    assert switch_time(late) == pytest.approx(20.0)
+    summary, _ = analyse(late)
+    for key in ('rms_error_before_switch_m', 'rms_error_after_switch_m', 'switch_time_s'):
+        assert summary[key] == pytest.approx(sim_run.metrics[key], rel=1e-9), key
+    # without the state rows the receipt of sw1_state is all a bag has
+    bare = dataclasses.replace(late, state_t=None, state={})
+    assert switch_time(bare) == pytest.approx(21.3)

@@ -295,12 +295,27 @@ def load_reference(path: str | os.PathLike[str], namespace: str = '',
 
 
 def switch_time(run: RunData) -> float | None:
-    """Return when Sw1 went on (first True after a False, or the first True), else None."""
+    """
+    Return when Sw1 went on (first on after off, or on from the start), else None.
+
+    From ``smnac_controller/state`` when the bag has it: the stamp of the first sample the
+    SMNAC was in the loop (its ``sw1`` field), the controller's own time. Otherwise the time
+    the recorder received ``smnac_controller/sw1_state`` (a latched std_msgs/Bool, which has
+    no stamp): late by the recorder's delay, which on a loaded machine in lockstep at 15x real
+    time is a second of sim time or more.
+    """
+    sw1 = run.state.get('sw1') if run.state else None
+    if sw1 is not None and run.state_t is not None and len(sw1) == len(run.state_t):
+        return _first_on(run.state_t, sw1 > 0.5)
+    return _first_on(run.sw1_t, run.sw1)
+
+
+def _first_on(t: np.ndarray, on: np.ndarray) -> float | None:
     prev = None
-    for t, on in zip(run.sw1_t, run.sw1):
-        if on and prev is not True:
-            return float(t)
-        prev = bool(on)
+    for ti, oni in zip(t, on):
+        if oni and prev is not True:
+            return float(ti)
+        prev = bool(oni)
     return None
 
 
