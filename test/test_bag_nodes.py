@@ -1,7 +1,8 @@
 """
 End-to-end tests of bag_recorder and bag_player as separate processes over DDS.
 
-Each test uses its own ROS domain (40..59, 160..169) on localhost. The test side is an
+Each test uses its own ROS domain (31..33, 40..59; all below 102, the IDs whose ports stay out of
+Linux's ephemeral range) on localhost. The test side is an
 in-process node in a private rclpy Context. Waits are conditions with deadlines, never bare
 sleeps.
 """
@@ -348,11 +349,11 @@ def test_player_start_offset_and_subset(tmp_path: Path,
 def test_player_loops_until_stopped(tmp_path: Path, peer_factory: Callable[[int], Peer]) -> None:
     """With loop the bag is played again and again, each pass whole and in order."""
     src = player_bag(tmp_path / 'src', duration=0.5)   # odom 0..10
-    peer = peer_factory(160)
+    peer = peer_factory(31)
     odoms: list[float] = []
     peer.node.create_subscription(
         Odometry, '/odom', lambda m: odoms.append(m.pose.pose.position.x), 100)
-    play = start('bag_player', 160, tmp_path, bag=str(src), topics='[odom]', loop='true',
+    play = start('bag_player', 31, tmp_path, bag=str(src), topics='[odom]', loop='true',
                  rate='2.0', wait_for_subscribers='1', wait_timeout='20.0')
     try:
         peer.wait_for(lambda: len(odoms) >= 33, 20.0, 'three passes')
@@ -379,11 +380,11 @@ def test_player_waits_start_delay_before_playing(tmp_path: Path,
     """start_delay: nothing is played for that long after start, so nothing is lost."""
     delay = 2.5
     src = player_bag(tmp_path / 'src', duration=0.5)   # first odom 0.1 s into the bag
-    peer = peer_factory(161)
+    peer = peer_factory(32)
     got: list[tuple[float, float]] = []
     peer.node.create_subscription(
         Odometry, '/odom', lambda m: got.append((time.time(), m.pose.pose.position.x)), 100)
-    play = start('bag_player', 161, tmp_path, bag=str(src), topics='[odom]',
+    play = start('bag_player', 32, tmp_path, bag=str(src), topics='[odom]',
                  start_delay=f'{delay}')
     try:
         peer.wait_for(lambda: len(got) >= 11, 30.0, 'the replayed odometry')
@@ -399,11 +400,11 @@ def test_player_waits_start_delay_before_playing(tmp_path: Path,
 def test_recorder_leaves_out_the_excluded_topics(tmp_path: Path,
                                                  peer_factory: Callable[[int], Peer]) -> None:
     """A topic of ``exclude`` (a relative name too) is never subscribed nor recorded."""
-    peer = peer_factory(162)
+    peer = peer_factory(33)
     odom = peer.node.create_publisher(Odometry, 'odom', 10)
     skip = peer.node.create_publisher(Odometry, 'skip', 10)
     bag = tmp_path / 'bag'
-    proc = start('bag_recorder', 162, tmp_path, output=str(bag), discovery_period='0.1',
+    proc = start('bag_recorder', 33, tmp_path, output=str(bag), discovery_period='0.1',
                  exclude='[/rosout, /parameter_events, skip]')
     try:
         peer.wait_for(lambda: odom.get_subscription_count() > 0, 20.0, 'recorder subscription')

@@ -1,5 +1,5 @@
 """
-``smnac switch off`` against a real smnac_controller process (ROS domain 180, localhost).
+``smnac switch off`` against a real smnac_controller process (ROS domain 34, localhost).
 
 The test process plays the robot and the kinematic controller: it publishes ``odom`` and
 ``velocity_reference`` at 20 Hz, watches ``cmd_vel`` and the latched ``sw1_state``, and runs
@@ -32,7 +32,7 @@ from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
 from smnac_ros.nodes.qos import DATA_QOS, LATCHED_QOS
 from std_msgs.msg import Bool
 
-DOMAIN = 180
+DOMAIN = 34
 XREF = (0.3, 0.25)
 BLEND = 0.2   # switch_blend_time of the controller under test (s)
 #: prctl option: the signal a child gets when its parent dies (linux/prctl.h)

@@ -4,7 +4,7 @@ kinematic_controller as a separate process over real DDS (ROS domain 62).
 The test process publishes ``odom`` (20 Hz, stamped 0.3 s in the past, as a slow driver
 would) and ``reference_trajectory`` (a 1 s horizon at 5 Hz, or streaming set-points) and checks
 every ``velocity_reference`` against Eq. 4 with the reference evaluated at the odometry stamp.
-``horizon_wait`` is tested in-process (a private rclpy Context, domain 145, the callbacks called
+``horizon_wait`` is tested in-process (a private rclpy Context, domain 35, the callbacks called
 directly): odometry beyond the received horizon waits for the next one, or for the wait.
 """
 
@@ -37,7 +37,7 @@ from smnac_ros.nodes.qos import DATA_QOS
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 DOMAIN = 62
-IN_PROCESS_DOMAIN = 145  # no traffic: the in-process node's callbacks are called directly
+IN_PROCESS_DOMAIN = 35  # no traffic: the in-process node's callbacks are called directly
 TIMEOUT = 0.3
 DELAY_NS = 300_000_000
 POSE = RobotState(x=0.1, y=-0.05, psi=0.3, u=0.1, omega=0.0)

@@ -42,10 +42,6 @@ from smnac_ros.core.errors import ConfigError, SmnacError
 from smnac_ros.core.model import parse_theta, ROBOTS
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import TRAJECTORIES
-# graph_env, graph_processes, NodeProcess, ProcessGroup, ros_context and spin_until are not
-# used here: they stay importable from this module only for the tests that still import them
-# from it (test_faults, test_identify_bags, test_reference_bag, test_nodes_*); their home is
-# smnac_ros.graph
 from smnac_ros.graph import (
     DEFAULT_CONTROL_PERIOD,
     default_domain_id,
@@ -55,47 +51,18 @@ from smnac_ros.graph import (
     DEFAULT_ROBOT,
     DEFAULT_SWITCH_AT,
     DEFAULT_TIME_SCALE,
-    DEFAULT_TRAJECTORY,
     DemoError,
     DOMAIN_IDS,
     frozen_metrics,
-    graph_env,
-    graph_processes,
     GraphConfig,
     GraphRun,
-    NodeProcess,
-    ProcessGroup,
     recorder_process,
-    ros_context,
     run_graph,
     run_metrics,
-    spin_until,
     STOP,
 )
 
-__all__ = [
-    'add_parser',
-    'run',
-    'report_step',
-    'DEFAULT_CONTROL_PERIOD',
-    'DEFAULT_DURATION',
-    'DEFAULT_LOAD_CHANGE_TIME',
-    'DEFAULT_LOAD_FACTOR',
-    'DEFAULT_ROBOT',
-    'DEFAULT_SWITCH_AT',
-    'DEFAULT_TIME_SCALE',
-    'DEFAULT_TRAJECTORY',
-    'DemoError',
-    'graph_env',
-    'graph_processes',
-    'GraphConfig',
-    'NodeProcess',
-    'ProcessGroup',
-    'recorder_process',
-    'ros_context',
-    'run_graph',
-    'spin_until',
-]
+__all__ = ['add_parser', 'run', 'report_step']
 
 
 def _control_period_limits() -> tuple[float, float]:

@@ -18,7 +18,9 @@ value whichever message it holds (what makes a lockstep run repeatable).
 With ``trajectory: bag`` it publishes the reference recorded on ``reference_trajectory`` in
 the bag directory ``trajectory_bag`` (under ``trajectory_bag_namespace``, e.g. ``/robot1``):
 the recorded points (header stamp + time_from_start) shifted so that the first one is at time
-zero, interpolated linearly (:func:`smnac_ros.report.data.load_reference`), ``time_scale``
+zero, interpolated as the kinematic controller reads a reference (cubic Hermite,
+:class:`smnac_ros.core.reference.ReferenceTrajectory` via
+:func:`smnac_ros.report.data.load_reference`), ``time_scale``
 applied. So a run recorded on a real robot can be re-run in simulation against another
 controller. After the last recorded point it holds the last position with zero velocity.
 
