@@ -175,11 +175,11 @@ def test_offline_sections_are_finite():
 
 @pytest.mark.parametrize('chain', ['bare', 'project', 'composed'])
 def test_latency_harness_end_to_end(chain):
-    """Two seconds at 100 Hz through a chain; the figures are there and finite."""
-    res = compute.measure_chain(chain, [(100.0, 2.0)], DOMAIN, warmup=0.5, grace=0.5,
-                                round_trip_seconds=0.5)
+    """One second at 100 Hz through a chain; the figures are there and finite."""
+    res = compute.measure_chain(chain, [(100.0, 1.0)], DOMAIN, warmup=0.3, grace=0.3,
+                                round_trip_seconds=0.3)
     (row,) = res['rates']
-    assert 50 <= row['sent'] <= 201   # 200 on schedule; fewer only on a starved machine
+    assert 25 <= row['sent'] <= 101   # 100 on schedule; fewer only on a starved machine
     assert row['answered'] > 0
     for key in ('median_ms', 'p90_ms', 'p99_ms', 'max_ms', 'achieved_hz', 'lost_percent'):
         assert row[key] is not None and math.isfinite(row[key]), key

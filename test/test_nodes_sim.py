@@ -145,7 +145,9 @@ def test_non_finite_commands_are_rejected_counted_and_are_no_command(real_time):
     assert abs(s.omega) < 0.05
 
 
-@pytest.mark.parametrize('bad', [(1e308, 0.0), (0.0, -1e30), (3.8, 0.0), (math.inf, 0.0)])
+# the node's path is one for every bad command (twist_to_pair raises, the sim takes it as no
+# command); test_plausibility checks twist_to_pair on -1e30, +-inf too
+@pytest.mark.parametrize('bad', [(1e308, 0.0), (3.8, 0.0)])
 def test_an_absurd_command_is_no_command_and_good_ones_drive_again(real_time, bad):
     h = real_time
     rejected = int(h.diag.get('rejected_commands', 0))

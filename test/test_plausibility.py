@@ -155,6 +155,11 @@ def test_a_command_beyond_the_plausible_speed_is_rejected():
     tw.angular.z = 1e308
     with pytest.raises(SampleError, match='cmd_vel rejected: angular.z = 1e\\+308'):
         twist_to_pair(tw, LIMITS, 'cmd_vel')
+    # the commands test_nodes_sim drives pioneer_sim with, and the ones it leaves to this test
+    for u, w in ((1e308, 0.0), (0.0, -1e30), (3.8, 0.0), (math.inf, 0.0), (0.0, -math.inf)):
+        tw.linear.x, tw.angular.z = u, w
+        with pytest.raises(SampleError, match='cmd_vel rejected'):
+            twist_to_pair(tw, LIMITS, 'cmd_vel')
 
 
 def _trajectory(points):
