@@ -67,3 +67,13 @@ def running(harness, group, spec, ready, what, timeout=20.0):
         group.stop()
         harness.executor.shutdown()
         harness.node.destroy_node()
+
+
+class Recorder:
+    """Stand in for a node's publisher in an in-process test: keep what it publishes."""
+
+    def __init__(self):
+        self.messages = []
+
+    def publish(self, msg):
+        self.messages.append(msg)

@@ -15,6 +15,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from ros_harness import Recorder
 
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import RobotState
@@ -27,16 +28,6 @@ XREF = (0.22, 0.12)   # the velocity reference _drive sends
 PERIOD = 0.02         # of _drive's samples (s)
 #: what the SMNAC learns (core.smnac.Smnac.state_dict)
 LEARNED = ('theta_f', 'theta_g', 'c', 'zeta', 'kp', 'ki')
-
-
-class Recorder:
-    """Stands in for a publisher: keeps what the node publishes."""
-
-    def __init__(self):
-        self.messages = []
-
-    def publish(self, msg):
-        self.messages.append(msg)
 
 
 @pytest.fixture

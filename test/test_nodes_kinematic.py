@@ -22,7 +22,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
-from ros_harness import TestNode
+from ros_harness import Recorder, TestNode
 from smnac_ros.core.config import config_file
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.messages import trajectory_to_reference
@@ -250,16 +250,6 @@ def test_a_bad_start_up_gain_is_a_one_line_error():
 # -- horizon_wait, in-process ------------------------------------------------------------------
 
 WAIT = 0.05   # horizon_wait of the in-process node (s)
-
-
-class Recorder:
-    """Stands in for the node's publisher: keeps what it publishes."""
-
-    def __init__(self):
-        self.messages = []
-
-    def publish(self, msg):
-        self.messages.append(msg)
 
 
 @pytest.fixture
