@@ -4,9 +4,10 @@ import math
 
 import pytest
 
-from smnac_ros.core.drive import Drive, NS, PROFILES, quantize, quantize_odometry, Resolution
+from smnac_ros.core.drive import Drive, PROFILES, quantize, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import PioneerModel, RobotState
+from smnac_ros.core.stamps import NS
 
 T = NS // 10  # a 0.1 s control period in ns
 

@@ -43,6 +43,7 @@ import time
 from typing import Any, Callable, Sequence
 
 import numpy as np
+from smnac_ros.core.stamps import NS, split_ns, stamp_ns
 
 __all__ = [
     'ComputeConfig',
@@ -58,7 +59,6 @@ __all__ = [
     'DEFAULT_DOMAIN',
 ]
 
-NS = 1_000_000_000
 
 #: the first of the three ROS domains the benchmark uses (controllers, bare chain, lockstep)
 DEFAULT_DOMAIN = 91
@@ -295,7 +295,7 @@ class _Driver:
     def _on_cmd(self, msg: Any) -> None:
         now = time.monotonic_ns()
         st = msg.header.stamp
-        stamp = st.sec * NS + st.nanosec
+        stamp = stamp_ns(st.sec, st.nanosec)
         if stamp not in self.received:
             self.received[stamp] = now
         self.last_received = stamp
@@ -325,7 +325,7 @@ class _Driver:
         if stamp is None:
             stamp = self.next_stamp()
         msg = self.odom
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(stamp)
         msg.pose.pose.position.x = _SPEED * (stamp - self._t0_ns) / NS
         t = time.monotonic_ns()
         self.odom_pub.publish(msg)

@@ -37,12 +37,13 @@ import numpy as np
 
 from smnac_ros.bench.scenarios import NOISE
 from smnac_ros.core.config import load_params, smnac_config
-from smnac_ros.core.drive import Drive, NS, PROFILES, quantize_odometry, Resolution
+from smnac_ros.core.drive import Drive, PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.metrics import distance_error, rms
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, point_h, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.stamps import NS
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import Sample, Trajectory
 

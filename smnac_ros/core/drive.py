@@ -22,11 +22,9 @@ import math
 
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import PioneerModel, RobotState
+from smnac_ros.core.stamps import NS
 
-__all__ = ['Drive', 'Resolution', 'quantize', 'quantize_odometry', 'PROFILES', 'NS']
-
-#: nanoseconds per second
-NS = 1_000_000_000
+__all__ = ['Drive', 'Resolution', 'quantize', 'quantize_odometry', 'PROFILES']
 
 
 class Drive:
