@@ -121,6 +121,16 @@ def test_odometry_within_the_limits_converts():
     assert t_ns == 3 * NS and s.u == 0.5 and s.psi == pytest.approx(0.5, abs=1e-15)
 
 
+def test_odometry_with_a_guard_is_checked_against_the_last_accepted_sample():
+    guard = _guard()
+    guard.accept(2.9, (0.0, 0.0))  # 0.1 s before the message's stamp: at most 1.25 m/s more
+    t_ns, s = odometry_to_state(_odometry(**{'twist.twist.linear.x': 1.2}), LIMITS, guard)
+    assert (t_ns, s.u) == (3 * NS, 1.2)
+    with pytest.raises(SampleError, match='odometry rejected'):
+        odometry_to_state(_odometry(**{'twist.twist.linear.x': 1.3}), LIMITS, guard)
+    assert odometry_to_state(_odometry(**{'twist.twist.linear.x': 1.3}), LIMITS)[1].u == 1.3
+
+
 @pytest.mark.parametrize('path, value, match', [
     ('twist.twist.linear.x', 1e308, 'twist.twist.linear.x = 1e\\+308'),
     ('twist.twist.angular.z', -20.0, 'twist.twist.angular.z = -20'),

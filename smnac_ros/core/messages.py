@@ -18,7 +18,7 @@ from typing import Any
 
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.model import RobotState
-from smnac_ros.core.plausibility import check_position, check_speed, Limits
+from smnac_ros.core.plausibility import check_position, check_speed, Limits, VelocityGuard
 from smnac_ros.core.reference import Reference
 from smnac_ros.core.stamps import NS, stamp_ns, yaw_of
 
@@ -30,13 +30,14 @@ def all_finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def odometry_to_state(msg: Any, limits: Limits | None = None
-                      ) -> tuple[int, RobotState]:
+def odometry_to_state(msg: Any, limits: Limits | None = None,
+                      guard: VelocityGuard | None = None) -> tuple[int, RobotState]:
     """
     Return ``(stamp_ns, state)`` of an Odometry message (pose in odom, twist in base_link).
 
-    With ``limits``, a position or a speed beyond them is rejected too (the consecutive-sample
-    check is :class:`~smnac_ros.core.plausibility.VelocityGuard`'s).
+    With ``limits``, a position or a speed beyond them is rejected too; with ``guard``, a
+    velocity change from the guard's last accepted sample beyond its bounds
+    (:meth:`VelocityGuard.check`; accepting the sample is the caller's, once it has used it).
 
     Raises
     ------
@@ -60,8 +61,10 @@ def odometry_to_state(msg: Any, limits: Limits | None = None
     except SampleError as exc:
         raise SampleError(f'odometry rejected: {exc}') from None
     t_ns = stamp_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
-    return t_ns, RobotState(t=t_ns / NS, x=float(p.x), y=float(p.y), psi=psi,
-                            u=float(v.linear.x), omega=float(v.angular.z))
+    u, omega = float(v.linear.x), float(v.angular.z)
+    if guard is not None:
+        guard.check(t_ns / NS, (u, omega))
+    return t_ns, RobotState(t=t_ns / NS, x=float(p.x), y=float(p.y), psi=psi, u=u, omega=omega)
 
 
 def twist_to_pair(twist: Any, limits: Limits | None = None,

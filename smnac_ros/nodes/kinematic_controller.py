@@ -159,8 +159,7 @@ class KinematicControllerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
-            t_ns, s = odometry_to_state(msg, self._limits)
-            self._guard.check(t_ns / NS, (s.u, s.omega))
+            t_ns, s = odometry_to_state(msg, self._limits, self._guard)
         except SampleError as exc:
             self._diag.reject('rejected_odometry', self._odom_log, exc)
             return
