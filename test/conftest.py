@@ -15,12 +15,18 @@ from pathlib import Path
 import sys
 
 import pytest
+from smnac_ros.graph.processes import fast_discovery
 
 #: the source tree (the directory holding setup.py and package.xml)
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 #: set by `make test`: a missing tool or install is a failure there, never a skip
 STRICT = os.environ.get('SMNAC_TEST_STRICT', '') not in ('', '0')
+
+# every DDS participant of the suite, this process's and those of the processes it starts,
+# announces itself every 0.2 s (config/fastdds_discovery.xml): a graph connects in about
+# 1.5 s, where a missed first announcement used to cost the 3 s of Fast DDS's default period
+os.environ.update(fast_discovery(dict(os.environ)))
 
 
 @pytest.hookimpl(tryfirst=True)

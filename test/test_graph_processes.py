@@ -165,3 +165,28 @@ def test_children_have_their_own_session_and_die_with_their_supervisor(tmp_path)
             os.kill(pid, signal.SIGKILL)
         except (ProcessLookupError, UnboundLocalError):
             pass
+
+
+def test_fast_discovery_points_fast_dds_at_the_packages_profile_unless_told_otherwise():
+    import xml.etree.ElementTree as ET
+
+    from smnac_ros.graph import fast_discovery, graph_env, PROFILE_VARIABLES
+
+    bare = {k: v for k, v in os.environ.items()
+            if k not in PROFILE_VARIABLES and k != 'RMW_IMPLEMENTATION'}
+    env = graph_env(7, bare)
+    profile = env[PROFILE_VARIABLES[0]]
+    root = ET.parse(profile).getroot()
+    ns = {'p': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    period = root.find('p:participant/p:rtps/p:builtin/p:discovery_config/p:leaseAnnouncement',
+                       ns)
+    assert root.find('p:participant', ns).get('is_default_profile') == 'true'
+    assert (int(period.find('p:sec', ns).text), int(period.find('p:nanosec', ns).text)) == (
+        0, 200_000_000)
+    # the user's own profile, or another RMW, is left alone
+    mine = {**bare, 'FASTDDS_DEFAULT_PROFILES_FILE': '/etc/mine.xml'}
+    assert fast_discovery(mine) == mine
+    cyclone = {**bare, 'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}
+    assert fast_discovery(cyclone) == cyclone
+    assert fast_discovery({**bare, 'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'})[
+        PROFILE_VARIABLES[0]] == profile

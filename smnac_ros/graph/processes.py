@@ -22,7 +22,8 @@ import sys
 import time
 from typing import Any, Callable, Protocol, Sequence
 
-from smnac_ros.core.errors import SmnacError
+from smnac_ros.core.config import config_dir
+from smnac_ros.core.errors import ConfigError, SmnacError
 
 __all__ = [
     'DemoError',
@@ -31,7 +32,9 @@ __all__ = [
     'ProcessGroup',
     'ProcessSpec',
     'default_domain_id',
+    'fast_discovery',
     'graph_env',
+    'PROFILE_VARIABLES',
     'param_text',
 ]
 
@@ -99,12 +102,45 @@ def default_domain_id() -> int:
 
 
 def graph_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Return the environment of the graph's processes: its domain, localhost only."""
-    env = dict(os.environ if base is None else base)
+    """
+    Return the environment of the graph's processes: its domain, localhost only.
+
+    With Fast DDS (the default RMW) and no profile file of the user's, the processes announce
+    themselves every 0.2 s (:func:`fast_discovery`).
+    """
+    env = fast_discovery(dict(os.environ if base is None else base))
     env['ROS_DOMAIN_ID'] = str(int(domain_id))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.pop('ROS_STATIC_PEERS', None)
     env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+#: Fast DDS's variables naming an XML profile file (the older name first)
+PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def fast_discovery(env: dict[str, str]) -> dict[str, str]:
+    """
+    Return ``env`` with Fast DDS pointed at ``config/fastdds_discovery.xml``.
+
+    The profile makes a participant announce itself every 0.2 s instead of 3 s, so that
+    processes that missed each other's first announcements connect within 0.2 s: a graph
+    connected in 1.5 s or 4.5 s at random before. Nothing changes when another RMW is chosen
+    (``RMW_IMPLEMENTATION``), when the user names a profile file, or when the file is not
+    installed.
+    """
+    if env.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') not in ('', 'rmw_fastrtps_cpp'):
+        return env
+    if any(env.get(name) for name in PROFILE_VARIABLES):
+        return env
+    try:
+        profile = config_dir() / 'fastdds_discovery.xml'
+    except ConfigError:
+        return env
+    if profile.is_file():
+        env = dict(env)
+        env[PROFILE_VARIABLES[0]] = str(profile)
     return env
 
 
