@@ -378,7 +378,7 @@ def _log_time(log: str, text: str) -> float:
 def test_player_waits_start_delay_before_playing(tmp_path: Path,
                                                  peer_factory: Callable[[int], Peer]) -> None:
     """start_delay: nothing is played for that long after start, so nothing is lost."""
-    delay = 2.5
+    delay = 1.0
     src = player_bag(tmp_path / 'src', duration=0.5)   # first odom 0.1 s into the bag
     peer = peer_factory(32)
     got: list[tuple[float, float]] = []

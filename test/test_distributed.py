@@ -47,14 +47,16 @@ ODOM_TIMEOUT = max(float(load_params('kinematic_controller')['odom_timeout']),
 TIME_SCALE = 3.0
 #: the closed loop (tests 1, 2, 4), times in s from when the loop closed (the first command
 #: reached the robot): kinematic control only until SWITCH_CALL_AT, when ``smnac switch on``
-#: starts in the pc namespace (it takes effect 1-4 s later: a new DDS participant has to be
-#: discovered); the run stops at DURATION (SMNAC_DISTRIBUTED_DURATION=S for a longer run).
+#: starts in the pc namespace (it takes effect 0.6-1.3 s later: a new DDS participant has to
+#: be discovered); the run stops at DURATION, or LOSSY_DURATION on the delayed lossy link,
+#: whose adaptation transient can last some 10 s (SMNAC_DISTRIBUTED_DURATION=S: S for both).
 #: RMS errors: kinematic only over KINEMATIC (the same stretch of the figure eight in every
 #: test, after the start transient: the reference starts before the loop across the link is
 #: connected), with the SMNAC over the last SMNAC_WINDOW s
 KINEMATIC = (3.0, 5.0)
 SWITCH_CALL_AT = 5.0
-DURATION = float(os.environ.get('SMNAC_DISTRIBUTED_DURATION', '18'))
+DURATION = float(os.environ.get('SMNAC_DISTRIBUTED_DURATION', '14'))
+LOSSY_DURATION = float(os.environ.get('SMNAC_DISTRIBUTED_DURATION', '18'))
 SMNAC_WINDOW = 5.0
 #: the link cut (test 3): the loop runs CUT_AT s, the link is down for CUT_FOR s
 CUT_AT = 3.0
@@ -333,7 +335,7 @@ def rejected(dep: Deployment) -> dict[str, int]:
 
 
 def closed_loop(hosts: TwoHosts, tmp_path: Path, domain: int, namespace: str = '',
-                discovery: str = 'subnet') -> dict[str, Any]:
+                discovery: str = 'subnet', duration: float = DURATION) -> dict[str, Any]:
     """Run the figure eight across the link, Sw1 switched on from the pc; return figures."""
     dep = Deployment(hosts, domain, tmp_path, namespace=namespace, discovery=discovery)
     try:
@@ -342,7 +344,7 @@ def closed_loop(hosts: TwoHosts, tmp_path: Path, domain: int, namespace: str = '
         called = time.time() - dep.t0
         rc, out, err = dep.finish(dep.switch('on'))
         answered = time.time() - dep.t0
-        dep.run_until(DURATION, 'the end of the run')
+        dep.run_until(duration, 'the end of the run')
     finally:
         dep.stop()
     assert rc == 0, f'smnac switch on: exit {rc}: {out} {err}'
@@ -350,14 +352,14 @@ def closed_loop(hosts: TwoHosts, tmp_path: Path, domain: int, namespace: str = '
     t_sw = sw1_switch_time(dep)
     assert t_sw is not None and called <= t_sw <= answered + 0.1, (called, t_sw, answered)
     assert dep.pc_log['sw1'][-1]['on'] is True
-    t, err = tracking_error(dep, 0.0, DURATION)
-    return {'started_in_s': dep.started_in,
+    t, err = tracking_error(dep, 0.0, duration)
+    return {'duration_s': duration, 'started_in_s': dep.started_in,
             'reference_lead_s': dep.t0 - dep.pc_log['ref'][0]['t'][0],
             'switch_at_s': t_sw, 'switch_call_s': answered - called,
             'rms_kinematic_m': rms(t, err, *KINEMATIC),
-            'rms_smnac_m': rms(t, err, DURATION - SMNAC_WINDOW, DURATION + 1.0),
+            'rms_smnac_m': rms(t, err, duration - SMNAC_WINDOW, duration + 1.0),
             'max_error_m': float(err[t >= KINEMATIC[0]].max()),
-            'max_smnac_m': float(err[t >= DURATION - SMNAC_WINDOW].max()),
+            'max_smnac_m': float(err[t >= duration - SMNAC_WINDOW].max()),
             'truth_rate_hz': (t.size - 1) / (t[-1] - t[0]),
             'checked_finite': check_finite(dep), 'rejected': rejected(dep),
             'unclean_exits': dep.unclean_exits(), **latencies(dep)}
@@ -370,7 +372,7 @@ def _report(title: str, fig: dict[str, Any]) -> None:
           f'(the reference had started {fig["reference_lead_s"]:.2f} s before)\n'
           f'  RMS distance error, kinematic only (t = {KINEMATIC[0]:g}-{KINEMATIC[1]:g} s): '
           f'{1000 * fig["rms_kinematic_m"]:.1f} mm; with the SMNAC (last {SMNAC_WINDOW:g} s of '
-          f'{DURATION:g} s): {1000 * fig["rms_smnac_m"]:.1f} mm (max '
+          f'{fig["duration_s"]:g} s): {1000 * fig["rms_smnac_m"]:.1f} mm (max '
           f'{1000 * fig["max_smnac_m"]:.1f} mm); max from t = {KINEMATIC[0]:g} s on '
           f'{1000 * fig["max_error_m"]:.0f} mm\n'
           f'  smnac switch on (in the pc namespace) answered in {fig["switch_call_s"]:.1f} s, '
@@ -405,7 +407,7 @@ def test_a_delayed_lossy_link_still_tracks(hosts, tmp_path):
 
     Kinematic control hardly notices. The SMNAC ends up as accurate as on a clean link, but
     its adaptation transient after Sw1 can be long: switched on where the figure eight speeds
-    up (t = 8-10 s here), its linear channel swings at about 0.8 Hz for some 10 s (up to
+    up (t = 8-10 s, as with slow discovery), its linear channel swings at about 0.8 Hz for some 10 s (up to
     50-80 mm of error) before it settles; switched on at t = 5-7 s it settles within 2 s.
     Hence the looser bounds; nothing non-finite either way.
     """
@@ -413,7 +415,7 @@ def test_a_delayed_lossy_link_still_tracks(hosts, tmp_path):
         how = hosts.impair(30.0, 5.0, 2.0)
     except netns.NetnsError as exc:
         skip_or_fail(f'cannot impair the link (neither tc netem nor a TUN device): {exc}')
-    fig = closed_loop(hosts, tmp_path, 12)
+    fig = closed_loop(hosts, tmp_path, 12, duration=LOSSY_DURATION)
     stats = hosts.stop_wire()
     _report(f'two hosts over {how}', fig)
     if stats:
