@@ -407,9 +407,9 @@ def test_a_delayed_lossy_link_still_tracks(hosts, tmp_path):
 
     Kinematic control hardly notices. The SMNAC ends up as accurate as on a clean link, but
     its adaptation transient after Sw1 can be long: switched on where the figure eight speeds
-    up (t = 8-10 s, as with slow discovery), its linear channel swings at about 0.8 Hz for some 10 s (up to
-    50-80 mm of error) before it settles; switched on at t = 5-7 s it settles within 2 s.
-    Hence the looser bounds; nothing non-finite either way.
+    up (t = 8-10 s, as with slow discovery), its linear channel swings at about 0.8 Hz for
+    some 10 s (up to 50-80 mm of error) before it settles; switched on at t = 5-7 s it
+    settles within 2 s. Hence the looser bounds and the longer run; nothing non-finite.
     """
     try:
         how = hosts.impair(30.0, 5.0, 2.0)
