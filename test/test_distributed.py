@@ -35,7 +35,7 @@ import pytest
 from smnac_ros.core.config import config_file, load_params
 from smnac_ros.core.model import point_h
 from smnac_ros.core.reference import merge, Reference
-from smnac_ros.graph import NodeProcess, ProcessGroup
+from smnac_ros.graph import NodeProcess, ProcessGroup, PROFILE_VARIABLES
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
 
@@ -47,16 +47,14 @@ ODOM_TIMEOUT = max(float(load_params('kinematic_controller')['odom_timeout']),
 TIME_SCALE = 3.0
 #: the closed loop (tests 1, 2, 4), times in s from when the loop closed (the first command
 #: reached the robot): kinematic control only until SWITCH_CALL_AT, when ``smnac switch on``
-#: starts in the pc namespace (it takes effect 0.6-1.3 s later: a new DDS participant has to
-#: be discovered); the run stops at DURATION, or LOSSY_DURATION on the delayed lossy link,
-#: whose adaptation transient can last some 10 s (SMNAC_DISTRIBUTED_DURATION=S: S for both).
+#: starts in the pc namespace (it takes effect 1-4 s later: a new DDS participant has to be
+#: discovered); the run stops at DURATION (SMNAC_DISTRIBUTED_DURATION=S for a longer run).
 #: RMS errors: kinematic only over KINEMATIC (the same stretch of the figure eight in every
 #: test, after the start transient: the reference starts before the loop across the link is
 #: connected), with the SMNAC over the last SMNAC_WINDOW s
 KINEMATIC = (3.0, 5.0)
 SWITCH_CALL_AT = 5.0
-DURATION = float(os.environ.get('SMNAC_DISTRIBUTED_DURATION', '14'))
-LOSSY_DURATION = float(os.environ.get('SMNAC_DISTRIBUTED_DURATION', '18'))
+DURATION = float(os.environ.get('SMNAC_DISTRIBUTED_DURATION', '18'))
 SMNAC_WINDOW = 5.0
 #: the link cut (test 3): the loop runs CUT_AT s, the link is down for CUT_FOR s
 CUT_AT = 3.0
@@ -128,6 +126,8 @@ class Deployment:
         """Return the environment of the processes in namespace ``ns``."""
         env = dict(os.environ)
         env.pop('ROS_STATIC_PEERS', None)
+        for name in PROFILE_VARIABLES:  # Fast DDS's defaults across hosts, not the suite's
+            env.pop(name, None)          # localhost profile (conftest, fast_discovery)
         env.update(ROS_DOMAIN_ID=str(self.domain), PYTHONUNBUFFERED='1')
         if self.discovery == 'subnet':
             env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
@@ -335,7 +335,7 @@ def rejected(dep: Deployment) -> dict[str, int]:
 
 
 def closed_loop(hosts: TwoHosts, tmp_path: Path, domain: int, namespace: str = '',
-                discovery: str = 'subnet', duration: float = DURATION) -> dict[str, Any]:
+                discovery: str = 'subnet') -> dict[str, Any]:
     """Run the figure eight across the link, Sw1 switched on from the pc; return figures."""
     dep = Deployment(hosts, domain, tmp_path, namespace=namespace, discovery=discovery)
     try:
@@ -344,7 +344,7 @@ def closed_loop(hosts: TwoHosts, tmp_path: Path, domain: int, namespace: str = '
         called = time.time() - dep.t0
         rc, out, err = dep.finish(dep.switch('on'))
         answered = time.time() - dep.t0
-        dep.run_until(duration, 'the end of the run')
+        dep.run_until(DURATION, 'the end of the run')
     finally:
         dep.stop()
     assert rc == 0, f'smnac switch on: exit {rc}: {out} {err}'
@@ -352,14 +352,14 @@ def closed_loop(hosts: TwoHosts, tmp_path: Path, domain: int, namespace: str = '
     t_sw = sw1_switch_time(dep)
     assert t_sw is not None and called <= t_sw <= answered + 0.1, (called, t_sw, answered)
     assert dep.pc_log['sw1'][-1]['on'] is True
-    t, err = tracking_error(dep, 0.0, duration)
-    return {'duration_s': duration, 'started_in_s': dep.started_in,
+    t, err = tracking_error(dep, 0.0, DURATION)
+    return {'started_in_s': dep.started_in,
             'reference_lead_s': dep.t0 - dep.pc_log['ref'][0]['t'][0],
             'switch_at_s': t_sw, 'switch_call_s': answered - called,
             'rms_kinematic_m': rms(t, err, *KINEMATIC),
-            'rms_smnac_m': rms(t, err, duration - SMNAC_WINDOW, duration + 1.0),
+            'rms_smnac_m': rms(t, err, DURATION - SMNAC_WINDOW, DURATION + 1.0),
             'max_error_m': float(err[t >= KINEMATIC[0]].max()),
-            'max_smnac_m': float(err[t >= duration - SMNAC_WINDOW].max()),
+            'max_smnac_m': float(err[t >= DURATION - SMNAC_WINDOW].max()),
             'truth_rate_hz': (t.size - 1) / (t[-1] - t[0]),
             'checked_finite': check_finite(dep), 'rejected': rejected(dep),
             'unclean_exits': dep.unclean_exits(), **latencies(dep)}
@@ -372,7 +372,7 @@ def _report(title: str, fig: dict[str, Any]) -> None:
           f'(the reference had started {fig["reference_lead_s"]:.2f} s before)\n'
           f'  RMS distance error, kinematic only (t = {KINEMATIC[0]:g}-{KINEMATIC[1]:g} s): '
           f'{1000 * fig["rms_kinematic_m"]:.1f} mm; with the SMNAC (last {SMNAC_WINDOW:g} s of '
-          f'{fig["duration_s"]:g} s): {1000 * fig["rms_smnac_m"]:.1f} mm (max '
+          f'{DURATION:g} s): {1000 * fig["rms_smnac_m"]:.1f} mm (max '
           f'{1000 * fig["max_smnac_m"]:.1f} mm); max from t = {KINEMATIC[0]:g} s on '
           f'{1000 * fig["max_error_m"]:.0f} mm\n'
           f'  smnac switch on (in the pc namespace) answered in {fig["switch_call_s"]:.1f} s, '
@@ -407,15 +407,15 @@ def test_a_delayed_lossy_link_still_tracks(hosts, tmp_path):
 
     Kinematic control hardly notices. The SMNAC ends up as accurate as on a clean link, but
     its adaptation transient after Sw1 can be long: switched on where the figure eight speeds
-    up (t = 8-10 s, as with slow discovery), its linear channel swings at about 0.8 Hz for
-    some 10 s (up to 50-80 mm of error) before it settles; switched on at t = 5-7 s it
-    settles within 2 s. Hence the looser bounds and the longer run; nothing non-finite.
+    up (t = 8-10 s here), its linear channel swings at about 0.8 Hz for some 10 s (up to
+    50-80 mm of error) before it settles; switched on at t = 5-7 s it settles within 2 s.
+    Hence the looser bounds; nothing non-finite either way.
     """
     try:
         how = hosts.impair(30.0, 5.0, 2.0)
     except netns.NetnsError as exc:
         skip_or_fail(f'cannot impair the link (neither tc netem nor a TUN device): {exc}')
-    fig = closed_loop(hosts, tmp_path, 12, duration=LOSSY_DURATION)
+    fig = closed_loop(hosts, tmp_path, 12)
     stats = hosts.stop_wire()
     _report(f'two hosts over {how}', fig)
     if stats:
