@@ -15,7 +15,7 @@ from typing import Iterable
 
 from smnac_ros.bag.io import RawMessage
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.stamps import NS
+from smnac_ros.core.stamps import to_ns
 
 __all__ = ['begin_ns', 'latched_state', 'PlaybackClock', 'SPIN_MARGIN', 'MAX_SPIN']
 
@@ -41,7 +41,7 @@ def begin_ns(start_ns: int, start_offset: float, duration_s: float, bag: object)
     if start_offset > duration_s:
         raise ConfigError(f'parameter start_offset ({start_offset} s) is past the end of '
                           f'{bag} ({duration_s:.3f} s long)')
-    return start_ns + int(round(start_offset * NS))
+    return start_ns + to_ns(start_offset)
 
 
 def latched_state(messages: Iterable[RawMessage], before_ns: int) -> dict[str, bytes]:

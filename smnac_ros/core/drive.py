@@ -22,7 +22,7 @@ import math
 
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import PioneerModel, RobotState
-from smnac_ros.core.stamps import NS
+from smnac_ros.core.stamps import NS, to_ns
 
 __all__ = ['Drive', 'Resolution', 'quantize', 'quantize_odometry', 'PROFILES']
 
@@ -55,8 +55,8 @@ class Drive:
         if not (math.isfinite(cmd_timeout) and cmd_timeout > 0.0):
             raise ConfigError(f'cmd_timeout must be a positive number of seconds, '
                               f'got {cmd_timeout}')
-        self.delay_ns = int(round(transport_delay * NS))
-        self.timeout_ns = int(round(cmd_timeout * NS))
+        self.delay_ns = to_ns(transport_delay)
+        self.timeout_ns = to_ns(cmd_timeout)
 
     def command(self, t_ns: int, u1: float, u2: float) -> None:
         """Send ``(u1, u2)`` at time ``t_ns``; it reaches the servos ``transport_delay`` later."""

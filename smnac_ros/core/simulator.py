@@ -28,7 +28,7 @@ from typing import Any, Mapping
 from smnac_ros.core.drive import Drive, Resolution
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import Disturbance, parse_theta, PioneerModel
-from smnac_ros.core.stamps import NS
+from smnac_ros.core.stamps import NS, to_ns
 
 __all__ = [
     'Offer',
@@ -168,7 +168,7 @@ def odometry_variances(res: Resolution, velocity_noise_std: tuple[float, float]
 def _pause_at_ns(pause_at: float) -> int | None:
     if not math.isfinite(pause_at):
         raise ConfigError(f'pause_at must be a finite number of seconds, got {pause_at}')
-    return int(round(pause_at * NS)) if pause_at >= 0.0 else None
+    return to_ns(pause_at) if pause_at >= 0.0 else None
 
 
 def _check_timeout(lockstep_timeout: float) -> float:
@@ -243,7 +243,7 @@ class Simulator:
         if lockstep and not values['publish_clock']:
             raise ConfigError('lockstep needs publish_clock: true (in lockstep the sim drives '
                               'the clock of the whole graph)')
-        period_ns = int(round(values['control_period'] * NS))
+        period_ns = to_ns(values['control_period'])
         if lockstep and drive.delay_ns >= period_ns:
             raise ConfigError(f'transport_delay ({values["transport_delay"]} s) must be below '
                               f'control_period ({values["control_period"]} s) in lockstep')
@@ -256,7 +256,7 @@ class Simulator:
 
     def check_delay(self, transport_delay: float) -> None:
         """Raise ConfigError if ``transport_delay`` (s) is not below the lockstep period."""
-        if self.lockstep and int(round(transport_delay * NS)) >= self.period_ns:
+        if self.lockstep and to_ns(transport_delay) >= self.period_ns:
             raise ConfigError('transport_delay must stay below control_period in lockstep')
 
     def check_update(self, values: Mapping[str, Any]) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 
 from smnac_ros.core.config import load_params
 from smnac_ros.core.model import Disturbance, parse_theta
-from smnac_ros.core.stamps import NS
+from smnac_ros.core.stamps import NS, to_ns
 from smnac_ros.graph.processes import DemoError, graph_env, NodeProcess, ProcessGroup
 from smnac_ros.graph.readiness import call_service, start_graph, STOP, wait
 from smnac_ros.graph.table import graph_processes, GraphConfig
@@ -148,7 +148,7 @@ def run_metrics(monitor: Any, a: float, duration: float, switch_time: float | No
     from smnac_ros.core.reference import merge
 
     first = min(monitor.truth) if monitor.truth else 0
-    stamps = sorted(k for k in monitor.truth if k - first <= int(round(duration * NS)))
+    stamps = sorted(k for k in monitor.truth if k - first <= to_ns(duration))
     if len(stamps) < 2:
         raise DemoError('fewer than two ground-truth samples were received')
     t = np.array(stamps, dtype=float) / NS

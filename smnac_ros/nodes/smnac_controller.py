@@ -63,7 +63,7 @@ from smnac_ros.core.messages import all_finite, odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.smnac import Smnac, SmnacConfig
-from smnac_ros.core.stamps import NS
+from smnac_ros.core.stamps import NS, to_ns
 from smnac_ros.core.switch import Sw1
 from smnac_ros.nodes.convert import ns_to_time, time_to_ns
 from smnac_ros.nodes.diagnostics import Diagnostics
@@ -215,7 +215,7 @@ class SmnacControllerNode(Node):
                                 'odometry': int(p['odom_timeout'] * NS)},
                                armed_by='velocity_reference')
         self._stamped = bool(p['cmd_vel_stamped'])
-        self._state_period_ns = int(round(p['state_period'] * NS))
+        self._state_period_ns = to_ns(p['state_period'])
         self._state_ns: int | None = None  # stamp of the last published state
         self._limits = plausibility_limits(p)
         self._guard = VelocityGuard(self._limits, 'odometry',
@@ -290,7 +290,7 @@ class SmnacControllerNode(Node):
         self._inputs.timeout_ns = int(values['odom_timeout'] * NS)
         self._watch.timeouts_ns['odometry'] = int(values['odom_timeout'] * NS)
         self._watch.timeouts_ns['velocity_reference'] = int(values['reference_timeout'] * NS)
-        self._state_period_ns = int(round(values['state_period'] * NS))
+        self._state_period_ns = to_ns(values['state_period'])
         self._limits = plausibility_limits(values)
         self._guard.limits = self._limits
         self._guard.reset_gap = float(values['odom_timeout'])
