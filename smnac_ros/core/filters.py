@@ -222,6 +222,31 @@ class FilteredDerivative:
                               f'non-finite derivative over dt={dt:g} s: rejected')
         return DerivativeState(value, x, t), dt
 
+    def propose_pair(self, t: float, x: tuple[float, float]
+                     ) -> tuple[DerivativeState, float, tuple[float, float]]:
+        """
+        Return :meth:`propose` of a pair already checked, and the new derivative as floats.
+
+        For a filter of size 2 whose caller has checked what :meth:`propose` checks: ``t``
+        by :func:`check_time` after this filter's last sample, ``x`` two floats within
+        ``bound`` (:func:`checked_sample` with the same bound does both). Then the answer is
+        :meth:`propose`'s, on floats, without checking again; the derivative that would not
+        be finite still raises :class:`SampleError`.
+        """
+        s = self.state
+        t_prev = s.t_prev
+        dt = 0.0 if t_prev is None else t - t_prev
+        if s.prev is None or dt > self.max_gap:
+            return DerivativeState(np.zeros(2), np.array(x), t), 0.0, (0.0, 0.0)
+        k = dt / (self.tau + dt)
+        (a0, a1), (b0, b1), (v0, v1) = x, s.prev.tolist(), s.value.tolist()
+        v0 = v0 + k * ((a0 - b0) / dt - v0)
+        v1 = v1 + k * ((a1 - b1) / dt - v1)
+        if not (math.isfinite(v0) and math.isfinite(v1)):
+            raise SampleError(f'derivative filter: sample {list(x)} at t={t} gives a '
+                              f'non-finite derivative over dt={dt:g} s: rejected')
+        return DerivativeState(np.array((v0, v1)), np.array(x), t), dt, (v0, v1)
+
     def _filtered(self, s: DerivativeState, x: np.ndarray, dt: float) -> np.ndarray:
         """Return ``value + dt / (tau + dt) ((x - prev) / dt - value)``, on floats."""
         k = dt / (self.tau + dt)

@@ -24,6 +24,11 @@ def activations(x: np.ndarray, c: np.ndarray, zeta: np.ndarray) -> np.ndarray:
     shape ``(m,)``.
     """
     d = x - c
+    if d.ndim == 2 and d.shape[1] == 2:
+        # the velocity plane: the squared distance on the two columns (einsum's numbers,
+        # in fewer calls)
+        d *= d
+        return np.exp(-(zeta * zeta) * (d[:, 0] + d[:, 1]))
     return np.exp(-(zeta * zeta) * np.einsum('ij,ij->i', d, d))
 
 

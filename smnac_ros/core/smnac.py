@@ -378,8 +378,16 @@ class Smnac:
         self._nominal = self.nominal_theta.as_tuple()
         self._eye = np.eye(cfg.neurons + 1)
         self._eyes = np.stack((self._eye, self._eye))
+        # the projection's bounds of p_i = (theta_f,i, g_i), row by row
+        self._p_hi = np.array([[cfg.weight_max] * cfg.neurons + [cfg.g_max]] * 2)
+        self._p_lo = np.array([[-cfg.weight_max] * cfg.neurons + [cfg.g_min]] * 2)
         # the centres' bound: 1.5 x the speed limits
         self._c_bound = 1.5 * self._limit
+        # what the hot path works out once for the committed centres (_xi) and weights and g^
+        # (_predict), installed by the commit: looked up by identity, the arrays are never
+        # changed in place
+        self._xi_cache: tuple[Any, ...] = (None, None)
+        self._p_cache: tuple[Any, ...] = (None, None, None)
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
         self._set_prior(self._initial.copy())
@@ -417,9 +425,12 @@ class Smnac:
         return self._xi(self.learned, *x)
 
     def _xi(self, L: _Learned, u: float, w: float) -> np.ndarray:
-        """Return ``xi`` at ``x = (u, w)``, every neuron at once."""
+        """Return ``xi`` at ``x = (u, w)``, every neuron at once (the scaled centres cached)."""
+        c = L.c
+        cache = self._xi_cache
+        cs = cache[1] if cache[0] is c else c * self._scale
         s0, s1 = self._scales
-        return rbf.activations(np.array((u * s0, w * s1)), L.c * self._scale, L.zeta)
+        return rbf.activations(np.array((u * s0, w * s1)), cs, L.zeta)
 
     def f_hat(self, x: Any) -> np.ndarray:
         """Return the learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
@@ -639,18 +650,32 @@ class Smnac:
         """
         t, xm, xr = self._check(t, x_ref if x is None else x, x_ref)
         mem = self._engaged()
-        dx, dt = self._xref_dot.propose(t, xr)
-        L = self.learned
+        dx, dt, _ = self._derivative(t, xr)
+        L, P = self.learned, None
         if x is not None:
             u_applied = self._applied(t, applied, mem.u_prev)
             xi = self._xi(L, *xm)
             f_nom = self._f_nom(*xm)
-            reg, R = mem.reg, mem.R
+            reg, R, P = mem.reg, mem.R, None
             if self.adapt and self.config.learn_while_off and dt > 0.0:
-                L, reg, R = self._predict(L, mem, dt, xm, xi, f_nom, u_applied)
+                L, reg, R, P = self._predict(L, mem, dt, xm, xi, f_nom, u_applied)
             mem = mem._replace(u_prev=xr, x_prev=xm, xi_prev=xi, f_nom_prev=f_nom,
                                reg=reg if dt > 0.0 else reg._replace(ready=False), R=R)
-        self._commit(t, L, mem._replace(t_prev=t), dx, None)
+        self._commit(t, L, mem._replace(t_prev=t), dx, None, P)
+
+    def _derivative(self, t: float, xr: Pair) -> tuple[DerivativeState, float, Pair]:
+        """
+        Return the dx_ref/dt filter's proposal for a checked sample, its dt and its value.
+
+        The sample's checks (:meth:`_check`) are the filter's own (the same bound, the time
+        after the same last one), so the filter does not check again unless its time base
+        and the controller's differ.
+        """
+        f = self._xref_dot
+        if f.state.t_prev == self._mem.t_prev:
+            return f.propose_pair(t, xr)
+        dx, dt = f.propose(t, xr)
+        return dx, dt, _floats(dx.value)
 
     def _applied(self, t: float, applied: Any, u_prev: Pair) -> Pair:
         """Return the command over the last interval: ``applied`` or the SMNAC's own, checked."""
@@ -684,7 +709,7 @@ class Smnac:
         mem = self._engaged()
         u_applied = self._applied(t, applied, mem.u_prev)
         cfg = self.config
-        dx, dt = self._xref_dot.propose(t, xr)
+        dx, dt, dxr = self._derivative(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals
             int_e0, int_S0 = _ZERO, _ZERO
         else:
@@ -693,14 +718,13 @@ class Smnac:
         xi = self._xi(L, *x)
         f_nom = self._f_nom(*x)
         learn = self.adapt and dt > 0.0
-        reg, R = mem.reg, mem.R
+        reg, R, P = mem.reg, mem.R, None
         if learn:
             # the last interval's regression first, so the command uses the newest f^, g^
-            L, reg, R = self._predict(L, mem, dt, x, xi, f_nom, u_applied)
+            L, reg, R, P = self._predict(L, mem, dt, x, xi, f_nom, u_applied)
         # f^ = f_nom + theta_f xi (Eq. 29), then Eq. 28 on each channel
         net = (L.theta_f @ xi).tolist()
         kp, ki, g = L.kp.tolist(), L.ki.tolist(), L.theta_g.tolist()
-        dxr = dx.value.tolist()
         law0, law1 = self._law
         u0, S0, e0, SD0, fh0, ie0, is0, free0 = _control_law(
             x[0], xr[0], int_e0[0], int_S0[0], dt, *law0, f_nom[0] + net[0], kp[0], ki[0],
@@ -723,25 +747,34 @@ class Smnac:
                       int_S=(is0 if free0 else int_S0[0], is1 if free1 else int_S0[1]),
                       x_prev=x, xi_prev=self._xi(L, *x) if moved else xi, f_nom_prev=f_nom,
                       reg=reg if dt > 0.0 else reg._replace(ready=False), R=R, engage=None)
-        self._commit(t, L, new, dx, (u0, u1))
+        self._commit(t, L, new, dx, (u0, u1), P)
         return SmnacOutput(u0, u1, (S0, S1), (e0, e1), (SD0, SD1), (fh0, fh1),
                            tuple(L.theta_g.tolist()), _norm(L.theta_f), saturated, adapted)
 
     # -- the transaction ---------------------------------------------------------------------
 
     def _commit(self, t: float, L: _Learned, mem: _Memory, dx: DerivativeState,
-                cmd: Pair | None) -> None:
-        """Install a sample's new state, or raise :class:`SampleError` and change nothing."""
-        problem = self._invalid(L, mem, dx, cmd)
+                cmd: Pair | None, P: tuple[Any, ...] | None = None) -> None:
+        """
+        Install a sample's new state, or raise :class:`SampleError` and change nothing.
+
+        ``P``: what :meth:`_predict` stacked, ``(theta_f, theta_g, p)``; with the state, the
+        commit keeps it (and the scaled centres of ``L``) for the next sample.
+        """
+        problem = self._invalid(L, mem, dx, cmd, P)
         if problem:
             raise SampleError(f'sample at t={t} rejected: {problem}; the controller is left '
                               'as it was')
         self.learned = L
         self._mem = mem
         self._xref_dot.commit(dx)
+        if P is not None:
+            self._p_cache = P
+        if self._xi_cache[0] is not L.c:
+            self._xi_cache = (L.c, L.c * self._scale)
 
     def _invalid(self, L: _Learned, mem: _Memory, dx: DerivativeState,
-                 cmd: Pair | None) -> str:
+                 cmd: Pair | None, P: tuple[Any, ...] | None = None) -> str:
         """
         Say what of a sample's new state is non-finite or out of bounds ('' if nothing).
 
@@ -753,30 +786,34 @@ class Smnac:
         if cmd is not None and not (abs(cmd[0]) <= self._limits[0]
                                     and abs(cmd[1]) <= self._limits[1]):
             return f'its command {list(cmd)} is not finite'
-        if not self._within_bounds(L):
+        if not self._within_bounds(L, P):
             return self._out_of_bounds(L)
         old, r = self._mem, mem.reg
         b0, b1 = self.config.integral_limit
         (e0, e1), (s0, s1) = mem.int_e, mem.int_S
+        # the activations and the regression's filtered mean of them are not looked at: xi is
+        # exp of a finite argument <= 0 (a checked sample, centres and spreads within their
+        # bounds), in [0, 1], and its filtered means stay there
         if (abs(e0) <= b0 and abs(e1) <= b1 and abs(s0) <= b0 and abs(s1) <= b1
                 and _finite(*mem.f_nom_prev, *dx.value.tolist())
                 and (r is old.reg or _finite(*r.y.tolist(), *r.u.tolist(), *r.eps2.tolist()))
-                and (r.xi is old.reg.xi or _all_finite(r.xi))
-                and (mem.xi_prev is old.xi_prev or _all_finite(mem.xi_prev))
                 and (mem.R is None or mem.R is old.R or _all_finite(mem.R))):
             return ''
         return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
                 'of the least squares would not be finite')
 
-    def _within_bounds(self, L: _Learned) -> bool:
+    def _within_bounds(self, L: _Learned, P: tuple[Any, ...] | None = None) -> bool:
         """
         Say whether the learned quantities ``L`` are within the bounds of the projection.
 
         False for a NaN. An array that is still the committed one is not looked at again: what
         is committed was within its bounds (this check, the projection of a loaded state, or
-        the nominal start).
+        the nominal start); nor are the weights and g^ of ``P`` (:meth:`_predict`'s
+        projection of finite parameters plus a finite step: finite and within the bounds).
         """
         cfg, old = self.config, self.learned
+        if P is not None and L.theta_f is P[0] and L.theta_g is P[1]:
+            old = _Learned(L.theta_f, old.c, old.zeta, L.theta_g, old.kp, old.ki)
         return ((L.theta_g is old.theta_g or _within(L.theta_g, cfg.g_min, cfg.g_max))
                 and (L.kp is old.kp or _within(L.kp, 0.0, cfg.kp_max))
                 and (L.ki is old.ki or _within(L.ki, 0.0, cfg.ki_max))
@@ -808,8 +845,8 @@ class Smnac:
     def _predict_step(self, dt: float, x: np.ndarray, xi: np.ndarray, f_nom: np.ndarray,
                       u_applied: np.ndarray) -> None:
         """Apply :meth:`_predict` to this controller at once (update does it in its commit)."""
-        L, reg, R = self._predict(self.learned, self._mem, dt, _floats(x), xi, _floats(f_nom),
-                                  _floats(u_applied))
+        L, reg, R, _ = self._predict(self.learned, self._mem, dt, _floats(x), xi,
+                                     _floats(f_nom), _floats(u_applied))
         self.learned = L
         self._mem = self._mem._replace(reg=reg, R=R)
 
@@ -846,7 +883,7 @@ class Smnac:
         cfg = self.config
         reg, R_prev = mem.reg, mem.R
         if mem.x_prev is None or cfg.adaptation == 'tracking':
-            return L, reg, R_prev
+            return L, reg, R_prev, None
         (x0, x1), (xp0, xp1) = x, mem.x_prev
         (fp0, fp1), (fn0, fn1) = mem.f_nom_prev, f_nom
         y = ((x0 - xp0) / dt - 0.5 * (fp0 + fn0), (x1 - xp1) / dt - 0.5 * (fp1 + fn1))
@@ -854,7 +891,8 @@ class Smnac:
         u = (_clip(u_applied[0], self._limits[0]), _clip(u_applied[1], self._limits[1]))
         alpha = dt / (cfg.prediction_filter + dt)
         if not reg.ready:
-            return L, _Regression(np.array(y), 0.5 * xi_sum, np.array(u), True, reg.eps2), R_prev
+            return (L, _Regression(np.array(y), 0.5 * xi_sum, np.array(u), True, reg.eps2),
+                    R_prev, None)
         # the filter y += alpha (raw - y) on both sides of the regression
         ry = [a + alpha * (b - a) for a, b in zip(reg.y.tolist(), y)]
         rxi = (1.0 - alpha) * reg.xi + (0.5 * alpha) * xi_sum
@@ -873,41 +911,49 @@ class Smnac:
         k = cfg.dead_zone_sigmas, beta, dt, cfg.prediction_memory, cfg.prediction_memory_min
         eD0, e2_0, lam0 = _forgetting(ry[0] - (net[0] + g[0] * ru[0]), e2_0, n0 * noise, tol0, *k)
         eD1, e2_1, lam1 = _forgetting(ry[1] - (net[1] + g[1] * ru[1]), e2_1, n1 * noise, tol1, *k)
-        eps_D, lams = (eD0, eD1), (lam0, lam1)
         reg = _Regression(np.array(ry), rxi, np.array(ru), True, np.array((e2_0, e2_1)))
         if R_prev is None:
             R_prev = rho * self._eyes
-        active = (eps_D[0] != 0.0, eps_D[1] != 0.0)  # inside its dead zone: keeps p_i, R_i
-        if not (active[0] or active[1]):
-            return L, reg, R_prev
-        # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i)
-        p = np.concatenate((L.theta_f, L.theta_g[:, None]), axis=1)
+        if eD0 == 0.0 and eD1 == 0.0:  # inside its dead zone a channel keeps p_i and R_i
+            return L, reg, R_prev, None
+        # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i); p is the array
+        # that theta_f and g^ are views of when the last sample's least squares made them
+        cache = self._p_cache
+        if cache[0] is L.theta_f and cache[1] is L.theta_g:
+            p = cache[2]
+        else:
+            p = np.concatenate((L.theta_f, L.theta_g[:, None]), axis=1)
         phi = np.empty((2, m + 1))
         phi[:, :m] = rxi
-        phi[:, m] = ru
-        # per channel: lambda_i, (1 - lambda_i) rho, eps_D,i as a column
-        col = np.array([[lams[0], (1.0 - lams[0]) * rho, eps_D[0]],
-                        [lams[1], (1.0 - lams[1]) * rho, eps_D[1]]])
-        lam, prior, err = col[:, 0:1], col[:, 1:2], col[:, 2:3]
-        R = lam[:, :, None] * R_prev + phi[:, :, None] * phi[:, None, :]
-        R += prior[:, :, None] * self._eye
+        phi[0, m], phi[1, m] = ru
+        # per channel: lambda_i, (1 - lambda_i) rho and eps_D,i, as (2, 1, 1) columns
+        col = np.array((lam0, lam1, (1.0 - lam0) * rho, (1.0 - lam1) * rho, eD0, eD1))
+        col = col.reshape(3, 2, 1, 1)
+        lam, prior, err = col
+        R = lam * R_prev + phi[:, :, None] * phi[:, None, :]
+        R += prior * self._eye
+        prior, err = prior[:, 0], err[:, 0]
         rhs = phi * err + prior * (self._p0 - p)
         try:
-            step = np.linalg.solve(R, rhs[:, :, None])[:, :, 0]
+            step = np.linalg.solve(R, rhs[:, :, None])
         except np.linalg.LinAlgError as exc:
             raise SampleError(f'sample rejected: the least squares cannot take it ({exc}); '
                               'the controller is left as it was') from None
         if not _all_finite(step):  # the projection would hide an infinite step
             raise SampleError('sample rejected: the least-squares step would not be finite; '
                               'the controller is left as it was')
-        if active[0] and active[1]:
+        step = step[:, :, 0]
+        if eD0 != 0.0 and eD1 != 0.0:
             p = p + step
         else:
-            keep = np.array(active)
+            keep = np.array((eD0 != 0.0, eD1 != 0.0))
             R = np.where(keep[:, None, None], R, R_prev)
             p = p + np.where(keep[:, None], step, 0.0)
-        L = _Learned(p[:, :m], L.c, L.zeta, p[:, m], L.kp, L.ki)
-        return self._project(L, everything=False), reg, R
+        # the projection of the weights and g^ (np.clip's numbers) on both at once; with p
+        # and the step finite, the result is finite and within the bounds
+        p = np.minimum(np.maximum(p, self._p_lo), self._p_hi)
+        theta_f, theta_g = p[:, :m], p[:, m]
+        return _Learned(theta_f, L.c, L.zeta, theta_g, L.kp, L.ki), reg, R, (theta_f, theta_g, p)
 
     def _track_step(self, L: _Learned, dt: float, x: Pair, S: Pair, S_D: Pair, int_S: Pair,
                     xi: np.ndarray, u_applied: Pair, saturated: bool) -> _Learned:
