@@ -14,6 +14,9 @@ The scenarios: the default prediction mode at 0.1 s and 0.01 s, the tracking and
 modes, odometry noise with a payload change, Sw1 switched on and off, saturation, gaps and
 rejected samples with a restart of the time base, centres on the axes without the model prior,
 frozen adaptation, and a learned state handed from one implementation to the other.
+
+The Pioneer model's RK4 with its stages inline is checked the same way against
+``reference_core.model`` (the model with a call per stage): the same states to 1e-9.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from reference_core import model as reference_model
 from reference_core import smnac as reference
 
 from smnac_ros.core.errors import SampleError
@@ -274,3 +278,43 @@ def test_direct_calls_agree():
         assert difference(twin.fast.f_hat(x), twin.ref.f_hat(x)) <= TOLERANCE
         assert difference(twin.fast.activations(np.array(x)),
                           twin.ref.activations(np.array(x))) <= TOLERANCE
+
+
+#: the model's scenarios: (internal step, step durations, disturbance, payload change)
+MODEL_CASES = {
+    'nominal, 0.01 s': (0.005, (0.01,), Disturbance(), None),
+    'nominal, 0.1 s': (0.005, (0.1,), Disturbance(), None),
+    'uneven steps': (0.004, (0.013, 0.1, 0.0, 0.0371, 0.25), Disturbance(), None),
+    'slip, offsets, noise': (0.005, (0.02, 0.1),
+                             Disturbance(delta_r=(0.01, -0.02), delta_x=(0.05, -0.1),
+                                         process_std=(0.02, 0.05),
+                                         velocity_noise_std=(0.004, 0.01)), None),
+    'payload change': (0.005, (0.01, 0.1, 0.037), NOISE, 7.3),
+}
+
+
+@pytest.mark.parametrize('name', list(MODEL_CASES))
+def test_model_steps_as_the_reference_model(name):
+    internal, durations, dist, change = MODEL_CASES[name]
+    loaded = PIONEER_2DX.loaded(2.0) if change is not None else None
+    models = [cls(internal_step=internal, disturbance=dist, load_change_time=change,
+                  loaded_theta=loaded, seed=5)
+              for cls in (PioneerModel, reference_model.PioneerModel)]
+    for mdl in models:
+        mdl.reset(0.3, -0.2, 0.4)
+    worst = 0.0
+    rng = np.random.default_rng(1)
+    for k in range(1500):
+        u = (float(rng.uniform(-1.0, 1.0)), float(rng.uniform(-2.2, 2.2)))  # saturates too
+        if k % 97 == 0:
+            u = (float('nan'), 0.3)  # a non-finite command stops the robot
+        dt = durations[k % len(durations)]
+        states = []
+        for mdl in models:
+            mdl.step(*u, dt)
+            m = mdl.measure()
+            states.append((mdl.state.t, mdl.state.x, mdl.state.y, mdl.state.psi, mdl.state.u,
+                           mdl.state.omega, m.u, m.omega, *mdl.h))
+        worst = max(worst, difference(*states))
+        assert worst <= TOLERANCE, f'step {k}: {states[0]} against {states[1]}'
+    print(f'\n{name}: max difference from the reference model {worst:.2e}')

@@ -22,7 +22,7 @@ from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, Kinemati
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.kinematic import KinematicController
-from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, point_h, Theta
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import figure8, Trajectory
@@ -153,30 +153,44 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     measure, sample, compute, step = model.measure, scn.trajectory.sample, kin.compute, sw1.step
     isfinite = math.isfinite
     rows = []   # one tuple per control instant: plain floats, one array at the end
+    append, model_step, a = rows.append, model.step, scn.a
+    cos, sin = math.cos, math.sin
+    # which of S, g^ and the weights' norm the controller's output carries, by its type
+    carries: dict[type, tuple[bool, bool, bool]] = {}
+    switch_at = scn.switch_at - 1e-9
     for k in range(n):
         t = k * T
-        if not sw1.on and not kinematic_only and t >= scn.switch_at - 1e-9:
+        if not kinematic_only and not sw1.on and t >= switch_at:
             sw1.set(True, t)
         m = measure()
         ref = sample(t)
         u_ref, w_ref, _, _ = compute(m.x, m.y, m.psi, ref.x, ref.y, ref.vx, ref.vy)
         out = step(t, (m.u, m.omega), (u_ref, w_ref))
         s = model.state
-        hx, hy = point_h(s.x, s.y, s.psi, scn.a)
+        sx, sy, spsi = s.x, s.y, s.psi
+        hx, hy = sx + a * cos(spsi), sy + a * sin(spsi)  # point_h
         inner = out.inner
-        S = inner.S if inner is not None and hasattr(inner, 'S') else nan2
-        g = inner.g_hat if inner is not None and hasattr(inner, 'g_hat') else nan2
-        wn = inner.weight_norm if inner is not None and hasattr(inner, 'weight_norm') else math.nan
-        row = (t, s.x, s.y, s.psi, m.u, m.omega, u_ref, w_ref, out.u1, out.u2,
-               hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn)
-        rows.append(row)
-        if not (isfinite(t) and isfinite(s.x) and isfinite(s.y) and isfinite(s.psi)
+        if inner is None:
+            S, g, wn = nan2, nan2, math.nan
+        else:
+            kind = type(inner)
+            has = carries.get(kind)
+            if has is None:
+                has = carries[kind] = (hasattr(inner, 'S'), hasattr(inner, 'g_hat'),
+                                       hasattr(inner, 'weight_norm'))
+            S = inner.S if has[0] else nan2
+            g = inner.g_hat if has[1] else nan2
+            wn = inner.weight_norm if has[2] else math.nan
+        u1, u2 = out.u1, out.u2
+        append((t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2,
+                hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn))
+        if not (isfinite(t) and isfinite(sx) and isfinite(sy) and isfinite(spsi)
                 and isfinite(m.u) and isfinite(m.omega) and isfinite(u_ref) and isfinite(w_ref)
-                and isfinite(out.u1) and isfinite(out.u2) and isfinite(hx) and isfinite(hy)
+                and isfinite(u1) and isfinite(u2) and isfinite(hx) and isfinite(hy)
                 and isfinite(ref.x) and isfinite(ref.y)):
             finite = False
             break
-        model.step(out.u1, out.u2, T)
+        model_step(u1, u2, T)
     rows = np.array(rows, dtype=float)
     switch_time = None if kinematic_only else scn.switch_at
     ev = evaluate(rows[:, 0], rows[:, 1:4], rows[:, 12:14], scn.a, cmd=rows[:, 8:10],

@@ -254,30 +254,39 @@ class PioneerModel:
         theta = self.theta
         t1, t2, t3, t4, t5, t6 = theta.as_tuple()
         dx1, dx2 = dist.delta_x
-
-        def f(psi_, u_, w_):
-            # Eqs. 1-2 (velocity_derivative written out: this is the inner loop)
-            du = (t3 * w_ * w_ - t4 * u_ + u1) / t1 + dx1
-            dw = (-t5 * u_ * w_ - t6 * w_ + u2) / t2 + dx2
-            return (u_ * cos(psi_) + dr1, u_ * sin(psi_) + dr2, w_, du, dw)
-
+        change = self.load_change_time is not None
+        hh, h6 = 0.5 * h, h / 6.0
         for _ in range(n):
-            if self.load_change_time is not None and self.active_theta is not theta:
+            if change and self.active_theta is not theta:
                 theta = self.active_theta
                 t1, t2, t3, t4, t5, t6 = theta.as_tuple()
             dx1, dx2 = dist.delta_x
             if noisy:
                 dx1 += ps1 * float(self._rng.standard_normal())
                 dx2 += ps2 * float(self._rng.standard_normal())
-            k1 = f(psi, u, w)
-            k2 = f(psi + 0.5 * h * k1[2], u + 0.5 * h * k1[3], w + 0.5 * h * k1[4])
-            k3 = f(psi + 0.5 * h * k2[2], u + 0.5 * h * k2[3], w + 0.5 * h * k2[4])
-            k4 = f(psi + h * k3[2], u + h * k3[3], w + h * k3[4])
-            x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            y += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            psi += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            u += h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-            w += h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+            # RK4 on Eqs. 1-2 (velocity_derivative written out, every stage inline: this is
+            # the inner loop); the stages in the order and grouping of the same expressions
+            # as a function f(psi, u, w) -> (dx, dy, dpsi, du, domega) would give
+            a1 = (t3 * w * w - t4 * u + u1) / t1 + dx1
+            b1 = (-t5 * u * w - t6 * w + u2) / t2 + dx2
+            x1, y1 = u * cos(psi) + dr1, u * sin(psi) + dr2
+            p_, u_, w_ = psi + hh * w, u + hh * a1, w + hh * b1
+            a2 = (t3 * w_ * w_ - t4 * u_ + u1) / t1 + dx1
+            b2 = (-t5 * u_ * w_ - t6 * w_ + u2) / t2 + dx2
+            x2, y2, w2 = u_ * cos(p_) + dr1, u_ * sin(p_) + dr2, w_
+            p_, u_, w_ = psi + hh * w2, u + hh * a2, w + hh * b2
+            a3 = (t3 * w_ * w_ - t4 * u_ + u1) / t1 + dx1
+            b3 = (-t5 * u_ * w_ - t6 * w_ + u2) / t2 + dx2
+            x3, y3, w3 = u_ * cos(p_) + dr1, u_ * sin(p_) + dr2, w_
+            p_, u_, w_ = psi + h * w3, u + h * a3, w + h * b3
+            a4 = (t3 * w_ * w_ - t4 * u_ + u1) / t1 + dx1
+            b4 = (-t5 * u_ * w_ - t6 * w_ + u2) / t2 + dx2
+            x4, y4 = u_ * cos(p_) + dr1, u_ * sin(p_) + dr2
+            x += h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4)
+            y += h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4)
+            psi += h6 * (w + 2.0 * w2 + 2.0 * w3 + w_)
+            u += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            w += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
             t += h
             s.t = t
         psi = math.atan2(sin(psi), cos(psi))

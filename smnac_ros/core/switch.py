@@ -74,9 +74,9 @@ class Sw1:
         what = 'SMNAC in the loop' if on else 'kinematic-only control'
         return f'Sw1 {"on" if on else "off"}: {what}, blending over {self.blend_time:g} s'
 
-    def step(self, t: float, x: tuple[float, float],
-             x_ref: tuple[float, float]) -> Sw1Output:
-        """Return the command for time ``t`` (raises :class:`SampleError` on a bad sample)."""
+    @staticmethod
+    def _parse(t: Any, x: Any, x_ref: Any) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
+        """Return ``t, x, x_ref`` as floats, or raise the :class:`SampleError` saying why not."""
         try:
             t = float(t)
             x = tuple(map(float, x))
@@ -86,8 +86,20 @@ class Sw1:
                               f'x={x!r}, x_ref={x_ref!r}') from None
         if len(x) != 2 or len(x_ref) != 2:
             raise SampleError(f'x and x_ref need two numbers each, got {x}, {x_ref}')
-        if not all(map(math.isfinite, (t, *x, *x_ref))):
+        return t, x, x_ref
+
+    def step(self, t: float, x: tuple[float, float],
+             x_ref: tuple[float, float]) -> Sw1Output:
+        """Return the command for time ``t`` (raises :class:`SampleError` on a bad sample)."""
+        try:  # two pairs: unpacked and converted at once
+            (a, b), (c, d) = x, x_ref
+            t, a, b, c, d = float(t), float(a), float(b), float(c), float(d)
+        except (TypeError, ValueError):  # what is wrong, said as the full check says it
+            t, (a, b), (c, d) = self._parse(t, x, x_ref)
+        isfinite = math.isfinite
+        if not (isfinite(t) and isfinite(a) and isfinite(b) and isfinite(c) and isfinite(d)):
             raise SampleError(f'non-finite sample rejected at t={t}')
+        x, x_ref = (a, b), (c, d)
         # the controller first: if it rejects the sample, nothing here has changed
         inner = None
         if self.on:
