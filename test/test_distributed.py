@@ -7,8 +7,10 @@ Two network namespaces on this machine are the two hosts (test/netns.py): "robot
 parameters a plain-Twist robot needs (``cmd_vel_stamped: false``, wall clocks). They find each
 other with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (multicast over the link) or
 ``ROS_STATIC_PEERS``; each side has a probe node that writes what it receives as JSON lines
-(the robot's ground truth is read inside the robot namespace). Every process is killed and
-both namespaces are deleted when a test ends, also on failure.
+(the robot's ground truth is read inside the robot namespace). The two closed loops on a
+clean link (tests 1 and 3) run at the same time, each on its own two hosts
+(:func:`clean_runs`); the delayed lossy link and the link cut have theirs. Every process is
+killed and every namespace deleted when the runs end, also on failure.
 
 Needs root and ``ip netns`` (iproute2): skipped otherwise, a failure under
 ``SMNAC_TEST_STRICT=1`` (``make test``, as test/conftest.py says); a skip also there only where
@@ -18,6 +20,8 @@ The figures are printed (``pytest -s``) and quoted in docs/distributed.md.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 import os
 from pathlib import Path
@@ -67,9 +71,8 @@ STILL = (0.01, 0.02)
 STOP_MARGIN = 1.5
 
 
-@pytest.fixture
-def hosts():
-    """Two fresh network namespaces joined by a veth pair; deleted afterwards."""
+def need_namespaces() -> None:
+    """Skip (or fail, under SMNAC_TEST_STRICT) where network namespaces cannot be made."""
     problem = netns.netns_problem()
     if problem is not None:
         reason, kernel_forbids = problem
@@ -77,6 +80,12 @@ def hosts():
             skip_forbidden(reason)
         skip_or_fail(reason)
     netns.remove_stale_namespaces()
+
+
+@pytest.fixture
+def hosts():
+    """Two fresh network namespaces joined by a veth pair; deleted afterwards."""
+    need_namespaces()
     with TwoHosts() as h:
         yield h
 
@@ -392,8 +401,55 @@ def _note_unclean(exits: dict[str, str]) -> None:
         print(f'  NOTE: {name} did not shut down cleanly on SIGINT: {what}')
 
 
-def test_two_hosts_track_the_figure_eight_and_switch_sw1(hosts, tmp_path):
-    fig = closed_loop(hosts, tmp_path, 11)
+@dataclass
+class Run:
+    """One closed-loop run of :func:`clean_runs`: its figures, or what it raised."""
+
+    figures: dict[str, Any] | None = None
+    error: BaseException | None = None
+
+    def result(self) -> dict[str, Any]:
+        """Return the figures, or raise what the run raised."""
+        if self.error is not None:
+            raise self.error
+        assert self.figures is not None
+        return self.figures
+
+
+#: the closed loops on a clean link (tests 1 and 3): name -> ROS domain, namespace, discovery
+CLEAN_RUNS = {'subnet': (11, '', 'subnet'), 'static': (14, '/robot1', 'static')}
+
+
+@pytest.fixture(scope='module')
+def clean_runs(tmp_path_factory):
+    """
+    Run the closed loops of tests 1 and 3 at the same time, each on its own two hosts.
+
+    Each run has its own pair of namespaces (its own network stacks: what one sends never
+    reaches the other) and its own ROS domain; together they cost one run's wall time (about
+    20 s) and 1.4 of the 2 CPUs. The delayed lossy link runs alone: beside them its loop
+    degraded (kinematic-only error 49-66 mm instead of 24-36, in one of three runs 102 mm
+    with the SMNAC).
+    """
+    need_namespaces()
+
+    def one(name: str, h: TwoHosts) -> Run:
+        domain, namespace, discovery = CLEAN_RUNS[name]
+        try:
+            return Run(figures=closed_loop(h, tmp_path_factory.mktemp(name), domain,
+                                           namespace=namespace, discovery=discovery))
+        except BaseException as exc:  # re-raised by the test that reads this run
+            return Run(error=exc)
+
+    with ExitStack() as stack:
+        pairs = {name: stack.enter_context(TwoHosts()) for name in CLEAN_RUNS}
+        with ThreadPoolExecutor(len(pairs)) as pool:
+            futures = {name: pool.submit(one, name, h) for name, h in pairs.items()}
+            yield {name: f.result() for name, f in futures.items()}
+
+
+def test_two_hosts_track_the_figure_eight_and_switch_sw1(clean_runs):
+    fig = clean_runs['subnet'].result()
     _report('two hosts over a veth link, ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET', fig)
     assert fig['rms_kinematic_m'] < 0.05
     assert fig['rms_smnac_m'] < 0.01 and fig['rms_smnac_m'] < 0.5 * fig['rms_kinematic_m']
@@ -427,8 +483,8 @@ def test_a_delayed_lossy_link_still_tracks(hosts, tmp_path):
     assert not any(fig['rejected'].values()), fig['rejected']
 
 
-def test_a_namespaced_robot_with_static_peers(hosts, tmp_path):
-    fig = closed_loop(hosts, tmp_path, 14, namespace='/robot1', discovery='static')
+def test_a_namespaced_robot_with_static_peers(clean_runs):
+    fig = clean_runs['static'].result()
     _report('namespace /robot1 on both hosts, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST + '
             'ROS_STATIC_PEERS=<the other end>', fig)
     assert fig['rms_kinematic_m'] < 0.05
