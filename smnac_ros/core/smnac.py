@@ -88,6 +88,8 @@ Pair = tuple[float, float]
 #: the bound of checked_pair that only asks for two finite numbers
 _FINITE = (sys.float_info.max, sys.float_info.max)
 _ZERO = (0.0, 0.0)
+#: a.sum() without its Python wrapper
+_sum = np.add.reduce
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
@@ -322,13 +324,22 @@ class _Learned:
 
 
 class _Regression(NamedTuple):
-    """The filtered one-step regression of the prediction-error term (both sides filtered)."""
+    """
+    The filtered one-step regression of the prediction-error term (both sides filtered).
 
-    y: np.ndarray       # filtered (x_k - x_{k-1}) / T - mean f_nom
+    The two-channel quantities are pairs of floats; ``y``, ``u`` and ``eps2`` give them as
+    arrays.
+    """
+
+    yf: Pair            # filtered (x_k - x_{k-1}) / T - mean f_nom
     xi: np.ndarray      # filtered mean activations, shape (m,)
-    u: np.ndarray       # filtered applied command
+    uf: Pair            # filtered applied command
     ready: bool
-    eps2: np.ndarray    # mean square prediction error (the variable forgetting's)
+    e2: Pair            # mean square prediction error (the variable forgetting's)
+
+    y = property(lambda self: np.array(self.yf))
+    u = property(lambda self: np.array(self.uf))
+    eps2 = property(lambda self: np.array(self.e2))
 
 
 class _Memory(NamedTuple):
@@ -379,8 +390,8 @@ class Smnac:
         self._eye = np.eye(cfg.neurons + 1)
         self._eyes = np.stack((self._eye, self._eye))
         # the projection's bounds of p_i = (theta_f,i, g_i), row by row
-        self._p_hi = np.array([[cfg.weight_max] * cfg.neurons + [cfg.g_max]] * 2)
-        self._p_lo = np.array([[-cfg.weight_max] * cfg.neurons + [cfg.g_min]] * 2)
+        self._p_hi = np.array([[cfg.weight_max] * cfg.neurons + [cfg.g_max]] * 2)[:, :, None]
+        self._p_lo = np.array([[-cfg.weight_max] * cfg.neurons + [cfg.g_min]] * 2)[:, :, None]
         # the centres' bound: 1.5 x the speed limits
         self._c_bound = 1.5 * self._limit
         # what the hot path works out once for the committed centres (_xi) and weights and g^
@@ -441,14 +452,14 @@ class Smnac:
         """Make ``prior`` the start that leakage and the least-squares prior pull towards."""
         self._prior = prior
         self._p0 = np.concatenate([prior.theta_f, prior.theta_g[:, None]], axis=1)
+        self._p0_3 = self._p0[:, :, None]
 
     def reset_integrators(self) -> None:
         """Clear int(e), int(S), the filters, the least squares' information and the time."""
         m = self.config.neurons
         self._mem = _Memory(t_prev=None, u_prev=_ZERO, int_e=_ZERO, int_S=_ZERO, x_prev=None,
                             xi_prev=np.zeros(m), f_nom_prev=_ZERO,
-                            reg=_Regression(np.zeros(2), np.zeros(m), np.zeros(2), False,
-                                            np.zeros(2)),
+                            reg=_Regression(_ZERO, np.zeros(m), _ZERO, False, _ZERO),
                             R=None, engage=None)
         self._xref_dot.reset()
 
@@ -495,7 +506,7 @@ class Smnac:
         out = {'format': STATE_FORMAT, 'neurons': self.config.neurons, **d}
         mem = self._mem
         if mem.R is not None:
-            out.update(R=mem.R.tolist(), eps2=mem.reg.eps2.tolist(), p0=self._p0.tolist())
+            out.update(R=mem.R.tolist(), eps2=list(mem.reg.e2), p0=self._p0.tolist())
         out['config'] = {k: list(v) if isinstance(v, tuple) else v
                          for k, v in asdict(self.config).items()}
         return out
@@ -550,7 +561,7 @@ class Smnac:
                                   everything=False)
             self._set_prior(start)
         mem = self._mem
-        reg = mem.reg if eps2 is None else mem.reg._replace(eps2=eps2)
+        reg = mem.reg if eps2 is None else mem.reg._replace(e2=_floats(eps2))
         self._mem = mem._replace(R=R, reg=reg)
 
     @staticmethod
@@ -705,9 +716,12 @@ class Smnac:
         floats, channel by channel (:func:`_control_law`); the network and the least squares
         work on every neuron at once.
         """
-        t, x, xr = self._check(t, x, x_ref)
-        mem = self._engaged()
-        u_applied = self._applied(t, applied, mem.u_prev)
+        mem = self._mem
+        t, x, xr = checked_sample(t, mem.t_prev, x, x_ref, self._bounds)
+        if mem.engage is not None:
+            mem = self._engaged()
+        u_applied = checked_pair(t, 'applied command', mem.u_prev if applied is None else applied,
+                                 self._bounds)
         cfg = self.config
         dx, dt, dxr = self._derivative(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals
@@ -796,7 +810,7 @@ class Smnac:
         # bounds), in [0, 1], and its filtered means stay there
         if (abs(e0) <= b0 and abs(e1) <= b1 and abs(s0) <= b0 and abs(s1) <= b1
                 and _finite(*mem.f_nom_prev, *dx.value.tolist())
-                and (r is old.reg or _finite(*r.y.tolist(), *r.u.tolist(), *r.eps2.tolist()))
+                and (r is old.reg or _finite(*r.yf, *r.uf, *r.e2))
                 and (mem.R is None or mem.R is old.R or _all_finite(mem.R))):
             return ''
         return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
@@ -891,12 +905,13 @@ class Smnac:
         u = (_clip(u_applied[0], self._limits[0]), _clip(u_applied[1], self._limits[1]))
         alpha = dt / (cfg.prediction_filter + dt)
         if not reg.ready:
-            return (L, _Regression(np.array(y), 0.5 * xi_sum, np.array(u), True, reg.eps2),
-                    R_prev, None)
+            return L, _Regression(y, 0.5 * xi_sum, u, True, reg.e2), R_prev, None
         # the filter y += alpha (raw - y) on both sides of the regression
-        ry = [a + alpha * (b - a) for a, b in zip(reg.y.tolist(), y)]
+        (a0, a1), (b0, b1) = reg.yf, y
+        ry = (a0 + alpha * (b0 - a0), a1 + alpha * (b1 - a1))
         rxi = (1.0 - alpha) * reg.xi + (0.5 * alpha) * xi_sum
-        ru = [a + alpha * (b - a) for a, b in zip(reg.u.tolist(), u)]
+        (a0, a1), (b0, b1) = reg.uf, u
+        ru = (a0 + alpha * (b0 - a0), a1 + alpha * (b1 - a1))
         m = cfg.neurons
         # the error eps_i = y_f,i - theta_f,i xi_f - g_i u_f,i, its dead zone (the noise of
         # the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))) and the
@@ -907,52 +922,50 @@ class Smnac:
         beta = dt / (1.0 + dt)
         rho = cfg.prediction_prior / dt
         (n0, n1), (tol0, tol1), (e2_0, e2_1) = (cfg.velocity_noise, cfg.prediction_tolerance,
-                                                reg.eps2.tolist())
+                                                reg.e2)
         k = cfg.dead_zone_sigmas, beta, dt, cfg.prediction_memory, cfg.prediction_memory_min
         eD0, e2_0, lam0 = _forgetting(ry[0] - (net[0] + g[0] * ru[0]), e2_0, n0 * noise, tol0, *k)
         eD1, e2_1, lam1 = _forgetting(ry[1] - (net[1] + g[1] * ru[1]), e2_1, n1 * noise, tol1, *k)
-        reg = _Regression(np.array(ry), rxi, np.array(ru), True, np.array((e2_0, e2_1)))
+        reg = _Regression(ry, rxi, ru, True, (e2_0, e2_1))
         if R_prev is None:
             R_prev = rho * self._eyes
         if eD0 == 0.0 and eD1 == 0.0:  # inside its dead zone a channel keeps p_i and R_i
             return L, reg, R_prev, None
-        # parameters p_i = (theta_f,i, g_i), regressors phi_i = (xi_f, u_f,i); p is the array
-        # that theta_f and g^ are views of when the last sample's least squares made them
+        # parameters p_i = (theta_f,i, g_i) and regressors phi_i = (xi_f, u_f,i) as columns,
+        # shape (2, m + 1, 1); p is the array that theta_f and g^ are views of when the last
+        # sample's least squares made them
         cache = self._p_cache
         if cache[0] is L.theta_f and cache[1] is L.theta_g:
             p = cache[2]
         else:
-            p = np.concatenate((L.theta_f, L.theta_g[:, None]), axis=1)
-        phi = np.empty((2, m + 1))
-        phi[:, :m] = rxi
-        phi[0, m], phi[1, m] = ru
+            p = np.concatenate((L.theta_f, L.theta_g[:, None]), axis=1)[:, :, None]
+        phi = np.empty((2, m + 1, 1))
+        phi[:, :m, 0] = rxi
+        phi[0, m, 0], phi[1, m, 0] = ru
         # per channel: lambda_i, (1 - lambda_i) rho and eps_D,i, as (2, 1, 1) columns
         col = np.array((lam0, lam1, (1.0 - lam0) * rho, (1.0 - lam1) * rho, eD0, eD1))
-        col = col.reshape(3, 2, 1, 1)
-        lam, prior, err = col
-        R = lam * R_prev + phi[:, :, None] * phi[:, None, :]
+        lam, prior, err = col.reshape(3, 2, 1, 1)
+        R = lam * R_prev + phi * phi.transpose(0, 2, 1)
         R += prior * self._eye
-        prior, err = prior[:, 0], err[:, 0]
-        rhs = phi * err + prior * (self._p0 - p)
+        rhs = phi * err + prior * (self._p0_3 - p)
         try:
-            step = np.linalg.solve(R, rhs[:, :, None])
+            step = np.linalg.solve(R, rhs)
         except np.linalg.LinAlgError as exc:
             raise SampleError(f'sample rejected: the least squares cannot take it ({exc}); '
                               'the controller is left as it was') from None
         if not _all_finite(step):  # the projection would hide an infinite step
             raise SampleError('sample rejected: the least-squares step would not be finite; '
                               'the controller is left as it was')
-        step = step[:, :, 0]
         if eD0 != 0.0 and eD1 != 0.0:
             p = p + step
         else:
             keep = np.array((eD0 != 0.0, eD1 != 0.0))
             R = np.where(keep[:, None, None], R, R_prev)
-            p = p + np.where(keep[:, None], step, 0.0)
+            p = p + np.where(keep[:, None, None], step, 0.0)
         # the projection of the weights and g^ (np.clip's numbers) on both at once; with p
         # and the step finite, the result is finite and within the bounds
         p = np.minimum(np.maximum(p, self._p_lo), self._p_hi)
-        theta_f, theta_g = p[:, :m], p[:, m]
+        theta_f, theta_g = p[:, :m, 0], p[:, m, 0]
         return _Learned(theta_f, L.c, L.zeta, theta_g, L.kp, L.ki), reg, R, (theta_f, theta_g, p)
 
     def _track_step(self, L: _Learned, dt: float, x: Pair, S: Pair, S_D: Pair, int_S: Pair,
@@ -976,6 +989,11 @@ class Smnac:
         s_driven = cfg.adaptation != 'prediction' and not saturated
         if not saturated:
             (kp0, kp1), (ki0, ki1), (SD0, SD1) = kp.tolist(), ki.tolist(), S_D
+            if (SD0 == 0.0 and SD1 == 0.0 and not (s_driven or sigma != 0.0)
+                    and kp0 > 0.0 and kp1 > 0.0 and ki0 > 0.0 and ki1 > 0.0):
+                # inside the boundary layer the PI gains add zero (gain + 0.0 is the gain
+                # when it is > 0), and nothing else moves
+                return L
             kp = (kp0 + dt * g3 * SD0 * S[0], kp1 + dt * g3 * SD1 * S[1])
             ki = (ki0 + dt * g3 * SD0 * int_S[0], ki1 + dt * g3 * SD1 * int_S[1])
             if not (s_driven or sigma != 0.0):
@@ -1060,7 +1078,7 @@ def _all_finite(a: np.ndarray) -> bool:
     A finite sum says so at once (an inf or a NaN makes the sum an inf or a NaN); only a sum
     that is not finite, which finite elements can also give by overflowing, asks each element.
     """
-    return math.isfinite(a.sum()) or bool(np.isfinite(a).all())
+    return math.isfinite(_sum(a, None)) or bool(np.isfinite(a).all())
 
 
 def _norm(a: np.ndarray) -> float:
