@@ -50,7 +50,10 @@ class KinematicController:
         is not finite (a finite input so huge that the arithmetic overflows).
         """
         isfinite = math.isfinite
-        if not (isfinite(x) and isfinite(y) and isfinite(psi) and isfinite(xd)
+        # a finite sum says at once that every input is finite; only one that is not (finite
+        # inputs can overflow it) asks each input
+        if not isfinite(x + y + psi + xd + yd + vxd + vyd) and not (
+                isfinite(x) and isfinite(y) and isfinite(psi) and isfinite(xd)
                 and isfinite(yd) and isfinite(vxd) and isfinite(vyd)):
             raise SampleError(f'kinematic controller: non-finite input rejected: pose '
                               f'({x}, {y}, {psi}), reference ({xd}, {yd}), velocity '
@@ -62,7 +65,8 @@ class KinematicController:
         vy = vyd + self.ly * math.tanh(self.ky / self.ly * hy_err)
         u_ref = c * vx + s * vy
         omega_ref = (-s * vx + c * vy) / self.a
-        if not (isfinite(u_ref) and isfinite(omega_ref) and isfinite(hx_err)
+        if not isfinite(u_ref + omega_ref + hx_err + hy_err) and not (
+                isfinite(u_ref) and isfinite(omega_ref) and isfinite(hx_err)
                 and isfinite(hy_err)):
             raise SampleError(f'kinematic controller: pose ({x}, {y}, {psi}) and reference '
                               f'({xd}, {yd}), velocity ({vxd}, {vyd}) give a non-finite '

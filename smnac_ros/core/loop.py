@@ -184,7 +184,10 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
         u1, u2 = out.u1, out.u2
         append((t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2,
                 hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn))
-        if not (isfinite(t) and isfinite(sx) and isfinite(sy) and isfinite(spsi)
+        # a finite sum: every term finite; otherwise (finite terms can overflow it) each term
+        if not isfinite(t + sx + sy + spsi + m.u + m.omega + u_ref + w_ref + u1 + u2 + hx + hy
+                        + ref.x + ref.y) and not (
+                isfinite(t) and isfinite(sx) and isfinite(sy) and isfinite(spsi)
                 and isfinite(m.u) and isfinite(m.omega) and isfinite(u_ref) and isfinite(w_ref)
                 and isfinite(u1) and isfinite(u2) and isfinite(hx) and isfinite(hy)
                 and isfinite(ref.x) and isfinite(ref.y)):

@@ -1083,6 +1083,9 @@ def _all_finite(a: np.ndarray) -> bool:
 
 def _norm(a: np.ndarray) -> float:
     """Return the Frobenius norm of ``a`` (np.linalg.norm's, to rounding)."""
+    if a.ndim == 2 and a.shape[0] == 2:  # theta_f: its rows as lists (a view needs no copy)
+        r0, r1 = a.tolist()
+        return math.hypot(*r0, *r1)
     return math.hypot(*a.ravel().tolist())
 
 
@@ -1095,7 +1098,8 @@ def _forgetting(e: float, e2: float, sigma_y: float, tol: float, sigmas: float, 
     the mean square error, filtered with ``beta``; ``lambda = exp(-T / memory)``, the memory
     shortened (down to ``memory_min``) as eps2 exceeds what the noise and ``tol`` explain.
     """
-    eps_D = e - _clip(e, sigmas * sigma_y)
+    b = sigmas * sigma_y
+    eps_D = e - (-b if e < -b else b if e > b else e)  # e - _clip(e, b)
     e2 = e2 + beta * (e * e - e2)
     memory = max(memory / (1.0 + e2 / (sigma_y * sigma_y + tol * tol)), memory_min)
     return eps_D, e2, math.exp(-dt / memory)
@@ -1113,13 +1117,17 @@ def _control_law(x: float, x_ref: float, int_e0: float, int_S0: float, dt: float
     clamped, and ``u = g^^-1 (-f^ - Lambda e - delta^ + dx_ref/dt - eta sat(S / Phi))``
     saturated at ``limit``; ``free``: ``u`` did not saturate (false for a NaN).
     """
+    # the clamps are _clip written out (this runs twice a sample)
     e = x - x_ref
-    int_e = _clip(int_e0 + e * dt, int_limit)
+    v = int_e0 + e * dt
+    int_e = -int_limit if v < -int_limit else int_limit if v > int_limit else v
     S = e + lam * int_e
-    sat = _clip(S / phi, 1.0)
+    v = S / phi
+    sat = -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
     S_D = S - phi * sat
-    int_S = _clip(int_S0 + S * dt, int_limit)
+    v = int_S0 + S * dt
+    int_S = -int_limit if v < -int_limit else int_limit if v > int_limit else v
     delta_hat = kp * S + ki * int_S
     u = (-f_hat - lam * e - delta_hat + dx_ref - eta * sat) / g
-    u_sat = _clip(u, limit)
+    u_sat = -limit if u < -limit else limit if u > limit else u
     return u_sat, S, e, S_D, f_hat, int_e, int_S, u_sat == u

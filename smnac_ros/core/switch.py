@@ -97,7 +97,8 @@ class Sw1:
         except (TypeError, ValueError):  # what is wrong, said as the full check says it
             t, (a, b), (c, d) = self._parse(t, x, x_ref)
         isfinite = math.isfinite
-        if not (isfinite(t) and isfinite(a) and isfinite(b) and isfinite(c) and isfinite(d)):
+        if not isfinite(t + a + b + c + d) and not (
+                isfinite(t) and isfinite(a) and isfinite(b) and isfinite(c) and isfinite(d)):
             raise SampleError(f'non-finite sample rejected at t={t}')
         x, x_ref = (a, b), (c, d)
         # the controller first: if it rejects the sample, nothing here has changed
