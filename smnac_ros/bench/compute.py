@@ -159,21 +159,29 @@ def update_costs(n: int = 2000) -> dict[str, Any]:
     costs = step_costs(n)
     kin = costs['kinematic_controller.compute']
     smnac = costs['smnac.update']
+    # the kinematic-only dynamic controller (cmd = x_ref, its sample checked and saturated):
+    # the update the SMNAC's stands in for
+    kin_update = costs['kinematic.update']
     return {'us': costs, 'smnac_us': smnac, 'kinematic_us': kin,
             'ratio': smnac / kin if kin > 0 else math.inf,
+            'kinematic_update_us': kin_update,
+            'ratio_kinematic_update': smnac / kin_update if kin_update > 0 else math.inf,
             # what one SMNAC update takes of a 1 kHz control period
             'smnac_share_of_1ms_percent': smnac / 10.0}
 
 
 def offline_rtf(duration: float = 60.0, period: float = 0.01,
-                controllers: Sequence[str] | None = None) -> list[dict[str, Any]]:
+                controllers: Sequence[str] | None = None,
+                repeats: int = 3) -> list[dict[str, Any]]:
     """
     Return the offline real-time factor of each controller (sim seconds per wall second).
 
     :func:`~smnac_ros.core.loop.simulate` of the figure eight on the nominal 2DX for
     ``duration`` sim seconds at ``period``, with the nodes' SMNAC configuration
     (config/smnac_controller.yaml); ``us_per_step``: wall microseconds per control step of
-    the whole loop (reference, kinematic law, Sw1, controller, model).
+    the whole loop (reference, kinematic law, Sw1, controller, model). Each run is timed
+    ``repeats`` times and the shortest counts (``wall_s``; ``wall_s_median``: the median):
+    what other processes take of the CPUs only ever adds.
     """
     from smnac_ros.core.config import load_params, smnac_config
     from smnac_ros.core.loop import CONTROLLERS, Scenario, simulate
@@ -181,14 +189,18 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
     cfg = smnac_config(load_params('smnac_controller'))
     rows = []
     for name in controllers or CONTROLLERS:
-        scn = Scenario(controller=name, duration=float(duration), control_period=float(period),
-                       smnac=cfg)
-        t0 = time.perf_counter()
-        res = simulate(scn)
-        wall = time.perf_counter() - t0
+        walls = []
+        for _ in range(max(1, int(repeats))):
+            scn = Scenario(controller=name, duration=float(duration),
+                           control_period=float(period), smnac=cfg)
+            t0 = time.perf_counter()
+            res = simulate(scn)
+            walls.append(time.perf_counter() - t0)
+        wall = min(walls)
         steps = len(res.t)
         rows.append({'controller': name, 'sim_s': float(duration), 'period_s': float(period),
-                     'steps': steps, 'wall_s': wall,
+                     'steps': steps, 'wall_s': wall, 'repeats': len(walls),
+                     'wall_s_median': float(np.median(walls)),
                      'rtf': float(duration) / wall if wall > 0 else math.inf,
                      'us_per_step': 1e6 * wall / max(steps, 1), 'finite': bool(res.finite)})
     return rows
@@ -766,7 +778,12 @@ def _costs_section(costs: dict[str, Any] | None) -> list[str]:
     out += [f'| {name} | {us:.1f} |' for name, us in costs['us'].items()]
     out += ['', f'SMNAC update / kinematic law: **{costs["ratio"]:.1f}x** '
             f'({costs["smnac_us"]:.1f} us against {costs["kinematic_us"]:.1f} us; the SMNAC '
-            f'update is {costs["smnac_share_of_1ms_percent"]:.1f} % of a 1 kHz period).', '']
+            f'update is {costs["smnac_share_of_1ms_percent"]:.1f} % of a 1 kHz period).']
+    if costs.get('ratio_kinematic_update') is not None:
+        out += ['', f'SMNAC update / kinematic-only update (kinematic.update: the sample '
+                f'checked, cmd = x_ref saturated): **{costs["ratio_kinematic_update"]:.1f}x** '
+                f'({costs["smnac_us"]:.1f} us against {costs["kinematic_update_us"]:.1f} us).']
+    out += ['']
     return out
 
 
@@ -774,10 +791,12 @@ def _offline_section(rows: list[dict[str, Any]] | None) -> list[str]:
     if not rows:
         return []
     r0 = rows[0]
+    repeats = (f' Each run timed {r0["repeats"]} times, the shortest counts.'
+               if r0.get('repeats', 1) > 1 else '')
     out = ['## Offline real-time factor', '',
            f'smnac_ros.core.loop.simulate, the figure eight on the nominal 2DX, '
            f'{r0["sim_s"]:g} s of sim time at a {r0["period_s"]:g} s control period '
-           f'({1.0 / r0["period_s"]:g} Hz, {r0["steps"]} steps); no middleware.', '',
+           f'({1.0 / r0["period_s"]:g} Hz, {r0["steps"]} steps); no middleware.{repeats}', '',
            '| controller | real-time factor | us per step | wall s |',
            '| --- | ---: | ---: | ---: |']
     out += [f'| {r["controller"]} | {r["rtf"]:.0f}x | {r["us_per_step"]:.1f} | '
