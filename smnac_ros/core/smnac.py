@@ -42,9 +42,12 @@ whose time jumped back) and keeps what was learned.
 -> function -> test, and each departure from the paper with its reason and figure.
 
 The implementation is the fast one (issue 9): the two channels' quantities are plain floats
-(the control law channel by channel, the least squares' scalars, the projection and the
-checks of the pairs), the neurons and the least squares are vectorised over both channels,
-and a sample's checks look again at nothing that is still committed. The straightforward
+(the control law channel by channel, the least squares' scalars, the regression's pairs, the
+projection and the checks of the pairs), the neurons and the least squares are vectorised
+over both channels (the weights and g^ are views of one stacked array that the next sample's
+least squares starts from, kept by the commit with the scaled centres), and a sample's checks
+look again at nothing that is still committed nor at what is finite by construction (the
+activations; the projection of finite parameters plus a finite step). The straightforward
 implementation it was derived from is kept as ``test/reference_core/smnac.py``;
 ``test/test_fast_core.py`` asks both for the same commands and learned state to 1e-9.
 
