@@ -8,6 +8,9 @@ BIN := $(VENV)/bin
 DEMO_OUT ?= out/demo
 DEMO_ARGS ?=
 TEST_TIMEOUT ?= 300
+# pytest-xdist workers: the tests that start no ROS process run beside the others, which one
+# worker runs one after another (test/conftest.py, CONCURRENT_FILES); TEST_JOBS=0: no workers
+TEST_JOBS ?= 2
 PYTEST_ARGS ?=
 
 # Every ROS process started from here talks only to processes of this machine, in one domain.
@@ -24,7 +27,7 @@ DEPS := 'ros-jazzy-rclpy[fastrtps]' ros-jazzy-common-interfaces ros-jazzy-ament-
 	flake8==7.0.0 flake8-builtins==2.1.0 flake8-comprehensions==3.14.0 \
 	flake8-docstrings==1.7.0 flake8-import-order==0.18.2 flake8-quotes==3.3.2 pydocstyle==6.3.0 \
 	numpy rosbags matplotlib mcap mcap-ros2-support \
-	pytest pytest-timeout hypothesis colcon-common-extensions
+	pytest pytest-timeout pytest-xdist hypothesis colcon-common-extensions
 
 DEPS_STAMP := $(VENV)/.smnac-deps.stamp
 PKG_STAMP := $(VENV)/.smnac-pkg.stamp
@@ -55,7 +58,8 @@ $(PKG_STAMP): $(DEPS_STAMP) $(PKG_FILES)
 	touch $@
 
 test: venv
-	SMNAC_TEST_STRICT=1 $(BIN)/python -m pytest -q --timeout=$(TEST_TIMEOUT) $(PYTEST_ARGS) test
+	SMNAC_TEST_STRICT=1 $(BIN)/python -m pytest -q --timeout=$(TEST_TIMEOUT) \
+	  -n $(TEST_JOBS) --dist loadgroup $(PYTEST_ARGS) test
 
 demo: venv
 	rm -rf $(DEMO_OUT)

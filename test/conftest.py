@@ -29,6 +29,30 @@ STRICT = os.environ.get('SMNAC_TEST_STRICT', '') not in ('', '0')
 os.environ.update(fast_discovery(dict(os.environ)))
 
 
+#: the test files that start no ROS process and send no DDS traffic (core maths, offline CLI
+#: runs, bags, lint, colcon builds): under pytest-xdist (`make test` runs two workers) they
+#: run beside the rest. Every other file, including any new one until it is listed here, is in
+#: the xdist group "ros": one worker runs those one after another, as they always ran, so two
+#: real-time graphs never share the two CPUs nor a ROS domain
+CONCURRENT_FILES = frozenset({
+    'test_bag_io', 'test_bench', 'test_cli_sim', 'test_drive', 'test_evaluation',
+    'test_fast_core', 'test_filters', 'test_flake8', 'test_graph_readiness', 'test_graph_run',
+    'test_graph_table', 'test_horizon', 'test_identify', 'test_identify_excitation',
+    'test_inputs', 'test_kinematic', 'test_launch_file', 'test_learning', 'test_loop',
+    'test_metrics', 'test_model', 'test_node_updates', 'test_packaging', 'test_pep257',
+    'test_plausibility', 'test_playback', 'test_rbf', 'test_reference', 'test_reference_parse',
+    'test_report', 'test_report_learning', 'test_simulator', 'test_smnac', 'test_soak',
+    'test_state_resume', 'test_trajectory', 'test_transactional',
+})
+
+
+def pytest_collection_modifyitems(config, items):
+    """Put every test of a file not in CONCURRENT_FILES in the xdist group "ros"."""
+    for item in items:
+        if item.path.stem not in CONCURRENT_FILES:
+            item.add_marker(pytest.mark.xdist_group('ros'))
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_configure(config):
     """Show every skip's reason in the short test summary (as ``-rs`` would)."""
