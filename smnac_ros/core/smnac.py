@@ -91,8 +91,8 @@ Pair = tuple[float, float]
 #: the bound of checked_pair that only asks for two finite numbers
 _FINITE = (sys.float_info.max, sys.float_info.max)
 _ZERO = (0.0, 0.0)
-#: a.sum() without its Python wrapper
-_sum = np.add.reduce
+#: a.sum() and a.max() without their Python wrappers
+_sum, _max = np.add.reduce, np.maximum.reduce
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
@@ -778,7 +778,7 @@ class Smnac:
         ``P``: what :meth:`_predict` stacked, ``(theta_f, theta_g, p)``; with the state, the
         commit keeps it (and the scaled centres of ``L``) for the next sample.
         """
-        problem = self._invalid(L, mem, dx, cmd, P)
+        problem = self._invalid(L, mem, dx, cmd)
         if problem:
             raise SampleError(f'sample at t={t} rejected: {problem}; the controller is left '
                               'as it was')
@@ -791,7 +791,7 @@ class Smnac:
             self._xi_cache = (L.c, L.c * self._scale)
 
     def _invalid(self, L: _Learned, mem: _Memory, dx: DerivativeState,
-                 cmd: Pair | None, P: tuple[Any, ...] | None = None) -> str:
+                 cmd: Pair | None) -> str:
         """
         Say what of a sample's new state is non-finite or out of bounds ('' if nothing).
 
@@ -803,7 +803,7 @@ class Smnac:
         if cmd is not None and not (abs(cmd[0]) <= self._limits[0]
                                     and abs(cmd[1]) <= self._limits[1]):
             return f'its command {list(cmd)} is not finite'
-        if not self._within_bounds(L, P):
+        if not self._within_bounds(L):
             return self._out_of_bounds(L)
         old, r = self._mem, mem.reg
         b0, b1 = self.config.integral_limit
@@ -819,22 +819,20 @@ class Smnac:
         return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
                 'of the least squares would not be finite')
 
-    def _within_bounds(self, L: _Learned, P: tuple[Any, ...] | None = None) -> bool:
+    def _within_bounds(self, L: _Learned) -> bool:
         """
         Say whether the learned quantities ``L`` are within the bounds of the projection.
 
         False for a NaN. An array that is still the committed one is not looked at again: what
         is committed was within its bounds (this check, the projection of a loaded state, or
-        the nominal start); nor are the weights and g^ of ``P`` (:meth:`_predict`'s
-        projection of finite parameters plus a finite step: finite and within the bounds).
+        the nominal start).
         """
         cfg, old = self.config, self.learned
-        if P is not None and L.theta_f is P[0] and L.theta_g is P[1]:
-            old = _Learned(L.theta_f, old.c, old.zeta, L.theta_g, old.kp, old.ki)
         return ((L.theta_g is old.theta_g or _within(L.theta_g, cfg.g_min, cfg.g_max))
                 and (L.kp is old.kp or _within(L.kp, 0.0, cfg.kp_max))
                 and (L.ki is old.ki or _within(L.ki, 0.0, cfg.ki_max))
-                and (L.theta_f is old.theta_f or np.abs(L.theta_f).max() <= cfg.weight_max)
+                and (L.theta_f is old.theta_f
+                     or _max(np.abs(L.theta_f), None) <= cfg.weight_max)
                 and (L.zeta is old.zeta
                      or (L.zeta.min() >= cfg.zeta_min and L.zeta.max() <= cfg.zeta_max))
                 and (L.c is old.c or bool((np.abs(L.c) <= self._c_bound).all())))
@@ -965,11 +963,13 @@ class Smnac:
             keep = np.array((eD0 != 0.0, eD1 != 0.0))
             R = np.where(keep[:, None, None], R, R_prev)
             p = p + np.where(keep[:, None, None], step, 0.0)
-        # the projection of the weights and g^ (np.clip's numbers) on both at once; with p
-        # and the step finite, the result is finite and within the bounds
-        p = np.minimum(np.maximum(p, self._p_lo), self._p_hi)
-        theta_f, theta_g = p[:, :m, 0], p[:, m, 0]
-        return _Learned(theta_f, L.c, L.zeta, theta_g, L.kp, L.ki), reg, R, (theta_f, theta_g, p)
+        L = self._project(_Learned(p[:, :m, 0], L.c, L.zeta, p[:, m, 0], L.kp, L.ki),
+                          everything=False, stacked=p)
+        # what the next sample starts from: the projected stack, when theta_f and g^ are its
+        # views
+        base = L.theta_f.base
+        P = (L.theta_f, L.theta_g, base) if base is not None and L.theta_g.base is base else None
+        return L, reg, R, P
 
     def _track_step(self, L: _Learned, dt: float, x: Pair, S: Pair, S_D: Pair, int_S: Pair,
                     xi: np.ndarray, u_applied: Pair, saturated: bool) -> _Learned:
@@ -1022,15 +1022,22 @@ class Smnac:
             return self._project(_Learned(theta_f, c, zeta, theta_g, kp, ki))
         return L  # saturated under the prediction term: nothing moved
 
-    def _project(self, L: _Learned, everything: bool = True) -> _Learned:
+    def _project(self, L: _Learned, everything: bool = True,
+                 stacked: np.ndarray | None = None) -> _Learned:
         """
         Return ``L`` projected onto the bounds (``L`` is not changed).
 
         g^ in [g_min, g_max], zeta in [zeta_min, zeta_max], the weights, the PI gains and the
         centres bounded; ``everything=False``: only the weights and g^ (what the prediction
-        term moves).
+        term moves). ``stacked``: the weights and g^ of ``L`` as one (2, m + 1, 1) array (the
+        least squares'), projected at once (np.clip's numbers); the weights and g^ returned
+        are views of the projected array.
         """
         cfg = self.config
+        if stacked is not None:
+            p = np.minimum(np.maximum(stacked, self._p_lo), self._p_hi)
+            m = cfg.neurons
+            return _Learned(p[:, :m, 0], L.c, L.zeta, p[:, m, 0], L.kp, L.ki)
         theta_g = _clip_pair(L.theta_g, cfg.g_min, cfg.g_max)
         theta_f = np.minimum(np.maximum(L.theta_f, -cfg.weight_max), cfg.weight_max)  # np.clip
         if not everything:
