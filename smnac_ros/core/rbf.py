@@ -16,20 +16,23 @@ import numpy as np
 __all__ = ['activations', 'output', 'gradients']
 
 
-def activations(x: np.ndarray, c: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+def activations(x: np.ndarray, c: np.ndarray, zeta: np.ndarray,
+                neg_zeta2: np.ndarray | None = None) -> np.ndarray:
     """
     Return ``xi`` (shape ``(m,)``): ``xi_j = exp(-zeta_j^2 |x - c_j|^2)``, Eq. 26.
 
     ``x`` has shape ``(n,)``, the centres ``c`` shape ``(m, n)``, the spreads ``zeta``
-    shape ``(m,)``.
+    shape ``(m,)``; ``neg_zeta2``: ``-(zeta * zeta)`` when the caller has it already.
     """
+    if neg_zeta2 is None:
+        neg_zeta2 = -(zeta * zeta)
     d = x - c
     if d.ndim == 2 and d.shape[1] == 2:
         # the velocity plane: the squared distance on the two columns (einsum's numbers,
         # in fewer calls)
         d *= d
-        return np.exp(-(zeta * zeta) * (d[:, 0] + d[:, 1]))
-    return np.exp(-(zeta * zeta) * np.einsum('ij,ij->i', d, d))
+        return np.exp(neg_zeta2 * (d[:, 0] + d[:, 1]))
+    return np.exp(neg_zeta2 * np.einsum('ij,ij->i', d, d))
 
 
 def output(theta_f: np.ndarray, xi: np.ndarray) -> np.ndarray:

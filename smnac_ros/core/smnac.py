@@ -400,7 +400,7 @@ class Smnac:
         # what the hot path works out once for the committed centres (_xi) and weights and g^
         # (_predict), installed by the commit: looked up by identity, the arrays are never
         # changed in place
-        self._xi_cache: tuple[Any, ...] = (None, None)
+        self._xi_cache: tuple[Any, ...] = (None, None, None, None)
         self._p_cache: tuple[Any, ...] = (None, None, None)
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
@@ -440,11 +440,12 @@ class Smnac:
 
     def _xi(self, L: _Learned, u: float, w: float) -> np.ndarray:
         """Return ``xi`` at ``x = (u, w)``, every neuron at once (the scaled centres cached)."""
-        c = L.c
+        c, zeta = L.c, L.zeta
         cache = self._xi_cache
         cs = cache[1] if cache[0] is c else c * self._scale
+        nz2 = cache[3] if cache[2] is zeta else -(zeta * zeta)
         s0, s1 = self._scales
-        return rbf.activations(np.array((u * s0, w * s1)), cs, L.zeta)
+        return rbf.activations(np.array((u * s0, w * s1)), cs, zeta, nz2)
 
     def f_hat(self, x: Any) -> np.ndarray:
         """Return the learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
@@ -776,7 +777,8 @@ class Smnac:
         Install a sample's new state, or raise :class:`SampleError` and change nothing.
 
         ``P``: what :meth:`_predict` stacked, ``(theta_f, theta_g, p)``; with the state, the
-        commit keeps it (and the scaled centres of ``L``) for the next sample.
+        commit keeps it (and the scaled centres and ``-zeta^2`` of ``L``) for the next
+        sample.
         """
         problem = self._invalid(L, mem, dx, cmd)
         if problem:
@@ -787,8 +789,9 @@ class Smnac:
         self._xref_dot.commit(dx)
         if P is not None:
             self._p_cache = P
-        if self._xi_cache[0] is not L.c:
-            self._xi_cache = (L.c, L.c * self._scale)
+        cache = self._xi_cache
+        if cache[0] is not L.c or cache[2] is not L.zeta:
+            self._xi_cache = (L.c, L.c * self._scale, L.zeta, -(L.zeta * L.zeta))
 
     def _invalid(self, L: _Learned, mem: _Memory, dx: DerivativeState,
                  cmd: Pair | None) -> str:
