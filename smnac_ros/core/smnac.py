@@ -814,9 +814,11 @@ class Smnac:
         # the activations and the regression's filtered mean of them are not looked at: xi is
         # exp of a finite argument <= 0 (a checked sample, centres and spreads within their
         # bounds), in [0, 1], and its filtered means stay there
+        floats = (*mem.f_nom_prev, *dx.value.tolist())
+        if r is not old.reg:
+            floats += (*r.yf, *r.uf, *r.e2)
         if (abs(e0) <= b0 and abs(e1) <= b1 and abs(s0) <= b0 and abs(s1) <= b1
-                and _finite(*mem.f_nom_prev, *dx.value.tolist())
-                and (r is old.reg or _finite(*r.yf, *r.uf, *r.e2))
+                and _finite(*floats)
                 and (mem.R is None or mem.R is old.R or _all_finite(mem.R))):
             return ''
         return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
@@ -1080,8 +1082,13 @@ def _floats(a: Any) -> Pair:
 
 
 def _finite(*values: float) -> bool:
-    """Say whether every one of ``values`` is finite."""
-    return all(map(math.isfinite, values))
+    """
+    Say whether every one of ``values`` is finite.
+
+    A finite sum says so at once; only a sum that is not finite (finite values can overflow
+    it) asks each value.
+    """
+    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
 
 
 def _all_finite(a: np.ndarray) -> bool:
