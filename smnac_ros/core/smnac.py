@@ -950,7 +950,8 @@ class Smnac:
         phi[0, m, 0], phi[1, m, 0] = ru
         # per channel: lambda_i, (1 - lambda_i) rho and eps_D,i, as (2, 1, 1) columns
         col = np.array((lam0, lam1, (1.0 - lam0) * rho, (1.0 - lam1) * rho, eD0, eD1))
-        lam, prior, err = col.reshape(3, 2, 1, 1)
+        col.shape = (3, 2, 1, 1)  # in place: no view to make
+        lam, prior, err = col[0], col[1], col[2]
         R = lam * R_prev + phi * phi.transpose(0, 2, 1)
         R += prior * self._eye
         rhs = phi * err + prior * (self._p0_3 - p)
