@@ -30,10 +30,12 @@ os.environ.update(fast_discovery(dict(os.environ)))
 
 
 #: the test files that start no ROS process and send no DDS traffic (core maths, offline CLI
-#: runs, bags, lint, colcon builds): under pytest-xdist (`make test` runs two workers) they
-#: run beside the rest. Every other file, including any new one until it is listed here, is in
-#: the xdist group "ros": one worker runs those one after another, as they always ran, so two
-#: real-time graphs never share the two CPUs nor a ROS domain
+#: runs, bags, lint, colcon builds). Under pytest-xdist (`make test` runs two workers) each
+#: group has a worker of its own: these files, group "concurrent", run in one, at the lowest
+#: CPU priority (nice 19: they take what the other leaves idle); every other file, including
+#: any new one until it is listed here, is in group "ros" and runs in the other, one test
+#: after another as without xdist, so that two real-time graphs never share the CPUs nor a ROS
+#: domain and no graph waits for a core behind the numerics
 CONCURRENT_FILES = frozenset({
     'test_bag_io', 'test_bench', 'test_cli_sim', 'test_drive', 'test_evaluation',
     'test_fast_core', 'test_filters', 'test_flake8', 'test_graph_readiness', 'test_graph_run',
@@ -44,13 +46,43 @@ CONCURRENT_FILES = frozenset({
     'test_report', 'test_report_learning', 'test_simulator', 'test_smnac', 'test_soak',
     'test_state_resume', 'test_trajectory', 'test_transactional',
 })
+#: the niceness of the worker that runs the "concurrent" group
+CONCURRENT_NICE = 19
 
 
 def pytest_collection_modifyitems(config, items):
-    """Put every test of a file not in CONCURRENT_FILES in the xdist group "ros"."""
+    """Put each test in xdist group "concurrent" or "ros" (see CONCURRENT_FILES)."""
     for item in items:
-        if item.path.stem not in CONCURRENT_FILES:
-            item.add_marker(pytest.mark.xdist_group('ros'))
+        group = 'concurrent' if item.path.stem in CONCURRENT_FILES else 'ros'
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
+def _yield_the_cpu() -> None:
+    """
+    Give this process and its children the lowest CPU priority against every other process.
+
+    With autogroup scheduling (Linux's default on desktops and in many VMs) a nice value
+    counts only against processes of the same session, and every node a test starts has a
+    session of its own: so first a session of its own for this worker, then its group's nice.
+    """
+    try:
+        os.setsid()
+    except OSError:  # already a session leader: its group is its own
+        pass
+    try:
+        Path('/proc/self/autogroup').write_text(f'{CONCURRENT_NICE}\n')
+    except OSError:  # no autogroup scheduling here: the nice value alone does it
+        pass
+    os.setpriority(os.PRIO_PROCESS, 0, CONCURRENT_NICE)
+
+
+@pytest.fixture(autouse=True)
+def _concurrent_tests_yield_the_cpu(request):
+    """In an xdist worker, lower the priority of the process that runs group "concurrent"."""
+    if (os.environ.get('PYTEST_XDIST_WORKER') and request.node.path.stem in CONCURRENT_FILES
+            and os.getpriority(os.PRIO_PROCESS, 0) < CONCURRENT_NICE):
+        _yield_the_cpu()
+    yield
 
 
 @pytest.hookimpl(tryfirst=True)

@@ -418,6 +418,9 @@ class Run:
 
 #: the closed loops on a clean link (tests 1 and 3): name -> ROS domain, namespace, discovery
 CLEAN_RUNS = {'subnet': (11, '', 'subnet'), 'static': (14, '/robot1', 'static')}
+#: s between their starts (both starting at once, the loop took up to 5.3 s to close, and the
+#: reference, started with the others, was once 3 s ahead of the robot)
+STAGGER = 4.0
 
 
 @pytest.fixture(scope='module')
@@ -426,10 +429,10 @@ def clean_runs(tmp_path_factory):
     Run the closed loops of tests 1 and 3 at the same time, each on its own two hosts.
 
     Each run has its own pair of namespaces (its own network stacks: what one sends never
-    reaches the other) and its own ROS domain; together they cost one run's wall time (about
-    20 s) and 1.4 of the 2 CPUs. The delayed lossy link runs alone: beside them its loop
-    degraded (kinematic-only error 49-66 mm instead of 24-36, in one of three runs 102 mm
-    with the SMNAC).
+    reaches the other) and its own ROS domain; started STAGGER s apart, together they cost
+    about 24 s of wall time and 1.4 of the 2 CPUs. The delayed lossy link runs alone: beside
+    them its loop degraded (kinematic-only error 49-66 mm instead of 24-36, in one of three
+    runs 102 mm with the SMNAC).
     """
     need_namespaces()
 
@@ -444,7 +447,11 @@ def clean_runs(tmp_path_factory):
     with ExitStack() as stack:
         pairs = {name: stack.enter_context(TwoHosts()) for name in CLEAN_RUNS}
         with ThreadPoolExecutor(len(pairs)) as pool:
-            futures = {name: pool.submit(one, name, h) for name, h in pairs.items()}
+            futures = {}
+            for name, h in pairs.items():
+                if futures:  # one start-up at a time: six processes starting take both CPUs
+                    time.sleep(STAGGER)
+                futures[name] = pool.submit(one, name, h)
             yield {name: f.result() for name, f in futures.items()}
 
 
