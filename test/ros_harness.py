@@ -8,7 +8,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
-from smnac_ros.graph import spin_until
+from smnac_ros.graph import DemoError, spin_until
 
 
 class TestNode:
@@ -44,11 +44,24 @@ class TestNode:
         self.spin_until(future.done, 5.0, 'set_parameters')
         return future.result().results[0]
 
-    def get_param(self, name):
-        """Return the value of one parameter of the target."""
-        future = self.params.get_parameters([name])
-        self.spin_until(future.done, 5.0, 'get_parameters')
-        return parameter_value_to_python(future.result().values[0])
+    def get_param(self, name, tries=3, each=3.0):
+        """
+        Return the value of one parameter of the target.
+
+        Asked again when no answer came within ``each`` seconds (``tries`` times in all): right
+        after discovery a service can take a request before its response writer has matched
+        the client's reader, and that answer goes nowhere (ros2/rmw_fastrtps#392); a read is
+        safe to repeat.
+        """
+        for attempt in range(1, tries + 1):
+            future = self.params.get_parameters([name])
+            try:
+                self.spin_until(future.done, each, f'get_parameters (try {attempt})')
+            except DemoError:
+                if attempt == tries:
+                    raise
+                continue
+            return parameter_value_to_python(future.result().values[0])
 
 
 @contextmanager
