@@ -50,8 +50,17 @@ CONCURRENT_FILES = frozenset({
 CONCURRENT_NICE = 19
 
 
+#: the files of group "ros" that run first, while the "concurrent" worker is busy (about the
+#: first 70 s): node tests with generous timing, which passed in every run beside it (bags
+#: played and recorded in real time, the latency harness, `smnac switch`, process groups)
+ROS_FIRST = ('test_bag_nodes', 'test_bench_compute', 'test_cli_switch', 'test_graph_processes',
+             'test_nodes_carry_over', 'test_nodes_sim_theta', 'test_nodes_reference')
+
+
 def pytest_collection_modifyitems(config, items):
-    """Put each test in xdist group "concurrent" or "ros" (see CONCURRENT_FILES)."""
+    """Put each test in xdist group "concurrent" or "ros", ROS_FIRST's files first."""
+    first = {stem: i for i, stem in enumerate(ROS_FIRST)}
+    items.sort(key=lambda item: first.get(item.path.stem, len(first)))  # stable
     for item in items:
         group = 'concurrent' if item.path.stem in CONCURRENT_FILES else 'ros'
         item.add_marker(pytest.mark.xdist_group(group))
