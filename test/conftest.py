@@ -85,12 +85,44 @@ def _yield_the_cpu() -> None:
     os.setpriority(os.PRIO_PROCESS, 0, CONCURRENT_NICE)
 
 
+#: the one ROS domain a test of CONCURRENT_FILES may join: in-process nodes whose callbacks
+#: the test calls itself, no traffic (test_node_updates)
+NO_TRAFFIC_DOMAIN = 230
+
+
 @pytest.fixture(autouse=True)
-def _concurrent_tests_yield_the_cpu(request):
-    """In an xdist worker, lower the priority of the process that runs group "concurrent"."""
-    if (os.environ.get('PYTEST_XDIST_WORKER') and request.node.path.stem in CONCURRENT_FILES
-            and os.getpriority(os.PRIO_PROCESS, 0) < CONCURRENT_NICE):
-        _yield_the_cpu()
+def _concurrent_tests_yield_the_cpu(request, monkeypatch):
+    """
+    Run a test of CONCURRENT_FILES as that group must: no ROS traffic, the lowest CPU priority.
+
+    In any run, such a test fails at once if it starts a ProcessGroup or joins a ROS domain
+    other than NO_TRAFFIC_DOMAIN (its file must then leave CONCURRENT_FILES); a graph that a
+    subprocess starts on its own is not seen here. In an xdist worker the process takes the
+    lowest CPU priority (:func:`_yield_the_cpu`).
+    """
+    stem = request.node.path.stem
+    if stem in CONCURRENT_FILES:
+        import rclpy
+        from smnac_ros.graph.processes import ProcessGroup
+
+        def refuse(what):
+            pytest.fail(f'{stem} is in CONCURRENT_FILES (test/conftest.py: tests that start '
+                        f'no ROS process and send no DDS traffic) but {what}: take it out of '
+                        'that list', pytrace=False)
+
+        real_init = rclpy.init
+
+        def init(*args, **kwargs):
+            if kwargs.get('domain_id') != NO_TRAFFIC_DOMAIN:
+                refuse(f'joins ROS domain {kwargs.get("domain_id")}')
+            return real_init(*args, **kwargs)
+
+        monkeypatch.setattr(rclpy, 'init', init)
+        monkeypatch.setattr(ProcessGroup, 'start',
+                            lambda self, spec, *a, **k: refuse(f'starts {spec.name}'))
+        if (os.environ.get('PYTEST_XDIST_WORKER')
+                and os.getpriority(os.PRIO_PROCESS, 0) < CONCURRENT_NICE):
+            _yield_the_cpu()
     yield
 
 
