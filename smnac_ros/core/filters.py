@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import operator
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -211,16 +211,8 @@ class FilteredDerivative:
             raise SampleError(f'derivative filter: sample {x.tolist()} at t={t} is not '
                               f'{self.size} finite numbers within {self.bound.tolist()}: '
                               'rejected')
-        dt = 0.0 if s.t_prev is None else t - s.t_prev
-        if s.prev is None or dt > self.max_gap:
-            return DerivativeState(np.zeros(self.size), x, t), 0.0
-        # bounded samples over at least MIN_SAMPLE_INTERVAL: the quotient cannot overflow,
-        # and this check is the safety net behind that argument
-        value = self._filtered(s, x, dt)
-        if not all(map(math.isfinite, value.tolist())):
-            raise SampleError(f'derivative filter: sample {x.tolist()} at t={t} gives a '
-                              f'non-finite derivative over dt={dt:g} s: rejected')
-        return DerivativeState(value, x, t), dt
+        state, dt, _ = self._advance(s, x.tolist(), t)
+        return state, dt
 
     def propose_pair(self, t: float, x: tuple[float, float]
                      ) -> tuple[DerivativeState, float, tuple[float, float]]:
@@ -233,25 +225,34 @@ class FilteredDerivative:
         :meth:`propose`'s, on floats, without checking again; the derivative that would not
         be finite still raises :class:`SampleError`.
         """
-        s = self.state
-        t_prev = s.t_prev
-        dt = 0.0 if t_prev is None else t - t_prev
+        return self._advance(self.state, x, t)
+
+    def _advance(self, s: DerivativeState, x: Sequence[float], t: float
+                 ) -> tuple[DerivativeState, float, tuple[float, ...]]:
+        """
+        Return the state after the checked sample ``x`` (floats) at ``t``, dt, and its value.
+
+        dt 0 and a zero derivative for a first sample or after a gap longer than ``max_gap``;
+        raises :class:`SampleError` for a derivative that would not be finite (bounded
+        samples over at least MIN_SAMPLE_INTERVAL cannot overflow the quotient: this is the
+        safety net behind that argument).
+        """
+        dt = 0.0 if s.t_prev is None else t - s.t_prev
         if s.prev is None or dt > self.max_gap:
-            return DerivativeState(np.zeros(2), np.array(x), t), 0.0, (0.0, 0.0)
-        k = dt / (self.tau + dt)
-        (a0, a1), (b0, b1), (v0, v1) = x, s.prev.tolist(), s.value.tolist()
-        v0 = v0 + k * ((a0 - b0) / dt - v0)
-        v1 = v1 + k * ((a1 - b1) / dt - v1)
-        if not (math.isfinite(v0) and math.isfinite(v1)):
+            return (DerivativeState(np.zeros(self.size), np.array(x, dtype=float), t), 0.0,
+                    (0.0,) * self.size)
+        value = self._filtered(s, x, dt)
+        if not all(map(math.isfinite, value)):
             raise SampleError(f'derivative filter: sample {list(x)} at t={t} gives a '
                               f'non-finite derivative over dt={dt:g} s: rejected')
-        return DerivativeState(np.array((v0, v1)), np.array(x), t), dt, (v0, v1)
+        return (DerivativeState(np.array(value, dtype=float), np.array(x, dtype=float), t), dt,
+                tuple(value))
 
-    def _filtered(self, s: DerivativeState, x: np.ndarray, dt: float) -> np.ndarray:
+    def _filtered(self, s: DerivativeState, x: Sequence[float], dt: float) -> list[float]:
         """Return ``value + dt / (tau + dt) ((x - prev) / dt - value)``, on floats."""
         k = dt / (self.tau + dt)
-        return np.array([v + k * ((a - b) / dt - v)
-                         for a, b, v in zip(x.tolist(), s.prev.tolist(), s.value.tolist())])
+        return [v + k * ((a - b) / dt - v)
+                for a, b, v in zip(x, s.prev.tolist(), s.value.tolist())]
 
     def commit(self, state: DerivativeState) -> None:
         """Install a state returned by :meth:`propose`."""
