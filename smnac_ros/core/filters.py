@@ -21,9 +21,9 @@ import numpy as np
 
 from smnac_ros.core.errors import ConfigError, SampleError
 
-__all__ = ['FilteredDerivative', 'DerivativeState', 'check_time', 'check_sample', 'check_pair',
-           'checked_sample', 'checked_pair', 'MAX_TIME', 'MIN_SAMPLE_INTERVAL', 'PLAUSIBLE_FACTOR',
-           'DEFAULT_BOUND']
+__all__ = ['FilteredDerivative', 'DerivativeState', 'all_finite', 'check_time', 'check_sample',
+           'check_pair', 'checked_sample', 'checked_pair', 'MAX_TIME', 'MIN_SAMPLE_INTERVAL',
+           'PLAUSIBLE_FACTOR', 'DEFAULT_BOUND']
 
 #: sample times beyond this magnitude (s) are rejected: a ROS stamp cannot hold them
 #: (int32 seconds, or int64 nanoseconds: 9.2e9 s), and at 1e16 s a float no longer advances
@@ -38,6 +38,16 @@ MIN_SAMPLE_INTERVAL = 1e-4
 PLAUSIBLE_FACTOR = 5.0
 #: the derivative filter's default bound on its samples
 DEFAULT_BOUND = 1e6
+
+
+def all_finite(*values: float) -> bool:
+    """
+    Return True when every one of ``values`` is a finite number.
+
+    A finite sum says so at once (an inf or a NaN makes the sum an inf or a NaN); only a sum
+    that is not finite, which finite values can also give by overflowing, asks each value.
+    """
+    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
 
 
 def check_time(t: float, t_prev: float | None) -> float:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import math
 
 from smnac_ros.core.errors import ConfigError, SampleError
+from smnac_ros.core.filters import all_finite
 
 __all__ = ['KinematicController']
 
@@ -49,12 +50,7 @@ class KinematicController:
         in the odom frame. Raises :class:`SampleError` for a non-finite input or a result that
         is not finite (a finite input so huge that the arithmetic overflows).
         """
-        isfinite = math.isfinite
-        # a finite sum says at once that every input is finite; only one that is not (finite
-        # inputs can overflow it) asks each input
-        if not isfinite(x + y + psi + xd + yd + vxd + vyd) and not (
-                isfinite(x) and isfinite(y) and isfinite(psi) and isfinite(xd)
-                and isfinite(yd) and isfinite(vxd) and isfinite(vyd)):
+        if not all_finite(x, y, psi, xd, yd, vxd, vyd):
             raise SampleError(f'kinematic controller: non-finite input rejected: pose '
                               f'({x}, {y}, {psi}), reference ({xd}, {yd}), velocity '
                               f'({vxd}, {vyd})')
@@ -65,9 +61,7 @@ class KinematicController:
         vy = vyd + self.ly * math.tanh(self.ky / self.ly * hy_err)
         u_ref = c * vx + s * vy
         omega_ref = (-s * vx + c * vy) / self.a
-        if not isfinite(u_ref + omega_ref + hx_err + hy_err) and not (
-                isfinite(u_ref) and isfinite(omega_ref) and isfinite(hx_err)
-                and isfinite(hy_err)):
+        if not all_finite(u_ref, omega_ref, hx_err, hy_err):
             raise SampleError(f'kinematic controller: pose ({x}, {y}, {psi}) and reference '
                               f'({xd}, {yd}), velocity ({vxd}, {vyd}) give a non-finite '
                               'result: rejected')

@@ -21,6 +21,7 @@ import numpy as np
 from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.evaluation import evaluate
+from smnac_ros.core.filters import all_finite
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
@@ -151,7 +152,6 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     finite = True
     nan2 = (math.nan, math.nan)
     measure, sample, compute, step = model.measure, scn.trajectory.sample, kin.compute, sw1.step
-    isfinite = math.isfinite
     rows = []   # one tuple per control instant: plain floats, one array at the end
     append, model_step, a = rows.append, model.step, scn.a
     cos, sin = math.cos, math.sin
@@ -184,13 +184,8 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
         u1, u2 = out.u1, out.u2
         append((t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2,
                 hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn))
-        # a finite sum: every term finite; otherwise (finite terms can overflow it) each term
-        if not isfinite(t + sx + sy + spsi + m.u + m.omega + u_ref + w_ref + u1 + u2 + hx + hy
-                        + ref.x + ref.y) and not (
-                isfinite(t) and isfinite(sx) and isfinite(sy) and isfinite(spsi)
-                and isfinite(m.u) and isfinite(m.omega) and isfinite(u_ref) and isfinite(w_ref)
-                and isfinite(u1) and isfinite(u2) and isfinite(hx) and isfinite(hy)
-                and isfinite(ref.x) and isfinite(ref.y)):
+        if not all_finite(t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2, hx, hy, ref.x,
+                          ref.y):
             finite = False
             break
         model_step(u1, u2, T)

@@ -17,17 +17,13 @@ import math
 from typing import Any
 
 from smnac_ros.core.errors import SampleError
+from smnac_ros.core.filters import all_finite
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.plausibility import check_position, check_speed, Limits, VelocityGuard
 from smnac_ros.core.reference import Reference
 from smnac_ros.core.stamps import NS, stamp_ns, yaw_of
 
-__all__ = ['all_finite', 'odometry_to_state', 'twist_to_pair', 'trajectory_to_reference']
-
-
-def all_finite(*values: float) -> bool:
-    """Return True when every value is a finite number."""
-    return all(math.isfinite(v) for v in values)
+__all__ = ['odometry_to_state', 'twist_to_pair', 'trajectory_to_reference']
 
 
 def odometry_to_state(msg: Any, limits: Limits | None = None,

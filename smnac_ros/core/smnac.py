@@ -73,7 +73,7 @@ import numpy as np
 
 from smnac_ros.core import rbf
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
-from smnac_ros.core.filters import (checked_pair, checked_sample, DerivativeState,
+from smnac_ros.core.filters import (all_finite, checked_pair, checked_sample, DerivativeState,
                                     FilteredDerivative, PLAUSIBLE_FACTOR)
 from smnac_ros.core.model import PIONEER_2DX, Theta
 
@@ -818,7 +818,7 @@ class Smnac:
         if r is not old.reg:
             floats += (*r.yf, *r.uf, *r.e2)
         if (abs(e0) <= b0 and abs(e1) <= b1 and abs(s0) <= b0 and abs(s1) <= b1
-                and _finite(*floats)
+                and all_finite(*floats)
                 and (mem.R is None or mem.R is old.R or _all_finite(mem.R))):
             return ''
         return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
@@ -1080,16 +1080,6 @@ def _within(a: np.ndarray, lo: float, hi: float) -> bool:
 def _floats(a: Any) -> Pair:
     """Return the two elements of ``a`` as floats."""
     return (float(a[0]), float(a[1]))
-
-
-def _finite(*values: float) -> bool:
-    """
-    Say whether every one of ``values`` is finite.
-
-    A finite sum says so at once; only a sum that is not finite (finite values can overflow
-    it) asks each value.
-    """
-    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
 
 
 def _all_finite(a: np.ndarray) -> bool:

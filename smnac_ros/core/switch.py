@@ -18,6 +18,7 @@ import math
 from typing import Any, NamedTuple
 
 from smnac_ros.core.errors import ConfigError, SampleError
+from smnac_ros.core.filters import all_finite
 
 __all__ = ['Sw1', 'Sw1Output']
 
@@ -96,9 +97,7 @@ class Sw1:
             t, a, b, c, d = float(t), float(a), float(b), float(c), float(d)
         except (TypeError, ValueError):  # what is wrong, said as the full check says it
             t, (a, b), (c, d) = self._parse(t, x, x_ref)
-        isfinite = math.isfinite
-        if not isfinite(t + a + b + c + d) and not (
-                isfinite(t) and isfinite(a) and isfinite(b) and isfinite(c) and isfinite(d)):
+        if not all_finite(t, a, b, c, d):
             raise SampleError(f'non-finite sample rejected at t={t}')
         x, x_ref = (a, b), (c, d)
         # the controller first: if it rejects the sample, nothing here has changed

@@ -34,9 +34,10 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from smnac_ros.core.errors import SampleError
+from smnac_ros.core.filters import all_finite
 from smnac_ros.core.inputs import HeldOdometry, HorizonWait, Watchdog
 from smnac_ros.core.kinematic import KinematicController
-from smnac_ros.core.messages import all_finite, odometry_to_state, trajectory_to_reference
+from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.reference import Reference

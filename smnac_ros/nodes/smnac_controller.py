@@ -57,9 +57,10 @@ from rclpy.node import Node
 
 from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
+from smnac_ros.core.filters import all_finite
 from smnac_ros.core.inputs import Match, ReferenceMatcher, VelocityReference, Verdict, Watchdog
 from smnac_ros.core.loop import make_controller
-from smnac_ros.core.messages import all_finite, odometry_to_state, twist_to_pair
+from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.smnac import Smnac, SmnacConfig
