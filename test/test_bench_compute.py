@@ -101,6 +101,15 @@ def test_comparison_and_targets_by_hand():
     cmp_ = compute.compare(other)
     assert [r['chain'] for r in cmp_['rates']].count('project SMNAC_EXECUTOR=x') == 2
     assert {t['target']: t['met'] for t in cmp_['targets']} == met
+    # the bare relays in the EventsExecutor are a second yardstick; the targets stay on bare
+    events = _result()
+    events['chains']['bare_events'] = {
+        'chain': 'bare_events', 'rates': [_rate(100.0, 1.0, 2.0, 0), _rate(1000.0, 1.0, 2.0, 0)]}
+    cmp_ = compute.compare(events)
+    second = {r['rate_hz']: r for r in cmp_['rates'] if r['against'] == 'bare_events'}
+    assert second[100.0]['median_ratio'] == pytest.approx(2.4)
+    assert second[1000.0]['p99_ratio'] == pytest.approx(20.0)
+    assert {t['target']: t['met'] for t in cmp_['targets']} == met
     # a chain that failed gives no ratio and no verdict
     failed = _result()
     failed['chains']['bare'] = {'chain': 'bare', 'error': 'relay_smnac exited with code 1'}
@@ -120,7 +129,7 @@ def test_report_formatting():
     assert '**300.0x**' in text
     assert '| project | 1000 Hz | 1 | 100 | 900 | 3 | 3 | 40 | 40 | 5.00 % | 40 / 30 / 20 |' \
         in text
-    assert '| project | 1000 Hz | 2.00x | 10.00x | 5.00 % / 0.00 % |' in text
+    assert '| project | bare | 1000 Hz | 2.00x | 10.00x | 5.00 % / 0.00 % |' in text
     assert '| 100 Hz: median <= 1.25x the bare chain | 1.20x | yes |' in text
     assert '| 1 kHz: < 1 % of odometry without a command | 5.00 % | **no** |' in text
     assert 'did not publish at the full rate' in text    # 900 of 1000 Hz
@@ -150,8 +159,13 @@ def test_relay_process_and_quick_config():
     argv = relay_process('r', 'odom', 'velocity_reference', 'odometry').argv()
     assert argv[1:3] == ['-m', 'smnac_ros.bench.relay']
     assert argv[argv.index('--input-type') + 1] == 'odometry'
+    assert argv[argv.index('--executor') + 1] == 'spin'
+    events = relay_process('r', 'odom', 'velocity_reference', 'odometry', 'events').argv()
+    assert events[events.index('--executor') + 1] == 'events'
     with pytest.raises(ValueError):
         relay_process('r', 'a', 'b', 'twist')
+    with pytest.raises(ValueError, match='executor'):
+        relay_process('r', 'a', 'b', 'odometry', 'multi_threaded')
     quick = compute.ComputeConfig.quick(domain_id=DOMAIN)
     assert quick.domain_id == DOMAIN and quick.lockstep_duration < compute.ComputeConfig(
     ).lockstep_duration
@@ -161,8 +175,10 @@ def test_relay_process_and_quick_config():
         ('project SMNAC_EXECUTOR=a', 'project', {'SMNAC_EXECUTOR': 'a'}),
         ('project SMNAC_EXECUTOR=b', 'project', {'SMNAC_EXECUTOR': 'b'}),
         ('composed', 'composed', {}),
-        ('bare', 'bare', {})]
-    assert [r[0] for r in compute._chain_runs(quick)] == ['project', 'composed', 'bare']
+        ('bare', 'bare', {}),
+        ('bare_events', 'bare_events', {})]
+    assert [r[0] for r in compute._chain_runs(quick)] == [
+        'project', 'composed', 'bare', 'bare_events']
 
 
 def test_offline_sections_are_finite():
@@ -173,7 +189,7 @@ def test_offline_sections_are_finite():
     assert all(r['steps'] == 101 and r['finite'] and r['rtf'] > 0.0 for r in rows)
 
 
-@pytest.mark.parametrize('chain', ['bare', 'project', 'composed'])
+@pytest.mark.parametrize('chain', ['bare', 'bare_events', 'project', 'composed'])
 def test_latency_harness_end_to_end(chain):
     """One second at 100 Hz through a chain; the figures are there and finite."""
     res = compute.measure_chain(chain, [(100.0, 1.0)], DOMAIN, warmup=0.3, grace=0.3,

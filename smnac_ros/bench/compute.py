@@ -100,7 +100,7 @@ class ComputeConfig:
     #: ROS domains: this one (the controllers), +1 (the bare chain), +2 (lockstep)
     domain_id: int = DEFAULT_DOMAIN
     #: which chains the latency runs use (in this order)
-    chains: tuple[str, ...] = ('project', 'composed', 'bare')
+    chains: tuple[str, ...] = ('project', 'composed', 'bare', 'bare_events')
     #: the project chain again with each of these ``SMNAC_EXECUTOR`` values (None: every
     #: value of ``smnac_ros.nodes.runner.EXECUTORS`` where the nodes have that choice)
     executors: tuple[str, ...] | None = None
@@ -211,12 +211,13 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
 
 def chain_processes(chain: str) -> list[Any]:
     """
-    Return the processes of one chain: ``project``, ``composed`` or ``bare``.
+    Return the processes of one chain: ``project``, ``composed``, ``bare`` or ``bare_events``.
 
     project: ``kinematic_controller`` and ``smnac_controller`` (``sw1_initially_on``,
     ``cmd_vel_stamped``) with their config files; composed: the same two nodes in one process
     (``controllers``; the two parameters reach only smnac_controller, which declares them);
-    bare: two relays (odom -> velocity_reference -> cmd_vel).
+    bare: two relays (odom -> velocity_reference -> cmd_vel) spun by ``rclpy.spin``, the
+    yardstick; bare_events: the same relays in rclpy's EventsExecutor.
     """
     from smnac_ros.bench.relay import relay_process
     from smnac_ros.core.config import config_file
@@ -233,17 +234,20 @@ def chain_processes(chain: str) -> list[Any]:
         return [NodeProcess('controllers', 'controllers', {}, config_file('kinematic_controller'),
                             ['--params-file', str(config_file('smnac_controller')),
                              '-p', 'sw1_initially_on:=true', '-p', 'cmd_vel_stamped:=true'])]
-    if chain == 'bare':
-        return [relay_process('relay_kinematic', 'odom', 'velocity_reference', 'odometry'),
+    if chain in ('bare', 'bare_events'):
+        executor = 'spin' if chain == 'bare' else 'events'
+        return [relay_process('relay_kinematic', 'odom', 'velocity_reference', 'odometry',
+                              executor),
                 relay_process('relay_smnac', 'velocity_reference', 'cmd_vel',
-                              'twist_stamped')]
-    raise ValueError(f'unknown chain {chain!r} (project, composed or bare)')
+                              'twist_stamped', executor)]
+    raise ValueError(f'unknown chain {chain!r} (project, composed, bare or bare_events)')
 
 
 #: subscriptions each chain must have before the driver starts: topic -> count
 _READY = {'project': {'odom': 2, 'reference_trajectory': 1, 'velocity_reference': 1},
           'composed': {'odom': 2, 'reference_trajectory': 1, 'velocity_reference': 1},
-          'bare': {'odom': 1, 'velocity_reference': 1}}
+          'bare': {'odom': 1, 'velocity_reference': 1},
+          'bare_events': {'odom': 1, 'velocity_reference': 1}}
 
 
 class _Driver:
@@ -251,16 +255,16 @@ class _Driver:
     Publishes odometry (and a reference horizon), receives cmd_vel, keeps the times.
 
     Two threads: the caller's publishes, paced by ``time.sleep`` on the monotonic clock; a
-    receiver thread spins the driver's executor, so that a command's receipt is taken as soon
-    as rclpy hands it over, whatever the publishing side is doing. (Waiting in ``spin_once``
-    until the next publication, in one thread, overslept: about 800 of 1000 Hz with nothing
-    else running.)
+    receiver thread spins the driver's executor (rclpy's EventsExecutor), so that a command's
+    receipt is taken as soon as rclpy hands it over, whatever the publishing side is doing.
+    (Waiting in ``spin_once`` until the next publication, in one thread, overslept: about 800
+    of 1000 Hz with nothing else running.)
     """
 
     def __init__(self, ctx: Any) -> None:
         from geometry_msgs.msg import TwistStamped
         from nav_msgs.msg import Odometry
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -270,7 +274,9 @@ class _Driver:
         from smnac_ros.nodes.qos import DATA_QOS
 
         self.node = Node('smnac_bench_driver', context=ctx, start_parameter_services=False)
-        self.executor = SingleThreadedExecutor(context=ctx)
+        # the EventsExecutor takes the least CPU per message (the chains share the CPUs with
+        # this process); spun by spin_once with a timeout, as the nodes spin it
+        self.executor = EventsExecutor(context=ctx)
         self.executor.add_node(self.node)
         self.odom_pub = self.node.create_publisher(Odometry, 'odom', DATA_QOS)
         self.traj_pub = self.node.create_publisher(MultiDOFJointTrajectory,
@@ -621,7 +627,7 @@ def run_compute(cfg: ComputeConfig,
             logs = log_root / label.replace(' ', '_').replace('=', '_')
             try:
                 chains[label] = measure_chain(
-                    chain, cfg.rates, cfg.domain_id + (chain == 'bare'), cfg.warmup,
+                    chain, cfg.rates, cfg.domain_id + chain.startswith('bare'), cfg.warmup,
                     cfg.grace, cfg.round_trip_seconds, logs, env=env)
             except SmnacError as exc:
                 chains[label] = {'chain': chain, 'env': env,
@@ -689,23 +695,26 @@ def _config_dict(cfg: ComputeConfig) -> dict[str, Any]:
 def compare(result: dict[str, Any]) -> dict[str, Any]:
     """Return the project chain against the bare one at each rate, and the issue's targets."""
     chains = result.get('chains', {})
-    bare = {r['target_hz']: r for r in chains.get('bare', {}).get('rates', [])}
     rows = []
-    for label, data in chains.items():
-        if data.get('chain', label) not in ('project', 'composed'):
-            continue
-        project = {r['target_hz']: r for r in data.get('rates', [])}
-        for rate in sorted(set(project) & set(bare)):
-            p, b = project[rate], bare[rate]
-            row: dict[str, Any] = {'chain': label, 'rate_hz': rate}
-            for key in ('median_ms', 'p99_ms'):
-                row[key.replace('_ms', '_ratio')] = (p[key] / b[key] if p[key] and b[key]
-                                                     else None)
-            row['lost_percent'] = p['lost_percent']
-            row['bare_lost_percent'] = b['lost_percent']
-            rows.append(row)
-    # the targets: the project's nodes as they start by default
-    by_rate = {r['rate_hz']: r for r in rows if r['chain'] == 'project'}
+    # against the yardstick (bare: rclpy.spin), then the bare relays in the EventsExecutor
+    for against in ('bare', 'bare_events'):
+        bare = {r['target_hz']: r for r in chains.get(against, {}).get('rates', [])}
+        for label, data in chains.items():
+            if data.get('chain', label) not in ('project', 'composed'):
+                continue
+            project = {r['target_hz']: r for r in data.get('rates', [])}
+            for rate in sorted(set(project) & set(bare)):
+                p, b = project[rate], bare[rate]
+                row: dict[str, Any] = {'chain': label, 'against': against, 'rate_hz': rate}
+                for key in ('median_ms', 'p99_ms'):
+                    row[key.replace('_ms', '_ratio')] = (p[key] / b[key] if p[key] and b[key]
+                                                         else None)
+                row['lost_percent'] = p['lost_percent']
+                row['bare_lost_percent'] = b['lost_percent']
+                rows.append(row)
+    # the targets: the project's nodes as they start by default, against the yardstick
+    by_rate = {r['rate_hz']: r for r in rows
+               if r['chain'] == 'project' and r['against'] == 'bare'}
     targets = []
     for text, rate, key, bound in TARGETS:
         value = by_rate.get(rate, {}).get(key)
@@ -819,7 +828,9 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
            'processes of smnac_ros.bench.relay (rclpy.spin, republish at once, the same '
            "message types and the controllers' QoS: subscriptions "
            f'{result.get("qos", {}).get("subscription", "?")}, publishers '
-           f'{result.get("qos", {}).get("publisher", "?")}). A project chain labelled '
+           f'{result.get("qos", {}).get("publisher", "?")}); the yardstick of the targets. '
+           "**bare_events**: the same relays spun by rclpy's EventsExecutor as the "
+           "project's nodes spin it. A project chain labelled "
            "`SMNAC_EXECUTOR=X` ran with that environment variable (the nodes' executor; the "
            'one that is their default repeats the first run, and the difference between the '
            'two is run-to-run scatter). '
@@ -844,10 +855,12 @@ def _latency_section(result: dict[str, Any]) -> list[str]:
     out += [''] + errors + ([''] if errors else [])
     cmp_ = result.get('comparison', {})
     if cmp_.get('rates'):
-        out += ['Project chain against the bare one:', '',
-                '| chain | rate | median ratio | p99 ratio | without a command (project / bare) |',
-                '| --- | ---: | ---: | ---: | ---: |']
-        out += [f'| {r["chain"]} | {r["rate_hz"]:g} Hz | {_f(r["median_ratio"], ".2f")}x | '
+        out += ['Project chains against the bare ones:', '',
+                '| chain | against | rate | median ratio | p99 ratio | without a command '
+                '(project / bare) |',
+                '| --- | --- | ---: | ---: | ---: | ---: |']
+        out += [f'| {r["chain"]} | {r.get("against", "bare")} | {r["rate_hz"]:g} Hz | '
+                f'{_f(r["median_ratio"], ".2f")}x | '
                 f'{_f(r["p99_ratio"], ".2f")}x | {_f(r["lost_percent"], ".2f")} % / '
                 f'{_f(r["bare_lost_percent"], ".2f")} % |' for r in cmp_['rates']]
         out += ['']

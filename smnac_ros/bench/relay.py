@@ -7,7 +7,9 @@ its own. It has the project nodes' QoS (:func:`relay_qos`: the controllers' subs
 profile, ``CONTROL_QOS`` of :mod:`smnac_ros.nodes.qos`; their
 publisher profile ``DATA_QOS``) and spins the plain rclpy way (``rclpy.spin``: a
 SingleThreadedExecutor, whatever executor the project's nodes choose), so that it stays the
-same yardstick while the nodes change. A chain of two of them has the hops of the
+same yardstick while the nodes change. ``--executor events`` spins it in rclpy's
+EventsExecutor instead, as the project's nodes spin by default: a second yardstick, the
+least that rclpy itself costs per message. A chain of two of them has the hops of the
 controllers' chain, ``odom`` -> ``velocity_reference`` -> ``cmd_vel``, and the same message
 types (nav_msgs/Odometry in; geometry_msgs/TwistStamped out of both hops)::
 
@@ -27,10 +29,14 @@ from dataclasses import dataclass
 import sys
 from typing import Any
 
-__all__ = ['INPUT_TYPES', 'RelayProcess', 'relay_process', 'relay_qos', 'make_relay', 'main']
+__all__ = ['INPUT_TYPES', 'RELAY_EXECUTORS', 'RelayProcess', 'relay_process', 'relay_qos',
+           'make_relay', 'main']
 
 #: what ``--input-type`` accepts; the output is geometry_msgs/TwistStamped either way
 INPUT_TYPES = ('odometry', 'twist_stamped')
+#: what ``--executor`` accepts: ``spin`` is ``rclpy.spin`` (the yardstick), ``events`` rclpy's
+#: EventsExecutor spun as the project's nodes spin it (:func:`smnac_ros.nodes.runner.spin`)
+RELAY_EXECUTORS = ('spin', 'events')
 
 
 def relay_qos() -> tuple[Any, Any]:
@@ -75,24 +81,29 @@ class RelayProcess:
     stop_last: bool = False
     stop_timeout: float | None = None
 
+    executor: str = 'spin'
+
     def argv(self) -> list[str]:
         """Return the command line: ``python -m smnac_ros.bench.relay ...``."""
         return [sys.executable, '-m', 'smnac_ros.bench.relay', '--input', self.input_topic,
                 '--output', self.output_topic, '--input-type', self.input_type,
-                '--name', self.name]
+                '--name', self.name, '--executor', self.executor]
 
 
 def relay_process(name: str, input_topic: str, output_topic: str,
-                  input_type: str) -> RelayProcess:
+                  input_type: str, executor: str = 'spin') -> RelayProcess:
     """Return the process of one relay (for :meth:`ProcessGroup.start`)."""
     if input_type not in INPUT_TYPES:
         raise ValueError(f'input type must be one of {", ".join(INPUT_TYPES)}, '
                          f'got {input_type!r}')
-    return RelayProcess(name, input_topic, output_topic, input_type)
+    if executor not in RELAY_EXECUTORS:
+        raise ValueError(f'executor must be one of {", ".join(RELAY_EXECUTORS)}, '
+                         f'got {executor!r}')
+    return RelayProcess(name, input_topic, output_topic, input_type, executor=executor)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one relay until Ctrl-C or shutdown (``rclpy.spin``); 0."""
+    """Run one relay until Ctrl-C or shutdown (``rclpy.spin`` or the EventsExecutor); 0."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
@@ -105,11 +116,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--output', required=True, metavar='TOPIC')
     p.add_argument('--input-type', choices=INPUT_TYPES, required=True)
     p.add_argument('--name', default='relay', help='node name (default relay)')
+    p.add_argument('--executor', choices=RELAY_EXECUTORS, default='spin',
+                   help="spin: rclpy.spin, the plain rclpy way (default); events: rclpy's "
+                        'EventsExecutor')
     args = p.parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
     node = make_relay(args.input, args.output, args.input_type, args.name)
     try:
-        rclpy.spin(node)
+        if args.executor == 'events':
+            from rclpy.experimental import EventsExecutor
+            from smnac_ros.nodes.runner import spin
+
+            executor = EventsExecutor()
+            executor.add_node(node)
+            spin(executor, node.context)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -24,7 +24,9 @@ from smnac_ros.core.errors import ConfigError, SmnacError
 
 __all__ = [
     'EXECUTORS',
+    'SPIN_TIMEOUT',
     'make_executor',
+    'spin',
     'run_node',
     'run_nodes',
     'install_stop_handlers',
@@ -32,27 +34,48 @@ __all__ = [
 ]
 
 
+#: seconds an executor waits in one ``spin_once``: how soon an idle node sees a shutdown
+SPIN_TIMEOUT = 0.1
+
 #: values of the environment variable ``SMNAC_EXECUTOR``: the rclpy executor the nodes spin in
-EXECUTORS = ('single_threaded', 'multi_threaded')
+EXECUTORS = ('events', 'single_threaded', 'multi_threaded')
 
 
 def make_executor(context: Any = None) -> Any:
     """
-    Return the executor a node spins in: ``SMNAC_EXECUTOR`` names it (default single_threaded).
+    Return the executor a node spins in: ``SMNAC_EXECUTOR`` names it (default events).
 
-    ``single_threaded`` is rclpy's SingleThreadedExecutor, ``multi_threaded`` its
+    ``events`` is rclpy's EventsExecutor (``rclpy.experimental``, in C++: no wait set rebuilt
+    per callback), ``single_threaded`` its SingleThreadedExecutor, ``multi_threaded`` its
     MultiThreadedExecutor (callbacks of the node's default mutually exclusive group still run
-    one at a time). rclpy 7.1's experimental EventsExecutor is not offered: a node spinning in
-    it does not stop on SIGINT or SIGTERM and spins a core while idle. ``smnac bench compute``
-    measures the choices.
+    one at a time). Events is the default by the numbers of ``smnac bench compute``: less CPU
+    per message and a lower latency at 1 kHz than the single-threaded executor, which lost
+    about twice as many odometry samples there (bench/results/compute.md). Spin it with
+    :func:`spin`, never with its own ``spin()``: in rclpy 7.1 that ignores shutdown, so
+    SIGINT and SIGTERM do not stop the node, and it keeps a core busy while idle.
     """
-    choice = os.environ.get('SMNAC_EXECUTOR', '') or 'single_threaded'
+    choice = os.environ.get('SMNAC_EXECUTOR', '') or 'events'
     if choice not in EXECUTORS:
         raise ConfigError(f'SMNAC_EXECUTOR must be one of {", ".join(EXECUTORS)}, got '
                           f'{choice!r}')
     if choice == 'multi_threaded':
         return MultiThreadedExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
+    if choice == 'single_threaded':
+        return SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor(context=context)
+
+
+def spin(executor: Any, context: Any) -> None:
+    """
+    Spin ``executor`` until ``context`` is shut down (rclpy's signal handler does that).
+
+    ``spin_once`` with a timeout of :data:`SPIN_TIMEOUT`, for every executor alike: an idle
+    node wakes that often to look, and costs nothing measurable while it waits.
+    """
+    while context.ok():
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT)
 
 
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -90,7 +113,7 @@ def run_nodes(name: str, factories: Sequence[Callable[[], Node]],
     try:
         for node in nodes:
             executor.add_node(node)
-        executor.spin()
+        spin(executor, nodes[0].context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
