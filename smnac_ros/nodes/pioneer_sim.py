@@ -79,7 +79,7 @@ from smnac_ros.core.stamps import NS
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry, time_to_ns
 from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
 from smnac_ros.nodes.params import declare_params, Param, PLAUSIBILITY_PARAMS, validate_updates
-from smnac_ros.nodes.qos import CLOCK_QOS, CONTROL_QOS, DATA_QOS, LATCHED_QOS
+from smnac_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DATA_QOS, LATCHED_QOS
 from smnac_ros.nodes.runner import run_node
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
@@ -193,9 +193,9 @@ class PioneerSim(Node):
                            if self._publish_clock else None)
         if p['cmd_vel_stamped']:
             self.create_subscription(TwistStamped, 'cmd_vel', self._on_cmd_stamped,
-                                     CONTROL_QOS)
+                                     COMMAND_QOS)
         else:
-            self.create_subscription(Twist, 'cmd_vel', self._on_cmd, CONTROL_QOS)
+            self.create_subscription(Twist, 'cmd_vel', self._on_cmd, COMMAND_QOS)
         self._paused_pub = self.create_publisher(Bool, '~/paused', LATCHED_QOS)
         self._paused_pub.publish(Bool(data=self._sim.paused))
         self._theta_pub = self.create_publisher(Float64MultiArray, '~/true_theta', LATCHED_QOS)

@@ -7,6 +7,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 __all__ = [
     'DATA_QOS',
     'CONTROL_QOS',
+    'COMMAND_QOS',
     'LATCHED_QOS',
     'CLOCK_QOS',
 ]
@@ -17,9 +18,16 @@ DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: what a controller acts on (odometry, velocity references, references, commands): reliable
-#: (lockstep must not lose a step) and only the newest unread sample kept, so that a controller
-#: that falls behind acts on fresh data rather than working through a queue of old samples
-CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+#: (lockstep must not lose a step) and at most the 3 newest unread samples kept, so that a
+#: controller that falls behind works through at most 2 older samples before the newest (about
+#: 1 ms at 1 kHz) instead of a long queue, and a scheduling hiccup of up to 3 periods loses
+#: nothing (keep-last 1 dropped 2-15 % of the odometry at 1 kHz on 2 CPUs, keep-last 3 0.2-3 %)
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=3,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: ``cmd_vel`` into the robot (pioneer_sim): reliable, only the newest unread command kept (the
+#: robot executes the newest; an older one queued behind it would only be overwritten)
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 #: latched state such as ``smnac_controller/sw1_state``: a late subscriber gets the last value
