@@ -15,6 +15,11 @@ modes, odometry noise with a payload change, Sw1 switched on and off, saturation
 rejected samples with a restart of the time base, centres on the axes without the model prior,
 frozen adaptation, and a learned state handed from one implementation to the other.
 
+Each comparison runs on both paths of the package's SMNAC (fixture ``core``): the compiled
+kernel (``smnac_ros.core._jit``, numba) and the numpy path (``SMNAC_JIT=0``, also what runs
+without numba); a controller handed from one path to the other every few samples, and the
+safety net of dx_ref/dt, are checked on both.
+
 The Pioneer model's RK4 with its stages inline is checked the same way against
 ``reference_core.model`` (the model with a call per stage): the same states to 1e-9.
 """
@@ -30,7 +35,9 @@ import pytest
 from reference_core import model as reference_model
 from reference_core import smnac as reference
 
+from smnac_ros.core import smnac as smnac_module
 from smnac_ros.core.errors import SampleError
+from smnac_ros.core.filters import DerivativeState
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel
 from smnac_ros.core.smnac import Smnac, SmnacConfig
@@ -42,6 +49,23 @@ TOLERANCE = 1e-9
 #: the fields of SmnacOutput compared as numbers, and those that must be equal
 NUMBERS = ('u1', 'u2', 'S', 'e', 'S_D', 'f_hat', 'g_hat', 'weight_norm')
 FLAGS = ('saturated', 'adapted')
+
+
+@pytest.fixture(params=['kernel', 'numpy'])
+def core(request, monkeypatch):
+    """Run the test on the compiled kernel, then on the numpy path (SMNAC_JIT=0)."""
+    if request.param == 'numpy':
+        monkeypatch.setenv('SMNAC_JIT', '0')
+    else:
+        monkeypatch.delenv('SMNAC_JIT', raising=False)
+        if not smnac_module.jit_enabled():
+            pytest.skip(f'no compiled kernel here: {smnac_module.JIT_PROBLEM}')
+    return request.param
+
+
+def on_kernel(ctrl: Smnac) -> bool:
+    """Say whether ``ctrl`` takes its samples on the compiled kernel."""
+    return ctrl._jit_cv is not None
 
 
 def difference(a: Any, b: Any) -> float:
@@ -134,6 +158,8 @@ class Case:
     bad_every: int = 0
     #: the time base restarts (goes back by 100 s) at these times
     restarts: tuple[float, ...] = ()
+    #: the controller changes path (kernel / numpy) every n-th sample (0: never)
+    alternate: int = 0
 
 
 #: speed limits of the SMNAC that the figure eight needs more than (it saturates)
@@ -200,8 +226,11 @@ def run_case(case: Case) -> Twin:
     restarts = list(case.restarts)
     offset = 0.0
     T = case.period
+    kernel = twin.fast._jit_cv
     for k in range(int(round(case.duration / T)) + 1):
         t = k * T
+        if case.alternate and k % case.alternate == 0:
+            twin.fast._jit_cv = kernel if (k // case.alternate) % 2 else None
         while switches and t >= switches[0][0] - 1e-9:
             sw1.set(switches.pop(0)[1], t - offset)
         while restarts and t >= restarts[0] - 1e-9:
@@ -226,19 +255,64 @@ def run_case(case: Case) -> Twin:
 
 
 @pytest.mark.parametrize('name', list(CASES))
-def test_fast_core_gives_the_reference_commands(name):
+def test_fast_core_gives_the_reference_commands(name, core):
     case = CASES[name]
     twin = run_case(case)
+    assert on_kernel(twin.fast) == (core == 'kernel')
     assert twin.samples > 0.5 * case.duration / case.period * (0.5 if case.switches else 1.0)
     if case.bad_every:
         assert twin.rejected > 0
     if name.startswith('saturation'):
         assert twin.saturated > 20
-    print(f'\n{name}: {twin.samples} samples, {twin.rejected} rejected, {twin.saturated} '
-          f'saturated; max difference from the reference {twin.worst:.2e}')
+    print(f'\n{name} ({core}): {twin.samples} samples, {twin.rejected} rejected, '
+          f'{twin.saturated} saturated; max difference from the reference {twin.worst:.2e}')
 
 
-def test_a_learned_state_goes_from_one_implementation_to_the_other():
+#: a controller handed between the two paths: every state either path leaves (views of the
+#: kernel's buffer, the numpy path's stacked least squares) is one the other path takes
+HANDED = {
+    'prediction, noise, payload': Case(cfg={'velocity_noise': (0.004, 0.01)}, disturbance=NOISE,
+                                       load_change_time=10.0, duration=30.0, alternate=7),
+    'composite, leakage, Sw1, rejected': Case(
+        cfg={'adaptation': 'composite', 'leakage': 0.01}, bad_every=4, alternate=5,
+        switches=((2.0, True), (12.0, False), (15.0, True)), gaps=((8.0, 8.7),),
+        restarts=(20.0,), duration=30.0),
+}
+
+
+@pytest.mark.parametrize('name', list(HANDED))
+def test_a_controller_handed_between_the_paths_gives_the_reference_commands(name, monkeypatch):
+    monkeypatch.delenv('SMNAC_JIT', raising=False)
+    if not smnac_module.jit_enabled():
+        pytest.skip(f'no compiled kernel here: {smnac_module.JIT_PROBLEM}')
+    case = HANDED[name]
+    twin = run_case(case)
+    assert twin.samples > 0.4 * case.duration / case.period
+    print(f'\n{name}: {twin.samples} samples; max difference from the reference '
+          f'{twin.worst:.2e}')
+
+
+def test_a_derivative_that_overflows_is_never_committed(core):
+    # the dx_ref/dt filter's own safety net (bounded samples cannot overflow it): a last
+    # sample of the filter made huge, the quotient overflows; both paths reject the sample,
+    # with the filter's message, and change nothing
+    ctrl = Smnac(SmnacConfig())
+    assert on_kernel(ctrl) == (core == 'kernel')
+    out = None
+    for k in range(20):
+        applied = None if out is None else (out.u1, out.u2)
+        out = ctrl.update(0.01 * k, (0.1, 0.01 * k), (0.12, 0.05), applied=applied)
+    s = ctrl._xref_dot.state
+    ctrl._xref_dot.state = DerivativeState(s.value, np.array([-1.7e308, 0.0]), s.t_prev)
+    before = (ctrl.state_dict(), ctrl._mem, ctrl.learned, ctrl._xref_dot.state)
+    with pytest.raises(SampleError, match='non-finite derivative'):
+        ctrl.update(0.2, (0.1, 0.2), (0.12, 0.05))
+    assert (ctrl.state_dict(), ctrl._mem, ctrl.learned, ctrl._xref_dot.state) == before
+    ctrl._xref_dot.state = s
+    assert math.isfinite(ctrl.update(0.2, (0.1, 0.2), (0.12, 0.05)).u1)
+
+
+def test_a_learned_state_goes_from_one_implementation_to_the_other(core):
     # each writes its state after 30 s (the least squares included); the other loads it and
     # both go on alike from there
     twin = run_case(Case(duration=30.0))
@@ -256,7 +330,7 @@ def test_a_learned_state_goes_from_one_implementation_to_the_other():
         pair.compare_state()
 
 
-def test_direct_calls_agree():
+def test_direct_calls_agree(core):
     # observe without x (the reference only), engage with a pending rejected sample, restart
     twin = Twin(adaptation='composite')
     twin.observe(0.0, (0.1, 0.0))

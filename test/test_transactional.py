@@ -354,21 +354,53 @@ def _nan_gradients(*args, **kwargs):
     return np.full_like(args[1], NAN), np.full(len(args[2]), NAN)
 
 
-@pytest.mark.parametrize('adaptation, adapt, target, replacement', [
-    ('prediction', True, (np.linalg, 'solve'), _nan_solve),        # the least squares
-    ('composite', True, (np.linalg, 'solve'), _inf_solve),         # (clipped, inf would hide)
-    ('prediction', True, (smnac_module.rbf, 'activations'), _nan_activations),
-    ('tracking', True, (smnac_module.rbf, 'activations'), _nan_activations),  # the command
-    ('prediction', False, (smnac_module.rbf, 'activations'), _nan_activations),
-    ('composite', True, (smnac_module.rbf, 'gradients'), _nan_gradients),    # centres, spreads
+def _nan_kernel_solve(R, rhs, out, low, y):
+    out[...] = NAN
+    return True
+
+
+def _inf_kernel_solve(R, rhs, out, low, y):
+    out[...] = INF
+    return True
+
+
+def _nan_kernel_activations(x0, x1, c, zeta, s0, s1, out):
+    out[...] = NAN
+
+
+def _nan_kernel_gradients(x0, x1, c, zeta, s0, s1, xi, dxi_dc, dxi_dzeta):
+    dxi_dc[...] = NAN
+    dxi_dzeta[...] = NAN
+
+
+@pytest.mark.parametrize('adaptation, adapt, target, replacement, kernel_fault', [
+    ('prediction', True, (np.linalg, 'solve'), _nan_solve,        # the least squares
+     ('solve', _nan_kernel_solve)),
+    ('composite', True, (np.linalg, 'solve'), _inf_solve,         # (clipped, inf would hide)
+     ('solve', _inf_kernel_solve)),
+    ('prediction', True, (smnac_module.rbf, 'activations'), _nan_activations,
+     ('activations', _nan_kernel_activations)),
+    ('tracking', True, (smnac_module.rbf, 'activations'), _nan_activations,  # the command
+     ('activations', _nan_kernel_activations)),
+    ('prediction', False, (smnac_module.rbf, 'activations'), _nan_activations,
+     ('activations', _nan_kernel_activations)),
+    ('composite', True, (smnac_module.rbf, 'gradients'), _nan_gradients,    # centres, spreads
+     ('gradients', _nan_kernel_gradients)),
 ])
 def test_a_value_that_overflows_inside_is_never_committed(monkeypatch, adaptation, adapt,
-                                                          target, replacement):
+                                                          target, replacement, kernel_fault):
+    # on the numpy path the fault is in numpy or the RBF module; on the compiled kernel
+    # (smnac_ros.core._jit, unless SMNAC_JIT=0) the same fault is in the kernel's own helper,
+    # and the kernel runs as Python (its py_func) so that it calls the faulty one
     ctrl, sample = _trained(adaptation=adaptation)
     ctrl.adapt = adapt
     before = (snapshot(ctrl), learned_json(ctrl))
     with monkeypatch.context() as patch:
-        patch.setattr(*target, replacement)
+        if ctrl._jit_cv is None:
+            patch.setattr(*target, replacement)
+        else:
+            patch.setattr(smnac_module._jit, 'step', smnac_module._jit.step.py_func)
+            patch.setattr(smnac_module._jit, *kernel_fault)
         with pytest.raises(SampleError, match='rejected'):
             call(ctrl, sample)
     assert (snapshot(ctrl), learned_json(ctrl)) == before

@@ -65,6 +65,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 import json
 import math
+import os
 from pathlib import Path
 import sys
 from typing import Any, NamedTuple
@@ -93,6 +94,37 @@ _FINITE = (sys.float_info.max, sys.float_info.max)
 _ZERO = (0.0, 0.0)
 #: a.sum() and a.max() without their Python wrappers
 _sum, _max = np.add.reduce, np.maximum.reduce
+#: the compiled kernel's module (smnac_ros.core._jit) once imported; False: it cannot be here
+_jit: Any = None
+#: why the compiled kernel is not used ('' while it is, or before it was asked for)
+JIT_PROBLEM = ''
+
+
+def jit_enabled() -> bool:
+    """
+    Say whether a controller made now runs its samples on the compiled kernel.
+
+    True unless the environment variable ``SMNAC_JIT`` is ``0`` or ``smnac_ros.core._jit``
+    cannot be imported (no numba, or numba cannot compile or cache here: the reason is left in
+    :data:`JIT_PROBLEM`). The first call with ``SMNAC_JIT`` not ``0`` imports numba and loads
+    the kernel from numba's cache (about 0.4 s; with an empty cache it compiles it, several
+    seconds); this module makes that call when it is imported, so that no control loop waits
+    for it.
+    """
+    global _jit, JIT_PROBLEM
+    if os.environ.get('SMNAC_JIT', '') == '0':
+        return False
+    if _jit is None:
+        try:
+            from smnac_ros.core import _jit as module
+        except Exception as exc:  # no numba, or numba cannot compile or cache the kernel here
+            _jit, JIT_PROBLEM = False, f'{type(exc).__name__}: {exc}'
+        else:
+            _jit = module
+    return _jit is not False
+
+
+jit_enabled()
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
@@ -402,6 +434,15 @@ class Smnac:
         # changed in place
         self._xi_cache: tuple[Any, ...] = (None, None, None, None)
         self._p_cache: tuple[Any, ...] = (None, None, None)
+        # the compiled kernel (smnac_ros.core._jit): its constants, its buffer's size and
+        # offsets (None: the numpy path)
+        self._jit_cv = None
+        if jit_enabled():
+            self._jit_cv = _jit.constants(cfg, self._nominal)
+            self._jit_at = _jit.offsets(cfg.neurons)
+            # the memory the kernel made last, and its floats (the header of its buf)
+            self._jit_mem: _Memory | None = None
+            self._jit_prev: np.ndarray | None = None
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
         self._set_prior(self._initial.copy())
@@ -665,6 +706,10 @@ class Smnac:
         """
         t, xm, xr = self._check(t, x_ref if x is None else x, x_ref)
         mem = self._engaged()
+        if x is not None and self._jit_cv is not None:
+            self._jit_sample(t, xm, xr, self._applied(t, applied, mem.u_prev), mem, False,
+                             self.adapt and self.config.learn_while_off)
+            return
         dx, dt, _ = self._derivative(t, xr)
         L, P = self.learned, None
         if x is not None:
@@ -726,6 +771,8 @@ class Smnac:
             mem = self._engaged()
         u_applied = checked_pair(t, 'applied command', mem.u_prev if applied is None else applied,
                                  self._bounds)
+        if self._jit_cv is not None:
+            return self._jit_sample(t, x, xr, u_applied, mem, True, self.adapt)
         cfg = self.config
         dx, dt, dxr = self._derivative(t, xr)
         if dt == 0.0:  # first sample or after a gap: restart the integrals
@@ -768,6 +815,111 @@ class Smnac:
         self._commit(t, L, new, dx, (u0, u1), P)
         return SmnacOutput(u0, u1, (S0, S1), (e0, e1), (SD0, SD1), (fh0, fh1),
                            tuple(L.theta_g.tolist()), _norm(L.theta_f), saturated, adapted)
+
+    def _jit_sample(self, t: float, x: Pair, xr: Pair, u_applied: Pair, mem: _Memory,
+                    control: bool, learn: bool) -> SmnacOutput | None:
+        """
+        Take a checked sample on the compiled kernel (:func:`smnac_ros.core._jit.step`).
+
+        What :meth:`update` (``control``) or :meth:`observe` with a measured ``x`` does after
+        their input checks, the dx_ref/dt filter included, in one call of compiled code: the
+        same state, committed the same way (by assignment, once the kernel found every new
+        value finite and within bounds), the same :class:`SampleError` otherwise. ``mem``: the
+        memory with a pending engagement applied; ``learn``: the prediction term may learn
+        (``adapt``, and for observe ``learn_while_off``). Returns the output of an update,
+        None for an observe.
+        """
+        jit, at = _jit, self._jit_at
+        f = self._xref_dot
+        fs = f.state
+        dx = None
+        if fs.t_prev == self._mem.t_prev:  # the filter's checks are the sample's (_derivative)
+            dt = 0.0 if fs.t_prev is None else t - fs.t_prev
+            if fs.prev is None or dt > f.max_gap:
+                dmode, dt, fprev = jit.RESTART, 0.0, fs.value
+            else:
+                dmode, fprev = jit.FILTER_SAMPLE, fs.prev
+            fval = fs.value
+        else:
+            dx, dt = f.propose(t, xr)
+            dmode, fval = jit.GIVEN, dx.value
+            fprev = fval
+        committed = self._mem
+        # the memory's floats: the last sample's header when the kernel made this memory
+        prev = self._jit_prev if committed is self._jit_mem else self._jit_memory(committed)
+        L, R, reg = self.learned, mem.R, mem.reg
+        tf, tg = L.theta_f, L.theta_g
+        if not (tf.flags.c_contiguous and tg.flags.c_contiguous):  # views of the numpy path's
+            tf, tg = np.ascontiguousarray(tf), np.ascontiguousarray(tg)
+        buf = np.empty(at[-1])
+        # the integrals restart with an engagement, and for an update after a first sample or
+        # a gap
+        status = jit.step(
+            self._jit_cv, tf, tg, L.c, L.zeta, L.kp, L.ki, self._eyes if R is None else R,
+            reg.xi, mem.xi_prev, self._p0, fval, fprev, prev, buf, control, bool(learn),
+            mem is not committed or (control and dt == 0.0), dmode, x[0], x[1], xr[0], xr[1],
+            u_applied[0], u_applied[1], dt)
+        (u0, u1, S0, S1, e0, e1, SD0, SD1, fh0, fh1, g0, g1, wn, sat, adapted, ie0, ie1, is0,
+         is1, fn0, fn1, yf0, yf1, uf0, uf1, e20, e21, ready, _, _, _, _, p_new, R_new, reg_new,
+         rxi_new, cz_new, k_new) = buf[:at[0]].tolist()
+        if p_new or k_new or cz_new:
+            m = self.config.neurons
+            L = _Learned(buf[at[0]:at[1]].reshape(2, m) if p_new else L.theta_f,
+                         buf[at[4]:at[5]].reshape(m, 2) if cz_new else L.c,
+                         buf[at[5]:at[6]] if cz_new else L.zeta,
+                         buf[at[1]:at[2]] if p_new else L.theta_g,
+                         buf[at[2]:at[3]] if k_new else L.kp, buf[at[3]:at[4]] if k_new else L.ki)
+        if status:
+            if status == jit.DERIVATIVE:
+                raise SampleError(f'derivative filter: sample {list(xr)} at t={t} gives a '
+                                  f'non-finite derivative over dt={dt:g} s: rejected')
+            raise SampleError(self._jit_problem(status, t, L, (u0, u1)))
+        if reg_new:
+            reg = _Regression((yf0, yf1), buf[at[7]:at[8]] if rxi_new else reg.xi, (uf0, uf1),
+                              ready != 0.0, (e20, e21))
+        if R_new:
+            m1 = self.config.neurons + 1
+            R = buf[at[6]:at[7]].reshape(2, m1, m1)
+        self.learned = L
+        self._mem = self._jit_mem = _Memory(
+            t_prev=t, u_prev=(u0, u1) if control else xr, int_e=(ie0, ie1), int_S=(is0, is1),
+            x_prev=x, xi_prev=buf[at[8]:at[9]], f_nom_prev=(fn0, fn1),
+            reg=reg if dt > 0.0 else reg._replace(ready=False), R=R, engage=None)
+        self._jit_prev = buf[:at[0]]
+        if dx is None:
+            dx = DerivativeState(buf[at[9]:at[10]], buf[at[10]:at[11]], t)
+        f.commit(dx)
+        if control:
+            return SmnacOutput(u0, u1, (S0, S1), (e0, e1), (SD0, SD1), (fh0, fh1), (g0, g1),
+                               wn, sat != 0.0, adapted != 0.0)
+        return None
+
+    @staticmethod
+    def _jit_memory(mem: _Memory) -> np.ndarray:
+        """Return the floats of ``mem`` at the slots of the kernel's header (a new array)."""
+        h = np.zeros(_jit.HEADER)
+        r = mem.reg
+        h[_jit.MEMORY_SLOTS] = (*mem.int_e, *mem.int_S, *mem.f_nom_prev, *r.yf, *r.uf, *r.e2,
+                                r.ready, *(mem.x_prev or _ZERO), mem.x_prev is not None,
+                                mem.R is not None)
+        return h
+
+    def _jit_problem(self, status: int, t: float, L: _Learned, cmd: Pair) -> str:
+        """Return the message of the SampleError that the kernel's ``status`` stands for."""
+        if status == _jit.SINGULAR:
+            return ('sample rejected: the least squares cannot take it (an information matrix '
+                    'is not positive definite); the controller is left as it was')
+        if status == _jit.STEP:
+            return ('sample rejected: the least-squares step would not be finite; the '
+                    'controller is left as it was')
+        if status == _jit.COMMAND:
+            problem = f'its command {list(cmd)} is not finite'
+        elif status == _jit.BOUNDS:
+            problem = self._out_of_bounds(L)
+        else:
+            problem = ('its integrals, dx_ref/dt, the prediction regression or the information '
+                       'matrix of the least squares would not be finite')
+        return f'sample at t={t} rejected: {problem}; the controller is left as it was'
 
     # -- the transaction ---------------------------------------------------------------------
 
