@@ -141,43 +141,45 @@ def gradients(x0, x1, c, zeta, s0, s1, xi, dxi_dc, dxi_dzeta):
 
 
 @njit(cache=True)
-def solve(R, rhs, out, low, y):
+def solve(R, rhs, out, up, y):
     """
     Write ``R_i^-1 rhs_i`` of both channels into ``out``; False if an ``R_i`` is not definite.
 
-    Cholesky: ``R_i = L L^T`` (column by column, each column updating the rest of the matrix),
-    then two triangular solves; ``low`` (n x n) and ``y`` (n) are scratch space. A pivot that
-    is zero or negative (an ``R_i`` that is not positive definite) answers False; a NaN goes
-    through into ``out``.
+    Cholesky: ``R_i = U^T U`` from the upper triangle of ``R_i`` (row by row, each row
+    updating the rows below it), then the two triangular solves; ``up`` (n x n) and ``y`` (n)
+    are scratch space. A pivot that is zero or negative (an ``R_i`` that is not positive
+    definite) answers False; a NaN goes through into ``out``.
     """
     n = R.shape[1]
     for i in range(2):
         for j in range(n):
             for k in range(j, n):
-                low[k, j] = R[i, k, j]
+                up[j, k] = R[i, j, k]
         for j in range(n):
-            d = low[j, j]
+            d = up[j, j]
             if d <= 0.0:
                 return False
             d = math.sqrt(d)
-            low[j, j] = d
+            up[j, j] = d
             d = 1.0 / d
-            for r in range(j + 1, n):
-                low[r, j] *= d
             for k in range(j + 1, n):
-                lk = low[k, j]
+                up[j, k] *= d
+            for k in range(j + 1, n):
+                u = up[j, k]
                 for r in range(k, n):
-                    low[r, k] -= low[r, j] * lk
+                    up[k, r] -= u * up[j, r]
+        for j in range(n):  # U^T y = rhs_i
+            y[j] = rhs[i, j]
         for j in range(n):
-            s = rhs[i, j]
-            for k in range(j):
-                s -= low[j, k] * y[k]
-            y[j] = s / low[j, j]
-        for j in range(n - 1, -1, -1):
+            v = y[j] / up[j, j]
+            y[j] = v
+            for r in range(j + 1, n):
+                y[r] -= up[j, r] * v
+        for j in range(n - 1, -1, -1):  # U x = y
             s = y[j]
             for k in range(j + 1, n):
-                s -= low[k, j] * out[i, k]
-            out[i, j] = s / low[j, j]
+                s -= up[j, k] * out[i, k]
+            out[i, j] = s / up[j, j]
     return True
 
 

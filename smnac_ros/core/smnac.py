@@ -881,10 +881,11 @@ class Smnac:
             m1 = self.config.neurons + 1
             R = buf[at[6]:at[7]].reshape(2, m1, m1)
         self.learned = L
+        # the fields in order: t_prev, u_prev, int_e, int_S, x_prev, xi_prev, f_nom_prev, reg,
+        # R, engage
         self._mem = self._jit_mem = _Memory(
-            t_prev=t, u_prev=(u0, u1) if control else xr, int_e=(ie0, ie1), int_S=(is0, is1),
-            x_prev=x, xi_prev=buf[at[8]:at[9]], f_nom_prev=(fn0, fn1),
-            reg=reg if dt > 0.0 else reg._replace(ready=False), R=R, engage=None)
+            t, (u0, u1) if control else xr, (ie0, ie1), (is0, is1), x, buf[at[8]:at[9]],
+            (fn0, fn1), reg if dt > 0.0 else reg._replace(ready=False), R, None)
         self._jit_prev = buf[:at[0]]
         if dx is None:
             dx = DerivativeState(buf[at[9]:at[10]], buf[at[10]:at[11]], t)
