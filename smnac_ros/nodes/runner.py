@@ -138,14 +138,15 @@ def install_stop_handlers(callback: Callable[[int], None]) -> None:
 
 
 def run_until_stopped(name: str, factory: Callable[[], Any],
-                      run: Callable[[Any, SingleThreadedExecutor], None],
+                      run: Callable[[Any, Any], None],
                       args: list[str] | None = None) -> int:
     """
     Run a node that must finish its work on SIGINT or SIGTERM (close a bag, say).
 
     rclpy's own signal handlers are off: a signal calls the node's ``request_stop(signum)``
-    (also when it arrives while the node is being built), and ``run(node, executor)`` returns
-    when the node has finished. An invalid parameter (:class:`SmnacError`) prints one line
+    (also when it arrives while the node is being built), and ``run(node, executor)`` (the
+    executor :func:`make_executor` chooses; ``run`` spins it with ``spin_once``) returns when
+    the node has finished. An invalid parameter (:class:`SmnacError`) prints one line
     ``NAME: error: ...`` and returns 2; a clean stop returns 0.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -163,7 +164,7 @@ def run_until_stopped(name: str, factory: Callable[[], Any],
         node = factory()
         if stop['requested']:
             node.request_stop()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         run(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
