@@ -7,6 +7,7 @@ wiring, and one short end-to-end run of the latency harness (domain 95): both ch
 """
 
 import math
+import os
 import subprocess
 import sys
 
@@ -15,6 +16,7 @@ import pytest
 from smnac_ros.bench import compute
 from smnac_ros.bench.relay import relay_process
 from smnac_ros.cli import build_parser
+from smnac_ros.core.smnac import jit_enabled
 from smnac_ros.graph import graph_env
 
 DOMAIN = 95
@@ -185,8 +187,11 @@ def test_offline_sections_are_finite():
     costs = compute.update_costs(20)
     assert costs['ratio'] > 0.0 and math.isfinite(costs['ratio'])
     rows = compute.offline_rtf(duration=1.0, period=0.01, controllers=('kinematic', 'smnac'))
-    assert [r['controller'] for r in rows] == ['kinematic', 'smnac']
+    # with numba the SMNAC's numpy path is timed too, right after the compiled one
+    numpy_row = ['smnac (numpy path, SMNAC_JIT=0)'] if jit_enabled() else []
+    assert [r['controller'] for r in rows] == ['kinematic', 'smnac'] + numpy_row
     assert all(r['steps'] == 101 and r['finite'] and r['rtf'] > 0.0 for r in rows)
+    assert os.environ.get('SMNAC_JIT') != '0'  # put back as it was
 
 
 @pytest.mark.parametrize('chain', ['bare', 'bare_events', 'project', 'composed'])

@@ -185,20 +185,36 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
     """
     from smnac_ros.core.config import load_params, smnac_config
     from smnac_ros.core.loop import CONTROLLERS, Scenario, simulate
+    from smnac_ros.core.smnac import jit_enabled
 
     cfg = smnac_config(load_params('smnac_controller'))
+    runs = [(name, name, False) for name in controllers or CONTROLLERS]
+    if jit_enabled() and any(name == 'smnac' for name, _, _ in runs):
+        # the SMNAC's numpy path too (SMNAC_JIT=0: without numba, the nodes run that)
+        at = [name for name, _, _ in runs].index('smnac') + 1
+        runs.insert(at, ('smnac (numpy path, SMNAC_JIT=0)', 'smnac', True))
     rows = []
-    for name in controllers or CONTROLLERS:
+    for label, name, numpy_path in runs:
         walls = []
-        for _ in range(max(1, int(repeats))):
-            scn = Scenario(controller=name, duration=float(duration),
-                           control_period=float(period), smnac=cfg)
-            t0 = time.perf_counter()
-            res = simulate(scn)
-            walls.append(time.perf_counter() - t0)
+        saved = os.environ.get('SMNAC_JIT')
+        if numpy_path:
+            os.environ['SMNAC_JIT'] = '0'
+        try:
+            for _ in range(max(1, int(repeats))):
+                scn = Scenario(controller=name, duration=float(duration),
+                               control_period=float(period), smnac=cfg)
+                t0 = time.perf_counter()
+                res = simulate(scn)
+                walls.append(time.perf_counter() - t0)
+        finally:
+            if numpy_path:
+                if saved is None:
+                    os.environ.pop('SMNAC_JIT', None)
+                else:
+                    os.environ['SMNAC_JIT'] = saved
         wall = min(walls)
         steps = len(res.t)
-        rows.append({'controller': name, 'sim_s': float(duration), 'period_s': float(period),
+        rows.append({'controller': label, 'sim_s': float(duration), 'period_s': float(period),
                      'steps': steps, 'wall_s': wall, 'repeats': len(walls),
                      'wall_s_median': float(np.median(walls)),
                      'rtf': float(duration) / wall if wall > 0 else math.inf,
