@@ -17,8 +17,19 @@ is given: everything new goes into ``buf``, a fresh array of :func:`buffer_size`
 the caller allocates per sample (the header of :data:`HEADER` numbers, then the arrays at the
 offsets of :func:`offsets`), so that a rejected sample leaves the controller as it was.
 
-Without numba this module cannot be imported; ``smnac.py`` then keeps to its numpy path, as it
-does with ``SMNAC_JIT=0``.
+Departures from the numpy path, all within rounding: the solve is a Cholesky factorisation
+(``np.linalg.solve`` is LU) that uses the upper triangle of ``R_i`` (symmetric by construction;
+a loaded one is symmetric to 1e-9), and it rejects a sample whose ``R_i`` has a pivot that is
+not positive (:data:`SINGULAR`; numpy rejects an exactly singular matrix, and a NaN pivot
+gives a step that is not finite for both); the norm of the weights is a square root of a sum
+(``math.hypot`` there). Every adaptation mode (prediction, tracking, composite) is compiled.
+
+Caching: numba keeps the compiled kernel in ``__pycache__`` beside this file, or, where that
+is not writable (a read-only install), in its user-wide cache (``~/.cache/numba``,
+``NUMBA_CACHE_DIR``). An empty cache costs a compile of about 6 s at the import of
+``smnac.py``; a warm one about 0.2 s on top of numba's own import (0.2-0.3 s). Where no cache
+directory is writable numba refuses to make a cached function; this module then cannot be
+imported and ``smnac.py`` keeps to its numpy path, as without numba or with ``SMNAC_JIT=0``.
 """
 
 from __future__ import annotations
@@ -55,10 +66,8 @@ MEMORY_SLOTS = slice(IE0, HAS_R + 1)
 #: numbers in the header of buf
 HEADER = 38
 
-_SIGNATURE = int64(float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1],
-                   float64[::1], float64[::1], float64[:, :, ::1], float64[::1], float64[::1],
-                   float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1],
-                   boolean, boolean, boolean, int64, *([float64] * 7))
+_SIGNATURE = int64(float64[::1], float64[:, ::1], float64[::1], float64[::1], boolean, boolean,
+                   boolean, int64, *([float64] * 7))
 
 
 def constants(cfg, nominal: tuple[float, ...]) -> np.ndarray:
@@ -213,24 +222,20 @@ def _control_law(x, x_ref, int_e0, int_S0, dt, lam, phi, eta, int_limit, limit, 
 
 
 @njit(_SIGNATURE, cache=True)
-def step(cv, theta_f, theta_g, c, zeta, kp, ki, R_prev, reg_xi, xi_prev, p0, fval, fprev, prev,
-         buf, control, learn, zero_int, dmode, x0, x1, xr0, xr1, ua0, ua1, dt):
+def step(cv, p0, prev, buf, control, learn, zero_int, dmode, x0, x1, xr0, xr1, ua0, ua1, dt):
     """
-    Do one sample's numeric work; write what is new into ``buf`` and answer a status.
+    Do one sample's numeric work; write the new state into ``buf`` and answer a status.
 
-    ``cv``: :func:`constants`; then the committed state: the learned arrays, ``R_prev`` (any
-    array of that shape when ``has_R`` is false), the regression's filtered activations, the
-    last sample's activations, the prior ``p0`` of the least squares and the leakage, the
-    derivative filter's value and last sample (``fval``, ``fprev``); ``control``: an update
-    ``prev``: the memory's floats (the integrals, the last sample and its f_nom, the
-    regression's floats, whether there is a last sample and an ``R``) at the slots of the
-    header (the last sample's header, or one made alike); ``buf``: where the new state goes;
-    ``control``: an update (the control law and the S-driven laws) or an observe (the
-    prediction term only); ``learn``: the prediction term may learn; ``zero_int``: the
-    integrals restart from zero (an engagement, a first sample, a gap); ``dmode``:
-    :data:`RESTART` (dx_ref/dt is zero), :data:`FILTER_SAMPLE` (the filter takes ``x_ref``
-    after its last sample, ``dt`` later) or :data:`GIVEN` (``fval`` is dx_ref/dt); then the
-    checked sample: ``x``, ``x_ref``, the applied command and ``dt``.
+    ``cv``: :func:`constants`; ``p0``: the start that the least squares' prior and the
+    leakage pull towards (row i: theta_f,i then g_i); ``prev``: the committed state laid out
+    as the state part of buf (up to the scratch space: the last sample's buf, or one made
+    alike); ``buf``: where the new state goes, every array of it (those that did not change
+    copied), with the header saying what changed; ``control``: an update (the control law and
+    the S-driven laws) or an observe (the prediction term only); ``learn``: the prediction
+    term may learn; ``zero_int``: the integrals restart from zero (an engagement, a first
+    sample, a gap); ``dmode``: :data:`RESTART` (dx_ref/dt is zero), :data:`FILTER_SAMPLE` (the
+    filter takes ``x_ref`` ``dt`` after its last sample) or :data:`GIVEN` (``prev`` holds
+    dx_ref/dt); then the checked sample: ``x``, ``x_ref``, the applied command and ``dt``.
 
     :data:`OK`, or why the sample is rejected: :data:`DERIVATIVE` (dx_ref/dt would not be
     finite), :data:`SINGULAR` / :data:`STEP` (the least squares cannot take it),
@@ -238,7 +243,7 @@ def step(cv, theta_f, theta_g, c, zeta, kp, ki, R_prev, reg_xi, xi_prev, p0, fva
     its projection's bounds) or :data:`FINITE` (an integral, the regression, f_nom or ``R``
     not finite): the numpy path's checks, in its order.
     """
-    m = theta_f.shape[1]
+    m = p0.shape[1] - 1
     n = m + 1
     o_tf = HEADER
     o_tg = o_tf + 2 * m
@@ -252,6 +257,17 @@ def step(cv, theta_f, theta_g, c, zeta, kp, ki, R_prev, reg_xi, xi_prev, p0, fva
     o_dv = o_xi + m
     o_dp = o_dv + 2
     o_w = o_dp + 2
+    theta_f = prev[o_tf:o_tg].reshape((2, m))
+    theta_g = prev[o_tg:o_kp]
+    kp = prev[o_kp:o_ki]
+    ki = prev[o_ki:o_c]
+    c = prev[o_c:o_z].reshape((m, 2))
+    zeta = prev[o_z:o_R]
+    R_prev = prev[o_R:o_rxi].reshape((2, n, n))
+    reg_xi = prev[o_rxi:o_xi]
+    xi_prev = prev[o_xi:o_dv]
+    fval = prev[o_dv:o_dp]
+    fprev = prev[o_dp:o_w]
     tf_new = buf[o_tf:o_tg].reshape((2, m))
     tg_new = buf[o_tg:o_kp]
     kp_new = buf[o_kp:o_ki]
@@ -483,6 +499,23 @@ def step(cv, theta_f, theta_g, c, zeta, kp, ki, R_prev, reg_xi, xi_prev, p0, fva
     buf[P_NEW], buf[R_NEW] = 1.0 if p_new else 0.0, 1.0 if R_changed else 0.0
     buf[REG_NEW], buf[RXI_NEW] = 1.0 if reg_new else 0.0, 1.0 if rxi_new else 0.0
     buf[CZ_NEW], buf[K_NEW] = 1.0 if cz_new else 0.0, 1.0 if k_new else 0.0
+    # what did not change, copied: buf holds the whole state the next sample starts from
+    if not p_new:
+        tf_new[:, :] = theta_f
+        tg_new[:] = theta_g
+    if not k_new:
+        kp_new[:] = kp
+        ki_new[:] = ki
+    if not cz_new:
+        c_new[:, :] = c
+        z_new[:] = zeta
+    if not R_changed:
+        if has_R:
+            R_new[:, :, :] = R_prev
+        else:
+            R_new[:, :, :] = 0.0
+    if not rxi_new:
+        rxi[:] = reg_xi
     # -- the commit's checks (Smnac._invalid): every comparison is false for a NaN -------------
     if control and not (abs(out0) <= lim0 and abs(out1) <= lim1):
         return COMMAND

@@ -51,6 +51,20 @@ activations; the projection of finite parameters plus a finite step). The straig
 implementation it was derived from is kept as ``test/reference_core/smnac.py``;
 ``test/test_fast_core.py`` asks both for the same commands and learned state to 1e-9.
 
+Compiled (issue 9): with numba installed, and unless the environment variable ``SMNAC_JIT`` is
+``0`` when the controller is made, :meth:`Smnac.update` and :meth:`Smnac.observe` (with a
+measured ``x``) check their inputs here and hand the rest of the sample to one compiled kernel,
+:func:`smnac_ros.core._jit.step`: the dx_ref/dt filter, the activations, the prediction
+term's least squares, the control law, the S-driven laws, the projection and the commit's
+checks. Every adaptation mode, ``adapt`` on or off, and every configuration run on it; the
+state it commits is the one this module keeps (the same ``_Learned`` and ``_Memory``, whose
+arrays are then views of the sample's fresh buffer), so the two paths take over from each
+other at any sample. What stays on the numpy path: an :meth:`observe` without ``x`` (nothing
+to compute but the filter), ``_predict_step`` (the least squares alone, for the tests), and
+everything outside a sample (state files, restart, reset). Without numba, with ``SMNAC_JIT=0``
+or where numba can neither compile nor cache (:data:`JIT_PROBLEM` says why) the numpy path
+runs, unchanged; ``test/test_fast_core.py`` compares both paths with the reference.
+
 References
 ----------
 Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 43-44, 51-55. Slotine, Li,
@@ -440,8 +454,11 @@ class Smnac:
         if jit_enabled():
             self._jit_cv = _jit.constants(cfg, self._nominal)
             self._jit_at = _jit.offsets(cfg.neurons)
-            # the memory the kernel made last, and its floats (the header of its buf)
+            # what the kernel committed last: the memory, the learned quantities, the filter's
+            # state, and all of them laid out as the state part of its buffer
             self._jit_mem: _Memory | None = None
+            self._jit_learned: _Learned | None = None
+            self._jit_dx: DerivativeState | None = None
             self._jit_prev: np.ndarray | None = None
         self._initial = self.nominal_start()
         self.learned = self._initial.copy()
@@ -763,7 +780,8 @@ class Smnac:
 
         The two channels are decoupled, so Eqs. 12-13, 28, 31 and 44 are worked out on plain
         floats, channel by channel (:func:`_control_law`); the network and the least squares
-        work on every neuron at once.
+        work on every neuron at once. On the compiled kernel (the module docstring) all of it
+        is one call after the input checks.
         """
         mem = self._mem
         t, x, xr = checked_sample(t, mem.t_prev, x, x_ref, self._bounds)
@@ -828,40 +846,41 @@ class Smnac:
         memory with a pending engagement applied; ``learn``: the prediction term may learn
         (``adapt``, and for observe ``learn_while_off``). Returns the output of an update,
         None for an observe.
+
+        The kernel starts from the state part of the last sample's buffer when the committed
+        state is still the one it made (the learned quantities, the memory and the filter's
+        state, by identity); otherwise from the same layout filled here
+        (:meth:`_jit_state`).
         """
         jit, at = _jit, self._jit_at
         f = self._xref_dot
         fs = f.state
+        committed = self._mem
         dx = None
-        if fs.t_prev == self._mem.t_prev:  # the filter's checks are the sample's (_derivative)
+        if fs.t_prev == committed.t_prev:  # the filter's checks are the sample's (_derivative)
             dt = 0.0 if fs.t_prev is None else t - fs.t_prev
             if fs.prev is None or dt > f.max_gap:
-                dmode, dt, fprev = jit.RESTART, 0.0, fs.value
+                dmode, dt = jit.RESTART, 0.0
             else:
-                dmode, fprev = jit.FILTER_SAMPLE, fs.prev
-            fval = fs.value
+                dmode = jit.FILTER_SAMPLE
+            if (committed is self._jit_mem and self.learned is self._jit_learned
+                    and fs is self._jit_dx):
+                prev = self._jit_prev
+            else:
+                prev = self._jit_state(committed, fs)
         else:
             dx, dt = f.propose(t, xr)
-            dmode, fval = jit.GIVEN, dx.value
-            fprev = fval
-        committed = self._mem
-        # the memory's floats: the last sample's header when the kernel made this memory
-        prev = self._jit_prev if committed is self._jit_mem else self._jit_memory(committed)
-        L, R, reg = self.learned, mem.R, mem.reg
-        tf, tg = L.theta_f, L.theta_g
-        if not (tf.flags.c_contiguous and tg.flags.c_contiguous):  # views of the numpy path's
-            tf, tg = np.ascontiguousarray(tf), np.ascontiguousarray(tg)
+            dmode, prev = jit.GIVEN, self._jit_state(committed, dx)
         buf = np.empty(at[-1])
         # the integrals restart with an engagement, and for an update after a first sample or
         # a gap
-        status = jit.step(
-            self._jit_cv, tf, tg, L.c, L.zeta, L.kp, L.ki, self._eyes if R is None else R,
-            reg.xi, mem.xi_prev, self._p0, fval, fprev, prev, buf, control, bool(learn),
-            mem is not committed or (control and dt == 0.0), dmode, x[0], x[1], xr[0], xr[1],
-            u_applied[0], u_applied[1], dt)
+        status = jit.step(self._jit_cv, self._p0, prev, buf, control, bool(learn),
+                          mem is not committed or (control and dt == 0.0), dmode, x[0], x[1],
+                          xr[0], xr[1], u_applied[0], u_applied[1], dt)
         (u0, u1, S0, S1, e0, e1, SD0, SD1, fh0, fh1, g0, g1, wn, sat, adapted, ie0, ie1, is0,
          is1, fn0, fn1, yf0, yf1, uf0, uf1, e20, e21, ready, _, _, _, _, p_new, R_new, reg_new,
          rxi_new, cz_new, k_new) = buf[:at[0]].tolist()
+        L = self.learned
         if p_new or k_new or cz_new:
             m = self.config.neurons
             L = _Learned(buf[at[0]:at[1]].reshape(2, m) if p_new else L.theta_f,
@@ -874,35 +893,46 @@ class Smnac:
                 raise SampleError(f'derivative filter: sample {list(xr)} at t={t} gives a '
                                   f'non-finite derivative over dt={dt:g} s: rejected')
             raise SampleError(self._jit_problem(status, t, L, (u0, u1)))
+        reg, R = mem.reg, mem.R
         if reg_new:
             reg = _Regression((yf0, yf1), buf[at[7]:at[8]] if rxi_new else reg.xi, (uf0, uf1),
                               ready != 0.0, (e20, e21))
         if R_new:
             m1 = self.config.neurons + 1
             R = buf[at[6]:at[7]].reshape(2, m1, m1)
-        self.learned = L
+        self.learned = self._jit_learned = L
         # the fields in order: t_prev, u_prev, int_e, int_S, x_prev, xi_prev, f_nom_prev, reg,
         # R, engage
         self._mem = self._jit_mem = _Memory(
             t, (u0, u1) if control else xr, (ie0, ie1), (is0, is1), x, buf[at[8]:at[9]],
             (fn0, fn1), reg if dt > 0.0 else reg._replace(ready=False), R, None)
-        self._jit_prev = buf[:at[0]]
         if dx is None:
             dx = DerivativeState(buf[at[9]:at[10]], buf[at[10]:at[11]], t)
         f.commit(dx)
+        self._jit_dx = dx
+        self._jit_prev = buf[:at[11]]
         if control:
             return SmnacOutput(u0, u1, (S0, S1), (e0, e1), (SD0, SD1), (fh0, fh1), (g0, g1),
                                wn, sat != 0.0, adapted != 0.0)
         return None
 
-    @staticmethod
-    def _jit_memory(mem: _Memory) -> np.ndarray:
-        """Return the floats of ``mem`` at the slots of the kernel's header (a new array)."""
-        h = np.zeros(_jit.HEADER)
+    def _jit_state(self, mem: _Memory, dx: DerivativeState) -> np.ndarray:
+        """
+        Return the committed state laid out as the state part of the kernel's buffer (new).
+
+        The learned quantities, ``mem``'s floats and arrays (``R`` zero when there is none)
+        and the derivative filter's ``dx``: its value, and its last sample (zero when none).
+        """
+        at, L = self._jit_at, self.learned
+        h = np.zeros(at[11])
         r = mem.reg
         h[_jit.MEMORY_SLOTS] = (*mem.int_e, *mem.int_S, *mem.f_nom_prev, *r.yf, *r.uf, *r.e2,
                                 r.ready, *(mem.x_prev or _ZERO), mem.x_prev is not None,
                                 mem.R is not None)
+        for k, a in enumerate((L.theta_f, L.theta_g, L.kp, L.ki, L.c, L.zeta, mem.R, r.xi,
+                               mem.xi_prev, dx.value, dx.prev)):
+            if a is not None:
+                h[at[k]:at[k + 1]] = a.ravel()
         return h
 
     def _jit_problem(self, status: int, t: float, L: _Learned, cmd: Pair) -> str:
