@@ -3,19 +3,23 @@ The SMNAC's sample compiled with numba (issue 9: a fast core): one kernel per sa
 
 :func:`step` does the numeric work of one :meth:`~smnac_ros.core.smnac.Smnac.update` (or of
 one :meth:`~smnac_ros.core.smnac.Smnac.observe` with a measured ``x``) in compiled code: the
-activations, the prediction regression's filter, the forgetting and the dead zone, the
-information matrices and their solve (a Cholesky factor of each channel's ``R_i``, which is
-symmetric positive definite), the projection, the two channels' control law (Eqs. 12-13, 28,
-31, 44), the S-driven laws (Eqs. 51-55) with the leakage, and the finiteness and bound checks
-of the commit. It is the numpy path of ``smnac.py`` (``Smnac._predict``, ``_control_law``,
-``_track_step``, ``_project``, ``_invalid``) written out element by element in the same order
-of operations, except the sums (the matrix-vector products, the norm) and the solve, which
-round differently (within 1e-12 of numpy's on the test scenarios).
+dx_ref/dt filter, the activations, the prediction regression's filter, the forgetting and the
+dead zone, the information matrices and their solve (a Cholesky factor of each channel's
+``R_i``, which is symmetric positive definite), the projection, the two channels' control
+law (Eqs. 12-13, 28, 31, 44), the S-driven laws (Eqs. 51-55) with the leakage, and the
+finiteness and bound checks of the commit. It is the numpy path of ``smnac.py``
+(``Smnac._predict``, ``_control_law``, ``_track_step``, ``_project``, ``_invalid``,
+``FilteredDerivative._advance``) written out element by element in the same order of
+operations, except the sums (the matrix-vector products, the norm) and the solve, which round
+differently (within 1e-10 of the reference on the test scenarios of test_fast_core).
 
-The kernel takes plain float64 arrays and scalars and changes none of the committed arrays it
-is given: everything new goes into ``buf``, a fresh array of :func:`buffer_size` numbers that
-the caller allocates per sample (the header of :data:`HEADER` numbers, then the arrays at the
-offsets of :func:`offsets`), so that a rejected sample leaves the controller as it was.
+The kernel takes plain float64 arrays and scalars and changes nothing it is given but
+``buf``, a fresh array of ``offsets(m)[-1]`` numbers that the caller allocates per sample:
+the header of :data:`HEADER` numbers (the command and internals, the new memory's floats,
+what changed), then the new state's arrays at the offsets of :func:`offsets`, then scratch
+space. The committed state comes in laid out the same way (the last sample's buffer), so a
+rejected sample leaves the controller as it was and an accepted one is committed by
+assignment of views of ``buf``.
 
 Departures from the numpy path, all within rounding: the solve is a Cholesky factorisation
 (``np.linalg.solve`` is LU) that uses the upper triangle of ``R_i`` (symmetric by construction;
