@@ -56,6 +56,10 @@ $(PKG_STAMP): $(DEPS_STAMP) $(PKG_FILES)
 	rm -rf build/lib build/bdist.* smnac_ros.egg-info
 	$(BIN)/python -m pip install --no-deps --force-reinstall .
 	rm -rf build/lib build/bdist.* smnac_ros.egg-info
+	@# the SMNAC's compiled kernel into the installed package's numba cache now (-I: the
+	@# installed copy, not this tree), so that no node start waits seconds for the compile
+	$(BIN)/python -I -c 'from smnac_ros.core import smnac; \
+	  print("SMNAC kernel:", "compiled" if smnac.jit_enabled() else smnac.JIT_PROBLEM)'
 	rmdir build 2>/dev/null || true
 	touch $@
 
