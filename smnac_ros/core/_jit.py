@@ -40,12 +40,12 @@ from __future__ import annotations
 
 import math
 
-from numba import boolean, float64, int64, njit
+from numba import boolean, config as numba_config, float64, int64, njit
 import numpy as np
 
-__all__ = ['step', 'offsets', 'constants', 'HEADER', 'OK', 'SINGULAR', 'STEP', 'COMMAND',
-           'BOUNDS', 'FINITE', 'DERIVATIVE', 'RESTART', 'FILTER_SAMPLE', 'GIVEN', 'PREDICTION',
-           'TRACKING', 'COMPOSITE']
+__all__ = ['step', 'offsets', 'constants', 'numba_config', 'HEADER', 'OK', 'SINGULAR', 'STEP',
+           'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE', 'RESTART', 'FILTER_SAMPLE', 'GIVEN',
+           'PREDICTION', 'TRACKING', 'COMPOSITE']
 
 #: what :func:`step` answers: the sample is taken, or why not (the numpy path's SampleErrors)
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6

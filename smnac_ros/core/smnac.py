@@ -119,11 +119,11 @@ def jit_enabled() -> bool:
     Say whether a controller made now runs its samples on the compiled kernel.
 
     True unless the environment variable ``SMNAC_JIT`` is ``0`` or ``smnac_ros.core._jit``
-    cannot be imported (no numba, or numba cannot compile or cache here: the reason is left in
-    :data:`JIT_PROBLEM`). The first call with ``SMNAC_JIT`` not ``0`` imports numba and loads
-    the kernel from numba's cache (about 0.4 s; with an empty cache it compiles it, several
-    seconds); this module makes that call when it is imported, so that no control loop waits
-    for it.
+    cannot be imported or compiled (no numba, numba cannot compile or cache here, or
+    ``NUMBA_DISABLE_JIT`` is set: the reason is left in :data:`JIT_PROBLEM`). The first call
+    with ``SMNAC_JIT`` not ``0`` imports numba and loads the kernel from numba's cache (about
+    0.4 s; with an empty cache it compiles it, several seconds); this module makes that call
+    when it is imported, so that no control loop waits for it.
     """
     global _jit, JIT_PROBLEM
     if os.environ.get('SMNAC_JIT', '') == '0':
@@ -134,7 +134,10 @@ def jit_enabled() -> bool:
         except Exception as exc:  # no numba, or numba cannot compile or cache the kernel here
             _jit, JIT_PROBLEM = False, f'{type(exc).__name__}: {exc}'
         else:
-            _jit = module
+            if module.numba_config.DISABLE_JIT:  # the "kernel" would be Python: numpy is faster
+                _jit, JIT_PROBLEM = False, 'NUMBA_DISABLE_JIT is set'
+            else:
+                _jit = module
     return _jit is not False
 
 
