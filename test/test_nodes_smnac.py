@@ -326,3 +326,16 @@ def test_a_bad_start_up_parameter_is_a_one_line_error(args, expected):
     lines = proc.stderr.strip().splitlines()
     assert lines[-1].startswith('smnac_controller: error: ') and expected in lines[-1], \
         proc.stderr
+
+
+def test_the_start_line_says_which_core_runs_the_samples(monkeypatch):
+    """The compiled kernel where numba is here, numpy with the reason otherwise."""
+    from smnac_ros.core import smnac as smnac_core
+    from smnac_ros.nodes import smnac_controller
+
+    monkeypatch.delenv('SMNAC_JIT', raising=False)
+    expected = ('samples on the compiled kernel (numba)' if smnac_core.jit_enabled()
+                else f'samples on numpy ({smnac_core.JIT_PROBLEM})')
+    assert smnac_controller._core_text() == expected
+    monkeypatch.setenv('SMNAC_JIT', '0')
+    assert smnac_controller._core_text() == 'samples on numpy (SMNAC_JIT=0)'

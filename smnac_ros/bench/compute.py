@@ -932,6 +932,7 @@ def _lockstep_section(result: dict[str, Any]) -> list[str]:
         rt = chains[name].get('round_trips')
         if rt:
             what = ('bare chain round trips' if name == 'bare' else
+                    f'{name} chain round trips' if name.startswith('bare') else
                     f'controllers alone ({name} chain) round trips')
             out.append(f'| {what} | {_f(rt["per_s"], ".0f")} | {_f(rt["median_ms"], ".2f")} | '
                        f'{rt["round_trips"]} in {rt["wall_s"]:.1f} s, {rt["missed"]} '

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 import math
+import os
 import sys
 from typing import Any
 
@@ -55,6 +56,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
 
+from smnac_ros.core import smnac as smnac_core
 from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.filters import all_finite
@@ -63,7 +65,7 @@ from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
-from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.smnac import jit_enabled, Smnac, SmnacConfig
 from smnac_ros.core.stamps import NS, to_ns
 from smnac_ros.core.switch import Sw1
 from smnac_ros.nodes.convert import ns_to_time, time_to_ns
@@ -198,6 +200,14 @@ _RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_tim
             + [q.name for q in PLAUSIBILITY_PARAMS])
 
 
+def _core_text() -> str:
+    """Say which core runs the SMNAC's samples: the compiled kernel or numpy, and why."""
+    if jit_enabled():
+        return 'samples on the compiled kernel (numba)'
+    why = 'SMNAC_JIT=0' if os.environ.get('SMNAC_JIT', '') == '0' else smnac_core.JIT_PROBLEM
+    return f'samples on numpy ({why})'
+
+
 class SmnacControllerNode(Node):
     """Sw1 + SMNAC: ``velocity_reference`` and ``odom`` in, ``cmd_vel`` out."""
 
@@ -252,7 +262,7 @@ class SmnacControllerNode(Node):
         self._publish_sw1()
         src = p['initial_state_file'] or 'the nominal model'
         self.get_logger().info(f'Sw1 {"on" if self._sw1_requested else "off"}, learning from '
-                               f'{src}, adapt={p["adapt"]}')
+                               f'{src}, adapt={p["adapt"]}; {_core_text()}')
 
     @property
     def controller(self) -> Smnac:
