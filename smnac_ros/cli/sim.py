@@ -21,6 +21,7 @@ from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.loop import CONTROLLERS, Scenario, simulate
 from smnac_ros.core.model import Disturbance, parse_theta, ROBOTS
+from smnac_ros.core.smnac import jit_enabled
 from smnac_ros.core.trajectory import load_csv, make_trajectory, TRAJECTORIES
 
 __all__ = ['add_parser', 'run', 'scenario_from_args']
@@ -143,6 +144,8 @@ def run(args: argparse.Namespace) -> int:
     scn = scenario_from_args(args)
     if args.output and Path(args.output).exists():
         raise ConfigError(f'--output {args.output} exists; give a new directory')
+    if scn.controller == 'smnac':
+        jit_enabled()  # numba's import and the kernel's load are not the loop's time
     wall = time.perf_counter()
     res = simulate(scn, keep_controller=True)
     wall = time.perf_counter() - wall

@@ -122,8 +122,9 @@ def jit_enabled() -> bool:
     cannot be imported or compiled (no numba, numba cannot compile or cache here, or
     ``NUMBA_DISABLE_JIT`` is set: the reason is left in :data:`JIT_PROBLEM`). The first call
     with ``SMNAC_JIT`` not ``0`` imports numba and loads the kernel from numba's cache (about
-    0.4 s; with an empty cache it compiles it, several seconds); this module makes that call
-    when it is imported, so that no control loop waits for it.
+    0.4 s; with an empty cache it compiles it, several seconds). The first :class:`Smnac`
+    made asks, so a command that makes none (``smnac --help``, ``smnac switch``) never
+    pays for numba; a timed loop calls this before it starts the clock.
     """
     global _jit, JIT_PROBLEM
     if os.environ.get('SMNAC_JIT', '') == '0':
@@ -139,9 +140,6 @@ def jit_enabled() -> bool:
             else:
                 _jit = module
     return _jit is not False
-
-
-jit_enabled()
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
