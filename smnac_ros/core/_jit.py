@@ -42,6 +42,7 @@ import math
 
 from numba import boolean, config as numba_config, float64, int64, njit
 import numpy as np
+from smnac_ros.core import smnac as smnac_py
 
 __all__ = ['step', 'offsets', 'constants', 'numba_config', 'HEADER', 'OK', 'SINGULAR', 'STEP',
            'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE', 'RESTART', 'FILTER_SAMPLE', 'GIVEN',
@@ -206,23 +207,8 @@ def _forgetting(e, e2, sigma_y, tol, sigmas, beta, dt, memory, memory_min):
     return eps_D, e2, math.exp(-dt / memory)
 
 
-@njit(cache=True)
-def _control_law(x, x_ref, int_e0, int_S0, dt, lam, phi, eta, int_limit, limit, f_hat, kp, ki,
-                 dx_ref, g):
-    """Return Eq. 28 on one channel: ``(u, S, e, S_D, int(e), int(S), free)``."""
-    e = x - x_ref
-    v = int_e0 + e * dt
-    int_e = -int_limit if v < -int_limit else int_limit if v > int_limit else v
-    S = e + lam * int_e
-    v = S / phi
-    sat = -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
-    S_D = S - phi * sat
-    v = int_S0 + S * dt
-    int_S = -int_limit if v < -int_limit else int_limit if v > int_limit else v
-    delta_hat = kp * S + ki * int_S
-    u = (-f_hat - lam * e - delta_hat + dx_ref - eta * sat) / g
-    u_sat = -limit if u < -limit else limit if u > limit else u
-    return u_sat, S, e, S_D, int_e, int_S, u_sat == u
+#: Eq. 28 on one channel: the numpy path's own function (smnac._control_law), compiled
+_control_law = njit(cache=True)(smnac_py._control_law)
 
 
 @njit(_SIGNATURE, cache=True)
@@ -414,10 +400,10 @@ def step(cv, p0, prev, buf, control, learn, zero_int, dmode, x0, x1, xr0, xr1, u
             net0 += tf[0, j] * xi[j]
             net1 += tf[1, j] * xi[j]
         fh0, fh1 = fn0 + net0, fn1 + net1
-        out0, sa0, e_0, sd0, a_ie0, a_is0, free0 = _control_law(
+        out0, sa0, e_0, sd0, _, a_ie0, a_is0, free0 = _control_law(
             x0, xr0, ie0, is0, dt, cv[LAM0], cv[PHI0], cv[ETA0], cv[IL0], lim0, fh0, kp[0],
             ki[0], dxr0, tg[0])
-        out1, sa1, e_1, sd1, a_ie1, a_is1, free1 = _control_law(
+        out1, sa1, e_1, sd1, _, a_ie1, a_is1, free1 = _control_law(
             x1, xr1, ie1, is1, dt, cv[LAM1], cv[PHI1], cv[ETA1], cv[IL1], lim1, fh1, kp[1],
             ki[1], dxr1, tg[1])
         saturated = not (free0 and free1)
