@@ -41,8 +41,7 @@ from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.reference import Reference
-from smnac_ros.core.stamps import NS
-from smnac_ros.nodes.convert import ns_to_time
+from smnac_ros.core.stamps import NS, split_ns
 from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
 from smnac_ros.nodes.params import (
     declare_params,
@@ -102,6 +101,7 @@ class KinematicControllerNode(Node):
         self._watch = Watchdog({'odometry': int(p['odom_timeout'] * NS)}, armed_by='odometry')
         self._ref_timeout = p['reference_timeout']
         self._wait = HorizonWait(p['horizon_wait'])  # odometry held for a horizon
+        self._msg = TwistStamped()
         self._pub = self.create_publisher(TwistStamped, 'velocity_reference', DATA_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, CONTROL_QOS)
         self.create_subscription(MultiDOFJointTrajectory, 'reference_trajectory',
@@ -210,8 +210,10 @@ class KinematicControllerNode(Node):
         self._publish(t_ns, u, w)
 
     def _publish(self, t_ns: int, u: float, w: float) -> None:
-        msg = TwistStamped()
-        msg.header.stamp = ns_to_time(t_ns)
+        # one message, refilled: publish copies it out before it returns
+        msg = self._msg
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = split_ns(t_ns)
         msg.header.frame_id = self._frame
         msg.twist.linear.x = float(u)
         msg.twist.angular.z = float(w)

@@ -66,9 +66,9 @@ from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.smnac import jit_enabled, Smnac, SmnacConfig
-from smnac_ros.core.stamps import NS, to_ns
+from smnac_ros.core.stamps import NS, split_ns, to_ns
 from smnac_ros.core.switch import Sw1
-from smnac_ros.nodes.convert import ns_to_time, time_to_ns
+from smnac_ros.nodes.convert import time_to_ns
 from smnac_ros.nodes.diagnostics import Diagnostics
 from smnac_ros.nodes.params import (
     declare_params,
@@ -235,6 +235,7 @@ class SmnacControllerNode(Node):
         self._odom_log = RejectionLog('odometry')
         self._ref_log = RejectionLog('velocity_reference')
 
+        self._cmd_msg = TwistStamped() if self._stamped else Twist()
         self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
                                               'cmd_vel', DATA_QOS)
         self._sw1_pub = self.create_publisher(Bool, '~/sw1_state', LATCHED_QOS)
@@ -428,15 +429,15 @@ class SmnacControllerNode(Node):
         self._publish_cmd(t_ns, cmd)
 
     def _publish_cmd(self, t_ns: int, cmd: tuple[float, float]) -> None:
-        twist = Twist()
+        # one message, refilled: publish copies it out before it returns
+        msg = self._cmd_msg
+        twist = msg.twist if self._stamped else msg
         twist.linear.x, twist.angular.z = float(cmd[0]), float(cmd[1])
         if self._stamped:
-            msg = TwistStamped(twist=twist)
-            msg.header.stamp = ns_to_time(t_ns)
+            stamp = msg.header.stamp
+            stamp.sec, stamp.nanosec = split_ns(t_ns)
             msg.header.frame_id = self._frame
-            self._cmd_pub.publish(msg)
-        else:
-            self._cmd_pub.publish(twist)
+        self._cmd_pub.publish(msg)
 
     def _publish_state(self, t: float, x: tuple[float, float], xref: tuple[float, float],
                        cmd: tuple[float, float], out: Any) -> None:
