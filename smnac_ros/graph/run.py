@@ -27,7 +27,12 @@ from smnac_ros.graph.processes import DemoError, graph_env, NodeProcess, Process
 from smnac_ros.graph.readiness import call_service, start_graph, STOP, wait
 from smnac_ros.graph.table import graph_processes, GraphConfig
 
-__all__ = ['GraphRun', 'frozen_metrics', 'offline_scenario', 'run_graph', 'run_metrics']
+__all__ = ['EXTRA_SETTLE', 'GraphRun', 'frozen_metrics', 'offline_scenario', 'run_graph',
+           'run_metrics']
+
+#: wall seconds the graph stays up, the sim paused, after a run with ``extra`` processes (a
+#: recorder), before it is stopped: what the recorder has not taken when the sim exits is lost
+EXTRA_SETTLE = 0.5
 
 
 @dataclass
@@ -59,7 +64,8 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
     through the service, exactly at that control step: the sim pauses there (``pause_at``),
     the service is called, the sim resumes, and the controller switches at the next step
     (``switch_at`` 0: ``sw1_initially_on``). ``extra`` processes (a recorder) start first and
-    stop last. ``topics``: what the monitor collects (default
+    stop last; after the run the sim is paused for :data:`EXTRA_SETTLE` s before anything
+    stops, so that they take the last messages. ``topics``: what the monitor collects (default
     :data:`~smnac_ros.graph.monitor.MONITOR_TOPICS`).
 
     Raises
@@ -116,6 +122,13 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
                 last = monitor.latest_truth_ns
                 wait(executor, [group], lambda: last in monitor.cmd or
                      time.monotonic() > end + 1.0, deadline, 'the last command')
+            if extra:
+                # a recorder may lag the sim by a few steps; what a process has not yet taken
+                # when its publisher exits is lost, so pause the sim and give it time first
+                call_service(executor, [group], monitor.pause_client, True, deadline)
+                settled = time.monotonic() + EXTRA_SETTLE
+                wait(executor, [group], lambda: time.monotonic() > settled, deadline,
+                     'the extra processes to take the last messages')
         finally:
             group.stop()
             executor.shutdown()
