@@ -1,6 +1,7 @@
 """A test's own rclpy node in a private context: spinning with deadlines, parameters, services."""
 
 from contextlib import contextmanager
+import copy
 import time
 
 import rclpy
@@ -83,10 +84,15 @@ def running(harness, group, spec, ready, what, timeout=20.0):
 
 
 class Recorder:
-    """Stand in for a node's publisher in an in-process test: keep what it publishes."""
+    """
+    Stand in for a node's publisher in an in-process test: keep what it publishes.
+
+    A copy of each message, as a publisher sends the message as it is at the call: a node may
+    refill one message object for every publication.
+    """
 
     def __init__(self):
         self.messages = []
 
     def publish(self, msg):
-        self.messages.append(msg)
+        self.messages.append(copy.deepcopy(msg))
