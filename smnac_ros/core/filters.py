@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import operator
-from typing import NamedTuple, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from smnac_ros.core.errors import ConfigError, SampleError
 
 __all__ = ['FilteredDerivative', 'DerivativeState', 'all_finite', 'check_time', 'check_sample',
            'check_pair', 'checked_sample', 'checked_pair', 'MAX_TIME', 'MIN_SAMPLE_INTERVAL',
-           'PLAUSIBLE_FACTOR', 'DEFAULT_BOUND']
+           'PLAUSIBLE_FACTOR', 'DEFAULT_BOUND', 'non_finite_derivative']
 
 #: sample times beyond this magnitude (s) are rejected: a ROS stamp cannot hold them
 #: (int32 seconds, or int64 nanoseconds: 9.2e9 s), and at 1e16 s a float no longer advances
@@ -48,6 +48,12 @@ def all_finite(*values: float) -> bool:
     that is not finite, which finite values can also give by overflowing, asks each value.
     """
     return math.isfinite(sum(values)) or all(map(math.isfinite, values))
+
+
+def non_finite_derivative(x: Any, t: float, dt: float) -> str:
+    """Return the message of a sample whose filtered derivative would not be finite."""
+    return (f'derivative filter: sample {list(x)} at t={t} gives a non-finite derivative over '
+            f'dt={dt:g} s: rejected')
 
 
 def check_time(t: float, t_prev: float | None) -> float:
@@ -253,8 +259,7 @@ class FilteredDerivative:
                     (0.0,) * self.size)
         value = self._filtered(s, x, dt)
         if not all(map(math.isfinite, value)):
-            raise SampleError(f'derivative filter: sample {list(x)} at t={t} gives a '
-                              f'non-finite derivative over dt={dt:g} s: rejected')
+            raise SampleError(non_finite_derivative(x, t, dt))
         return (DerivativeState(np.array(value, dtype=float), np.array(x, dtype=float), t), dt,
                 tuple(value))
 

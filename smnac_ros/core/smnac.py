@@ -89,11 +89,13 @@ import numpy as np
 from smnac_ros.core import rbf
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.filters import (all_finite, checked_pair, checked_sample, DerivativeState,
-                                    FilteredDerivative, PLAUSIBLE_FACTOR)
+                                    FilteredDerivative, non_finite_derivative,
+                                    PLAUSIBLE_FACTOR)
 from smnac_ros.core.model import PIONEER_2DX, Theta
 
 __all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'default_centres', 'grid_centres',
-           'STATE_FORMAT', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'PLAUSIBLE_FACTOR']
+           'STATE_FORMAT', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'PLAUSIBLE_FACTOR', 'jit_enabled',
+           'jit_problem', 'JIT_PROBLEM']
 
 #: ``format`` field of a learned-state file
 STATE_FORMAT = 'smnac_ros/learned_state/1'
@@ -140,6 +142,13 @@ def jit_enabled() -> bool:
             else:
                 _jit = module
     return _jit is not False
+
+
+def jit_problem() -> str:
+    """Return why a controller made now runs on numpy ('' when it runs on the kernel)."""
+    if os.environ.get('SMNAC_JIT', '') == '0':
+        return 'SMNAC_JIT=0'
+    return '' if jit_enabled() else JIT_PROBLEM
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
@@ -891,8 +900,7 @@ class Smnac:
                          buf[at[2]:at[3]] if k_new else L.kp, buf[at[3]:at[4]] if k_new else L.ki)
         if status:
             if status == jit.DERIVATIVE:
-                raise SampleError(f'derivative filter: sample {list(xr)} at t={t} gives a '
-                                  f'non-finite derivative over dt={dt:g} s: rejected')
+                raise SampleError(non_finite_derivative(xr, t, dt))
             raise SampleError(self._jit_problem(status, t, L, (u0, u1)))
         reg, R = mem.reg, mem.R
         if reg_new:
@@ -939,19 +947,16 @@ class Smnac:
     def _jit_problem(self, status: int, t: float, L: _Learned, cmd: Pair) -> str:
         """Return the message of the SampleError that the kernel's ``status`` stands for."""
         if status == _jit.SINGULAR:
-            return ('sample rejected: the least squares cannot take it (an information matrix '
-                    'is not positive definite); the controller is left as it was')
+            return _singular('an information matrix is not positive definite')
         if status == _jit.STEP:
-            return ('sample rejected: the least-squares step would not be finite; the '
-                    'controller is left as it was')
+            return _STEP_NOT_FINITE
         if status == _jit.COMMAND:
-            problem = f'its command {list(cmd)} is not finite'
+            problem = _command_not_finite(cmd)
         elif status == _jit.BOUNDS:
             problem = self._out_of_bounds(L)
         else:
-            problem = ('its integrals, dx_ref/dt, the prediction regression or the information '
-                       'matrix of the least squares would not be finite')
-        return f'sample at t={t} rejected: {problem}; the controller is left as it was'
+            problem = _STATE_NOT_FINITE
+        return _rejected(t, problem)
 
     # -- the transaction ---------------------------------------------------------------------
 
@@ -966,8 +971,7 @@ class Smnac:
         """
         problem = self._invalid(L, mem, dx, cmd)
         if problem:
-            raise SampleError(f'sample at t={t} rejected: {problem}; the controller is left '
-                              'as it was')
+            raise SampleError(_rejected(t, problem))
         self.learned = L
         self._mem = mem
         self._xref_dot.commit(dx)
@@ -989,7 +993,7 @@ class Smnac:
         """
         if cmd is not None and not (abs(cmd[0]) <= self._limits[0]
                                     and abs(cmd[1]) <= self._limits[1]):
-            return f'its command {list(cmd)} is not finite'
+            return _command_not_finite(cmd)
         if not self._within_bounds(L):
             return self._out_of_bounds(L)
         old, r = self._mem, mem.reg
@@ -1005,8 +1009,7 @@ class Smnac:
                 and all_finite(*floats)
                 and (mem.R is None or mem.R is old.R or _all_finite(mem.R))):
             return ''
-        return ('its integrals, dx_ref/dt, the prediction regression or the information matrix '
-                'of the least squares would not be finite')
+        return _STATE_NOT_FINITE
 
     def _within_bounds(self, L: _Learned) -> bool:
         """
@@ -1142,11 +1145,9 @@ class Smnac:
         try:
             step = np.linalg.solve(R, rhs)
         except np.linalg.LinAlgError as exc:
-            raise SampleError(f'sample rejected: the least squares cannot take it ({exc}); '
-                              'the controller is left as it was') from None
+            raise SampleError(_singular(str(exc))) from None
         if not _all_finite(step):  # the projection would hide an infinite step
-            raise SampleError('sample rejected: the least-squares step would not be finite; '
-                              'the controller is left as it was')
+            raise SampleError(_STEP_NOT_FINITE)
         if eD0 != 0.0 and eD1 != 0.0:
             p = p + step
         else:
@@ -1236,6 +1237,26 @@ class Smnac:
         return _Learned(theta_f, np.clip(L.c, -bound, bound),
                         np.clip(L.zeta, cfg.zeta_min, cfg.zeta_max), theta_g,
                         _clip_pair(L.kp, 0.0, cfg.kp_max), _clip_pair(L.ki, 0.0, cfg.ki_max))
+
+
+#: what a sample's rejection says, on the numpy path and the kernel alike
+_STEP_NOT_FINITE = ('sample rejected: the least-squares step would not be finite; the '
+                    'controller is left as it was')
+_STATE_NOT_FINITE = ('its integrals, dx_ref/dt, the prediction regression or the information '
+                     'matrix of the least squares would not be finite')
+
+
+def _singular(why: str) -> str:
+    return (f'sample rejected: the least squares cannot take it ({why}); the controller is '
+            'left as it was')
+
+
+def _command_not_finite(cmd: Pair) -> str:
+    return f'its command {list(cmd)} is not finite'
+
+
+def _rejected(t: float, problem: str) -> str:
+    return f'sample at t={t} rejected: {problem}; the controller is left as it was'
 
 
 def _clip(v: float, bound: float) -> float:

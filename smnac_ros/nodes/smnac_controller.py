@@ -47,7 +47,6 @@ from __future__ import annotations
 
 from dataclasses import fields
 import math
-import os
 import sys
 from typing import Any
 
@@ -56,7 +55,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
 
-from smnac_ros.core import smnac as smnac_core
 from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.filters import all_finite
@@ -65,7 +63,7 @@ from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
-from smnac_ros.core.smnac import jit_enabled, Smnac, SmnacConfig
+from smnac_ros.core.smnac import jit_problem, Smnac, SmnacConfig
 from smnac_ros.core.stamps import NS, split_ns, to_ns
 from smnac_ros.core.switch import Sw1
 from smnac_ros.nodes.convert import time_to_ns
@@ -202,10 +200,8 @@ _RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_tim
 
 def _core_text() -> str:
     """Say which core runs the SMNAC's samples: the compiled kernel or numpy, and why."""
-    if jit_enabled():
-        return 'samples on the compiled kernel (numba)'
-    why = 'SMNAC_JIT=0' if os.environ.get('SMNAC_JIT', '') == '0' else smnac_core.JIT_PROBLEM
-    return f'samples on numpy ({why})'
+    why = jit_problem()
+    return f'samples on numpy ({why})' if why else 'samples on the compiled kernel (numba)'
 
 
 class SmnacControllerNode(Node):
