@@ -191,6 +191,8 @@ def test_offline_sections_are_finite():
     numpy_row = ['smnac (numpy path, SMNAC_JIT=0)'] if jit_enabled() else []
     assert [r['controller'] for r in rows] == ['kinematic', 'smnac'] + numpy_row
     assert all(r['steps'] == 101 and r['finite'] and r['rtf'] > 0.0 for r in rows)
+    assert [r['smnac_core'] for r in rows] == [None, 'kernel' if numpy_row else 'numpy'] + (
+        ['numpy'] if numpy_row else [])
     assert os.environ.get('SMNAC_JIT') != '0'  # put back as it was
 
 

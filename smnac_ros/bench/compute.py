@@ -185,7 +185,7 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
     """
     from smnac_ros.core.config import load_params, smnac_config
     from smnac_ros.core.loop import CONTROLLERS, Scenario, simulate
-    from smnac_ros.core.smnac import jit_enabled
+    from smnac_ros.core.smnac import jit_enabled, jit_problem
 
     cfg = smnac_config(load_params('smnac_controller'))
     runs = [(name, name, False) for name in controllers or CONTROLLERS]
@@ -200,6 +200,8 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
         if numpy_path:
             os.environ['SMNAC_JIT'] = '0'
         try:
+            # which core the SMNAC's samples ran on (None: not the SMNAC)
+            core = ('numpy' if jit_problem() else 'kernel') if name == 'smnac' else None
             for _ in range(max(1, int(repeats))):
                 scn = Scenario(controller=name, duration=float(duration),
                                control_period=float(period), smnac=cfg)
@@ -218,7 +220,8 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
                      'steps': steps, 'wall_s': wall, 'repeats': len(walls),
                      'wall_s_median': float(np.median(walls)),
                      'rtf': float(duration) / wall if wall > 0 else math.inf,
-                     'us_per_step': 1e6 * wall / max(steps, 1), 'finite': bool(res.finite)})
+                     'us_per_step': 1e6 * wall / max(steps, 1), 'finite': bool(res.finite),
+                     'smnac_core': core})
     return rows
 
 
