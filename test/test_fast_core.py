@@ -35,11 +35,11 @@ import pytest
 from reference_core import model as reference_model
 from reference_core import smnac as reference
 
-from smnac_ros.core import smnac as smnac_module
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.filters import DerivativeState
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel
+from smnac_ros.core.smnac import controller as smnac_module
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import figure8

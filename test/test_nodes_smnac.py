@@ -330,7 +330,7 @@ def test_a_bad_start_up_parameter_is_a_one_line_error(args, expected):
 
 def test_the_start_line_says_which_core_runs_the_samples(monkeypatch):
     """The compiled kernel where numba is here, numpy with the reason otherwise."""
-    from smnac_ros.core import smnac as smnac_core
+    from smnac_ros.core.smnac import controller as smnac_core
     from smnac_ros.nodes import smnac_controller
 
     monkeypatch.delenv('SMNAC_JIT', raising=False)

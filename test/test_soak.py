@@ -17,9 +17,9 @@ import pytest
 
 from smnac_ros.bench import soak
 from smnac_ros.cli import main
-from smnac_ros.core import smnac as smnac_module
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.errors import ConfigError
+from smnac_ros.core.smnac import controller as smnac_module
 from smnac_ros.core.smnac import Smnac
 from smnac_ros.core.switch import Sw1
 

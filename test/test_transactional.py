@@ -31,12 +31,12 @@ from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
 
-from smnac_ros.core import smnac as smnac_module
 from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.filters import DEFAULT_BOUND, FilteredDerivative, MIN_SAMPLE_INTERVAL
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import PIONEER_2DX, PioneerModel, point_h
+from smnac_ros.core.smnac import controller as smnac_module
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import figure8

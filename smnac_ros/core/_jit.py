@@ -42,7 +42,7 @@ import math
 
 from numba import boolean, config as numba_config, float64, int64, njit
 import numpy as np
-from smnac_ros.core import smnac as smnac_py
+from smnac_ros.core.smnac import controller as smnac_py
 
 __all__ = ['step', 'offsets', 'constants', 'numba_config', 'HEADER', 'OK', 'SINGULAR', 'STEP',
            'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE', 'RESTART', 'FILTER_SAMPLE', 'GIVEN',
