@@ -38,7 +38,8 @@ os.environ.update(fast_discovery(dict(os.environ)))
 #: domain and no graph waits for a core behind the numerics
 CONCURRENT_FILES = frozenset({
     'test_bag_io', 'test_bench', 'test_cli_sim', 'test_drive', 'test_evaluation',
-    'test_fast_core', 'test_filters', 'test_flake8', 'test_graph_readiness', 'test_graph_run',
+    'test_smnac_reference', 'test_filters', 'test_flake8', 'test_graph_readiness',
+    'test_graph_run',
     'test_graph_table', 'test_horizon', 'test_identify', 'test_identify_excitation',
     'test_inputs', 'test_kinematic', 'test_launch_file', 'test_learning', 'test_loop',
     'test_metrics', 'test_model', 'test_node_updates', 'test_packaging', 'test_pep257',

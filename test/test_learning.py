@@ -1,7 +1,7 @@
 """
 Learning: the prediction-error least squares by hand, and what it buys in closed loop.
 
-The estimator of ``Smnac._predict_step`` against the batch least squares it is the recursion
+The estimator of ``laws.predict`` against the batch least squares it is the recursion
 of; its fit of a robot it can excite; then, on the offline loop, the criteria of docs/design.md
 ("When it learns"): adapting beats frozen on the slow figure eight, the learned quantities stay
 within their bounds, and a state trained on the ellipse carries over to the figure eight.
@@ -15,17 +15,41 @@ import pytest
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.metrics import rms
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, velocity_derivative
-from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.smnac import laws, Smnac, SmnacConfig
+from smnac_ros.core.smnac.records import make_gains
 from smnac_ros.core.trajectory import ellipse, figure8
 
 LOADED = PIONEER_2DX.loaded(2.0)
 
 
-def _drive(ctrl, theta, steps, T=0.1, seed=0):
-    """Feed the regression of ``ctrl`` with a robot ``theta`` under an exciting command."""
+def _record(cfg):
+    """Return the gains and a writable state of a fresh controller of ``cfg`` (by attribute)."""
+    gains = make_gains(cfg, PIONEER_2DX).view(np.recarray)[0]
+    return gains, np.array([Smnac(cfg).state]).view(np.recarray)[0]
+
+
+def _xi(g, o, x):
+    xi = np.empty(o.zeta.shape[0])
+    laws.activations(*x, o.c, o.zeta, g.scale, xi)
+    return xi
+
+
+def _remember(g, o, x):
+    """Make ``x`` the start of the next interval's regression (what a sample leaves)."""
+    o.x_prev, o.xi_prev, o.f_nom_prev = x, _xi(g, o, x), laws.f_nominal(g, *x)
+    o.has_x_prev = True
+
+
+def _drive(cfg, theta, steps, T=0.1, seed=0):
+    """
+    Feed the least squares (laws.predict) with a robot ``theta`` under an exciting command.
+
+    Returns the gains, the state the regression left and its filtered rows (y, xi, u).
+    """
+    g, o = _record(cfg)
     rng = np.random.default_rng(seed)
     x = np.array([0.2, 0.3])
-    ctrl._remember(x.copy(), ctrl.activations(x), ctrl.f_prior(x), T)
+    _remember(g, o, x)
     rows = []
     for k in range(steps):
         u = np.array([0.3 + 0.1 * math.sin(0.3 * k * T), 0.6 * math.sin(0.2 * k * T)])
@@ -33,27 +57,25 @@ def _drive(ctrl, theta, steps, T=0.1, seed=0):
         xn = x.copy()
         for _ in range(40):   # the robot between two samples, command held
             xn = xn + T / 40 * np.array(velocity_derivative(theta, xn[0], xn[1], *u))
-        xi, f_nom = ctrl.activations(xn), ctrl.f_prior(xn)
-        ready = ctrl._reg.ready
-        ctrl._predict_step(T, xn, xi, f_nom, u)
+        ready = bool(o.reg_ready)
+        status = laws.predict(g, o, T, *xn, _xi(g, o, xn), *laws.f_nominal(g, *xn), *u)
+        assert status == laws.OK
         if ready:
-            r = ctrl._reg
-            rows.append((r.y.copy(), r.xi.copy(), r.u.copy()))
-        ctrl._remember(xn, xi, f_nom, T)
+            rows.append((o.reg_y.copy(), o.reg_xi.copy(), o.reg_u.copy()))
+        _remember(g, o, xn)
         x = xn
-    return rows
+    return g, o, rows
 
 
 def test_recursion_is_the_batch_regularised_least_squares():
     # constant forgetting (memory_min = memory): after n samples the estimate must be the
     # minimiser of sum lambda^(n-j) eps_j^2 + rho |p - p0|^2, exactly
     cfg = SmnacConfig(prediction_memory=5.0, prediction_memory_min=5.0, prediction_prior=0.01)
-    ctrl = Smnac(cfg)
-    rows = _drive(ctrl, LOADED, 300)
+    _, o, rows = _drive(cfg, LOADED, 300)
     T, m = 0.1, cfg.neurons
     lam, rho = math.exp(-T / 5.0), 0.01 / T
     w = lam ** np.arange(len(rows))[::-1]
-    p0 = ctrl.nominal_start()
+    p0 = Smnac(cfg).nominal_start()
     for i in range(2):
         A = np.array([np.concatenate([r[1], [r[2][i]]]) for r in rows])
         y = np.array([r[0][i] for r in rows])
@@ -61,8 +83,8 @@ def test_recursion_is_the_batch_regularised_least_squares():
         R = (A.T * w) @ A + rho * np.eye(m + 1)
         start = np.concatenate([p0.theta_f[i], [p0.theta_g[i]]])
         p = np.linalg.solve(R, (A.T * w) @ y + rho * start)
-        got = np.concatenate([ctrl.learned.theta_f[i], [ctrl.learned.theta_g[i]]])
-        assert np.allclose(ctrl._R[i], R, rtol=1e-9, atol=1e-9)
+        got = np.concatenate([o.theta_f[i], [o.theta_g[i]]])
+        assert np.allclose(o.R[i], R, rtol=1e-9, atol=1e-9)
         assert got == pytest.approx(p, abs=1e-8)
 
 
@@ -70,11 +92,11 @@ def test_prediction_term_identifies_g_of_an_excited_robot():
     # the trapezoidal, filtered regression is exact for this model: with the command excited
     # independently of x, g^ converges to the true 1/theta1, 1/theta2 within 2 % (2DX believed:
     # 3.29, 3.61; the network's residual misfit takes the rest)
-    ctrl = Smnac(SmnacConfig())
-    _drive(ctrl, LOADED, 600)
-    assert ctrl.learned.theta_g == pytest.approx(LOADED.g, rel=0.02)
+    g, o, _ = _drive(SmnacConfig(), LOADED, 600)
+    assert o.theta_g == pytest.approx(LOADED.g, rel=0.02)
     x = np.array([0.25, 0.2])
-    assert ctrl.f_hat(x) == pytest.approx(velocity_derivative(LOADED, *x, 0.0, 0.0), abs=0.01)
+    f_hat = np.array(laws.f_nominal(g, *x)) + o.theta_f @ _xi(g, o, x)
+    assert f_hat == pytest.approx(velocity_derivative(LOADED, *x, 0.0, 0.0), abs=0.01)
 
 
 def _steady(**kw):
@@ -121,7 +143,7 @@ def test_learned_quantities_stay_within_bounds_under_noise_and_a_payload_change(
     assert np.all((L.kp >= 0.0) & (L.kp <= cfg.kp_max) & (L.ki <= cfg.ki_max))
     # the information matrices stay symmetric and at least the prior: the gain is bounded
     rho = cfg.prediction_prior / 0.1
-    for R in res.controller._R:
+    for R in res.controller.state.R:
         assert np.allclose(R, R.T)
         assert np.linalg.eigvalsh(R).min() >= rho * (1.0 - 1e-9)
     # and g^ follows the payload most of the way from the believed 2DX to the loaded robot

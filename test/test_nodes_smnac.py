@@ -8,6 +8,7 @@ The test process plays the robot and the kinematic controller: it publishes ``od
 
 import json
 import math
+import signal
 import subprocess
 import sys
 
@@ -328,14 +329,35 @@ def test_a_bad_start_up_parameter_is_a_one_line_error(args, expected):
         proc.stderr
 
 
-def test_the_start_line_says_which_core_runs_the_samples(monkeypatch):
-    """The compiled kernel where numba is here, numpy with the reason otherwise."""
-    from smnac_ros.core.smnac import controller as smnac_core
-    from smnac_ros.nodes import smnac_controller
+@pytest.mark.parametrize('backend, expected', [
+    ('python', 'samples on the Python laws'),
+    ('compiled', 'samples on the compiled laws (numba)'),
+    ('', 'samples on the compiled laws (numba)'),  # auto, numba being installed here
+])
+def test_the_start_line_says_which_backend_runs_the_samples(backend, expected):
+    """SMNAC_BACKEND is the node's default backend; its start line says which one runs."""
+    env = {**graph_env(DOMAIN + 2), 'SMNAC_BACKEND': backend}
+    proc = subprocess.Popen([sys.executable, '-m', 'smnac_ros.nodes.smnac_controller'],
+                            env=env, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            text=True)
+    try:
+        lines = []
+        for line in proc.stderr:  # the node logs to stderr; the start line ends __init__
+            lines.append(line)
+            if 'learning from' in line:
+                break
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+    assert lines and 'learning from' in lines[-1], ''.join(lines)
+    assert lines[-1].rstrip().endswith(expected), lines[-1]
 
-    monkeypatch.delenv('SMNAC_JIT', raising=False)
-    expected = ('samples on the compiled kernel (numba)' if smnac_core.jit_enabled()
-                else f'samples on numpy ({smnac_core.JIT_PROBLEM})')
-    assert smnac_controller._core_text() == expected
-    monkeypatch.setenv('SMNAC_JIT', '0')
-    assert smnac_controller._core_text() == 'samples on numpy (SMNAC_JIT=0)'
+
+def test_an_unknown_backend_is_a_one_line_error():
+    proc = subprocess.run([sys.executable, '-m', 'smnac_ros.nodes.smnac_controller'],
+                          env={**graph_env(DOMAIN + 1), 'SMNAC_BACKEND': 'fast'},
+                          capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last == ('smnac_controller: error: SMNAC_BACKEND must be one of auto, compiled, '
+                    "python, got 'fast'"), proc.stderr

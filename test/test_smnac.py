@@ -63,7 +63,7 @@ def test_saturation_freezes_adaptation_and_integrals():
     out = ctrl.update(0.1, (0.0, 0.0), (0.5, 0.0))
     assert out.saturated and abs(out.u1) == pytest.approx(0.1)
     assert not out.adapted
-    assert ctrl._int_e[0] == 0.0
+    assert ctrl.state.int_e[0] == 0.0
     assert np.array_equal(ctrl.learned.kp, kp)
 
 
@@ -73,12 +73,12 @@ def test_saturation_freezes_the_pi_gains_not_the_prediction_term():
     ctrl = Smnac(SmnacConfig(max_linear_speed=0.1))
     ctrl.update(0.0, (0.0, 0.0), (0.5, 0.0))
     ctrl.update(0.1, (0.05, 0.0), (0.5, 0.0), applied=(0.1, 0.0))
-    kp, ki, int_e = ctrl.learned.kp.copy(), ctrl.learned.ki.copy(), ctrl._int_e.copy()
+    kp, ki, int_e = ctrl.learned.kp.copy(), ctrl.learned.ki.copy(), ctrl.state.int_e.copy()
     g = ctrl.learned.theta_g.copy()
     out = ctrl.update(0.2, (0.08, 0.0), (0.5, 0.0), applied=(0.1, 0.0))
     assert out.saturated and out.adapted
     assert np.array_equal(ctrl.learned.kp, kp) and np.array_equal(ctrl.learned.ki, ki)
-    assert np.array_equal(ctrl._int_e, int_e)
+    assert np.array_equal(ctrl.state.int_e, int_e)
     assert ctrl.learned.theta_g[0] != g[0]
 
 
@@ -97,7 +97,7 @@ def test_projection_keeps_bounds_under_forced_adaptation():
         assert np.all((L.theta_g >= 1.0) & (L.theta_g <= 4.0))
         assert np.all((L.zeta >= 0.5) & (L.zeta <= 2.0))
         assert np.all((L.kp >= 0.0) & (L.kp <= 1.5)) and np.all(L.ki <= 1.0)
-        assert np.all(np.abs(ctrl._int_e) <= np.array(cfg.integral_limit))
+        assert np.all(np.abs(ctrl.state.int_e) <= np.array(cfg.integral_limit))
 
 
 def test_bad_sample_changes_nothing():
@@ -105,14 +105,14 @@ def test_bad_sample_changes_nothing():
     ctrl.update(0.0, (0.1, 0.0), (0.1, 0.0))
     ctrl.update(0.1, (0.1, 0.0), (0.2, 0.1))
     before = json.dumps(ctrl.state_dict())
-    int_e = ctrl._int_e.copy()
+    int_e = ctrl.state.int_e.copy()
     for bad in [((float('nan'), 0.0), (0.1, 0.0)), ((0.1, 0.0), (float('inf'), 0.0))]:
         with pytest.raises(SampleError, match='non-finite'):
             ctrl.update(0.2, *bad)
     with pytest.raises(SampleError, match='not after the previous'):
         ctrl.update(0.1, (0.1, 0.0), (0.2, 0.0))
     assert json.dumps(ctrl.state_dict()) == before
-    assert np.array_equal(ctrl._int_e, int_e)
+    assert np.array_equal(ctrl.state.int_e, int_e)
     out = ctrl.update(0.2, (0.1, 0.0), (0.2, 0.1))
     assert np.isfinite([out.u1, out.u2]).all()
 
@@ -125,7 +125,7 @@ def test_a_finite_but_absurd_sample_is_rejected_and_poisons_nothing():
         t += 0.1
         ctrl.update(t, (0.1, 0.05 * k), (0.12, 0.0), applied=(0.1, 0.0))
     before = json.dumps(ctrl.state_dict())
-    R = ctrl._R.copy()
+    R = ctrl.state.R.copy()
     for bad in [((1e308, 0.0), (0.1, 0.0)), ((0.1, 0.0), (0.1, -1e308)), ((4.0, 0.0), (0.1, 0.0))]:
         with pytest.raises(SampleError, match='implausible'):
             ctrl.update(t + 0.1, *bad)
@@ -134,9 +134,9 @@ def test_a_finite_but_absurd_sample_is_rejected_and_poisons_nothing():
         ctrl.update(t + 0.1, (0.1, 0.0), (0.12, 0.0), applied=(float('nan'), 0.0))
     with pytest.raises(SampleError, match='applied command'):
         ctrl.observe(t + 0.1, (0.12, 0.0), (0.1, 0.0), applied=(0.1, float('inf')))
-    assert json.dumps(ctrl.state_dict()) == before and np.array_equal(ctrl._R, R)
+    assert json.dumps(ctrl.state_dict()) == before and np.array_equal(ctrl.state.R, R)
     out = ctrl.update(t + 0.1, (0.1, 0.0), (0.12, 0.0), applied=(0.1, 0.0))
-    assert np.isfinite([out.u1, out.u2]).all() and np.all(np.isfinite(ctrl._R))
+    assert np.isfinite([out.u1, out.u2]).all() and np.all(np.isfinite(ctrl.state.R))
 
 
 def test_save_load_reset_round_trip(tmp_path):

@@ -19,8 +19,7 @@ from smnac_ros.bench import soak
 from smnac_ros.cli import main
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.smnac import controller as smnac_module
-from smnac_ros.core.smnac import Smnac
+from smnac_ros.core.smnac import backend, laws
 from smnac_ros.core.switch import Sw1
 
 CI_HOURS = 0.1
@@ -136,38 +135,21 @@ def test_judge_passes_a_calm_run_and_fails_each_fault():
     assert _synthetic(cfg, error=lambda t: np.where(t > 300.0, 0.0021, 0.002)).passed
 
 
-@pytest.mark.parametrize('path', ['numpy', 'kernel'])
-def test_a_projection_that_misses_g_is_caught(monkeypatch, path):
-    # break-check: the SMNAC's projection skips the clip of g^ (theta_g) and g_max is set
-    # below what the loaded 2DX needs (g = 1/theta1 = 1.65): g^ leaves its bounds, the soak
-    # says so. On the numpy path (SMNAC_JIT=0) Smnac._project leaks; on the compiled kernel
-    # (smnac_ros.core._jit) its clip leaks for the bounds of g^, the kernel run as Python
+def test_a_projection_that_misses_g_is_caught(monkeypatch):
+    # break-check: the SMNAC's projection (laws.project) skips the clip of g^ (theta_g) and
+    # g_max is set below what the loaded 2DX needs (g = 1/theta1 = 1.65): g^ leaves its
+    # bounds, the soak says so. Every controller of the run takes the Python backend, which
+    # calls the laws by name (the compiled one compiles the same functions)
     scfg = replace(smnac_config(load_params('smnac_controller')), g_max=1.5)
-    if path == 'numpy':
-        original = Smnac._project
+    original = laws.project
 
-        def leaky(self, *args, **kwargs):
-            # either API of the projection: one that clips self.learned in place, or one that
-            # returns a projected copy of the _Learned it is given
-            given = args[0] if args and hasattr(args[0], 'theta_g') else self.learned
-            g = np.array(given.theta_g)
-            out = original(self, *args, **kwargs)
-            (out if out is not None else self.learned).theta_g = g
-            return out
+    def leaky(g, o, everything):
+        theta_g = o.theta_g.copy()
+        original(g, o, everything)
+        o.theta_g[:] = theta_g
 
-        monkeypatch.setenv('SMNAC_JIT', '0')
-        monkeypatch.setattr(Smnac, '_project', leaky)
-    else:
-        if not smnac_module.jit_enabled():
-            pytest.skip(f'no compiled kernel here: {smnac_module.JIT_PROBLEM or "SMNAC_JIT=0"}')
-        jit = smnac_module._jit
-        clip = jit._clip
-
-        def leaky_clip(v, lo, hi):
-            return v if (lo, hi) == (scfg.g_min, scfg.g_max) else clip(v, lo, hi)
-
-        monkeypatch.setattr(jit, 'step', jit.step.py_func)
-        monkeypatch.setattr(jit, '_clip', leaky_clip)
+    monkeypatch.setattr(laws, 'project', leaky)
+    monkeypatch.setattr(backend, '_compiled', 'the test asks for the Python laws')
     r = soak.run_soak(soak.SoakConfig(duration=180.0, window=60.0, smnac=scfg))
     assert not r.passed
     if r.error is None:

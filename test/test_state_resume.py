@@ -99,7 +99,8 @@ def test_a_reloaded_controller_goes_on_bit_identically(tmp_path):
     assert _bits(cmd_o[1:]) == _bits(cmd[1:])
     assert _bits(g_o) == _bits(g)
     assert json.dumps(other.state_dict()) == json.dumps(ctrl.state_dict())
-    assert np.array_equal(other._R, ctrl._R) and np.array_equal(other._reg.eps2, ctrl._reg.eps2)
+    assert np.array_equal(other.state.R, ctrl.state.R)
+    assert np.array_equal(other.state.eps2, ctrl.state.eps2)
     # it did learn meanwhile (g^ moved), so the identity is not that of two frozen ones
     assert np.abs(g[-1] - g[0]).max() > 1e-4
 
@@ -114,10 +115,10 @@ def test_the_state_holds_the_least_squares_once_it_has_started():
     m = ctrl.config.neurons
     assert np.array(d['R']).shape == (2, m + 1, m + 1)
     assert np.array(d['eps2']).shape == (2,) and np.array(d['p0']).shape == (2, m + 1)
-    assert np.array_equal(d['R'], ctrl._R)
+    assert np.array_equal(d['R'], ctrl.state.R)
     # reset forgets it with the rest
     ctrl.reset()
-    assert not set(LS_KEYS) & set(ctrl.state_dict()) and ctrl._R is None
+    assert not set(LS_KEYS) & set(ctrl.state_dict()) and not ctrl.state.has_R
 
 
 def test_a_file_without_the_least_squares_still_loads_as_before():
@@ -127,10 +128,10 @@ def test_a_file_without_the_least_squares_still_loads_as_before():
     old = _old_format(ctrl.state_dict())
     other = Smnac()
     other.load_state_dict(old)
-    assert other._R is None and not np.any(other._reg.eps2)
+    assert not other.state.has_R and not np.any(other.state.eps2)
     # what was loaded is the start the prior pulls towards, as before
-    assert np.array_equal(other._p0[:, :-1], ctrl.learned.theta_f)
-    assert np.array_equal(other._p0[:, -1], ctrl.learned.theta_g)
+    assert np.array_equal(other.state.p0[:, :-1], ctrl.learned.theta_f)
+    assert np.array_equal(other.state.p0[:, -1], ctrl.learned.theta_g)
     for name in ('theta_f', 'c', 'zeta', 'theta_g', 'kp', 'ki'):
         assert np.array_equal(getattr(other.learned, name), getattr(ctrl.learned, name))
 
@@ -200,11 +201,11 @@ def test_a_malformed_least_squares_is_refused_by_name(tmp_path, key, edit, match
     path.write_text(json.dumps(d))
     other = Smnac()
     other.update(0.0, (0.1, 0.0), (0.12, 0.0))
-    before = (json.dumps(other.state_dict()), other._R, other._reg)
+    before = (json.dumps(other.state_dict()), other._state.tobytes())
     with pytest.raises(StateFileError, match=match):
         other.load_state(path)
     # nothing of it was installed
-    assert (json.dumps(other.state_dict()), other._R, other._reg) == before
+    assert (json.dumps(other.state_dict()), other._state.tobytes()) == before
 
 
 def test_a_start_outside_the_bounds_is_projected():
@@ -213,4 +214,4 @@ def test_a_start_outside_the_bounds_is_projected():
     other = Smnac(SmnacConfig(g_max=3.0))
     d['theta_g'] = np.clip(d['theta_g'], 0.5, 3.0).tolist()
     other.load_state_dict(d)
-    assert np.all(other._p0[:, -1] <= 3.0) and np.array_equal(other._R, np.array(d['R']))
+    assert np.all(other.state.p0[:, -1] <= 3.0) and np.array_equal(other.state.R, np.array(d['R']))

@@ -36,7 +36,7 @@ from smnac_ros.core.errors import SampleError
 from smnac_ros.core.filters import DEFAULT_BOUND, FilteredDerivative, MIN_SAMPLE_INTERVAL
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import PIONEER_2DX, PioneerModel, point_h
-from smnac_ros.core.smnac import controller as smnac_module
+from smnac_ros.core.smnac import laws
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import figure8
@@ -68,8 +68,10 @@ EXAMPLES = settings(max_examples=25, deadline=None, derandomize=True, database=N
 
 def snapshot(obj):
     """Return a deep, hashable image of ``obj``: arrays and floats by their bytes."""
-    if isinstance(obj, np.ndarray):
+    if isinstance(obj, (np.ndarray, np.void)):  # a state record too: all its fields' bytes
         return ('array', obj.dtype.str, obj.shape, obj.tobytes())
+    if callable(obj):  # the backend's functions: which they are
+        return ('callable', getattr(obj, '__qualname__', type(obj).__name__))
     if isinstance(obj, (float, np.floating)):
         return ('float', struct.pack('<d', float(obj)))
     if obj is None or isinstance(obj, (bool, int, str, np.bool_, np.integer)):
@@ -329,78 +331,52 @@ def test_the_kinematic_controller_rejects_what_overflows():
 
 # -- the safety net: what overflows inside is never committed ---------------------------------
 
-def _trained(**cfg):
+def _trained(backend='auto', **cfg):
     """Return a SMNAC that has run 3 s of the loop, and the next sample of that loop."""
-    ctrl = Smnac(SmnacConfig(**cfg), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(**cfg), PIONEER_2DX, backend=backend)
     log = run('smnac', [], check=False)[1]
     for entry in log[:30]:
         call(ctrl, entry[1])
     return ctrl, log[30][1]
 
 
-def _nan_solve(*args, **kwargs):
-    return np.full_like(args[1], NAN)
-
-
-def _inf_solve(*args, **kwargs):
-    return np.full_like(args[1], INF)
-
-
-def _nan_activations(*args, **kwargs):
-    return np.full(len(args[2]), NAN)
-
-
-def _nan_gradients(*args, **kwargs):
-    return np.full_like(args[1], NAN), np.full(len(args[2]), NAN)
-
-
-def _nan_kernel_solve(R, rhs, out, low, y):
+def _nan_solve(R, rhs, out):
     out[...] = NAN
     return True
 
 
-def _inf_kernel_solve(R, rhs, out, low, y):
+def _inf_solve(R, rhs, out):
     out[...] = INF
     return True
 
 
-def _nan_kernel_activations(x0, x1, c, zeta, s0, s1, out):
+def _nan_activations(x0, x1, c, zeta, scale, out):
     out[...] = NAN
 
 
-def _nan_kernel_gradients(x0, x1, c, zeta, s0, s1, xi, dxi_dc, dxi_dzeta):
+def _nan_gradients(x0, x1, c, zeta, scale, xi, dxi_dc, dxi_dzeta):
     dxi_dc[...] = NAN
     dxi_dzeta[...] = NAN
 
 
-@pytest.mark.parametrize('adaptation, adapt, target, replacement, kernel_fault', [
-    ('prediction', True, (np.linalg, 'solve'), _nan_solve,        # the least squares
-     ('solve', _nan_kernel_solve)),
-    ('composite', True, (np.linalg, 'solve'), _inf_solve,         # (clipped, inf would hide)
-     ('solve', _inf_kernel_solve)),
-    ('prediction', True, (smnac_module.rbf, 'activations'), _nan_activations,
-     ('activations', _nan_kernel_activations)),
-    ('tracking', True, (smnac_module.rbf, 'activations'), _nan_activations,  # the command
-     ('activations', _nan_kernel_activations)),
-    ('prediction', False, (smnac_module.rbf, 'activations'), _nan_activations,
-     ('activations', _nan_kernel_activations)),
-    ('composite', True, (smnac_module.rbf, 'gradients'), _nan_gradients,    # centres, spreads
-     ('gradients', _nan_kernel_gradients)),
+@pytest.mark.parametrize('adaptation, adapt, law, fault', [
+    ('prediction', True, 'cholesky_solve', _nan_solve),   # the least squares
+    ('composite', True, 'cholesky_solve', _inf_solve),    # (clipped, inf would hide)
+    ('prediction', True, 'activations', _nan_activations),
+    ('tracking', True, 'activations', _nan_activations),  # the command
+    ('prediction', False, 'activations', _nan_activations),
+    ('composite', True, 'gradients', _nan_gradients),     # centres, spreads
 ])
-def test_a_value_that_overflows_inside_is_never_committed(monkeypatch, adaptation, adapt,
-                                                          target, replacement, kernel_fault):
-    # on the numpy path the fault is in numpy or the RBF module; on the compiled kernel
-    # (smnac_ros.core._jit, unless SMNAC_JIT=0) the same fault is in the kernel's own helper,
-    # and the kernel runs as Python (its py_func) so that it calls the faulty one
-    ctrl, sample = _trained(adaptation=adaptation)
+def test_a_value_that_overflows_inside_is_never_committed(monkeypatch, adaptation, adapt, law,
+                                                          fault):
+    # the fault is put in one law (smnac_ros.core.smnac.laws) and the controller runs on the
+    # Python backend, which calls the laws by name; the compiled backend compiles the same
+    # functions and the same check (laws.check), so what holds here holds there
+    ctrl, sample = _trained(adaptation=adaptation, backend='python')
     ctrl.adapt = adapt
     before = (snapshot(ctrl), learned_json(ctrl))
     with monkeypatch.context() as patch:
-        if ctrl._jit_cv is None:
-            patch.setattr(*target, replacement)
-        else:
-            patch.setattr(smnac_module._jit, 'step', smnac_module._jit.step.py_func)
-            patch.setattr(smnac_module._jit, *kernel_fault)
+        patch.setattr(laws, law, fault)
         with pytest.raises(SampleError, match='rejected'):
             call(ctrl, sample)
     assert (snapshot(ctrl), learned_json(ctrl)) == before
@@ -435,15 +411,15 @@ def test_baselines_never_commit_a_non_finite_theta():
 
 def test_restart_keeps_the_learning_and_the_least_squares():
     ctrl, _ = _trained()
-    learned, R = json.dumps(ctrl.state_dict()), ctrl._R.copy()
-    t_end = ctrl._t_prev
+    learned, R = json.dumps(ctrl.state_dict()), ctrl.state.R.copy()
+    t_end = float(ctrl.state.t_prev)
     with pytest.raises(SampleError, match='not after the previous'):
         ctrl.update(0.0, (0.1, 0.0), (0.1, 0.0))
     ctrl.restart()
-    assert json.dumps(ctrl.state_dict()) == learned and np.array_equal(ctrl._R, R)
-    assert ctrl._t_prev is None and not ctrl._reg.ready
-    assert not np.any(ctrl._int_e) and not np.any(ctrl._int_S)
-    assert ctrl._xref_dot.state.prev is None and not np.any(ctrl._xref_dot.value)
+    assert json.dumps(ctrl.state_dict()) == learned and np.array_equal(ctrl.state.R, R)
+    assert math.isnan(ctrl.state.t_prev) and not ctrl.state.reg_ready
+    assert not np.any(ctrl.state.int_e) and not np.any(ctrl.state.int_S)
+    assert not np.any(ctrl.state.dx_ref) and not ctrl.state.has_x_prev
     # the time went back (a bag replayed again): the controller goes on from the new time,
     # the first sample like a first one (not learned from), then learning resumes from R
     out = ctrl.update(0.0, (0.1, 0.0), (0.12, 0.0))
@@ -463,7 +439,7 @@ def test_restart_keeps_the_learning_and_the_least_squares():
         out2 = other.update(0.0, (0.1, 0.0), (0.12, 0.0))
         for k in range(1, 6):
             out2 = other.update(k * T, (0.1, 0.01 * k), (0.12, 0.0), applied=(out2.u1, out2.u2))
-        assert np.array_equal(other._R, ctrl._R) == same
+        assert np.array_equal(other.state.R, ctrl.state.R) == same
         assert (json.dumps(other.state_dict()) == json.dumps(ctrl.state_dict())) == same
 
 
@@ -479,4 +455,4 @@ def test_an_engagement_waits_for_an_accepted_sample():
     assert snapshot(sw1) == before
     out = sw1.step(5 * T, (0.1, 0.0), (0.15, 0.02))
     assert out.on and out.blending and out.inner is not None
-    assert sw1.controller._mem.engage is None
+    assert not sw1.controller.state.engaging

@@ -21,7 +21,7 @@ from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.loop import CONTROLLERS, Scenario, simulate
 from smnac_ros.core.model import Disturbance, parse_theta, ROBOTS
-from smnac_ros.core.smnac import jit_enabled
+from smnac_ros.core.smnac.backend import BACKENDS, select
 from smnac_ros.core.trajectory import load_csv, make_trajectory, TRAJECTORIES
 
 __all__ = ['add_parser', 'run', 'scenario_from_args']
@@ -71,6 +71,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--switch-at', type=non_negative, default=0.0, metavar='S',
                    help='time Sw1 puts the dynamic controller in the loop (default 0)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise generator')
+    p.add_argument('--backend', choices=BACKENDS, default='auto',
+                   help="which code runs the SMNAC's laws: compiled by numba, or Python "
+                        '(default auto: compiled where numba can)')
     p.add_argument('--velocity-noise', type=_pair, default=(0.0, 0.0), metavar='SU,SW',
                    help='odometry velocity noise std (m/s, rad/s); default none')
     p.add_argument('--load-change-time', type=non_negative, default=None, metavar='S',
@@ -130,7 +133,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         kinematic=kinematic, adapt=not args.no_adapt, initial_state_file=args.initial_state,
         blend_time=float(smnac_params.get('switch_blend_time', 1.0)),
         max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
-        **load)
+        backend=getattr(args, 'backend', 'auto'), **load)
 
 
 def _fmt(value: Any, scale: float = 1.0, unit: str = '') -> str:
@@ -145,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
     if args.output and Path(args.output).exists():
         raise ConfigError(f'--output {args.output} exists; give a new directory')
     if scn.controller == 'smnac':
-        jit_enabled()  # numba's import and the kernel's load are not the loop's time
+        select(scn.backend)  # numba's import and the laws' load are not the loop's time
     wall = time.perf_counter()
     res = simulate(scn, keep_controller=True)
     wall = time.perf_counter() - wall
@@ -159,6 +162,8 @@ def run(args: argparse.Namespace) -> int:
               'robot_theta': list(scn.robot_theta.as_tuple()),
               'nominal_theta': list(scn.nominal_theta.as_tuple()),
               'wall_time_s': round(wall, 3)})
+    if scn.controller == 'smnac':
+        m['backend'] = res.controller.backend
     if args.output:
         from smnac_ros.report import make_report
         from smnac_ros.report.simbag import write_sim_bag

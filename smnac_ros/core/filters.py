@@ -195,6 +195,9 @@ class FilteredDerivative:
             raise ConfigError(f'derivative filter bound must be positive and finite, '
                               f'got {bound}')
         self.state = DerivativeState(np.zeros(self.size), None, None)
+        # the formula is the SMNAC's law (imported here: that package imports this module)
+        from smnac_ros.core.smnac.laws import filtered_derivative
+        self._formula = filtered_derivative
 
     @property
     def value(self) -> np.ndarray:
@@ -264,9 +267,8 @@ class FilteredDerivative:
                 tuple(value))
 
     def _filtered(self, s: DerivativeState, x: Sequence[float], dt: float) -> list[float]:
-        """Return ``value + dt / (tau + dt) ((x - prev) / dt - value)``, on floats."""
-        k = dt / (self.tau + dt)
-        return [v + k * ((a - b) / dt - v)
+        """Return the filter's new value (the law :func:`.laws.filtered_derivative`)."""
+        return [self._formula(v, a, b, dt, self.tau)
                 for a, b, v in zip(x, s.prev.tolist(), s.value.tolist())]
 
     def commit(self, state: DerivativeState) -> None:

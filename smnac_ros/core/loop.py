@@ -36,12 +36,14 @@ CONTROLLERS = ('kinematic', 'smnac', 'inverse-dynamics', 'adaptive-dynamics')
 
 def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
                     smnac: SmnacConfig | None = None, adapt: bool = True,
-                    initial_state_file: str | None = None, **options: Any) -> Any:
+                    initial_state_file: str | None = None, backend: str = 'auto',
+                    **options: Any) -> Any:
     """
     Return the dynamic controller called ``name`` (one of :data:`CONTROLLERS`).
 
-    ``options`` go to the baselines' constructors: ``K`` (inverse and adaptive dynamics),
-    ``gamma_inv`` and ``leakage`` (adaptive dynamics).
+    ``backend``: which code runs the SMNAC's laws (``auto``, ``compiled`` or ``python``,
+    :mod:`smnac_ros.core.smnac.backend`). ``options`` go to the baselines' constructors: ``K``
+    (inverse and adaptive dynamics), ``gamma_inv`` and ``leakage`` (adaptive dynamics).
     """
     cfg = smnac or SmnacConfig()
     limits = {'max_linear_speed': cfg.max_linear_speed,
@@ -52,7 +54,7 @@ def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
     limits.update(derivative_time_constant=cfg.derivative_time_constant,
                   max_sample_gap=cfg.max_sample_gap)
     if name == 'smnac':
-        ctrl = Smnac(cfg, nominal_theta, adapt=adapt)
+        ctrl = Smnac(cfg, nominal_theta, adapt=adapt, backend=backend)
         if initial_state_file:
             ctrl.load_state(initial_state_file)
         return ctrl
@@ -87,6 +89,8 @@ class Scenario:
     kinematic: KinematicController | None = None
     adapt: bool = True
     initial_state_file: str | None = None
+    #: which code runs the SMNAC's laws: ``auto``, ``compiled`` or ``python``
+    backend: str = 'auto'
     #: options of a baseline controller (``K``, ``gamma_inv``, ``leakage``)
     controller_options: dict[str, Any] = field(default_factory=dict)
     blend_time: float = 1.0
@@ -144,7 +148,7 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     model.reset(*scn.initial_pose)
     kin = scn.kinematic or KinematicController(a=scn.a)
     dyn = make_controller(scn.controller, scn.nominal_theta, scn.smnac, scn.adapt,
-                          scn.initial_state_file, **scn.controller_options)
+                          scn.initial_state_file, scn.backend, **scn.controller_options)
     kinematic_only = scn.controller == 'kinematic'
     sw1 = Sw1(dyn, scn.blend_time, on=(scn.switch_at == 0.0 and not kinematic_only))
     T = scn.control_period

@@ -63,7 +63,7 @@ from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
-from smnac_ros.core.smnac import jit_problem, Smnac, SmnacConfig
+from smnac_ros.core.smnac import default_backend, Smnac, SmnacConfig
 from smnac_ros.core.stamps import NS, split_ns, to_ns
 from smnac_ros.core.switch import Sw1
 from smnac_ros.nodes.convert import time_to_ns
@@ -198,12 +198,6 @@ _RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_tim
             + [q.name for q in PLAUSIBILITY_PARAMS])
 
 
-def _core_text() -> str:
-    """Say which core runs the SMNAC's samples: the compiled kernel or numpy, and why."""
-    why = jit_problem()
-    return f'samples on numpy ({why})' if why else 'samples on the compiled kernel (numba)'
-
-
 class SmnacControllerNode(Node):
     """Sw1 + SMNAC: ``velocity_reference`` and ``odom`` in, ``cmd_vel`` out."""
 
@@ -213,7 +207,7 @@ class SmnacControllerNode(Node):
         p = declare_params(self, parameter_table())
         nominal = parse_theta(p['nominal_theta'], 'nominal_theta')
         ctrl = make_controller('smnac', nominal, smnac_config(p), p['adapt'],
-                               p['initial_state_file'] or None)
+                               p['initial_state_file'] or None, backend=default_backend())
         self._sw1 = Sw1(ctrl, p['switch_blend_time'], on=p['sw1_initially_on'])
         self._sw1_requested = bool(p['sw1_initially_on'])
         self._switch_request: bool | None = None
@@ -259,7 +253,7 @@ class SmnacControllerNode(Node):
         self._publish_sw1()
         src = p['initial_state_file'] or 'the nominal model'
         self.get_logger().info(f'Sw1 {"on" if self._sw1_requested else "off"}, learning from '
-                               f'{src}, adapt={p["adapt"]}; {_core_text()}')
+                               f'{src}, adapt={p["adapt"]}; {self.controller.describe_backend()}')
 
     @property
     def controller(self) -> Smnac:
@@ -281,7 +275,7 @@ class SmnacControllerNode(Node):
             old = self.controller
             new = make_controller('smnac', parse_theta(values['nominal_theta']),
                                   smnac_config({**values, 'neurons': old.config.neurons}),
-                                  values['adapt'])
+                                  values['adapt'], backend=old.backend)
             learned = old.state_dict()
             cfg = new.config
             learned['theta_g'] = np.clip(learned['theta_g'], cfg.g_min, cfg.g_max).tolist()

@@ -1,0 +1,575 @@
+"""
+The SMNAC's laws, written once: plain functions over the gains and the state record.
+
+Every equation of the controller is one function here, and nothing else in the package
+computes it. The functions are plain Python on floats and numpy arrays, element by element,
+so that numba compiles exactly them (:mod:`~smnac_ros.core.smnac.backend`) and, where numba
+is absent or the ``python`` backend is asked for, Python runs exactly them: the two backends
+are one source. They import nothing but :mod:`math`, :mod:`numpy` and the records' mode
+numbers.
+
+A sample (:func:`sample`, :func:`reference_sample`) works on a fresh copy of the committed
+state record (:mod:`~smnac_ros.core.smnac.records`), in place: it reads what the last sample
+left and writes what this one makes. It answers the new state with :data:`OK`, or a status
+saying why the sample is refused; the controller commits the new state only on :data:`OK`, so
+a refused sample changes nothing.
+
+The control law (Eq. 28, :func:`control_law`, one channel)::
+
+    e   = x - x_ref                                   (12)
+    S   = e + Lambda int(e)                           (13)
+    S_D = S - Phi sat(S / Phi)                        (44)
+    u   = g^^-1 (-f^(x) - Lambda e - delta^(S) + dx_ref/dt - eta sat(S / Phi))
+
+with ``f^ = f_nom + theta_f xi(x)`` (Eqs. 26, 29; :func:`f_nominal`, :func:`activations`),
+``g^ = diag(theta_g)`` (Eq. 30) and ``delta^ = kP S + kI int(S)`` (Eq. 31). Learning:
+:func:`predict` (the prediction-error least squares with variable forgetting, a dead zone and
+a prior; :func:`forgetting`, :func:`cholesky_solve`), :func:`track` (Eqs. 51-55 with the
+leakage) and :func:`project`; :func:`check` is the commit's test of the new state.
+
+References
+----------
+Rossomando, Soria, Carelli (2013), Sects. 4.2-4.3, Eqs. 12-31, 39, 43-44, 51-55. Slotine, Li,
+"Composite adaptive control of robot manipulators", Automatica 25 (1989). Ioannou, Sun,
+Robust Adaptive Control (1996), Sects. 4.3.6, 8.5.4. Fortescue, Kershenbaum, Ydstie,
+"Implementation of self-tuning regulators with variable forgetting factors", Automatica 17
+(1981). Kulhavy, Zarrop, "On a general concept of forgetting", Int. J. Control 58 (1993).
+
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smnac_ros.core.smnac.records import PREDICTION, TRACKING
+
+__all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
+           'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
+           'filtered_derivative', 'cholesky_solve', 'clip', 'LAWS', 'OK', 'SINGULAR',
+           'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+
+#: what a sample answers: taken, or why not
+OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
+
+
+def clip(v, lo, hi):
+    """Return ``v`` clipped to ``[lo, hi]`` (a NaN stays a NaN, as with np.clip)."""
+    return lo if v < lo else hi if v > hi else v
+
+
+def f_nominal(g, x0, x1):
+    """Return the nominal ``f(x)`` of Eqs. 1-2 at ``x = (x0, x1)`` (zero without the prior)."""
+    if not g.model_prior:
+        return 0.0, 0.0
+    t = g.theta_nom
+    return (t[2] * x1 * x1 - t[3] * x0) / t[0], (-t[4] * x0 * x1 - t[5] * x1) / t[1]
+
+
+def activations(x0, x1, c, zeta, scale, out):
+    """
+    Write ``xi(x)`` of Eq. 26 into ``out``: ``exp(-zeta_j^2 |x - c_j|^2)``.
+
+    On velocities scaled by ``scale`` (1 / the speed limits), centres ``c`` (m x 2) and
+    spreads ``zeta`` (m).
+    """
+    s0, s1 = scale[0], scale[1]
+    xs0, xs1 = x0 * s0, x1 * s1
+    for j in range(c.shape[0]):
+        d0 = xs0 - c[j, 0] * s0
+        d1 = xs1 - c[j, 1] * s1
+        z = zeta[j]
+        out[j] = math.exp(-(z * z) * (d0 * d0 + d1 * d1))
+
+
+def gradients(x0, x1, c, zeta, scale, xi, dxi_dc, dxi_dzeta):
+    """Write ``dxi/dc`` (m x 2, on scaled velocities) and ``dxi/dzeta`` of Eq. 39."""
+    s0, s1 = scale[0], scale[1]
+    xs0, xs1 = x0 * s0, x1 * s1
+    for j in range(c.shape[0]):
+        d0 = xs0 - c[j, 0] * s0
+        d1 = xs1 - c[j, 1] * s1
+        z = zeta[j]
+        k = 2.0 * z * z * xi[j]
+        dxi_dc[j, 0] = k * d0
+        dxi_dc[j, 1] = k * d1
+        dxi_dzeta[j] = -2.0 * z * (d0 * d0 + d1 * d1) * xi[j]
+
+
+def filtered_derivative(value, x, x_prev, dt, tau):
+    """
+    Return the filtered difference quotient: a first-order low-pass of time constant ``tau``.
+
+    ``value + dt / (tau + dt) ((x - x_prev) / dt - value)``: dx_ref/dt of Eq. 28, and the
+    filter of :class:`~smnac_ros.core.filters.FilteredDerivative`.
+    """
+    k = dt / (tau + dt)
+    return value + k * ((x - x_prev) / dt - value)
+
+
+def control_law(x, x_ref, int_e0, int_S0, dt, lam, phi, eta, int_limit, limit, f_hat, kp, ki,
+                dx_ref, g):
+    """
+    Return Eq. 28 on one channel: ``(u, S, e, S_D, int(e), int(S), free)``.
+
+    ``e = x - x_ref`` (12), ``S = e + Lambda int(e)`` (13) with ``int(e)`` clamped,
+    ``S_D = S - Phi sat(S / Phi)`` (44), ``delta^ = kP S + kI int(S)`` (31) with ``int(S)``
+    clamped, and ``u = g^^-1 (-f^ - Lambda e - delta^ + dx_ref/dt - eta sat(S / Phi))``
+    saturated at ``limit``; ``free``: ``u`` did not saturate (false for a NaN).
+    """
+    e = x - x_ref
+    int_e = clip(int_e0 + e * dt, -int_limit, int_limit)
+    S = e + lam * int_e
+    sat = clip(S / phi, -1.0, 1.0)
+    S_D = S - phi * sat
+    int_S = clip(int_S0 + S * dt, -int_limit, int_limit)
+    delta_hat = kp * S + ki * int_S
+    u = (-f_hat - lam * e - delta_hat + dx_ref - eta * sat) / g
+    u_sat = clip(u, -limit, limit)
+    return u_sat, S, e, S_D, int_e, int_S, u_sat == u
+
+
+def forgetting(e, e2, sigma_y, tol, sigmas, beta, dt, memory, memory_min):
+    """
+    Return ``(eps_D, eps2, lambda)`` of one channel of the prediction error ``e``.
+
+    ``eps_D``: ``e`` outside its dead zone of ``sigmas`` x the noise ``sigma_y``; ``eps2``:
+    the mean square error, filtered with ``beta``; ``lambda = exp(-T / memory)``, the memory
+    shortened (down to ``memory_min``) as eps2 exceeds what the noise and ``tol`` explain
+    (Fortescue, Kershenbaum, Ydstie 1981).
+    """
+    b = sigmas * sigma_y
+    eps_D = e - clip(e, -b, b)
+    e2 = e2 + beta * (e * e - e2)
+    memory = max(memory / (1.0 + e2 / (sigma_y * sigma_y + tol * tol)), memory_min)
+    return eps_D, e2, math.exp(-dt / memory)
+
+
+def cholesky_solve(R, rhs, out):
+    """
+    Write ``R_i^-1 rhs_i`` of both channels into ``out``; False if an ``R_i`` is not definite.
+
+    ``R_i = U^T U`` from the upper triangle of ``R_i`` (symmetric by construction), row by
+    row, then the two triangular solves. A pivot that is zero or negative answers False; a NaN
+    goes through into ``out``.
+    """
+    n = R.shape[1]
+    up = np.empty((n, n))
+    y = np.empty(n)
+    for i in range(2):
+        for j in range(n):
+            for k in range(j, n):
+                up[j, k] = R[i, j, k]
+        for j in range(n):
+            d = up[j, j]
+            if d <= 0.0:
+                return False
+            d = math.sqrt(d)
+            up[j, j] = d
+            d = 1.0 / d
+            for k in range(j + 1, n):
+                up[j, k] *= d
+            for k in range(j + 1, n):
+                u = up[j, k]
+                for r in range(k, n):
+                    up[k, r] -= u * up[j, r]
+        for j in range(n):  # U^T y = rhs_i
+            y[j] = rhs[i, j]
+        for j in range(n):
+            v = y[j] / up[j, j]
+            y[j] = v
+            for r in range(j + 1, n):
+                y[r] -= up[j, r] * v
+        for j in range(n - 1, -1, -1):  # U x = y
+            s = y[j]
+            for k in range(j + 1, n):
+                s -= up[j, k] * out[i, k]
+            out[i, j] = s / up[j, j]
+    return True
+
+
+def derivative(g, o, t, xr0, xr1):
+    """
+    Advance the dx_ref/dt filter to the reference ``x_ref`` at ``t``; return ``(status, dt)``.
+
+    ``dt`` is 0 for a first sample or after a gap longer than ``max_gap`` (the filter restarts
+    from a zero derivative); :data:`DERIVATIVE` if the filtered derivative would not be finite.
+    """
+    t_prev = o.t_prev
+    dt = 0.0 if math.isnan(t_prev) else t - t_prev
+    dx = o.dx_ref
+    if math.isnan(t_prev) or dt > g.max_gap:
+        dt = 0.0
+        dx[0] = 0.0
+        dx[1] = 0.0
+    else:
+        xp = o.x_ref_prev
+        d0 = filtered_derivative(dx[0], xr0, xp[0], dt, g.tau)
+        d1 = filtered_derivative(dx[1], xr1, xp[1], dt, g.tau)
+        if not (math.isfinite(d0) and math.isfinite(d1)):
+            return DERIVATIVE, dt
+        dx[0] = d0
+        dx[1] = d1
+    o.x_ref_prev[0] = xr0
+    o.x_ref_prev[1] = xr1
+    return OK, dt
+
+
+def _engage(o):
+    """Apply a pending engagement (Sw1 on): the integrals restart, the last command is given."""
+    if o.engaging:
+        o.u_prev[0] = o.engage_u[0]
+        o.u_prev[1] = o.engage_u[1]
+        for i in range(2):
+            o.int_e[i] = 0.0
+            o.int_S[i] = 0.0
+        o.engaging = False
+
+
+def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1):
+    """
+    One step of the prediction-error least squares; answer :data:`OK` or why not.
+
+    Over the interval that ends at ``x`` (activations ``xi``, nominal ``f(x) = fn``) with the
+    command ``ua`` applied: ``y = (x_k - x_k-1) / T - mean f_nom = theta_f xi + g u`` (the
+    trapezoidal means), both sides through the first-order filter of ``filter_tau``. With
+    ``phi_i = (xi_f, u_f,i)`` and the error ``eps_i = y_f,i - theta_f,i xi_f - g_i u_f,i``
+    outside a dead zone sized from ``noise``, ``p_i = (theta_f,i, g_i)`` is the least-squares
+    fit with forgetting ``lambda`` (:func:`forgetting`) and a prior ``R0 = prior / T I``
+    (stabilised forgetting: the information never falls below R0), recursively::
+
+        R_i   = lambda R_i + phi_i phi_i^T + (1 - lambda) R0
+        p_i  += R_i^-1 (phi_i eps_D,i + (1 - lambda) R0 (p0_i - p_i))
+
+    then projected onto the bounds of the weights and of g^. The first sample of the
+    regression only starts its filter. :data:`SINGULAR` / :data:`STEP`: the least squares
+    cannot take the sample (an ``R_i`` not positive definite, a step not finite).
+    """
+    m = xi.shape[0]
+    n = m + 1
+    x_prev, f_prev = o.x_prev, o.f_nom_prev
+    y0 = (x0 - x_prev[0]) / dt - 0.5 * (f_prev[0] + fn0)
+    y1 = (x1 - x_prev[1]) / dt - 0.5 * (f_prev[1] + fn1)
+    lim = g.limit
+    u0 = clip(ua0, -lim[0], lim[0])
+    u1 = clip(ua1, -lim[1], lim[1])
+    yf, uf, rxi, xi_prev = o.reg_y, o.reg_u, o.reg_xi, o.xi_prev
+    if not o.reg_ready:
+        yf[0], yf[1], uf[0], uf[1] = y0, y1, u0, u1
+        for j in range(m):
+            rxi[j] = 0.5 * (xi_prev[j] + xi[j])
+        o.reg_ready = True
+        return OK
+    alpha = dt / (g.filter_tau + dt)
+    yf[0] = yf[0] + alpha * (y0 - yf[0])
+    yf[1] = yf[1] + alpha * (y1 - yf[1])
+    keep, half = 1.0 - alpha, 0.5 * alpha
+    for j in range(m):
+        rxi[j] = keep * rxi[j] + half * (xi_prev[j] + xi[j])
+    uf[0] = uf[0] + alpha * (u0 - uf[0])
+    uf[1] = uf[1] + alpha * (u1 - uf[1])
+    theta_f, theta_g = o.theta_f, o.theta_g
+    net0 = net1 = 0.0
+    for j in range(m):
+        net0 += theta_f[0, j] * rxi[j]
+        net1 += theta_f[1, j] * rxi[j]
+    # the noise of the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))
+    noise = alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
+    beta = dt / (1.0 + dt)
+    rho = g.prior / dt
+    e2 = o.eps2
+    eD0, e2[0], lam0 = forgetting(yf[0] - (net0 + theta_g[0] * uf[0]), e2[0], g.noise[0] * noise,
+                                  g.tolerance[0], g.dead_zone_sigmas, beta, dt, g.memory,
+                                  g.memory_min)
+    eD1, e2[1], lam1 = forgetting(yf[1] - (net1 + theta_g[1] * uf[1]), e2[1], g.noise[1] * noise,
+                                  g.tolerance[1], g.dead_zone_sigmas, beta, dt, g.memory,
+                                  g.memory_min)
+    R = o.R
+    if not o.has_R:  # the prior R0 = rho I at the start of learning
+        for i in range(2):
+            for j in range(n):
+                for k in range(n):
+                    R[i, j, k] = rho if j == k else 0.0
+        o.has_R = True
+    if eD0 == 0.0 and eD1 == 0.0:  # inside its dead zone a channel keeps p_i and R_i
+        return OK
+    p = np.empty((2, n))
+    phi = np.empty((2, n))
+    for i in range(2):
+        for j in range(m):
+            p[i, j] = theta_f[i, j]
+            phi[i, j] = rxi[j]
+        p[i, m] = theta_g[i]
+    phi[0, m], phi[1, m] = uf[0], uf[1]
+    lam = (lam0, lam1)
+    prior = ((1.0 - lam0) * rho, (1.0 - lam1) * rho)
+    err = (eD0, eD1)
+    p0 = o.p0
+    R_new = np.empty((2, n, n))
+    rhs = np.empty((2, n))
+    for i in range(2):
+        for j in range(n):
+            for k in range(n):
+                R_new[i, j, k] = lam[i] * R[i, j, k] + phi[i, j] * phi[i, k]
+            R_new[i, j, j] += prior[i]
+            rhs[i, j] = phi[i, j] * err[i] + prior[i] * (p0[i, j] - p[i, j])
+    step = np.empty((2, n))
+    if not cholesky_solve(R_new, rhs, step):
+        return SINGULAR
+    for i in range(2):
+        for j in range(n):
+            if not math.isfinite(step[i, j]):  # the projection would hide it
+                return STEP
+    for i in range(2):
+        if err[i] != 0.0:
+            for j in range(n):
+                for k in range(n):
+                    R[i, j, k] = R_new[i, j, k]
+            for j in range(m):
+                theta_f[i, j] = p[i, j] + step[i, j]
+            theta_g[i] = p[i, m] + step[i, m]
+    project(g, o, False)
+    return OK
+
+
+def track(g, o, dt, x0, x1, S, S_D, int_S, xi, ua0, ua1, saturated):
+    """
+    Eqs. 51-55 over ``dt``, the leakage, then the projection (:func:`project`).
+
+    The PI gains (Eq. 53) grow with ``S_D``, the boundary layer's part of ``S``, while the
+    command does not saturate. Under ``tracking`` and ``composite`` adaptation the weights and
+    g^ (Eqs. 51-52) and the centres and spreads (Eqs. 54-55) learn from ``S`` outside the dead
+    zone ``dead_zone_S`` (``S_L``), g^ with the command ``ua`` applied over the last interval;
+    nothing S-driven is learned while the command saturates. The leakage pulls the weights and
+    g^ towards ``p0`` on every adapted sample::
+
+        dtheta_f = gamma1 S_L xi^T            (51)
+        dg^      = gamma2 S_L u               (52)
+        dkP      = gamma3 S_D S,  dkI = gamma3 S_D int(S)       (53)
+        dc_j     = gamma4 (sum_i S_L,i theta_f,ij) dxi_j/dc_j   (54)
+        dzeta_j  = gamma5 (sum_i S_L,i theta_f,ij) dxi_j/dzeta_j (55)
+    """
+    gamma = g.gamma
+    sigma = g.leakage
+    s_driven = g.adaptation != PREDICTION and not saturated
+    full = s_driven or sigma != 0.0
+    kp, ki = o.kp, o.ki
+    if not saturated and not (S_D[0] == 0.0 and S_D[1] == 0.0 and not full and kp[0] > 0.0
+                              and kp[1] > 0.0 and ki[0] > 0.0 and ki[1] > 0.0):
+        # (inside the boundary layer the PI gains add zero: gain + 0.0 is the gain when > 0)
+        g3 = gamma[2]
+        for i in range(2):
+            kp[i] = kp[i] + dt * g3 * S_D[i] * S[i]
+            ki[i] = ki[i] + dt * g3 * S_D[i] * int_S[i]
+            if not full:
+                kp[i] = clip(kp[i], 0.0, g.kp_max)
+                ki[i] = clip(ki[i], 0.0, g.ki_max)
+    theta_f, theta_g, c, zeta = o.theta_f, o.theta_g, o.c, o.zeta
+    m = zeta.shape[0]
+    if s_driven:
+        dz = g.dead_zone_S
+        SL0 = S[0] - clip(S[0], -dz[0], dz[0])
+        SL1 = S[1] - clip(S[1], -dz[1], dz[1])
+        dxi_dc = np.empty((m, 2))
+        dxi_dzeta = np.empty(m)
+        scale = g.scale
+        gradients(x0, x1, c, zeta, scale, xi, dxi_dc, dxi_dzeta)
+        k1, k2, k4, k5 = dt * gamma[0], dt * gamma[1], dt * gamma[3], dt * gamma[4]
+        for j in range(m):
+            s = theta_f[0, j] * SL0 + theta_f[1, j] * SL1  # sum_i S_L,i theta_f,ij
+            theta_f[0, j] = theta_f[0, j] + k1 * (SL0 * xi[j])
+            theta_f[1, j] = theta_f[1, j] + k1 * (SL1 * xi[j])
+            c[j, 0] = c[j, 0] + k4 * s * dxi_dc[j, 0] * scale[0]
+            c[j, 1] = c[j, 1] + k4 * s * dxi_dc[j, 1] * scale[1]
+            zeta[j] = zeta[j] + k5 * s * dxi_dzeta[j]
+        theta_g[0] = theta_g[0] + k2 * SL0 * ua0
+        theta_g[1] = theta_g[1] + k2 * SL1 * ua1
+    if sigma != 0.0:
+        ks = dt * sigma
+        p0 = o.p0
+        for i in range(2):
+            for j in range(m):
+                theta_f[i, j] = theta_f[i, j] - ks * (theta_f[i, j] - p0[i, j])
+            theta_g[i] = theta_g[i] - ks * (theta_g[i] - p0[i, m])
+    if full:
+        project(g, o, True)
+
+
+def project(g, o, everything):
+    """
+    Project the learned quantities onto their bounds, in place.
+
+    g^ into [g_min, g_max] and the weights into [-weight_max, weight_max]; with
+    ``everything`` also the PI gains into [0, kp_max], [0, ki_max], the centres within 1.5 x
+    the speed limits and the spreads into [zeta_min, zeta_max].
+    """
+    theta_f, theta_g = o.theta_f, o.theta_g
+    w = g.weight_max
+    m = theta_f.shape[1]
+    for i in range(2):
+        for j in range(m):
+            theta_f[i, j] = clip(theta_f[i, j], -w, w)
+        theta_g[i] = clip(theta_g[i], g.g_min, g.g_max)
+    if everything:
+        kp, ki, c, zeta = o.kp, o.ki, o.c, o.zeta
+        cb = g.c_bound
+        for i in range(2):
+            kp[i] = clip(kp[i], 0.0, g.kp_max)
+            ki[i] = clip(ki[i], 0.0, g.ki_max)
+        for j in range(m):
+            c[j, 0] = clip(c[j, 0], -cb[0], cb[0])
+            c[j, 1] = clip(c[j, 1], -cb[1], cb[1])
+            zeta[j] = clip(zeta[j], g.zeta_min, g.zeta_max)
+
+
+def check(g, o, control):
+    """
+    Answer whether the new state ``o`` may be committed: :data:`OK`, or what is wrong.
+
+    :data:`COMMAND`: a command that is not finite (or beyond the limits); :data:`BOUNDS`: a
+    learned quantity outside its projection's bounds (or not finite); :data:`FINITE`: an
+    integral beyond its clamp, or the regression, dx_ref/dt, f_nom or the information
+    matrices not finite. Every comparison is false for a NaN.
+    """
+    u, lim = o.u_prev, g.limit
+    if control and not (abs(u[0]) <= lim[0] and abs(u[1]) <= lim[1]):
+        return COMMAND
+    kp, ki, theta_g = o.kp, o.ki, o.theta_g
+    for i in range(2):
+        if not (g.g_min <= theta_g[i] <= g.g_max and 0.0 <= kp[i] <= g.kp_max
+                and 0.0 <= ki[i] <= g.ki_max):
+            return BOUNDS
+    theta_f, c, zeta = o.theta_f, o.c, o.zeta
+    cb = g.c_bound
+    for j in range(zeta.shape[0]):
+        if not (abs(theta_f[0, j]) <= g.weight_max and abs(theta_f[1, j]) <= g.weight_max
+                and g.zeta_min <= zeta[j] <= g.zeta_max and abs(c[j, 0]) <= cb[0]
+                and abs(c[j, 1]) <= cb[1]):
+            return BOUNDS
+    il = g.int_limit
+    for i in range(2):
+        if not (abs(o.int_e[i]) <= il[i] and abs(o.int_S[i]) <= il[i]):
+            return FINITE
+        if not (math.isfinite(o.f_nom_prev[i]) and math.isfinite(o.dx_ref[i])
+                and math.isfinite(o.reg_y[i]) and math.isfinite(o.reg_u[i])
+                and math.isfinite(o.eps2[i])):
+            return FINITE
+    if o.has_R:
+        R = o.R
+        n = R.shape[1]
+        for i in range(2):
+            for j in range(n):
+                for k in range(n):
+                    if not math.isfinite(R[i, j, k]):
+                        return FINITE
+    return OK
+
+
+def sample(gains, state, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
+    """
+    Take one checked sample; return ``(status, new)``, the new state a copy of ``state``.
+
+    ``control``: an update (Sw1 on: the control law, then Eqs. 51-55) or an observe with a
+    measured ``x`` (Sw1 off: the prediction term only; the reference is the last command).
+    ``learn``: the controller may learn from it. Then the sample: time ``t``, the measured
+    velocities ``x``, the reference ``x_ref`` and the command ``ua`` applied over the last
+    interval. In order: a pending engagement, dx_ref/dt (:func:`derivative`), the activations
+    and f_nom, the least squares on the interval just ended (:func:`predict`, so the command
+    uses the newest f^ and g^), Eq. 28 on each channel with anti-windup, Eqs. 51-55
+    (:func:`track`), the memory of this sample, and :func:`check`. Nothing is learned from a
+    first sample or after a gap (``dt`` 0: the integrals restart too).
+    """
+    new = state.copy()
+    return _sample(gains[0], new[0], control, learn, t, x0, x1, xr0, xr1, ua0, ua1), new
+
+
+def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
+    """Do :func:`sample`'s work on ``o``, the new state, in place; answer the status."""
+    _engage(o)
+    status, dt = derivative(g, o, t, xr0, xr1)
+    if status != OK:
+        return status
+    c, zeta = o.c, o.zeta
+    m = zeta.shape[0]
+    xi = np.empty(m)
+    activations(x0, x1, c, zeta, g.scale, xi)
+    fn0, fn1 = f_nominal(g, x0, x1)
+    learn = learn and dt > 0.0
+    mode = g.adaptation
+    if learn and o.has_x_prev and mode != TRACKING:
+        status = predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1)
+        if status != OK:
+            return status
+    S, e, S_D, f_hat = o.S, o.e, o.S_D, o.f_hat
+    u = o.u_prev
+    if control:
+        theta_f, theta_g, kp, ki = o.theta_f, o.theta_g, o.kp, o.ki
+        if dt == 0.0:  # a first sample, or after a gap (an engagement restarted them)
+            for i in range(2):
+                o.int_e[i] = 0.0
+                o.int_S[i] = 0.0
+        x, xr, dx = (x0, x1), (xr0, xr1), o.dx_ref
+        fn = (fn0, fn1)
+        lam, phi, eta, il, lim = g.lam, g.phi, g.eta, g.int_limit, g.limit
+        free = True
+        for i in range(2):
+            net = 0.0
+            for j in range(m):
+                net += theta_f[i, j] * xi[j]
+            f_hat[i] = fn[i] + net
+            u[i], S[i], e[i], S_D[i], int_e, int_S, free_i = control_law(
+                x[i], xr[i], o.int_e[i], o.int_S[i], dt, lam[i], phi[i], eta[i], il[i],
+                lim[i], f_hat[i], kp[i], ki[i], dx[i], theta_g[i])
+            if free_i:  # anti-windup: a saturated channel keeps its integrals
+                o.int_e[i] = int_e
+                o.int_S[i] = int_S
+            free = free and free_i
+        o.saturated = not free
+        # the prediction term learns from the applied command even now; the S-driven laws
+        # and the PI gains wait while saturated
+        o.adapted = learn and (mode != TRACKING or free)
+        if learn:
+            track(g, o, dt, x0, x1, S, S_D, o.int_S, xi, ua0, ua1, not free)
+            if mode != PREDICTION:  # the centres and spreads may have moved
+                activations(x0, x1, c, zeta, g.scale, xi)
+        wn = 0.0
+        for i in range(2):
+            for j in range(m):
+                wn += theta_f[i, j] * theta_f[i, j]
+        o.weight_norm = math.sqrt(wn)
+    else:
+        u[0], u[1] = xr0, xr1
+        for i in range(2):
+            S[i] = e[i] = S_D[i] = f_hat[i] = 0.0
+        o.weight_norm = 0.0
+        o.saturated = o.adapted = False
+    # this sample is the start of the next interval's regression
+    o.reg_ready = o.reg_ready and dt > 0.0
+    o.t_prev = t
+    o.has_x_prev = True
+    o.x_prev[0], o.x_prev[1] = x0, x1
+    o.f_nom_prev[0], o.f_nom_prev[1] = fn0, fn1
+    for j in range(m):
+        o.xi_prev[j] = xi[j]
+    return check(g, o, control)
+
+
+def reference_sample(gains, state, t, xr0, xr1):
+    """
+    Take a reference alone (Sw1 off, no measured ``x``); return ``(status, new)``.
+
+    dx_ref/dt and the time advance, a pending engagement is applied; nothing else changes.
+    The status is :data:`OK` or :data:`DERIVATIVE`.
+    """
+    new = state.copy()
+    o = new[0]
+    _engage(o)
+    status, _ = derivative(gains[0], o, t, xr0, xr1)
+    o.t_prev = t
+    return status, new
+
+
+#: the laws that the two samples call: the compiled backend compiles them with the samples
+LAWS = (clip, f_nominal, activations, gradients, filtered_derivative, control_law, forgetting,
+        cholesky_solve, derivative, _engage, predict, track, project, check, _sample)

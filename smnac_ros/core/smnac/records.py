@@ -1,0 +1,183 @@
+"""
+The SMNAC's two records: its gains (:data:`GAINS`) and its state (:data:`STATE`).
+
+Each record is one numpy structured array of one element, laid out from one table of
+``(name, shape, kind, meaning)``: numpy computes every offset, so the plain Python laws and the
+compiled ones (:mod:`~smnac_ros.core.smnac.laws`) read the same fields by name, and nothing is
+positional. Shapes name ``m`` (the neurons) and ``n = m + 1`` (the least squares' size).
+
+The gains are what a :class:`~smnac_ros.core.smnac.config.SmnacConfig` and the nominal model
+fix (:func:`make_gains`, once per controller). The state is everything a controller learns and
+remembers: the learned quantities, the start they are pulled towards, the memory of the last
+sample (integrals, regression, information matrices, the dx_ref/dt filter) and what the last
+sample computed. A committed state is read-only (``flags.writeable`` is False): a sample writes
+a new record, and a caller cannot change what the controller holds.
+
+A time that is NaN means "no sample yet"; flags are numpy booleans.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from smnac_ros.core.model import Theta
+from smnac_ros.core.smnac.config import ADAPTATION_LAWS, SmnacConfig
+
+__all__ = ['GAINS', 'STATE', 'LEARNED', 'OUTPUT', 'PREDICTION', 'TRACKING', 'COMPOSITE',
+           'gains_dtype', 'state_dtype', 'make_gains', 'new_state', 'frozen', 'Record']
+
+#: a record: a one-element structured array (``r['theta_f'][0]``, or as ``np.recarray``
+#: ``r[0].theta_f``)
+Record = np.ndarray
+
+#: ``adaptation`` of the gains: SmnacConfig.adaptation as a number
+PREDICTION, TRACKING, COMPOSITE = 0, 1, 2
+_MODES = {'prediction': PREDICTION, 'tracking': TRACKING, 'composite': COMPOSITE}
+assert set(_MODES) == set(ADAPTATION_LAWS)
+
+#: the gains: (name, shape, kind, meaning); pairs are (u, omega)
+GAINS: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
+    ('lam', (2,), 'f8', 'Lambda of the sliding surface, Eq. 13'),
+    ('phi', (2,), 'f8', 'boundary layer Phi, Eq. 44'),
+    ('eta', (2,), 'f8', 'robust gain eta, Eq. 28'),
+    ('int_limit', (2,), 'f8', 'clamp of int(e) and int(S)'),
+    ('limit', (2,), 'f8', 'the speed limits: the command saturates there'),
+    ('scale', (2,), 'f8', 'the network sees x scaled by 1 / limit'),
+    ('c_bound', (2,), 'f8', 'bound of the centres: 1.5 x the speed limits'),
+    ('theta_nom', (6,), 'f8', 'the nominal model theta1..theta6 (Eqs. 1-2)'),
+    ('model_prior', (), '?', 'f^ = f_nom + network (else the network alone)'),
+    ('adaptation', (), 'i8', 'PREDICTION, TRACKING or COMPOSITE'),
+    ('gamma', (5,), 'f8', 'rates gamma1..gamma5 of Eqs. 51-55'),
+    ('leakage', (), 'f8', 'sigma of the leakage towards p0 (1/s)'),
+    ('dead_zone_S', (2,), 'f8', 'dead zone of the S-driven laws on |S|'),
+    ('g_min', (), 'f8', 'projection bounds of g^ ...'),
+    ('g_max', (), 'f8', '...'),
+    ('weight_max', (), 'f8', 'bound of |theta_f|'),
+    ('zeta_min', (), 'f8', 'bounds of the spreads ...'),
+    ('zeta_max', (), 'f8', '...'),
+    ('kp_max', (), 'f8', 'bounds of the PI gains (from 0)'),
+    ('ki_max', (), 'f8', '...'),
+    ('filter_tau', (), 'f8', 'time constant of the prediction regression filter (s)'),
+    ('prior', (), 'f8', 'weight of the least squares prior (s of unit data)'),
+    ('memory', (), 'f8', 'memory of the least squares with a good fit (s)'),
+    ('memory_min', (), 'f8', 'its shortest memory (s)'),
+    ('noise', (2,), 'f8', 'odometry velocity noise (std)'),
+    ('tolerance', (2,), 'f8', 'prediction error taken as a good fit'),
+    ('dead_zone_sigmas', (), 'f8', 'dead zone of the prediction error, in noise sigmas'),
+    ('tau', (), 'f8', 'time constant of the dx_ref/dt filter (s)'),
+    ('max_gap', (), 'f8', 'a longer gap between samples restarts the filters (s)'),
+)
+
+#: what the controller learns (what reset forgets and a state file holds)
+LEARNED = ('theta_f', 'c', 'zeta', 'theta_g', 'kp', 'ki')
+#: what the last sample computed (besides the command u_prev and g^)
+OUTPUT = ('S', 'e', 'S_D', 'f_hat', 'weight_norm', 'saturated', 'adapted')
+
+#: the state: (name, shape, kind, meaning)
+STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
+    # the learned quantities (Eqs. 26-31)
+    ('theta_f', (2, 'm'), 'f8', 'the network weights, f^ = f_nom + theta_f xi'),
+    ('c', ('m', 2), 'f8', 'the centres of the neurons (u, omega)'),
+    ('zeta', ('m',), 'f8', 'the spreads of the neurons'),
+    ('theta_g', (2,), 'f8', 'g^, the input gain'),
+    ('kp', (2,), 'f8', 'kP of the PI term, Eq. 31'),
+    ('ki', (2,), 'f8', 'kI of the PI term'),
+    # where leakage and the least squares' prior pull: row i is (theta_f,i, g_i)
+    ('p0', (2, 'n'), 'f8', 'the start of learning'),
+    # the memory of the last sample
+    ('t_prev', (), 'f8', 'time of the last sample (NaN: none yet)'),
+    ('u_prev', (2,), 'f8', 'the last command (the reference while Sw1 is off)'),
+    ('int_e', (2,), 'f8', 'int(e) of Eq. 13'),
+    ('int_S', (2,), 'f8', 'int(S) of Eq. 31'),
+    ('engaging', (), '?', 'Sw1 went on: the next sample restarts the integrals'),
+    ('engage_u', (2,), 'f8', '... and takes this as the last command'),
+    ('has_x_prev', (), '?', 'x_prev, xi_prev and f_nom_prev hold a sample'),
+    ('x_prev', (2,), 'f8', 'the last measured velocities'),
+    ('xi_prev', ('m',), 'f8', 'their activations'),
+    ('f_nom_prev', (2,), 'f8', 'their nominal f(x)'),
+    # the prediction regression (both sides filtered) and its least squares
+    ('reg_ready', (), '?', 'the regression filter has a first value'),
+    ('reg_y', (2,), 'f8', 'filtered (x_k - x_k-1) / T - f_nom'),
+    ('reg_xi', ('m',), 'f8', 'filtered mean activations'),
+    ('reg_u', (2,), 'f8', 'filtered applied command'),
+    ('eps2', (2,), 'f8', 'mean square prediction error (the variable forgetting)'),
+    ('has_R', (), '?', 'the least squares has started'),
+    ('R', (2, 'n', 'n'), 'f8', 'its information matrices'),
+    # the dx_ref/dt filter
+    ('dx_ref', (2,), 'f8', 'filtered dx_ref/dt'),
+    ('x_ref_prev', (2,), 'f8', 'the last reference'),
+    # what the last sample computed
+    ('S', (2,), 'f8', 'the sliding surface, Eq. 13'),
+    ('e', (2,), 'f8', 'the velocity error, Eq. 12'),
+    ('S_D', (2,), 'f8', 'S outside the boundary layer, Eq. 44'),
+    ('f_hat', (2,), 'f8', 'f^(x)'),
+    ('weight_norm', (), 'f8', 'the Frobenius norm of theta_f'),
+    ('saturated', (), '?', 'the command saturated'),
+    ('adapted', (), '?', 'the sample taught something'),
+)
+
+
+def _dtype(table: tuple[tuple[str, tuple[Any, ...], str, str], ...], m: int) -> np.dtype:
+    size = {'m': m, 'n': m + 1}
+    return np.dtype([(name, kind, tuple(size.get(d, d) for d in shape))
+                     for name, shape, kind, _ in table])
+
+
+def gains_dtype() -> np.dtype:
+    """Return the dtype of the gains record."""
+    return _dtype(GAINS, 0)
+
+
+def state_dtype(m: int) -> np.dtype:
+    """Return the dtype of the state record of a network of ``m`` neurons."""
+    return _dtype(STATE, m)
+
+
+def frozen(record: np.ndarray) -> np.ndarray:
+    """Return ``record`` made read-only (the same memory, as a plain structured array)."""
+    if type(record) is not np.ndarray:
+        record = record.view(np.ndarray)
+    record.flags.writeable = False
+    return record
+
+
+def make_gains(cfg: SmnacConfig, nominal: Theta) -> Record:
+    """Return the gains record of a controller of ``cfg`` believing the model ``nominal``."""
+    g = np.zeros(1, gains_dtype())
+    limit = (float(cfg.max_linear_speed), float(cfg.max_angular_speed))
+    values = {
+        'lam': cfg.lambda_, 'phi': cfg.boundary_layer, 'eta': cfg.eta,
+        'int_limit': cfg.integral_limit, 'limit': limit,
+        'scale': (1.0 / limit[0], 1.0 / limit[1]),
+        'c_bound': (1.5 * limit[0], 1.5 * limit[1]), 'theta_nom': nominal.as_tuple(),
+        'model_prior': cfg.model_prior, 'adaptation': _MODES[cfg.adaptation],
+        'gamma': cfg.gamma, 'leakage': cfg.leakage, 'dead_zone_S': cfg.tracking_dead_zone,
+        'g_min': cfg.g_min, 'g_max': cfg.g_max, 'weight_max': cfg.weight_max,
+        'zeta_min': cfg.zeta_min, 'zeta_max': cfg.zeta_max, 'kp_max': cfg.kp_max,
+        'ki_max': cfg.ki_max, 'filter_tau': cfg.prediction_filter,
+        'prior': cfg.prediction_prior, 'memory': cfg.prediction_memory,
+        'memory_min': cfg.prediction_memory_min, 'noise': cfg.velocity_noise,
+        'tolerance': cfg.prediction_tolerance, 'dead_zone_sigmas': cfg.dead_zone_sigmas,
+        'tau': cfg.derivative_time_constant, 'max_gap': cfg.max_sample_gap,
+    }
+    assert set(values) == set(g.dtype.names)
+    for name, value in values.items():
+        g[name] = value
+    return frozen(g)
+
+
+def new_state(m: int, learned: dict[str, np.ndarray], p0: np.ndarray) -> Record:
+    """
+    Return a fresh state (no sample yet, the least squares not started): ``learned``'s values.
+
+    ``learned``: an array for each name of :data:`LEARNED`; ``p0``: the start of learning,
+    shape (2, m + 1). Everything else is zero, ``t_prev`` NaN and the flags false.
+    """
+    s = np.zeros(1, state_dtype(m))
+    for name in LEARNED:
+        s[name] = learned[name]
+    s['p0'] = p0
+    s['t_prev'] = np.nan
+    return frozen(s)
