@@ -85,7 +85,7 @@ def test_saturation_freezes_the_pi_gains_not_the_prediction_term():
 def test_projection_keeps_bounds_under_forced_adaptation():
     cfg = SmnacConfig(gamma=(1e4, 1e4, 1e4, 1e4, 1e4), weight_max=2.0, g_min=1.0, g_max=4.0,
                       zeta_min=0.5, zeta_max=2.0, kp_max=1.5, ki_max=1.0, leakage=0.0,
-                      max_linear_speed=1e6, max_angular_speed=1e6)
+                      max_linear_speed=10.0, max_angular_speed=20.0)  # the largest allowed
     ctrl = Smnac(cfg)
     rng = np.random.default_rng(0)
     t = 0.0

@@ -13,6 +13,7 @@ from typing import Any
 
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.smnac import SmnacConfig
+from smnac_ros.core.smnac.config import settings
 import yaml
 
 __all__ = ['config_dir', 'config_file', 'load_params', 'smnac_config']
@@ -69,10 +70,5 @@ def load_params(node: str, path: str | Path | None = None) -> dict[str, Any]:
 
 def smnac_config(params: dict[str, Any]) -> SmnacConfig:
     """Build a :class:`SmnacConfig` from ``smnac_controller`` parameters (others ignored)."""
-    names = set(SmnacConfig.__dataclass_fields__)
-    values = {}
-    for key, value in params.items():
-        name = 'lambda_' if key == 'lambda' else key
-        if name in names:
-            values[name] = tuple(value) if isinstance(value, list) else value
-    return SmnacConfig.from_dict(values)
+    known = {name for name, meta in settings().items()} | {m.name for m in settings().values()}
+    return SmnacConfig.from_dict({k: v for k, v in params.items() if k in known})

@@ -10,6 +10,9 @@ Each table is declared with descriptors and updated at runtime through the same 
   values are checked by the same core constructors that check the start-up values; a
   refusal names the reason and changes nothing, an accepted update is applied in a post-set
   callback.
+- :func:`setting_params`, the rows of the SmnacConfig fields, made from each field's
+  :class:`~smnac_ros.core.smnac.config.Setting` (description, range, read-only), not
+  written again in a node.
 - :data:`PLAUSIBILITY_PARAMS`, the ``plausible_*`` parameters of the nodes that check their
   inputs, and :func:`plausibility_limits` from their values.
 """
@@ -29,10 +32,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from smnac_ros.core.errors import ConfigError, SmnacError
 from smnac_ros.core.plausibility import Limits
+from smnac_ros.core.smnac.config import Setting, settings, SmnacConfig
 
 __all__ = [
     'Param',
     'declare_params',
+    'setting_param',
+    'setting_params',
     'current_params',
     'validate_updates',
     'PLAUSIBILITY_PARAMS',
@@ -57,6 +63,33 @@ class Param(NamedTuple):
     limits: tuple[float, float] | None = None
     read_only: bool = False
     constraints: str = ''
+
+
+def setting_param(meta: Setting, value: Any) -> Param:
+    """
+    Return the row of the parameter ``meta.name`` with the start value ``value``.
+
+    Description, read-only and what is allowed (``additional_constraints``) come from
+    ``meta``; a scalar number's range becomes the descriptor's range, which ROS enforces.
+
+    Raises
+    ------
+    ValueError
+        a scalar number's range is open at its lower end: ROS ranges are closed.
+
+    """
+    scalar = meta.size == 1 and meta.kind in (int, float)
+    if scalar and meta.limits is not None and meta.low_open:
+        raise ValueError(f'{meta.name}: a ROS parameter range is closed, this one is open '
+                         f'({meta.range_text()})')
+    default = [float(x) for x in value] if isinstance(value, tuple) else value
+    return Param(meta.name, default, meta.description, meta.limits if scalar else None,
+                 read_only=meta.read_only, constraints=meta.allowed())
+
+
+def setting_params(config: SmnacConfig) -> list[Param]:
+    """Return the rows of every SmnacConfig field, in field order, starting at ``config``."""
+    return [setting_param(meta, getattr(config, name)) for name, meta in settings().items()]
 
 
 def _descriptor(p: Param) -> ParameterDescriptor:

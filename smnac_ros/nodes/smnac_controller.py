@@ -24,15 +24,17 @@ Services: ``smnac_controller/sw1`` (std_srvs/SetBool), ``smnac_controller/reset`
 
 Parameters: every :class:`~smnac_ros.core.smnac.SmnacConfig` field (``lambda``,
 ``boundary_layer``, ``eta``, ``gamma``, ...; defaults = SmnacConfig's = config/
-smnac_controller.yaml), ``nominal_theta``, ``switch_blend_time``, ``sw1_initially_on``,
-``adapt``, ``state_file``, ``initial_state_file``, ``cmd_vel_stamped``, ``odom_timeout``,
-``reference_timeout``. A gain changed at runtime is validated by SmnacConfig (a refusal names
-the reason and changes nothing); an accepted change rebuilds the SMNAC with the new gains and
-keeps what it has learned (weights, centres, spreads, g^ clipped into the new bounds, PI
-gains, and the least squares' information unless ``nominal_theta``, ``model_prior`` or a
-speed limit changed, which make a new regression), while its integrators and derivative filter
-restart. ``neurons`` (the shape of what is
-learned) is read-only.
+smnac_controller.yaml), its description, range and read-only taken from the field's
+:class:`~smnac_ros.core.smnac.config.Setting`; ``nominal_theta``, ``switch_blend_time``,
+``sw1_initially_on``, ``adapt``, ``state_file``, ``initial_state_file``, ``cmd_vel_stamped``,
+``odom_timeout``, ``reference_timeout``, ``state_period``, ``plausible_*``. A gain changed at
+runtime is validated by SmnacConfig (a refusal names the reason and changes nothing); an
+accepted change rebuilds the SMNAC with the new gains, and
+:func:`smnac_ros.core.smnac.reconfigure.reconfigure` decides from the Settings what it keeps:
+what it has learned (weights, centres, spreads, g^ clipped into the new bounds, PI gains) and
+the least squares' information unless ``nominal_theta``, ``model_prior`` or a speed limit
+changed, which make a new regression; its integrators and derivative filter restart.
+``neurons`` and ``centres`` (the shape of what is learned) are read-only.
 
 Safety: a non-finite, malformed or implausible message (a speed, velocity change or pose
 beyond the ``plausible_*`` parameters, see :mod:`smnac_ros.core.plausibility`) is rejected,
@@ -45,14 +47,12 @@ again), the controller restarts its time base and integrators and keeps what it 
 
 from __future__ import annotations
 
-from dataclasses import fields
 import math
 import sys
 from typing import Any
 
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-import numpy as np
 from rclpy.node import Node
 
 from smnac_ros.core.config import smnac_config
@@ -64,6 +64,8 @@ from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
 from smnac_ros.core.smnac import jit_problem, Smnac, SmnacConfig
+from smnac_ros.core.smnac.config import Resets, settings
+from smnac_ros.core.smnac.reconfigure import reconfigure, what_resets
 from smnac_ros.core.stamps import NS, split_ns, to_ns
 from smnac_ros.core.switch import Sw1
 from smnac_ros.nodes.convert import time_to_ns
@@ -73,6 +75,7 @@ from smnac_ros.nodes.params import (
     Param,
     plausibility_limits,
     PLAUSIBILITY_PARAMS,
+    setting_params,
     validate_updates,
 )
 from smnac_ros.nodes.qos import CONTROL_QOS, DATA_QOS, LATCHED_QOS
@@ -94,77 +97,17 @@ STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_c
 #: rate of the stale-input watchdog on the node clock (Hz)
 WATCHDOG_RATE = 20.0
 
-_SMNAC_DOC = {
-    'lambda_': ('Lambda of the sliding surface S = e + Lambda int(e), Eq. 13 (1/s)', None),
-    'boundary_layer': ('boundary-layer thickness Phi of Eq. 44 (u, omega)', None),
-    'eta': ('robust gain eta of u_s = -eta sat(S / Phi), Eq. 28', None),
-    'gamma': ('adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, '
-              'spreads)', None),
-    'adaptation': ('what adapts f^ and g^: prediction (the prediction-error least squares), '
-                   'tracking (the S-driven laws of Eqs. 51-52, 54-55, the paper) or composite '
-                   '(both)', None),
-    'prediction_memory': ('memory of the prediction-error least squares while the model '
-                          'fits (s)', (0.01, 1e5)),
-    'prediction_memory_min': ('shortest memory, when the prediction error is large (s)',
-                              (0.01, 1e5)),
-    'prediction_tolerance': ('prediction error taken as a good fit (m/s^2, rad/s^2)', None),
-    'prediction_prior': ('weight of the start of learning in the least squares (s of data)',
-                         (1e-9, 1e3)),
-    'prediction_filter': ('time constant of the filter on both sides of the prediction '
-                          'regression (s)', (1e-4, 100.0)),
-    'learn_while_off': ('the prediction term learns while Sw1 is off (the kinematic controller '
-                        'drives)', None),
-    'velocity_noise': ('odometry velocity noise (std, m/s and rad/s) that the prediction '
-                       'dead zone and forgetting are sized for', None),
-    'dead_zone_sigmas': ('prediction dead zone in standard deviations of that noise',
-                         (1e-6, 100.0)),
-    'tracking_dead_zone': ('dead zone on |S| of the S-driven laws (u, omega)', None),
-    'leakage': ('leakage (sigma-modification) of the weights and g^ towards the start (1/s)',
-                (0.0, 100.0)),
-    'neurons': ('number m of RBF neurons, Eq. 26 (the shape of what is learned)', (1, 100)),
-    'centres': ('layout of the RBF centres: grid (k x k over the speed limits) or axes (the '
-                "paper's m = 5)", None),
-    'spread': ('initial spread zeta of every neuron (velocities scaled by the speed limits)',
-               (0.001, 100.0)),
-    'model_prior': ('f^ = nominal f(x) + network (true) or the network alone (false)', None),
-    'kp0': ('initial PI gains kP of Eq. 31', None),
-    'ki0': ('initial PI gains kI of Eq. 31', None),
-    'g_min': ('lower projection bound of g^ (Eq. 30 is inverted)', (1e-6, 1e6)),
-    'g_max': ('upper projection bound of g^', (1e-6, 1e6)),
-    'weight_max': ('bound of the network weights', (1e-6, 1e6)),
-    'zeta_min': ('lower bound of the spreads', (1e-6, 1e6)),
-    'zeta_max': ('upper bound of the spreads', (1e-6, 1e6)),
-    'kp_max': ('bound of the PI gains kP', (0.0, 1e6)),
-    'ki_max': ('bound of the PI gains kI', (0.0, 1e6)),
-    'integral_limit': ('anti-windup clamps of int(e) and int(S)', None),
-    'derivative_time_constant': ('time constant of the d x_ref / dt filter (s)',
-                                 (1e-4, 100.0)),
-    'max_sample_gap': ('a longer gap between samples restarts integrals and filter (s)',
-                       (1e-3, 100.0)),
-    'max_linear_speed': ('command saturation of u (m/s)', (1e-3, 10.0)),
-    'max_angular_speed': ('command saturation of omega (rad/s)', (1e-3, 20.0)),
-}
-
-
-#: settings that fix the shape of what is learned: read-only
-_SHAPE = ('neurons', 'centres')
-
-
-def _ros_value(v: Any) -> Any:
-    return [float(x) for x in v] if isinstance(v, tuple) else v
+#: the SmnacConfig fields: {field name: Setting}, whose parameters (name, description, range,
+#: read-only) are made from it (nodes.params.setting_params)
+_SETTINGS = settings()
 
 
 def parameter_table() -> list[Param]:
     """Return the parameters of smnac_controller (SMNAC gains with SmnacConfig's defaults)."""
-    defaults = SmnacConfig()
     table = [Param('nominal_theta', list(PIONEER_2DX.as_tuple()),
                    'theta1..theta6 the controller believes (the nominal model of f^, g^)',
                    constraints='six numbers; theta1, theta2, theta4, theta6 > 0')]
-    for f in fields(SmnacConfig):
-        desc, limits = _SMNAC_DOC.get(f.name, (f.name, None))
-        name = 'lambda' if f.name == 'lambda_' else f.name
-        table.append(Param(name, _ros_value(getattr(defaults, f.name)), desc, limits,
-                           read_only=f.name in _SHAPE))
+    table += setting_params(SmnacConfig())
     table += [
         Param('switch_blend_time', 1.0, 'Sw1 blends the command from the last one over this '
               'time (s)', (0.0, 60.0)),
@@ -186,13 +129,16 @@ def parameter_table() -> list[Param]:
     return table
 
 
-#: gains whose change makes a new regression: the least squares' information is dropped
-_NEW_REGRESSION = {'nominal_theta', 'model_prior', 'max_linear_speed', 'max_angular_speed'}
-#: the least squares' part of a learned state (core.smnac.Smnac.state_dict)
-_INFORMATION = ('R', 'eps2', 'p0')
+#: what the log of an accepted gain update says the rebuilt SMNAC kept (core.smnac.reconfigure)
+_KEPT = {
+    Resets.INTEGRATORS: 'learned state kept, integrators restarted',
+    Resets.REGRESSION: 'learned state kept, integrators restarted, least squares from its prior',
+    Resets.EVERYTHING: 'back at the nominal start',
+}
 
-_GAIN_NAMES = ['nominal_theta'] + [('lambda' if f.name == 'lambda_' else f.name)
-                                   for f in fields(SmnacConfig) if f.name not in _SHAPE]
+#: the parameters of the SMNAC a running node takes: the read-only ones fix the shape of what
+#: is learned
+_GAIN_NAMES = ['nominal_theta'] + [m.name for m in _SETTINGS.values() if not m.read_only]
 _RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
                            'reference_timeout', 'state_period']
             + [q.name for q in PLAUSIBILITY_PARAMS])
@@ -268,31 +214,28 @@ class SmnacControllerNode(Node):
 
     # -- parameters ----------------------------------------------------------------------------
 
+    def _config(self, values: dict[str, Any]) -> SmnacConfig:
+        """Return the SmnacConfig of ``values``, the read-only fields as the SMNAC has them."""
+        cfg = self.controller.config
+        fixed = {m.name: getattr(cfg, name) for name, m in _SETTINGS.items() if m.read_only}
+        return smnac_config({**values, **fixed})
+
     def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
         if changed & set(_GAIN_NAMES):
             parse_theta(values['nominal_theta'], 'nominal_theta')
-            smnac_config({**values, 'neurons': self.controller.config.neurons})
+            self._config(values)
         if not isinstance(values['state_file'], str):
             raise ConfigError('state_file must be a path (string)')
         plausibility_limits(values)
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
+        kept = ''
         if changed & set(_GAIN_NAMES):
-            old = self.controller
-            new = make_controller('smnac', parse_theta(values['nominal_theta']),
-                                  smnac_config({**values, 'neurons': old.config.neurons}),
-                                  values['adapt'])
-            learned = old.state_dict()
-            cfg = new.config
-            learned['theta_g'] = np.clip(learned['theta_g'], cfg.g_min, cfg.g_max).tolist()
-            fresh = changed & _NEW_REGRESSION
-            if fresh:
-                # the least squares' information describes a regression these change (its
-                # target f_nom or its basis xi(x)): learning goes on from the prior
-                for key in _INFORMATION:
-                    learned.pop(key, None)
-            new.load_state_dict(learned, 'learned state')
-            self._sw1.controller = new
+            # the core decides what the new settings make the SMNAC forget
+            old, cfg = self.controller, self._config(values)
+            nominal = parse_theta(values['nominal_theta'])
+            kept = _KEPT[what_resets(old, cfg, nominal)]
+            self._sw1.controller = reconfigure(old, cfg, nominal, values['adapt'])
         self.controller.adapt = bool(values['adapt'])
         self._sw1.blend_time = float(values['switch_blend_time'])
         self._inputs.timeout_ns = int(values['odom_timeout'] * NS)
@@ -303,9 +246,8 @@ class SmnacControllerNode(Node):
         self._guard.limits = self._limits
         self._guard.reset_gap = float(values['odom_timeout'])
         what = ', '.join(sorted(changed))
-        if changed & set(_GAIN_NAMES):
-            what += ' (SMNAC rebuilt, learned state kept, integrators restarted'
-            what += (', least squares from its prior)' if changed & _NEW_REGRESSION else ')')
+        if kept:
+            what += f' (SMNAC rebuilt, {kept})'
         self.get_logger().info(f'updated {what}')
 
     # -- inputs --------------------------------------------------------------------------------

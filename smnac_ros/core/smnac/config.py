@@ -2,13 +2,17 @@
 The SMNAC's configuration: gains, limits, the network's layout (Eqs. 13, 26-31, 44, 51-55).
 
 :class:`SmnacConfig` is what a controller is made with; ``config/smnac_controller.yaml`` and
-the node's parameters carry the same fields. :func:`grid_centres` and :func:`default_centres`
+the node's parameters carry the same fields. Each field's :class:`Setting` (its description,
+range, whether a running node takes it, what a change makes the controller forget) is written
+once, in the field's metadata; :func:`settings` returns them, the check of SmnacConfig and the
+node's parameter descriptors are made from them. :func:`grid_centres` and :func:`default_centres`
 lay out the RBF network's centres (``SmnacConfig.centres``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields, replace
+from enum import Enum
 import math
 from typing import Any
 
@@ -16,8 +20,8 @@ import numpy as np
 
 from smnac_ros.core.errors import ConfigError
 
-__all__ = ['SmnacConfig', 'default_centres', 'grid_centres', 'ADAPTATION_LAWS',
-           'CENTRE_LAYOUTS', 'Pair']
+__all__ = ['SmnacConfig', 'Setting', 'Resets', 'settings', 'default_centres', 'grid_centres',
+           'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'SETTING', 'Pair']
 
 #: values of ``SmnacConfig.adaptation``
 ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
@@ -58,20 +62,161 @@ def grid_centres(m: int, max_linear_speed: float = 0.75,
     return np.array([(u, w) for u in us for w in ws])
 
 
-def _pair(value: Any, name: str, positive: bool = True, allow_zero: bool = False) -> Pair:
-    """Coerce a scalar or two numbers into a pair and check its sign."""
-    if isinstance(value, (int, float)):
-        value = (value, value)
-    try:
-        a, b = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ConfigError(f'{name} must be one number or two numbers, got {value!r}') from None
-    for v in (a, b):
-        if not math.isfinite(v):
-            raise ConfigError(f'{name} must be finite, got {value!r}')
-        if positive and (v < 0.0 or (v == 0.0 and not allow_zero)):
-            raise ConfigError(f'{name} must be {">=" if allow_zero else ">"} 0, got {value!r}')
-    return (a, b)
+class Resets(Enum):
+    """
+    What a change of a setting makes a running controller forget (:mod:`.reconfigure`).
+
+    Every level includes the ones before it. ``INTEGRATORS``: the controller is rebuilt with
+    the new setting and keeps what it has learned (the weights, centres, spreads, g^, PI
+    gains and the least squares' information); its integrators and its dx_ref/dt filter
+    restart. ``REGRESSION``: the setting changes the prediction-error regression itself (its
+    target, the nominal ``f(x)``, or its basis ``xi(x)``), so the least squares' information
+    ``R``, its error estimate ``eps2`` and its start ``p0`` are dropped and learning goes on
+    from the prior. ``EVERYTHING``: the setting fixes the shape of what is learned; nothing
+    learned carries over (a read-only setting of the node).
+    """
+
+    INTEGRATORS = 'integrators'
+    REGRESSION = 'regression'
+    EVERYTHING = 'everything'
+
+    @property
+    def rank(self) -> int:
+        """Return 0, 1, 2 for INTEGRATORS, REGRESSION, EVERYTHING (the larger forgets more)."""
+        return list(Resets).index(self)
+
+
+#: what a number's count is called in a message
+_COUNT = {2: 'two', 5: 'five'}
+
+
+def _num(x: float) -> str:
+    return f'{x:g}'
+
+
+@dataclass(frozen=True)
+class Setting:
+    """
+    What a user needs to know about one :class:`SmnacConfig` field, written once.
+
+    The node's parameter descriptors (:mod:`smnac_ros.nodes.params`) and the check of
+    :class:`SmnacConfig` are made from it. ``kind`` is the type of the value (or of each of
+    its ``size`` elements: 2 for a pair of the two channels u, omega); ``low`` .. ``high``
+    is the range of a number (of each element), inclusive unless ``low_open``; ``choices``
+    the values of a string; ``read_only``: a running node takes it only at start;
+    ``resets``: what a change makes the controller forget; ``constraints``: the checks
+    against other fields, in words; ``name``: the ROS parameter's name (and the YAML key).
+    """
+
+    description: str
+    kind: type
+    size: int = 1
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    resets: Resets = Resets.INTEGRATORS
+    constraints: str = ''
+    name: str = ''
+
+    @property
+    def limits(self) -> tuple[float, float] | None:
+        """Return ``(low, high)`` of a number or of each element, or None."""
+        if self.low is None or self.high is None:
+            return None
+        return (self.low, self.high)
+
+    def range_text(self) -> str:
+        """Return the range in words, e.g. ``>= 0.01 and <= 100000`` (empty without one)."""
+        if self.limits is None:
+            return ''
+        low = f'{">" if self.low_open else ">="} {_num(self.low)}'
+        return f'{low} and <= {_num(self.high)}'
+
+    def allowed(self) -> str:
+        """Return what is allowed, in words (a descriptor's ``additional_constraints``)."""
+        if self.choices:
+            text = 'one of ' + ', '.join(self.choices)
+        elif self.size > 1:
+            count = _COUNT.get(self.size, str(self.size))
+            text = (f'{"one number or " if self.size == 2 else ""}{count} numbers, each '
+                    f'{self.range_text()}')
+        elif self.kind in (int, float):
+            text = self.range_text()
+        else:
+            text = ''
+        return '; '.join(t for t in (text, self.constraints) if t)
+
+    def _in_range(self, v: Any) -> bool:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return False
+        if self.limits is None:
+            return math.isfinite(v)
+        above = v > self.low if self.low_open else v >= self.low
+        return bool(above and v <= self.high)
+
+    def check(self, name: str, value: Any) -> Any:
+        """
+        Return ``value`` as the field holds it (a float, a tuple of floats, ...).
+
+        Raises
+        ------
+        ConfigError
+            naming the field (``name``), the value and what is allowed.
+
+        """
+        if self.choices:
+            if value not in self.choices:
+                raise ConfigError(f'{name} must be one of {", ".join(self.choices)}, '
+                                  f'got {value!r}')
+            return value
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ConfigError(f'{name} must be true or false, got {value!r}')
+            return value
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, int) or not self._in_range(value):
+                raise ConfigError(f'{name} must be an integer {self.range_text()}, '
+                                  f'got {value!r}')
+            return value
+        if self.size == 1:
+            if not self._in_range(value):
+                raise ConfigError(f'{name} must be a number {self.range_text()}, got {value!r}')
+            return float(value)
+        return self._check_elements(name, value)
+
+    def _check_elements(self, name: str, value: Any) -> tuple[float, ...]:
+        count = _COUNT.get(self.size, str(self.size))
+        if self.size == 2 and isinstance(value, (int, float)) and not isinstance(value, bool):
+            items: tuple[Any, ...] = (value, value)  # one number for both channels
+        else:
+            try:
+                items = tuple(value)
+            except TypeError:
+                items = ()
+        if len(items) != self.size:
+            what = 'one number or two numbers' if self.size == 2 else f'{count} numbers'
+            raise ConfigError(f'{name} needs {what}, got {value!r}')
+        if not all(self._in_range(v) for v in items):
+            raise ConfigError(f'{name} must be {self.range_text()} (each of its {count} '
+                              f'numbers), got {value!r}')
+        return tuple(float(v) for v in items)
+
+
+#: the key of a field's :class:`Setting` in its ``dataclasses.field`` metadata
+SETTING = 'smnac_setting'
+
+
+def _setting(default: Any, description: str, low: float | None = None,
+             high: float | None = None, **options: Any) -> Any:
+    """Return a dataclass field with ``default`` and its :class:`Setting` in its metadata."""
+    if isinstance(default, tuple):
+        kind, size = float, len(default)
+    else:
+        kind, size = type(default), 1
+    meta = Setting(description, kind, size, low, high, **options)
+    return field(default=default, metadata={SETTING: meta})
 
 
 @dataclass(frozen=True)
@@ -80,118 +225,110 @@ class SmnacConfig:
     Gains and limits of the SMNAC; units follow x: m/s for u, rad/s for omega.
 
     Defaults are tuned for a Pioneer at a 0.1 s control period (a real Pioneer's) and work
-    at 0.01-0.02 s too; ``config/smnac_controller.yaml`` carries the same values.
+    at 0.01-0.02 s too; ``config/smnac_controller.yaml`` carries the same values. What each
+    field means, its range, whether a running node takes it and what a change of it makes
+    the controller forget are written once, in its :class:`Setting` (:func:`settings`).
     """
 
-    #: Lambda of the sliding surface, Eq. 13 (1/s)
-    lambda_: Pair = (4.0, 4.0)
-    #: boundary-layer thickness Phi of Eq. 44
-    boundary_layer: Pair = (0.02, 0.1)
-    #: robust gain eta of u_s = -eta sat(S/Phi), Eq. 28
-    eta: Pair = (0.02, 0.1)
-    #: adaptation rates gamma1..gamma5 of Eqs. 51-55 (weights, g^, PI, centres, spreads)
-    gamma: tuple[float, float, float, float, float] = (10.0, 5.0, 5.0, 0.5, 0.5)
-    #: which laws adapt f^ and g^: ``composite`` (the S-driven laws of Eqs. 51-52 plus the
-    #: prediction-error term), ``tracking`` (Eqs. 51-55 only, the paper) or ``prediction``
-    adaptation: str = 'prediction'
-    #: memory of the prediction-error least squares while the model predicts within
-    #: ``prediction_tolerance``: data older than this fades (s) ...
-    prediction_memory: float = 60.0
-    #: ... and the shortest memory, when the prediction error is large (a payload change)
-    prediction_memory_min: float = 1.0
-    #: prediction error (m/s^2, rad/s^2; on top of the noise) taken as a good fit
-    prediction_tolerance: Pair = (0.002, 0.004)
-    #: weight of the prior (the start of learning) in that least squares, in seconds of
-    #: unit-size data: where the data do not excite a direction, the estimate stays there
-    prediction_prior: float = 1e-4
-    #: time constant of the filter applied to both sides of the prediction regression (s)
-    prediction_filter: float = 0.2
-    #: odometry velocity noise (m/s, rad/s; std) that the prediction-error dead zone and the
-    #: variable forgetting are sized for
-    velocity_noise: Pair = (0.0, 0.0)
-    #: the prediction-error term also learns while Sw1 is off (the kinematic controller drives)
-    learn_while_off: bool = True
-    #: dead zone of the prediction-error term, in standard deviations of the noise it sees
-    dead_zone_sigmas: float = 1.0
-    #: dead zone of the S-driven laws (Eqs. 51-52, 54-55) on |S|, apart from Phi
-    tracking_dead_zone: Pair = (0.02, 0.1)
-    #: leakage sigma of the weights and of g^ towards their start (1/s; sigma-modification)
-    leakage: float = 0.0
+    lambda_: Pair = _setting(
+        (4.0, 4.0), 'Lambda of the sliding surface S = e + Lambda int(e), Eq. 13 (1/s; u, '
+        'omega)', 0.0, 1e3, low_open=True, name='lambda')
+    boundary_layer: Pair = _setting(
+        (0.02, 0.1), 'boundary-layer thickness Phi of Eq. 44 (u, omega)', 0.0, 10.0,
+        low_open=True)
+    eta: Pair = _setting((0.02, 0.1), 'robust gain eta of u_s = -eta sat(S / Phi), Eq. 28',
+                         0.0, 100.0)
+    gamma: tuple[float, float, float, float, float] = _setting(
+        (10.0, 5.0, 5.0, 0.5, 0.5), 'gamma1..gamma5: adaptation rates of Eqs. 51-55 '
+        '(weights, g^, PI gains, centres, spreads)', 0.0, 1e6)
+    adaptation: str = _setting(
+        'prediction', 'what adapts f^ and g^: prediction (the prediction-error least '
+        'squares), tracking (the S-driven laws of Eqs. 51-55, the paper) or composite (both)',
+        choices=ADAPTATION_LAWS)
+    prediction_memory: float = _setting(
+        60.0, 'memory of the prediction-error least squares while the model predicts within '
+        'prediction_tolerance: data older than this fades (s)', 0.01, 1e5)
+    prediction_memory_min: float = _setting(
+        1.0, 'shortest memory of that least squares, when the prediction error is large (a '
+        'payload change; s)', 0.01, 1e5, constraints='<= prediction_memory')
+    prediction_tolerance: Pair = _setting(
+        (0.002, 0.004), 'prediction error taken as a good fit, on top of the noise (m/s^2, '
+        'rad/s^2)', 0.0, 100.0, low_open=True)
+    prediction_prior: float = _setting(
+        1e-4, 'weight of the start of learning in that least squares (s of unit-size data): '
+        'where the data do not excite a direction, the estimate stays there', 1e-9, 1e3)
+    prediction_filter: float = _setting(
+        0.2, 'time constant of the filter on both sides of the prediction regression (s)',
+        1e-4, 100.0)
+    velocity_noise: Pair = _setting(
+        (0.0, 0.0), 'odometry velocity noise (std; m/s, rad/s) that the prediction dead zone '
+        'and the variable forgetting are sized for', 0.0, 10.0)
+    learn_while_off: bool = _setting(
+        True, 'the prediction term learns while Sw1 is off too (the kinematic controller '
+        'drives)')
+    dead_zone_sigmas: float = _setting(
+        1.0, 'dead zone of the prediction-error term, in standard deviations of the noise it '
+        'sees', 1e-6, 100.0)
+    tracking_dead_zone: Pair = _setting(
+        (0.02, 0.1), 'dead zone on |S| of the S-driven laws (Eqs. 51-52, 54-55; u, omega), '
+        'apart from Phi', 0.0, 10.0)
+    leakage: float = _setting(
+        0.0, 'leakage sigma of the weights and g^ towards their start (1/s; '
+        'sigma-modification)', 0.0, 100.0)
 
-    #: number m of RBF neurons, Eq. 26 (``centres: grid`` needs a square: 9, 16, 25, ...)
-    neurons: int = 9
-    #: ``grid`` (a k x k grid over the velocity plane within the speed limits) or ``axes``
-    #: (the origin and points on the half-axes, the paper's m = 5)
-    centres: str = 'grid'
-    #: f^ = nominal f(x) + network (True), or the network alone as in the paper (False)
-    model_prior: bool = True
-    #: initial spread zeta of every neuron, on velocities scaled by the speed limits
-    spread: float = 1.0
-    #: initial PI gains kP, kI of Eq. 31
-    kp0: Pair = (1.0, 1.0)
-    ki0: Pair = (0.5, 0.5)
-    #: projection bounds
-    g_min: float = 0.5
-    g_max: float = 20.0
-    weight_max: float = 50.0
-    zeta_min: float = 0.1
-    zeta_max: float = 10.0
-    kp_max: float = 3.0
-    ki_max: float = 3.0
-    #: anti-windup clamps of int(e) and int(S)
-    integral_limit: Pair = (0.5, 1.0)
+    neurons: int = _setting(
+        9, 'number m of RBF neurons, Eq. 26 (the shape of what is learned)', 1, 100,
+        read_only=True, resets=Resets.EVERYTHING,
+        constraints='a square (4, 9, 16, ...) with centres: grid')
+    centres: str = _setting(
+        'grid', 'layout of the RBF centres: grid (k x k over the speed limits) or axes (the '
+        "origin and points on the half-axes, the paper's m = 5)", choices=CENTRE_LAYOUTS,
+        read_only=True, resets=Resets.EVERYTHING)
+    model_prior: bool = _setting(
+        True, 'f^ = nominal f(x) + network (true), or the network alone as in the paper '
+        '(false)', resets=Resets.REGRESSION)
+    spread: float = _setting(
+        1.0, 'initial spread zeta of every neuron, on velocities scaled by the speed limits',
+        1e-3, 100.0, constraints='within [zeta_min, zeta_max]')
+    kp0: Pair = _setting((1.0, 1.0), 'initial PI gains kP of Eq. 31 (u, omega)', 0.0, 1e6,
+                         constraints='<= kp_max')
+    ki0: Pair = _setting((0.5, 0.5), 'initial PI gains kI of Eq. 31 (u, omega)', 0.0, 1e6,
+                         constraints='<= ki_max')
+    g_min: float = _setting(0.5, 'lower projection bound of g^ (Eq. 30 is inverted)',
+                            1e-6, 1e6, constraints='below g_max')
+    g_max: float = _setting(20.0, 'upper projection bound of g^', 1e-6, 1e6)
+    weight_max: float = _setting(50.0, 'projection bound of the network weights |theta_f|',
+                                 1e-6, 1e6)
+    zeta_min: float = _setting(0.1, 'lower projection bound of the spreads', 1e-6, 1e6,
+                               constraints='below zeta_max')
+    zeta_max: float = _setting(10.0, 'upper projection bound of the spreads', 1e-6, 1e6)
+    kp_max: float = _setting(3.0, 'projection bound of the PI gains kP', 0.0, 1e6)
+    ki_max: float = _setting(3.0, 'projection bound of the PI gains kI', 0.0, 1e6)
+    integral_limit: Pair = _setting(
+        (0.5, 1.0), 'anti-windup clamps of int(e) and int(S)', 0.0, 1e3, low_open=True)
 
-    #: time constant tau of the dx_ref/dt filter (s)
-    derivative_time_constant: float = 0.05
-    #: command saturation (the robot's limits)
-    max_linear_speed: float = 0.75
-    max_angular_speed: float = 1.75
-    #: a sample after a longer gap restarts the integrators and filter, and is not learned
-    max_sample_gap: float = 0.5
+    derivative_time_constant: float = _setting(
+        0.05, 'time constant tau of the d x_ref / dt filter (s)', 1e-4, 100.0)
+    max_linear_speed: float = _setting(
+        0.75, "command saturation of u, the robot's limit (m/s); the network's inputs are "
+        'scaled by it', 1e-3, 10.0, resets=Resets.REGRESSION)
+    max_angular_speed: float = _setting(
+        1.75, "command saturation of omega, the robot's limit (rad/s); the network's "
+        'inputs are scaled by it', 1e-3, 20.0, resets=Resets.REGRESSION)
+    max_sample_gap: float = _setting(
+        0.5, 'a longer gap between samples restarts the integrators and the filter, and is '
+        'not learned (s)', 1e-3, 100.0)
 
     def __post_init__(self) -> None:
-        """Check every gain and bound; raise :class:`ConfigError` naming the bad one."""
-        for name in ('lambda_', 'boundary_layer'):
-            object.__setattr__(self, name, _pair(getattr(self, name), name.rstrip('_')))
-        for name in ('eta', 'kp0', 'ki0'):
-            object.__setattr__(self, name, _pair(getattr(self, name), name, allow_zero=True))
-        object.__setattr__(self, 'integral_limit', _pair(self.integral_limit, 'integral_limit'))
-        object.__setattr__(self, 'prediction_tolerance',
-                           _pair(self.prediction_tolerance, 'prediction_tolerance'))
+        """Check every field against its :class:`Setting`, then the fields against each other."""
+        for name, meta in settings().items():
+            object.__setattr__(self, name, meta.check(meta.name, getattr(self, name)))
         if self.prediction_memory_min > self.prediction_memory:
             raise ConfigError(f'prediction_memory_min ({self.prediction_memory_min}) must not '
                               f'exceed prediction_memory ({self.prediction_memory})')
-        object.__setattr__(self, 'tracking_dead_zone',
-                           _pair(self.tracking_dead_zone, 'tracking_dead_zone', allow_zero=True))
-        object.__setattr__(self, 'velocity_noise',
-                           _pair(self.velocity_noise, 'velocity_noise', allow_zero=True))
-        if self.adaptation not in ADAPTATION_LAWS:
-            raise ConfigError(f'adaptation must be one of {", ".join(ADAPTATION_LAWS)}, '
-                              f'got {self.adaptation!r}')
-        if self.centres not in CENTRE_LAYOUTS:
-            raise ConfigError(f'centres must be one of {", ".join(CENTRE_LAYOUTS)}, '
-                              f'got {self.centres!r}')
-        gamma = tuple(float(g) for g in self.gamma)
-        if len(gamma) != 5 or not all(math.isfinite(g) and g >= 0.0 for g in gamma):
-            raise ConfigError(f'gamma needs five numbers >= 0 (gamma1..gamma5), got {gamma}')
-        object.__setattr__(self, 'gamma', gamma)
-        if not (isinstance(self.neurons, int) and 1 <= self.neurons <= 100):
-            raise ConfigError(f'neurons must be an integer in 1..100, got {self.neurons!r}')
         if self.centres == 'grid' and math.isqrt(self.neurons) ** 2 != self.neurons:
             raise ConfigError(f'centres: grid needs a square number of neurons (9, 16, 25, '
                               f'...), got {self.neurons}; or use centres: axes')
-        positive = ('spread', 'g_min', 'g_max', 'weight_max', 'zeta_min', 'zeta_max',
-                    'derivative_time_constant', 'max_linear_speed', 'max_angular_speed',
-                    'max_sample_gap', 'prediction_filter', 'dead_zone_sigmas',
-                    'prediction_memory', 'prediction_prior', 'prediction_memory_min')
-        for name in positive:
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise ConfigError(f'{name} must be a positive number, got {v!r}')
-        for name in ('kp_max', 'ki_max', 'leakage'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ConfigError(f'{name} must be a number >= 0, got {v!r}')
         if self.g_min >= self.g_max:
             raise ConfigError(f'g_min ({self.g_min}) must be below g_max ({self.g_max})')
         if self.zeta_min >= self.zeta_max:
@@ -203,17 +340,22 @@ class SmnacConfig:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> SmnacConfig:
-        """Build from a mapping; ``lambda`` is accepted for ``lambda_``; unknown keys fail."""
-        values = dict(values)
-        if 'lambda' in values:
-            values['lambda_'] = values.pop('lambda')
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
+        """Build from a mapping of field or parameter names (``lambda``); unknown keys fail."""
+        by_name = {meta.name: name for name, meta in settings().items()}
+        known = {by_name.get(key, key): value for key, value in values.items()}
+        unknown = sorted(key for key in values if by_name.get(key, key) not in by_name.values())
         if unknown:
             raise ConfigError(f'unknown SMNAC setting(s): {", ".join(unknown)}')
-        for key in ('gamma', 'lambda_', 'boundary_layer', 'eta', 'kp0', 'ki0',
-                    'integral_limit', 'velocity_noise', 'tracking_dead_zone',
-                    'prediction_tolerance'):
-            if key in values and isinstance(values[key], list):
-                values[key] = tuple(values[key])
-        return cls(**values)
+        return cls(**known)
+
+
+_SETTINGS: dict[str, Setting] = {}
+
+
+def settings() -> dict[str, Setting]:
+    """Return ``{field name: Setting}`` of every :class:`SmnacConfig` field, in field order."""
+    if not _SETTINGS:
+        for f in fields(SmnacConfig):
+            meta = f.metadata[SETTING]
+            _SETTINGS[f.name] = replace(meta, name=meta.name or f.name)
+    return dict(_SETTINGS)
