@@ -1,4 +1,6 @@
 # SMNAC dynamic controller (Rossomando, Soria, Carelli 2013, Eqs. 12-31, 44, 51-55).
+# Each SMNAC gain has its range and meaning in SmnacConfig (docs/parameters.md, ros2 param
+# describe); a test checks that the values here are its defaults.
 # Gains tuned for a Pioneer 2DX at a 0.1 s control period (a real Pioneer's); they hold at
 # 0.01-0.02 s too. `smnac sim` reads this file for its defaults, so the offline loop and the
 # node run the same controller. Units: m/s for the linear channel, rad/s for the angular one.

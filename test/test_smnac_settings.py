@@ -4,12 +4,14 @@ SmnacConfig's Settings, without ROS: the ranges checked, the YAML defaults, what
 Each SmnacConfig field carries its :class:`Setting` (description, range, read-only, what a
 change resets) once; here: ``config/smnac_controller.yaml`` equals SmnacConfig's defaults and
 lies in those ranges, a value outside a range is a ConfigError naming the field, the value
-and the range (its edges are accepted), and :func:`reconfigure` keeps or drops the least
-squares' information as the Settings say, on a controller that has learned.
+and the range (its edges are accepted), :func:`reconfigure` keeps or drops the least
+squares' information as the Settings say, on a controller that has learned, and
+docs/parameters.md's table is the Settings'.
 """
 
 from dataclasses import replace
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,9 +20,10 @@ from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import PIONEER_2DX, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
-from smnac_ros.core.smnac.config import Resets, settings
+from smnac_ros.core.smnac.config import Resets, settings, settings_table
 from smnac_ros.core.smnac.reconfigure import INFORMATION, reconfigure, what_resets
 
+ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = settings()
 #: what the SMNAC learns (Smnac.state_dict)
 LEARNED = ('theta_f', 'theta_g', 'c', 'zeta', 'kp', 'ki')
@@ -207,3 +210,32 @@ def test_theta_g_is_clipped_into_new_bounds(old):
     new = reconfigure(old, replace(old.config, g_min=1.0, g_max=10.0), PIONEER_2DX, True)
     assert new.state_dict()['theta_g'] == [1.0, 10.0]
     assert 'R' in new.state_dict()
+
+
+# -- docs ------------------------------------------------------------------------------------
+
+def test_docs_parameters_md_holds_the_table_of_the_settings():
+    text = (ROOT / 'docs' / 'parameters.md').read_text()
+    start = '<!-- generated: smnac_ros.core.smnac.config.settings_table() -->\n'
+    end = '<!-- end of the generated table -->'
+    table = text[text.index(start) + len(start):text.index(end)]
+    assert table == settings_table(), (
+        'docs/parameters.md is out of date: replace its table with the output of PYTHONPATH=. '
+        'python -c "from smnac_ros.core.smnac.config import settings_table; '
+        'print(settings_table(), end=\'\')"')
+    # and each row says what its Setting says (not only what settings_table printed)
+    rows = {r.split(' | ')[0].strip('| `'): r for r in table.splitlines()[2:]}
+    assert list(rows) == [m.name for m in SETTINGS.values()]
+    for m in SETTINGS.values():
+        if m.limits is not None:
+            assert m.range_text() in rows[m.name], m.name
+        assert ('read-only' in rows[m.name]) == m.read_only, m.name
+
+
+def test_graph_md_names_every_setting_and_links_the_table():
+    text = (ROOT / 'docs' / 'graph.md').read_text()
+    assert '(parameters.md)' in text
+    for m in SETTINGS.values():
+        if m.name not in ('g_min', 'g_max', 'weight_max', 'zeta_min', 'zeta_max', 'kp_max',
+                          'ki_max'):  # "bounds" there
+            assert f'`{m.name}`' in text, m.name

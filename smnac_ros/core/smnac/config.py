@@ -20,8 +20,8 @@ import numpy as np
 
 from smnac_ros.core.errors import ConfigError
 
-__all__ = ['SmnacConfig', 'Setting', 'Resets', 'settings', 'default_centres', 'grid_centres',
-           'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'SETTING', 'Pair']
+__all__ = ['SmnacConfig', 'Setting', 'Resets', 'settings', 'settings_table', 'default_centres',
+           'grid_centres', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'SETTING', 'Pair']
 
 #: values of ``SmnacConfig.adaptation``
 ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
@@ -91,7 +91,12 @@ _COUNT = {2: 'two', 5: 'five'}
 
 
 def _num(x: float) -> str:
-    return f'{x:g}'
+    """Return ``x`` short: ``0.01``, ``100000``, ``1e6``, ``1e-9``."""
+    text = f'{x:g}'
+    if 'e' in text:
+        mantissa, exponent = text.split('e')
+        text = f'{mantissa}e{int(exponent)}'
+    return text
 
 
 @dataclass(frozen=True)
@@ -359,3 +364,38 @@ def settings() -> dict[str, Setting]:
             meta = f.metadata[SETTING]
             _SETTINGS[f.name] = replace(meta, name=meta.name or f.name)
     return dict(_SETTINGS)
+
+
+#: what a change of a setting of each level costs a running node, in words (docs/parameters.md)
+_RESETS_TEXT = {
+    Resets.INTEGRATORS: 'integrators',
+    Resets.REGRESSION: "integrators, the least squares' information",
+    Resets.EVERYTHING: 'read-only',
+}
+
+
+def _yaml(value: Any) -> str:
+    """Return ``value`` as ``config/smnac_controller.yaml`` writes it."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, tuple):
+        return '[' + ', '.join(_yaml(v) for v in value) + ']'
+    return str(value)
+
+
+def settings_table() -> str:
+    """
+    Return the Markdown table of every setting (docs/parameters.md holds it).
+
+    One row per :class:`SmnacConfig` field: its parameter name, default, what is allowed, what
+    a change at run time restarts or drops (:class:`Resets`) and its description.
+    """
+    defaults = SmnacConfig()
+    rows = ['| parameter | default | allowed | a change at run time resets | meaning |',
+            '|---|---|---|---|---|']
+    for name, m in settings().items():
+        allowed = m.allowed() or 'true or false'
+        cells = (f'`{m.name}`', f'`{_yaml(getattr(defaults, name))}`', allowed,
+                 _RESETS_TEXT[m.resets], m.description)
+        rows.append('| ' + ' | '.join(c.replace('|', '\\|') for c in cells) + ' |')
+    return '\n'.join(rows) + '\n'
