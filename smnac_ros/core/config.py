@@ -70,5 +70,5 @@ def load_params(node: str, path: str | Path | None = None) -> dict[str, Any]:
 
 def smnac_config(params: dict[str, Any]) -> SmnacConfig:
     """Build a :class:`SmnacConfig` from ``smnac_controller`` parameters (others ignored)."""
-    known = {name for name, meta in settings().items()} | {m.name for m in settings().values()}
+    known = set(settings()) | {m.name for m in settings().values()}
     return SmnacConfig.from_dict({k: v for k, v in params.items() if k in known})
