@@ -4,15 +4,13 @@ The offline sections of ``smnac bench compute``: what computing costs without mi
 :func:`update_costs`: the SMNAC update against the kinematic law (Eq. 4) per call, and
 their ratios (:func:`smnac_ros.bench.cost.step_costs`). :func:`offline_rtf`: the real-time
 factor of each controller of :data:`smnac_ros.core.loop.CONTROLLERS` in
-:func:`smnac_ros.core.loop.simulate`, the SMNAC's numpy path included where numba is there.
-The one place that chooses the SMNAC's path (compiled kernel or numpy) is
-:func:`_offline_runs`.
+:func:`smnac_ros.core.loop.simulate`, and of the SMNAC on the Python backend (what runs
+without numba: the same laws, not compiled); :func:`_offline_runs` lists the rows.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import time
 from typing import Any, Callable, Sequence, TypeVar
 
@@ -62,56 +60,47 @@ def offline_rtf(duration: float = 60.0, period: float = 0.01,
     def timed(fields: dict[str, Any]) -> tuple[list[float], Any]:
         walls = []
         for _ in range(max(1, int(repeats))):
-            scn = Scenario(**fields, duration=float(duration), control_period=float(period),
-                           smnac=cfg)
+            scn = Scenario(**{'duration': float(duration), **fields},
+                           control_period=float(period), smnac=cfg)
             t0 = time.perf_counter()
-            res = simulate(scn)
+            res = simulate(scn, keep_controller=True)
             walls.append(time.perf_counter() - t0)
         return walls, res
 
     rows = []
-    for label, core, (walls, res) in _offline_runs(controllers or CONTROLLERS, timed):
+    for label, fields, (walls, res) in _offline_runs(controllers or CONTROLLERS, timed,
+                                                     float(duration)):
         wall = min(walls)
         steps = len(res.t)
-        rows.append({'controller': label, 'sim_s': float(duration), 'period_s': float(period),
+        sim_s = float(fields.get('duration', duration))
+        core = res.controller.backend if fields['controller'] == 'smnac' else None
+        rows.append({'controller': label, 'sim_s': sim_s, 'period_s': float(period),
                      'steps': steps, 'wall_s': wall, 'repeats': len(walls),
                      'wall_s_median': float(np.median(walls)),
-                     'rtf': float(duration) / wall if wall > 0 else math.inf,
+                     'rtf': sim_s / wall if wall > 0 else math.inf,
                      'us_per_step': 1e6 * wall / max(steps, 1), 'finite': bool(res.finite),
                      'smnac_core': core})
     return rows
 
 
-def _offline_runs(controllers: Sequence[str],
-                  timed: Callable[[dict[str, Any]], _T]) -> list[tuple[str, str | None, _T]]:
-    """
-    Return ``(label, smnac_core, timed(fields))`` of each offline row, in order.
+#: the longest run of the SMNAC on the Python backend (s of sim; about 100x slower)
+PYTHON_DURATION = 10.0
 
-    One row a controller; where numba is there, the SMNAC's numpy path is one more right
-    after ``smnac`` (without numba the nodes run that), timed with ``SMNAC_JIT=0`` in
-    ``os.environ`` and the variable put back as it was afterwards, whatever happens.
-    ``fields`` are the :class:`~smnac_ros.core.loop.Scenario` fields that choose what
-    runs (``controller``); ``smnac_core`` says which core ran the SMNAC's samples
-    (``kernel`` or ``numpy``; None: not the SMNAC). The one place that switches the path.
-    """
-    from smnac_ros.core.smnac import jit_enabled, jit_problem
 
-    runs = [(name, name, False) for name in controllers]
-    if jit_enabled() and any(name == 'smnac' for name, _, _ in runs):
-        at = [name for name, _, _ in runs].index('smnac') + 1
-        runs.insert(at, ('smnac (numpy path, SMNAC_JIT=0)', 'smnac', True))
-    out = []
-    for label, name, numpy_path in runs:
-        saved = os.environ.get('SMNAC_JIT')
-        if numpy_path:
-            os.environ['SMNAC_JIT'] = '0'
-        try:
-            core = ('numpy' if jit_problem() else 'kernel') if name == 'smnac' else None
-            out.append((label, core, timed({'controller': name})))
-        finally:
-            if numpy_path:
-                if saved is None:
-                    os.environ.pop('SMNAC_JIT', None)
-                else:
-                    os.environ['SMNAC_JIT'] = saved
-    return out
+def _offline_runs(controllers: Sequence[str], timed: Callable[[dict[str, Any]], _T],
+                  duration: float) -> list[tuple[str, dict[str, Any], _T]]:
+    """
+    Return ``(label, fields, timed(fields))`` of each offline row, in order.
+
+    One row a controller; after ``smnac`` (the ``auto`` backend: compiled where numba is
+    there), one more of the SMNAC on the Python backend, what runs without numba, over at most
+    :data:`PYTHON_DURATION` of sim. ``fields`` are the :class:`~smnac_ros.core.loop.Scenario`
+    fields that choose what runs (``controller``, ``backend``, ``duration``).
+    """
+    runs = [(name, {'controller': name}) for name in controllers]
+    if 'smnac' in controllers:
+        at = list(controllers).index('smnac') + 1
+        runs.insert(at, ('smnac (Python laws, backend=python)',
+                         {'controller': 'smnac', 'backend': 'python',
+                          'duration': min(duration, PYTHON_DURATION)}))
+    return [(label, fields, timed(fields)) for label, fields in runs]
