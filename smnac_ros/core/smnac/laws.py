@@ -199,14 +199,14 @@ def derivative(g, o, t, xr0, xr1):
     t_prev = o.t_prev
     dt = 0.0 if math.isnan(t_prev) else t - t_prev
     dx = o.dx_ref
-    if math.isnan(t_prev) or dt > g.max_gap:
+    if math.isnan(t_prev) or dt > g.max_sample_gap:
         dt = 0.0
         dx[0] = 0.0
         dx[1] = 0.0
     else:
         xp = o.x_ref_prev
-        d0 = filtered_derivative(dx[0], xr0, xp[0], dt, g.tau)
-        d1 = filtered_derivative(dx[1], xr1, xp[1], dt, g.tau)
+        d0 = filtered_derivative(dx[0], xr0, xp[0], dt, g.derivative_time_constant)
+        d1 = filtered_derivative(dx[1], xr1, xp[1], dt, g.derivative_time_constant)
         if not (math.isfinite(d0) and math.isfinite(d1)):
             return DERIVATIVE, dt
         dx[0] = d0
@@ -261,7 +261,7 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1):
             rxi[j] = 0.5 * (xi_prev[j] + xi[j])
         o.reg_ready = True
         return OK
-    alpha = dt / (g.filter_tau + dt)
+    alpha = dt / (g.prediction_filter + dt)
     yf[0] = yf[0] + alpha * (y0 - yf[0])
     yf[1] = yf[1] + alpha * (y1 - yf[1])
     keep, half = 1.0 - alpha, 0.5 * alpha
@@ -277,14 +277,13 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1):
     # the noise of the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))
     noise = alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
     beta = dt / (1.0 + dt)
-    rho = g.prior / dt
-    e2 = o.eps2
-    eD0, e2[0], lam0 = forgetting(yf[0] - (net0 + theta_g[0] * uf[0]), e2[0], g.noise[0] * noise,
-                                  g.tolerance[0], g.dead_zone_sigmas, beta, dt, g.memory,
-                                  g.memory_min)
-    eD1, e2[1], lam1 = forgetting(yf[1] - (net1 + theta_g[1] * uf[1]), e2[1], g.noise[1] * noise,
-                                  g.tolerance[1], g.dead_zone_sigmas, beta, dt, g.memory,
-                                  g.memory_min)
+    rho = g.prediction_prior / dt
+    e2, sigma, tol = o.eps2, g.velocity_noise, g.prediction_tolerance
+    memory, memory_min, sigmas = g.prediction_memory, g.prediction_memory_min, g.dead_zone_sigmas
+    eD0, e2[0], lam0 = forgetting(yf[0] - (net0 + theta_g[0] * uf[0]), e2[0], sigma[0] * noise,
+                                  tol[0], sigmas, beta, dt, memory, memory_min)
+    eD1, e2[1], lam1 = forgetting(yf[1] - (net1 + theta_g[1] * uf[1]), e2[1], sigma[1] * noise,
+                                  tol[1], sigmas, beta, dt, memory, memory_min)
     R = o.R
     if not o.has_R:  # the prior R0 = rho I at the start of learning
         for i in range(2):
@@ -352,7 +351,7 @@ def track(g, o, dt, x0, x1, S, S_D, int_S, xi, ua0, ua1, saturated):
     """
     gamma = g.gamma
     sigma = g.leakage
-    s_driven = g.adaptation != PREDICTION and not saturated
+    s_driven = g.mode != PREDICTION and not saturated
     full = s_driven or sigma != 0.0
     kp, ki = o.kp, o.ki
     if not saturated and not (S_D[0] == 0.0 and S_D[1] == 0.0 and not full and kp[0] > 0.0
@@ -368,7 +367,7 @@ def track(g, o, dt, x0, x1, S, S_D, int_S, xi, ua0, ua1, saturated):
     theta_f, theta_g, c, zeta = o.theta_f, o.theta_g, o.c, o.zeta
     m = zeta.shape[0]
     if s_driven:
-        dz = g.dead_zone_S
+        dz = g.tracking_dead_zone
         SL0 = S[0] - clip(S[0], -dz[0], dz[0])
         SL1 = S[1] - clip(S[1], -dz[1], dz[1])
         dxi_dc = np.empty((m, 2))
@@ -447,7 +446,7 @@ def check(g, o, control):
                 and g.zeta_min <= zeta[j] <= g.zeta_max and abs(c[j, 0]) <= cb[0]
                 and abs(c[j, 1]) <= cb[1]):
             return BOUNDS
-    il = g.int_limit
+    il = g.integral_limit
     for i in range(2):
         if not (abs(o.int_e[i]) <= il[i] and abs(o.int_S[i]) <= il[i]):
             return FINITE
@@ -496,7 +495,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     activations(x0, x1, c, zeta, g.scale, xi)
     fn0, fn1 = f_nominal(g, x0, x1)
     learn = learn and dt > 0.0
-    mode = g.adaptation
+    mode = g.mode
     if learn and o.has_x_prev and mode != TRACKING:
         status = predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1)
         if status != OK:
@@ -511,7 +510,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
                 o.int_S[i] = 0.0
         x, xr, dx = (x0, x1), (xr0, xr1), o.dx_ref
         fn = (fn0, fn1)
-        lam, phi, eta, il, lim = g.lam, g.phi, g.eta, g.int_limit, g.limit
+        lam, phi, eta, il, lim = g.lambda_, g.boundary_layer, g.eta, g.integral_limit, g.limit
         free = True
         for i in range(2):
             net = 0.0

@@ -1,17 +1,20 @@
 """
-The SMNAC's two records: its gains (:data:`GAINS`) and its state (:data:`STATE`).
+The SMNAC's two records: its gains (:func:`gains_table`) and its state (:data:`STATE`).
 
 Each record is one numpy structured array of one element, laid out from one table of
-``(name, shape, kind, meaning)``: numpy computes every offset, so the plain Python laws and the
-compiled ones (:mod:`~smnac_ros.core.smnac.laws`) read the same fields by name, and nothing is
-positional. Shapes name ``m`` (the neurons) and ``n = m + 1`` (the least squares' size).
+``(name, shape, kind, meaning)``: numpy computes every offset, so the plain Python laws and
+the compiled ones (:mod:`~smnac_ros.core.smnac.laws`) read the same fields by name, and
+nothing is positional. Shapes name ``m`` (the neurons) and ``n = m + 1`` (the least squares'
+size).
 
 The gains are what a :class:`~smnac_ros.core.smnac.config.SmnacConfig` and the nominal model
-fix (:func:`make_gains`, once per controller). The state is everything a controller learns and
-remembers: the learned quantities, the start they are pulled towards, the memory of the last
-sample (integrals, regression, information matrices, the dx_ref/dt filter) and what the last
-sample computed. A committed state is read-only (``flags.writeable`` is False): a sample writes
-a new record, and a caller cannot change what the controller holds.
+fix (:func:`make_gains`, once per controller): every numeric field of SmnacConfig under its
+own name, and the few quantities derived from them (:data:`DERIVED`). The state is everything
+a controller learns and remembers: the learned quantities, the start they are pulled
+towards, the memory of the last sample (integrals, regression, information matrices, the
+dx_ref/dt filter) and what the last sample computed. A committed state is read-only
+(``flags.writeable`` is False): a sample writes a new record, and a caller cannot change what
+the controller holds.
 
 A time that is NaN means "no sample yet"; flags are numpy booleans.
 """
@@ -23,10 +26,11 @@ from typing import Any
 import numpy as np
 
 from smnac_ros.core.model import Theta
-from smnac_ros.core.smnac.config import ADAPTATION_LAWS, SmnacConfig
+from smnac_ros.core.smnac.config import ADAPTATION_LAWS, settings, SmnacConfig
 
-__all__ = ['GAINS', 'STATE', 'LEARNED', 'OUTPUT', 'PREDICTION', 'TRACKING', 'COMPOSITE',
-           'gains_dtype', 'state_dtype', 'make_gains', 'new_state', 'frozen', 'Record']
+__all__ = ['DERIVED', 'STATE', 'LEARNED', 'OUTPUT', 'PREDICTION', 'TRACKING', 'COMPOSITE',
+           'gains_table', 'gains_dtype', 'state_dtype', 'make_gains', 'new_state', 'frozen',
+           'Record']
 
 #: a record: a one-element structured array (``r['theta_f'][0]``, or as ``np.recarray``
 #: ``r[0].theta_f``)
@@ -37,38 +41,30 @@ PREDICTION, TRACKING, COMPOSITE = 0, 1, 2
 _MODES = {'prediction': PREDICTION, 'tracking': TRACKING, 'composite': COMPOSITE}
 assert set(_MODES) == set(ADAPTATION_LAWS)
 
-#: the gains: (name, shape, kind, meaning); pairs are (u, omega)
-GAINS: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
-    ('lam', (2,), 'f8', 'Lambda of the sliding surface, Eq. 13'),
-    ('phi', (2,), 'f8', 'boundary layer Phi, Eq. 44'),
-    ('eta', (2,), 'f8', 'robust gain eta, Eq. 28'),
-    ('int_limit', (2,), 'f8', 'clamp of int(e) and int(S)'),
-    ('limit', (2,), 'f8', 'the speed limits: the command saturates there'),
-    ('scale', (2,), 'f8', 'the network sees x scaled by 1 / limit'),
-    ('c_bound', (2,), 'f8', 'bound of the centres: 1.5 x the speed limits'),
+#: what the laws use besides SmnacConfig's own fields: (name, shape, kind, meaning)
+DERIVED: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
+    ('limit', (2,), 'f8', 'the speed limits (max_linear_speed, max_angular_speed)'),
+    ('scale', (2,), 'f8', '1 / limit: the network sees x scaled by it'),
+    ('c_bound', (2,), 'f8', 'the bound of the centres: 1.5 x the speed limits'),
     ('theta_nom', (6,), 'f8', 'the nominal model theta1..theta6 (Eqs. 1-2)'),
-    ('model_prior', (), '?', 'f^ = f_nom + network (else the network alone)'),
-    ('adaptation', (), 'i8', 'PREDICTION, TRACKING or COMPOSITE'),
-    ('gamma', (5,), 'f8', 'rates gamma1..gamma5 of Eqs. 51-55'),
-    ('leakage', (), 'f8', 'sigma of the leakage towards p0 (1/s)'),
-    ('dead_zone_S', (2,), 'f8', 'dead zone of the S-driven laws on |S|'),
-    ('g_min', (), 'f8', 'projection bounds of g^ ...'),
-    ('g_max', (), 'f8', '...'),
-    ('weight_max', (), 'f8', 'bound of |theta_f|'),
-    ('zeta_min', (), 'f8', 'bounds of the spreads ...'),
-    ('zeta_max', (), 'f8', '...'),
-    ('kp_max', (), 'f8', 'bounds of the PI gains (from 0)'),
-    ('ki_max', (), 'f8', '...'),
-    ('filter_tau', (), 'f8', 'time constant of the prediction regression filter (s)'),
-    ('prior', (), 'f8', 'weight of the least squares prior (s of unit data)'),
-    ('memory', (), 'f8', 'memory of the least squares with a good fit (s)'),
-    ('memory_min', (), 'f8', 'its shortest memory (s)'),
-    ('noise', (2,), 'f8', 'odometry velocity noise (std)'),
-    ('tolerance', (2,), 'f8', 'prediction error taken as a good fit'),
-    ('dead_zone_sigmas', (), 'f8', 'dead zone of the prediction error, in noise sigmas'),
-    ('tau', (), 'f8', 'time constant of the dx_ref/dt filter (s)'),
-    ('max_gap', (), 'f8', 'a longer gap between samples restarts the filters (s)'),
+    ('mode', (), 'i8', 'SmnacConfig.adaptation as PREDICTION, TRACKING or COMPOSITE'),
 )
+_KINDS = {float: 'f8', bool: '?', int: 'i8'}
+
+
+def gains_table() -> tuple[tuple[str, tuple[Any, ...], str, str], ...]:
+    """
+    Return the gains' table: each numeric SmnacConfig field by its own name, then DERIVED.
+
+    A field's shape and kind are its Setting's (``size``, ``kind``); the string fields
+    (``adaptation``, ``centres``) are not there (``mode`` says the first; the second only lays
+    out the start). So a new numeric field of SmnacConfig is a gain the laws can read as
+    ``g.<its name>``, with nothing else to write.
+    """
+    own = tuple((name, () if s.size == 1 else (s.size,), _KINDS[s.kind], s.description)
+                for name, s in settings().items() if s.kind in _KINDS)
+    return own + DERIVED
+
 
 #: what the controller learns (what reset forgets and a state file holds)
 LEARNED = ('theta_f', 'c', 'zeta', 'theta_g', 'kp', 'ki')
@@ -127,7 +123,7 @@ def _dtype(table: tuple[tuple[str, tuple[Any, ...], str, str], ...], m: int) -> 
 
 def gains_dtype() -> np.dtype:
     """Return the dtype of the gains record."""
-    return _dtype(GAINS, 0)
+    return _dtype(gains_table(), 0)
 
 
 def state_dtype(m: int) -> np.dtype:
@@ -147,24 +143,11 @@ def make_gains(cfg: SmnacConfig, nominal: Theta) -> Record:
     """Return the gains record of a controller of ``cfg`` believing the model ``nominal``."""
     g = np.zeros(1, gains_dtype())
     limit = (float(cfg.max_linear_speed), float(cfg.max_angular_speed))
-    values = {
-        'lam': cfg.lambda_, 'phi': cfg.boundary_layer, 'eta': cfg.eta,
-        'int_limit': cfg.integral_limit, 'limit': limit,
-        'scale': (1.0 / limit[0], 1.0 / limit[1]),
-        'c_bound': (1.5 * limit[0], 1.5 * limit[1]), 'theta_nom': nominal.as_tuple(),
-        'model_prior': cfg.model_prior, 'adaptation': _MODES[cfg.adaptation],
-        'gamma': cfg.gamma, 'leakage': cfg.leakage, 'dead_zone_S': cfg.tracking_dead_zone,
-        'g_min': cfg.g_min, 'g_max': cfg.g_max, 'weight_max': cfg.weight_max,
-        'zeta_min': cfg.zeta_min, 'zeta_max': cfg.zeta_max, 'kp_max': cfg.kp_max,
-        'ki_max': cfg.ki_max, 'filter_tau': cfg.prediction_filter,
-        'prior': cfg.prediction_prior, 'memory': cfg.prediction_memory,
-        'memory_min': cfg.prediction_memory_min, 'noise': cfg.velocity_noise,
-        'tolerance': cfg.prediction_tolerance, 'dead_zone_sigmas': cfg.dead_zone_sigmas,
-        'tau': cfg.derivative_time_constant, 'max_gap': cfg.max_sample_gap,
-    }
-    assert set(values) == set(g.dtype.names)
-    for name, value in values.items():
-        g[name] = value
+    derived = {'limit': limit, 'scale': (1.0 / limit[0], 1.0 / limit[1]),
+               'c_bound': (1.5 * limit[0], 1.5 * limit[1]), 'theta_nom': nominal.as_tuple(),
+               'mode': _MODES[cfg.adaptation]}
+    for name in g.dtype.names:
+        g[name] = derived[name] if name in derived else getattr(cfg, name)
     return frozen(g)
 
 
