@@ -26,7 +26,7 @@
        is a pip rosdep key in the rosdistro "python3-NAME-pip" style. If your rosdep sources do
        not resolve it, install it by hand: `pip install rosbags`. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- mcap is needed only by smnac_ros.bag.io.recover_bag for MCAP files (pip install mcap). -->
+  <!-- mcap is needed only by smnac_ros.bag.recovery.recover_bag for MCAP files (pip install mcap). -->
   <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>ament_flake8</test_depend>

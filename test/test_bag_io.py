@@ -1,5 +1,5 @@
 """
-Tests of smnac_ros.bag.io: round trip, QoS conversion, one open per read, typed errors.
+Tests of smnac_ros.bag: round trip, QoS conversion, one open per read, typed errors.
 
 Each error class of a bad bag is made for real in tmp_path (a truncated or corrupt storage
 file, an unknown storage, no metadata.yaml, foreign metadata, a broken definition hash, an
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 from pathlib import Path
+import shutil
 import struct
 from typing import Any, Iterator
 
@@ -24,7 +25,18 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2.storage_mcap import McapReader, McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
-from smnac_ros.bag import io
+from smnac_ros.bag.qos import adapt_qos, qos_from_rclpy, qos_is_transient_local, qos_to_rclpy
+from smnac_ros.bag.reader import (
+    bag_info,
+    iter_raw,
+    open_bag,
+    read_messages,
+    read_topic,
+    resolve_bag_path,
+)
+from smnac_ros.bag.recovery import CheckpointWriter, recover_bag
+from smnac_ros.bag.typestore import message_class
+from smnac_ros.bag.writer import write_bag
 from smnac_ros.core.errors import (
     BagAccessError,
     BagError,
@@ -79,9 +91,9 @@ def make_bag(path: Path, storage: str = 'mcap', n: int = 10,
              messages: list[tuple[str, str, int, bytes]] | None = None) -> Path:
     """Write the sample bag with transient-local QoS for sw1_state."""
     messages = sample_messages(n) if messages is None else messages
-    return io.write_bag(path, messages, storage=storage, qos={
-        '/smnac_controller/sw1_state': [io.qos_from_rclpy(LATCHED)],
-        '/odom': [io.qos_from_rclpy(VOLATILE)],
+    return write_bag(path, messages, storage=storage, qos={
+        '/smnac_controller/sw1_state': [qos_from_rclpy(LATCHED)],
+        '/odom': [qos_from_rclpy(VOLATILE)],
     })
 
 
@@ -90,7 +102,7 @@ def test_round_trip(tmp_path: Path, storage: str) -> None:
     """Messages written with rosbags come back with the same values, counts and QoS."""
     written = sample_messages()
     bag = make_bag(tmp_path / 'bag', storage, messages=written)
-    info = io.bag_info(bag)
+    info = bag_info(bag)
     assert info.storage == storage
     assert info.message_count == 13
     assert set(info.topics) == {'/odom', '/smnac_controller/sw1_state', '/cmd_vel'}
@@ -100,10 +112,10 @@ def test_round_trip(tmp_path: Path, storage: str) -> None:
     sw_qos = info.topics['/smnac_controller/sw1_state'].offered_qos
     assert sw_qos[0].durability == QosDurability.TRANSIENT_LOCAL
     assert sw_qos[0].reliability == QosReliability.RELIABLE
-    assert io.qos_is_transient_local(sw_qos)
-    assert not io.qos_is_transient_local(info.topics['/odom'].offered_qos)
+    assert qos_is_transient_local(sw_qos)
+    assert not qos_is_transient_local(info.topics['/odom'].offered_qos)
 
-    data = io.read_messages(bag, ['odom', '/smnac_controller/sw1_state'])
+    data = read_messages(bag, ['odom', '/smnac_controller/sw1_state'])
     assert set(data) == {'odom', '/smnac_controller/sw1_state'}
     xs = [m['pose']['pose']['position']['x'] for _, m in data['odom']]
     assert xs == [float(i) for i in range(10)]
@@ -117,10 +129,10 @@ def test_round_trip(tmp_path: Path, storage: str) -> None:
     stamps = [t for t, _ in data['odom']]
     assert stamps == sorted(stamps)
 
-    raw = list(io.iter_raw(bag, ['/odom'], start_ns=stamps[5]))
+    raw = list(iter_raw(bag, ['/odom'], start_ns=stamps[5]))
     # Exact bytes (rclpy's CDR padding bytes are arbitrary, so compare with what was written).
     assert [r.data for r in raw] == [m[3] for m in written if m[0] == '/odom'][5:]
-    assert io.read_topic(bag, 'cmd_vel', 'geometry_msgs/msg/Twist')[0][1]['linear']['x'] == 0.25
+    assert read_topic(bag, 'cmd_vel', 'geometry_msgs/msg/Twist')[0][1]['linear']['x'] == 0.25
 
 
 def storage_file(bag: Path) -> Path:
@@ -140,53 +152,53 @@ def test_one_open_per_read(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> N
         real_open(self)
 
     monkeypatch.setattr(AnyReader, 'open', counting_open)
-    assert io.read_topic(bag, 'cmd_vel', 'geometry_msgs/msg/Twist')[0][1]['linear']['x'] == 0.25
+    assert read_topic(bag, 'cmd_vel', 'geometry_msgs/msg/Twist')[0][1]['linear']['x'] == 0.25
     assert len(opens) == 1
-    with io.open_bag(bag) as opened:
+    with open_bag(bag) as opened:
         assert opened.info.topics['/odom'].message_count == 10
         assert len(opened.read_messages(['odom'])['odom']) == 10
         assert len(list(opened.iter_raw(['/cmd_vel']))) == 1
     assert len(opens) == 2
-    assert opened.info == io.bag_info(bag)
+    assert opened.info == bag_info(bag)
 
 
 def test_storage_file_path_is_accepted(tmp_path: Path) -> None:
     """The path of the .mcap file inside a bag resolves to the bag directory."""
     bag = make_bag(tmp_path / 'bag')
-    assert io.resolve_bag_path(storage_file(bag)) == bag
+    assert resolve_bag_path(storage_file(bag)) == bag
 
 
 def test_qos_round_trip() -> None:
     """Convert rclpy QoS -> rosbags Qos -> rclpy QoS, keeping reliability, durability, depth."""
-    qos = io.qos_from_rclpy(LATCHED)
-    back = io.qos_to_rclpy(qos)
+    qos = qos_from_rclpy(LATCHED)
+    back = qos_to_rclpy(qos)
     assert back.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert back.reliability == ReliabilityPolicy.RELIABLE
     assert back.depth == 1
-    best = io.qos_from_rclpy(QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
-    mixed = io.adapt_qos([qos, best])
+    best = qos_from_rclpy(QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+    mixed = adapt_qos([qos, best])
     assert mixed.reliability == QosReliability.BEST_EFFORT
     assert mixed.durability == QosDurability.VOLATILE
     assert mixed.depth == 5
-    assert io.adapt_qos([]).depth == 10
-    assert io.adapt_qos([qos]).durability == QosDurability.TRANSIENT_LOCAL
+    assert adapt_qos([]).depth == 10
+    assert adapt_qos([qos]).durability == QosDurability.TRANSIENT_LOCAL
 
 
 def test_missing_bag(tmp_path: Path) -> None:
     """A missing directory, or no path at all, is a BagNotFoundError naming it."""
     with pytest.raises(BagNotFoundError, match=r'nope: no such bag directory'):
-        io.bag_info(tmp_path / 'nope')
+        bag_info(tmp_path / 'nope')
     with pytest.raises(BagNotFoundError, match='no bag given'):
-        io.bag_info('')
+        bag_info('')
 
 
 def test_not_a_bag(tmp_path: Path) -> None:
     """An empty directory or a plain file is not a rosbag2 bag."""
     with pytest.raises(NotABagError, match=r'not a rosbag2 bag \(no metadata.yaml\)'):
-        io.bag_info(tmp_path)
+        bag_info(tmp_path)
     (tmp_path / 'notes.txt').write_text('hello')
     with pytest.raises(NotABagError, match=r'notes.txt: not a rosbag2 bag'):
-        io.bag_info(tmp_path / 'notes.txt')
+        bag_info(tmp_path / 'notes.txt')
 
 
 def test_missing_metadata_after_kill(tmp_path: Path) -> None:
@@ -195,9 +207,9 @@ def test_missing_metadata_after_kill(tmp_path: Path) -> None:
     (bag / 'metadata.yaml').unlink()
     with pytest.raises(UnclosedBagError,
                        match=r'metadata.yaml: missing, so .*bag was not closed.*recover_bag'):
-        io.bag_info(bag)
+        bag_info(bag)
     with pytest.raises(UnclosedBagError):
-        list(io.iter_raw(bag))
+        list(iter_raw(bag))
 
 
 @pytest.mark.parametrize('text', [
@@ -210,7 +222,7 @@ def test_foreign_metadata(tmp_path: Path, text: str) -> None:
     bag.mkdir()
     (bag / 'metadata.yaml').write_text(text)
     with pytest.raises(BagMetadataError) as err:
-        io.bag_info(bag)
+        bag_info(bag)
     assert str(err.value).startswith(f'{bag / "metadata.yaml"}: cannot read bag metadata (')
     assert '\n' not in str(err.value)
 
@@ -222,7 +234,7 @@ def test_unsupported_metadata_version(tmp_path: Path) -> None:
     meta.write_text(meta.read_text().replace('version: 9', 'version: 99'))
     with pytest.raises(BagMetadataError, match=r'metadata.yaml: cannot read bag metadata.*99') \
             as err:
-        io.bag_info(bag)
+        bag_info(bag)
     assert not isinstance(err.value, UnknownStorageError)
 
 
@@ -235,12 +247,12 @@ def test_unknown_storage(tmp_path: Path) -> None:
     with pytest.raises(UnknownStorageError,
                        match=r"metadata.yaml: storage 'hdf5' is not one rosbags reads "
                              r'\(mcap, sqlite3\)'):
-        io.read_messages(bag)
+        read_messages(bag)
     with pytest.raises(UnknownStorageError, match=r"unknown bag storage 'hdf5'"):
-        io.write_bag(tmp_path / 'new', sample_messages(), storage='hdf5')
+        write_bag(tmp_path / 'new', sample_messages(), storage='hdf5')
     assert not (tmp_path / 'new').exists()
     with pytest.raises(UnknownStorageError):
-        io.CheckpointWriter(tmp_path / 'new', storage='hdf5')
+        CheckpointWriter(tmp_path / 'new', storage='hdf5')
     assert not (tmp_path / 'new').exists()
 
 
@@ -253,10 +265,10 @@ def test_truncated_storage(tmp_path: Path, storage: str) -> None:
     file.write_bytes(data[: len(data) // 2])   # rosbags refuses it at open
     with pytest.raises(CorruptBagError,
                        match=rf'{file.name}: truncated or corrupt bag storage file \('):
-        list(io.iter_raw(bag))
+        list(iter_raw(bag))
     file.write_bytes(b'\0garbage' * 64)
     with pytest.raises(CorruptBagError) as err:
-        io.read_messages(bag)
+        read_messages(bag)
     assert str(err.value).startswith(str(file)) and '\n' not in str(err.value)
 
 
@@ -268,7 +280,7 @@ def test_sqlite3_corrupt_while_reading(tmp_path: Path) -> None:
     file.write_bytes(data[: len(data) * 9 // 10])
     with pytest.raises(CorruptBagError,
                        match=rf'{file.name}: truncated or corrupt .*after \d+ message\(s\)\)$'):
-        io.read_messages(bag)
+        read_messages(bag)
 
 
 def _message_record(data: bytes, nth: int) -> int:
@@ -295,9 +307,9 @@ def test_mcap_bad_record_length(tmp_path: Path) -> None:
     data = bytearray(file.read_bytes())
     struct.pack_into('<Q', data, _message_record(data, 3) + 1, 3)   # under the record's header
     file.write_bytes(bytes(data))
-    assert io.bag_info(bag).message_count == 13                     # the index is intact
+    assert bag_info(bag).message_count == 13                        # the index is intact
     with pytest.raises(CorruptBagError, match=rf'{file.name}: truncated or corrupt'):
-        list(io.iter_raw(bag))
+        list(iter_raw(bag))
 
 
 def test_missing_storage_file(tmp_path: Path) -> None:
@@ -305,7 +317,7 @@ def test_missing_storage_file(tmp_path: Path) -> None:
     bag = make_bag(tmp_path / 'bag')
     storage_file(bag).unlink()
     with pytest.raises(BagMetadataError, match=r'metadata.yaml: .*missing.*bag.mcap'):
-        io.bag_info(bag)
+        bag_info(bag)
 
 
 def test_unreadable_storage_file(tmp_path: Path) -> None:
@@ -315,7 +327,7 @@ def test_unreadable_storage_file(tmp_path: Path) -> None:
     file.unlink()
     file.mkdir()
     with pytest.raises(BagAccessError, match=rf'{file}: cannot read bag file'):
-        io.bag_info(bag)
+        bag_info(bag)
 
 
 def test_definition_hash_mismatch(tmp_path: Path) -> None:
@@ -327,27 +339,27 @@ def test_definition_hash_mismatch(tmp_path: Path) -> None:
     meta.write_text(text.replace('RIHS01_feb9', 'RIHS01_0000'))
     with pytest.raises(MessageDefinitionError, match=r'bag: the message definitions .*'
                                                      r"'std_msgs/msg/Bool' hash mismatch"):
-        io.read_messages(bag)
+        read_messages(bag)
 
 
 def test_undecodable_message(tmp_path: Path) -> None:
     """Bytes that are not the declared type read raw, but not decoded: MessageDecodeError."""
-    bag = io.write_bag(tmp_path / 'bag', [
+    bag = write_bag(tmp_path / 'bag', [
         ('/odom', 'nav_msgs/msg/Odometry', 5, b'\x00\x01\x00\x00\xff\xff\xff\xff')])
-    assert [m.data for m in io.iter_raw(bag)] == [b'\x00\x01\x00\x00\xff\xff\xff\xff']
+    assert [m.data for m in iter_raw(bag)] == [b'\x00\x01\x00\x00\xff\xff\xff\xff']
     with pytest.raises(MessageDecodeError,
                        match=r'bag: message on /odom at 5 ns does not decode as '
                              r'nav_msgs/msg/Odometry \('):
-        io.read_messages(bag)
+        read_messages(bag)
 
 
 def test_missing_topic_and_wrong_type(tmp_path: Path) -> None:
     """Asking for a topic that is not there, or with another type, names bag and topic."""
     bag = make_bag(tmp_path / 'bag')
     with pytest.raises(BagTopicError, match=r'topic\(s\) /reference_trajectory not in bag'):
-        io.read_messages(bag, ['reference_trajectory'])
+        read_messages(bag, ['reference_trajectory'])
     with pytest.raises(BagTopicError, match=r'/odom has type nav_msgs/msg/Odometry, expected'):
-        io.read_topic(bag, 'odom', 'geometry_msgs/msg/TwistStamped')
+        read_topic(bag, 'odom', 'geometry_msgs/msg/TwistStamped')
 
 
 # --- programming errors surface as themselves -----------------------------------------------
@@ -363,24 +375,24 @@ def test_error_under_rosbags_surfaces(tmp_path: Path, monkeypatch: pytest.Monkey
     with monkeypatch.context() as patch:
         patch.setattr(McapReader, 'messages', broken_messages)
         with pytest.raises(IndexError, match='a bug in the storage reader'):
-            list(io.iter_raw(bag))
+            list(iter_raw(bag))
 
     def broken_deserialize(*args: Any) -> Any:
         raise KeyError('a bug in deserialize')
 
     monkeypatch.setattr(AnyReader, 'deserialize', broken_deserialize)
     with pytest.raises(KeyError, match='a bug in deserialize'):
-        io.read_messages(bag)
+        read_messages(bag)
 
 
 def test_error_of_the_caller_surfaces(tmp_path: Path) -> None:
     """What the caller raises while a bag is open is the caller's, not the bag's."""
     bag = make_bag(tmp_path / 'bag')
     with pytest.raises(AssertionError, match='the caller'):
-        with io.open_bag(bag):
+        with open_bag(bag):
             raise AssertionError('the caller')
     with pytest.raises(TypeError, match='the caller'):
-        with io.open_bag(bag) as opened:
+        with open_bag(bag) as opened:
             for _ in opened.iter_raw():
                 raise TypeError('the caller')
 
@@ -426,7 +438,7 @@ def test_error_of_the_messages_removes_the_bag(tmp_path: Path, error: type) -> N
         raise error('from the messages')
 
     with pytest.raises(error, match='from the messages'):
-        io.write_bag(tmp_path / 'bag', messages())
+        write_bag(tmp_path / 'bag', messages())
     assert not (tmp_path / 'bag').exists()
 
 
@@ -436,13 +448,13 @@ def test_partial_bag_that_cannot_be_removed_is_not_complete(
     def failing_rmtree(path: Any, *args: Any, **kwargs: Any) -> None:
         raise OSError(errno.EBUSY, 'Device or resource busy', str(path))
 
-    monkeypatch.setattr(io.shutil, 'rmtree', failing_rmtree)
+    monkeypatch.setattr(shutil, 'rmtree', failing_rmtree)
     msgs = sample_messages() + [('/x', 'my_msgs/msg/Thing', 2_000_000_000_000_000_000, b'')]
     with pytest.raises(UnknownMessageTypeError):
         make_bag(tmp_path / 'bag', messages=msgs)
     assert (tmp_path / 'bag').is_dir()
     with pytest.raises(UnclosedBagError):
-        io.bag_info(tmp_path / 'bag')
+        bag_info(tmp_path / 'bag')
 
 
 def test_recover_bag_into_an_existing_path(tmp_path: Path) -> None:
@@ -451,10 +463,10 @@ def test_recover_bag_into_an_existing_path(tmp_path: Path) -> None:
     (bag / 'metadata.yaml').unlink()
     (tmp_path / 'out').mkdir()
     with pytest.raises(BagWriteError, match=r'out: cannot create bag \(.*exists'):
-        io.recover_bag(bag, tmp_path / 'out')
+        recover_bag(bag, tmp_path / 'out')
     assert list((tmp_path / 'out').iterdir()) == []
     with pytest.raises(NotABagError, match='no .mcap or .db3 storage file'):
-        io.recover_bag(tmp_path / 'out', tmp_path / 'out2')
+        recover_bag(tmp_path / 'out', tmp_path / 'out2')
     assert not (tmp_path / 'out2').exists()
 
 
@@ -465,26 +477,26 @@ def test_failed_recovery_removes_its_copy(tmp_path: Path) -> None:
     storage_file(bag).write_bytes(b'\0garbage' * 64)
     with pytest.raises(CorruptBagError, match=r'bag.db3: cannot recover, unreadable after 0 '
                                               r'message\(s\) .*fixed was not kept'):
-        io.recover_bag(bag, tmp_path / 'fixed')
+        recover_bag(bag, tmp_path / 'fixed')
     assert not (tmp_path / 'fixed').exists()
     assert storage_file(bag).read_bytes() == b'\0garbage' * 64
 
 
 def test_message_class() -> None:
     """Message types import; unknown or malformed ones are an UnknownMessageTypeError."""
-    assert io.message_class('nav_msgs/msg/Odometry') is Odometry
-    assert io.message_class('std_msgs/Bool') is Bool
+    assert message_class('nav_msgs/msg/Odometry') is Odometry
+    assert message_class('std_msgs/Bool') is Bool
     with pytest.raises(UnknownMessageTypeError, match='not installed'):
-        io.message_class('no_such_pkg/msg/Thing')
+        message_class('no_such_pkg/msg/Thing')
     with pytest.raises(UnknownMessageTypeError, match='malformed'):
-        io.message_class('Odometry')
+        message_class('Odometry')
 
 
 def test_write_bag_refuses_existing(tmp_path: Path) -> None:
     """write_bag never overwrites, and leaves what was there."""
     (tmp_path / 'keep.txt').write_text('mine')
     with pytest.raises(BagWriteError, match='exists'):
-        io.write_bag(tmp_path, [], storage='mcap')
+        write_bag(tmp_path, [], storage='mcap')
     assert (tmp_path / 'keep.txt').read_text() == 'mine'
 
 

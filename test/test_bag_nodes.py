@@ -36,7 +36,10 @@ from rclpy.serialization import serialize_message
 from rosbags.interfaces import QosDurability
 from rosbags.rosbag2 import Reader, ReaderError
 from rosgraph_msgs.msg import Clock
-from smnac_ros.bag import io
+from smnac_ros.bag.qos import qos_from_rclpy
+from smnac_ros.bag.reader import bag_info, iter_raw, read_messages
+from smnac_ros.bag.recovery import recover_bag
+from smnac_ros.bag.writer import write_bag
 from smnac_ros.core.errors import BagError
 from std_msgs.msg import Bool
 
@@ -166,14 +169,14 @@ def test_recorder_end_to_end(tmp_path: Path, peer_factory: Callable[[int], Peer]
     assert 'bag closed' in log, log
 
     bag = tmp_path / 'bag'
-    info = io.bag_info(bag)
+    info = bag_info(bag)
     assert info.storage == storage
     assert set(info.topics) == {'/odom', SW1}, info.topics  # no /rosout, /parameter_events
     assert info.topics['/odom'].message_count == n_odom
     assert info.topics[SW1].message_count == 2
     assert info.topics[SW1].offered_qos[0].durability == QosDurability.TRANSIENT_LOCAL
     assert info.topics['/odom'].offered_qos[0].durability == QosDurability.VOLATILE
-    data = io.read_messages(bag, ['odom', SW1])
+    data = read_messages(bag, ['odom', SW1])
     assert [m['pose']['pose']['position']['x'] for _, m in data['odom']] == [
         float(i) for i in range(n_odom)]
     assert [m['data'] for _, m in data[SW1]] == [False, True]
@@ -234,8 +237,8 @@ def player_bag(path: Path, duration: float = 1.5, hz: float = 20.0) -> Path:
         msgs.append(('/odom', 'nav_msgs/msg/Odometry', T0 + 100_000_000 + int(i * 1e9 / hz),
                      serialize_message(odom_msg(i))))
     msgs.sort(key=lambda m: m[2])
-    return io.write_bag(path, msgs, qos={
-        SW1: [io.qos_from_rclpy(LATCHED)], '/odom': [io.qos_from_rclpy(QoSProfile(depth=10))]})
+    return write_bag(path, msgs, qos={
+        SW1: [qos_from_rclpy(LATCHED)], '/odom': [qos_from_rclpy(QoSProfile(depth=10))]})
 
 
 @pytest.mark.parametrize('rate,domain,tolerance', [(1.0, 43, 0.020), (4.0, 44, 0.020)])
@@ -254,8 +257,8 @@ def test_replay_then_rerecord(tmp_path: Path, rate: float, domain: int,
         for p in (rec,):
             if p.poll() is None:
                 p.kill()
-    orig = list(io.iter_raw(src))
-    copy = list(io.iter_raw(tmp_path / 'copy'))
+    orig = list(iter_raw(src))
+    copy = list(iter_raw(tmp_path / 'copy'))
     assert [(m.topic, m.msgtype, m.data) for m in copy] == [
         (m.topic, m.msgtype, m.data) for m in orig]
     # Timing: intervals between recorded stamps vs bag intervals / rate.
@@ -268,7 +271,7 @@ def test_replay_then_rerecord(tmp_path: Path, rate: float, domain: int,
           f'timing error median {sorted(errors)[len(errors) // 2] * 1e3:.2f} ms, '
           f'max {max(errors) * 1e3:.2f} ms')
     assert max(errors) < tolerance
-    assert io.bag_info(tmp_path / 'copy').topics[SW1].offered_qos[0].durability == \
+    assert bag_info(tmp_path / 'copy').topics[SW1].offered_qos[0].durability == \
         QosDurability.TRANSIENT_LOCAL
 
 
@@ -286,8 +289,8 @@ def test_rerecord_with_sim_time(tmp_path: Path) -> None:
     finally:
         if rec.poll() is None:
             rec.kill()
-    orig = list(io.iter_raw(src, ['odom']))
-    copy = list(io.iter_raw(tmp_path / 'copy'))
+    orig = list(iter_raw(src, ['odom']))
+    copy = list(iter_raw(tmp_path / 'copy'))
     assert [m.data for m in copy] == [m.data for m in orig]
     # The sim clock advances in 10 ms steps (clock_rate 100 Hz): stamps lag by < 1 step + jitter.
     lags = [(o.timestamp_ns - c.timestamp_ns) / 1e9 for o, c in zip(orig, copy)]
@@ -419,7 +422,7 @@ def test_recorder_leaves_out_the_excluded_topics(tmp_path: Path,
     finally:
         if proc.poll() is None:
             proc.kill()
-    info = io.bag_info(bag)
+    info = bag_info(bag)
     assert set(info.topics) == {'/odom'}, info.topics
     assert info.topics['/odom'].message_count == 5
 
@@ -459,7 +462,7 @@ def _on_disk(bag: Path, storage: str) -> list[tuple[int, bytes]]:
     """
     Return (stamp, data) of the messages on disk in a bag that is still being written.
 
-    Read with the storage's own library, not with smnac_ros.bag.io (whose recovery is under
+    Read with the storage's own library, not with smnac_ros.bag.recovery (which is under
     test): the mcap library's stream reader up to the truncated tail, or SQLite's committed
     rows.
     """
@@ -510,7 +513,7 @@ def test_sigkill_survival_and_recovery(tmp_path: Path, peer_factory: Callable[[i
             proc.kill()
     assert not (bag / 'metadata.yaml').exists()
     with pytest.raises(BagError, match='not closed properly'):
-        io.bag_info(bag)
+        bag_info(bag)
     if storage == 'mcap':
         with pytest.raises(ReaderError, match='end magic'):  # no footer: rosbags refuses
             with Reader(bag / 'bag.mcap'):
@@ -521,7 +524,7 @@ def test_sigkill_survival_and_recovery(tmp_path: Path, peer_factory: Callable[[i
     on_disk = _on_disk(bag, storage)
     published = [serialize_message(odom_msg(i)) for i in range(n_odom)]
     assert [d for _, d in on_disk] == published
-    assert io.recover_bag(bag, tmp_path / 'fixed') == n_odom
+    assert recover_bag(bag, tmp_path / 'fixed') == n_odom
     # the recovered bag, read by rosbags: what the test published, at the stamps on disk
     with Reader(tmp_path / 'fixed') as reader:
         assert reader.message_count == n_odom

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from smnac_ros.bag.io import bag_info, read_messages
+from smnac_ros.bag.reader import bag_info, read_messages
 from smnac_ros.cli import main as smnac_main
 from smnac_ros.graph import (
     DEFAULT_CONTROL_PERIOD,

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from rosbags.interfaces import QosDurability
 
-from smnac_ros.bag.io import bag_info, read_messages
+from smnac_ros.bag.reader import bag_info, read_messages
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.trajectory import figure8

@@ -49,7 +49,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from smnac_ros.bag import io
+from smnac_ros.bag.reader import bag_info, read_messages
+from smnac_ros.bag.recovery import recover_bag
 from smnac_ros.core.config import config_file
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.messages import trajectory_to_reference
@@ -409,15 +410,15 @@ def check_kept_bag(bag, line, tmp):
     closed = 'is closed with the' in line
     kept = int(line.split(' messages')[0].rsplit(' ', 1)[1])
     if closed:
-        info = io.bag_info(bag)   # an ordinary bag: metadata.yaml, index, footer
+        info = bag_info(bag)   # an ordinary bag: metadata.yaml, index, footer
         assert info.message_count == kept
-        data = io.read_messages(bag)  # every message decodes
+        data = read_messages(bag)  # every message decodes
         assert sum(len(v) for v in data.values()) == kept
         assert '/odom' in data
     else:
-        assert 'recoverable with smnac_ros.bag.io.recover_bag' in line
+        assert 'recoverable with smnac_ros.bag.recovery.recover_bag' in line
         assert not (bag / 'metadata.yaml').exists()
-        assert io.recover_bag(bag, tmp / f'{bag.parent.name}_recovered') == kept
+        assert recover_bag(bag, tmp / f'{bag.parent.name}_recovered') == kept
     return kept, closed
 
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import sqlite3
 
 import pytest
-from smnac_ros.bag.io import RawMessage
 from smnac_ros.bag.playback import begin_ns, latched_state, PlaybackClock
+from smnac_ros.bag.reader import RawMessage
 from smnac_ros.bag.recording import (
     cause,
     check_output,
@@ -162,7 +162,7 @@ def test_the_failure_line_says_what_was_kept_and_lost() -> None:
     assert failure_line('run/run.mcap', exc, 'run', 516, 500, False) == (
         'cannot write run/run.mcap: No space left on device; recording stopped, no room to '
         'close the bag run: its 516 messages up to the last flush are recoverable with '
-        'smnac_ros.bag.io.recover_bag (0 later ones lost)')
+        'smnac_ros.bag.recovery.recover_bag (0 later ones lost)')
 
 
 def test_a_drain_ends_when_quiet_or_at_its_deadline() -> None:

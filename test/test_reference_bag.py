@@ -19,7 +19,9 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 
-from smnac_ros.bag.io import iter_raw, read_messages, write_bag
+from smnac_ros.bag.reader import iter_raw, read_messages
+from smnac_ros.bag.reference import load_reference
+from smnac_ros.bag.writer import write_bag
 from smnac_ros.cli import main as smnac_main
 from smnac_ros.core.config import config_file
 from smnac_ros.core.loop import Scenario, simulate
@@ -38,7 +40,6 @@ from smnac_ros.graph import (
 )
 from smnac_ros.nodes.convert import ns_to_time, time_to_ns
 from smnac_ros.nodes.qos import CLOCK_QOS, DATA_QOS
-from smnac_ros.report.data import load_reference
 from smnac_ros.report.simbag import write_sim_bag
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 

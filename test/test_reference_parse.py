@@ -6,7 +6,7 @@ re-planning the instants of the one before with slightly other values, one horiz
 non-finite point and one with a point without a transform. The graph reads the messages with
 core.messages.trajectory_to_reference (the nodes' parser; the demo's monitor joins them with
 core.reference.merge), the report with report.data.load_run, ``smnac sim --trajectory-bag``
-with report.data.load_reference; all three must give the same reference at the same times.
+with bag.reference.load_reference; all three must give the same reference at the same times.
 """
 
 import math
@@ -14,13 +14,14 @@ import math
 import numpy as np
 import pytest
 
-from smnac_ros.bag.io import write_bag
+from smnac_ros.bag.reference import load_reference
+from smnac_ros.bag.writer import write_bag
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.messages import trajectory_to_reference
 from smnac_ros.core.reference import merge
 from smnac_ros.core.stamps import NS, quaternion_of_yaw, split_ns
 from smnac_ros.core.trajectory import figure8, Sample
-from smnac_ros.report.data import load_reference, load_run
+from smnac_ros.report.data import load_run
 
 #: first horizon's stamp (s): a sim-time bag whose reference does not start at 0
 START = 3.0

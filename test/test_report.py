@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from smnac_ros.bag.io import iter_raw, write_bag
+from smnac_ros.bag.reader import iter_raw
+from smnac_ros.bag.writer import write_bag
 from smnac_ros.core.errors import BagError
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX
@@ -116,7 +117,7 @@ def test_wrong_message_type(tmp_path):
 
 def test_recorded_reference_replays_as_a_trajectory(sim_run, sim_bag):
     from smnac_ros.core.trajectory import figure8
-    from smnac_ros.report.data import load_reference
+    from smnac_ros.bag.reference import load_reference
     traj = load_reference(sim_bag)
     fig8 = figure8()
     for t in (0.0, 7.3, 33.35, 59.9):

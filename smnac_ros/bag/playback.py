@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
-from smnac_ros.bag.io import RawMessage
+from smnac_ros.bag.reader import RawMessage
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.stamps import to_ns
 

@@ -79,7 +79,8 @@ def failure_line(storage_file: object, exc: BaseException, output: str, kept: in
         return (f'{where}, the bag {output} is closed with the {kept} messages of the last '
                 f'flush that fits ({lost} later ones lost)')
     return (f'{where}, no room to close the bag {output}: its {kept} messages up to the last '
-            f'flush are recoverable with smnac_ros.bag.io.recover_bag ({lost} later ones lost)')
+            f'flush are recoverable with smnac_ros.bag.recovery.recover_bag ({lost} later '
+            'ones lost)')
 
 
 class Drain:

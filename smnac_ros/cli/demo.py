@@ -160,7 +160,7 @@ def _options(args: argparse.Namespace) -> _Options:
     duration = args.duration
     if args.trajectory_bag:
         # read it here: a bad bag is one line before any process starts
-        from smnac_ros.report.data import load_reference
+        from smnac_ros.bag.reference import load_reference
         recorded = load_reference(args.trajectory_bag, time_scale=args.time_scale)
         if duration is None:
             duration = recorded.duration

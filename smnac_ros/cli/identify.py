@@ -109,7 +109,7 @@ def load_identification_data(bag: str | Path, odom: str = '/odom', cmd: str = '/
         the bag is unreadable, a topic is missing or has another type, or holds no message.
 
     """
-    from smnac_ros.bag.io import open_bag
+    from smnac_ros.bag.reader import open_bag
 
     with open_bag(bag) as opened:  # one open: the summary and the messages
         info = opened.info

@@ -105,7 +105,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         trajectory = load_csv(args.trajectory_file, args.time_scale)
         duration = args.duration or trajectory.duration
     elif args.trajectory_bag:
-        from smnac_ros.report.data import load_reference
+        from smnac_ros.bag.reference import load_reference
         trajectory = load_reference(args.trajectory_bag, time_scale=args.time_scale)
         duration = args.duration or trajectory.duration
     else:

@@ -201,7 +201,7 @@ def offline_scenario(cfg: GraphConfig, duration: float, switch_at: float,
          for name in ('pioneer_sim', 'kinematic_controller', 'smnac_controller')}
     sim, kin, smn = p['pioneer_sim'], p['kinematic_controller'], p['smnac_controller']
     if cfg.trajectory_bag:
-        from smnac_ros.report.data import load_reference
+        from smnac_ros.bag.reference import load_reference
         trajectory = load_reference(cfg.trajectory_bag, cfg.trajectory_bag_namespace,
                                     time_scale=cfg.time_scale)
     else:

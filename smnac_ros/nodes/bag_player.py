@@ -30,17 +30,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from smnac_ros.bag.io import (
-    adapt_qos,
-    bag_info,
-    BagInfo,
-    iter_raw,
-    message_class,
-    qos_is_transient_local,
-    qos_to_rclpy,
-)
 from smnac_ros.bag.playback import begin_ns, latched_state, MAX_SPIN, PlaybackClock, SPIN_MARGIN
+from smnac_ros.bag.qos import adapt_qos, qos_is_transient_local, qos_to_rclpy
+from smnac_ros.bag.reader import bag_info, BagInfo, iter_raw
 from smnac_ros.bag.topics import CLOCK, replay_topics, topic_list
+from smnac_ros.bag.typestore import message_class
 from smnac_ros.core.errors import BagError, ConfigError
 from smnac_ros.nodes.convert import ns_to_time
 from smnac_ros.nodes.params import declare_params, Param

@@ -15,14 +15,14 @@ then the bag is closed (footer, index and ``metadata.yaml``); exit code 0.
 
 A disk that fills up, a file-size limit or an I/O error while recording stops the recording,
 never the node: it logs one error line naming the storage file, the cause and what was kept,
-closes the bag at the last flush that fits (:class:`smnac_ros.bag.io.CheckpointWriter`; when
-not even the index fits, the storage file is left ending at that flush, for
-:func:`smnac_ros.bag.io.recover_bag`), stops subscribing, and stays up idle reporting ERROR
-on ``/diagnostics``, so a launch or ``smnac demo`` keeps the robot's graph running. Stopped
-after that, it exits with code 1. An output that cannot be created at all (read-only, no
-permission, not a directory) is refused at start: one line, exit code 2. The choice of topics,
-the failure line and the drain are :mod:`smnac_ros.bag.topics` and
-:mod:`smnac_ros.bag.recording`.
+closes the bag at the last flush that fits
+(:class:`smnac_ros.bag.recovery.CheckpointWriter`; when not even the index fits, the storage
+file is left ending at that flush, for :func:`smnac_ros.bag.recovery.recover_bag`), stops
+subscribing, and stays up idle reporting ERROR on ``/diagnostics``, so a launch or ``smnac
+demo`` keeps the robot's graph running. Stopped after that, it exits with code 1. An output
+that cannot be created at all (read-only, no permission, not a directory) is refused at start:
+one line, exit code 2. The choice of topics, the failure line and the drain are
+:mod:`smnac_ros.bag.topics` and :mod:`smnac_ros.bag.recording`.
 """
 
 from __future__ import annotations
@@ -37,16 +37,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.rosbag2 import WriterError
 
-from smnac_ros.bag.io import (
-    adapt_qos,
-    CheckpointWriter,
-    jazzy_typestore,
-    message_class,
-    qos_from_rclpy,
-    qos_is_transient_local,
-    qos_to_rclpy,
-    WRITE_ERRORS,
-)
+from smnac_ros.bag.errors import WRITE_ERRORS
+from smnac_ros.bag.qos import adapt_qos, qos_from_rclpy, qos_is_transient_local, qos_to_rclpy
 from smnac_ros.bag.recording import (
     check_output,
     check_storage,
@@ -54,7 +46,9 @@ from smnac_ros.bag.recording import (
     failure_line,
     why_not_created,
 )
+from smnac_ros.bag.recovery import CheckpointWriter
 from smnac_ros.bag.topics import RecordFilter, topic_list
+from smnac_ros.bag.typestore import jazzy_typestore, message_class
 from smnac_ros.core.errors import BagError, ConfigError
 from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
 from smnac_ros.nodes.params import declare_params, Param

@@ -20,7 +20,7 @@ the bag directory ``trajectory_bag`` (under ``trajectory_bag_namespace``, e.g. `
 the recorded points (header stamp + time_from_start) shifted so that the first one is at time
 zero, interpolated as the kinematic controller reads a reference (cubic Hermite,
 :class:`smnac_ros.core.reference.ReferenceTrajectory` via
-:func:`smnac_ros.report.data.load_reference`), ``time_scale``
+:func:`smnac_ros.bag.reference.load_reference`), ``time_scale``
 applied. So a run recorded on a real robot can be re-run in simulation against another
 controller. After the last recorded point it holds the last position with zero velocity.
 
@@ -93,7 +93,7 @@ def load_trajectory(p: dict[str, Any]) -> Trajectory:
     if not p['trajectory_bag']:
         raise ConfigError('trajectory "bag" needs a trajectory_bag (a rosbag2 bag directory '
                           'with reference_trajectory), e.g. -p trajectory_bag:=run1')
-    from smnac_ros.report.data import load_reference
+    from smnac_ros.bag.reference import load_reference
     return load_reference(p['trajectory_bag'], p['trajectory_bag_namespace'],
                           time_scale=p['time_scale'])
 

@@ -9,7 +9,8 @@ TwistStamped) and ``smnac_controller/sw1_state`` (std_msgs/Bool). It uses, when 
 robot's theta in force, latched: the truth the learning figure compares g^ and f^ with).
 
 Messages are read as the nodes read them (:mod:`smnac_ros.core.messages`: one yaw formula, a
-reference message with a bad point left out whole), the references joined and interpolated by
+reference message with a bad point left out whole), the references joined by
+:func:`smnac_ros.bag.reference.join_references` and interpolated by
 :mod:`smnac_ros.core.reference`, the run evaluated by :func:`smnac_ros.core.evaluation.evaluate`.
 
 Time base: odometry and references by their header stamps (the kinematic controller evaluates
@@ -26,22 +27,23 @@ from typing import Any
 
 import numpy as np
 
-from smnac_ros.bag.io import open_bag
+from smnac_ros.bag.reader import open_bag
+from smnac_ros.bag.reference import join_references, REFERENCE_TYPE
 from smnac_ros.core.errors import BagError, SampleError
 from smnac_ros.core.evaluation import evaluate
-from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference
+from smnac_ros.core.messages import odometry_to_state
 from smnac_ros.core.metrics import LEARNING_WINDOW_S, windowed_rms
-from smnac_ros.core.reference import merge, Reference, ReferenceTrajectory
+from smnac_ros.core.reference import Reference
 from smnac_ros.core.stamps import seconds, stamp_ns
 
-__all__ = ['RunData', 'load_run', 'load_reference', 'analyse', 'switch_time', 'REQUIRED_TOPICS',
+__all__ = ['RunData', 'load_run', 'analyse', 'switch_time', 'REQUIRED_TOPICS',
            'EPOCH_THRESHOLD_S', 'LEARNING_WINDOW_S', 'Learning', 'learning', 'windowed_rms',
            'theta_at', 'theta_changes', 'true_f', 'true_g']
 
 #: topics a bag must hold (relative names; a namespace is prepended)
 REQUIRED_TOPICS = {
     'odom': 'nav_msgs/msg/Odometry',
-    'reference_trajectory': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    'reference_trajectory': REFERENCE_TYPE,
     'cmd_vel': ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped'),
     'smnac_controller/sw1_state': 'std_msgs/msg/Bool',
 }
@@ -104,34 +106,6 @@ def _odometry(msgs: list[tuple[int, Any]]) -> tuple[np.ndarray, np.ndarray, np.n
     order = np.argsort(t, kind='stable')
     return (np.array(t, dtype=float)[order], np.array(pose, dtype=float).reshape(-1, 3)[order],
             np.array(twist, dtype=float).reshape(-1, 2)[order])
-
-
-def _references(msgs: list[tuple[int, Any]], what: str) -> tuple[Reference, int]:
-    """
-    Join the MultiDOFJointTrajectory messages into one reference; return it and the rejects.
-
-    Each message is read by :func:`~smnac_ros.core.messages.trajectory_to_reference`, as the
-    nodes read it: a message with a bad point is left out whole. The messages are joined by
-    :func:`~smnac_ros.core.reference.merge` (a later message re-plans the same instant).
-
-    Raises
-    ------
-    BagError
-        fewer than two reference points remain.
-
-    """
-    refs, rejected = [], 0
-    for _, m in msgs:
-        try:
-            refs.append(trajectory_to_reference(m))
-        except SampleError:
-            rejected += 1
-    ref = merge(refs) if refs else None
-    if ref is None or len(ref) < 2:
-        raise BagError(f'{what}: the bag holds fewer than two reference points on '
-                       f'reference_trajectory' + (f' ({rejected} messages rejected)'
-                                                  if rejected else ''))
-    return ref, rejected
 
 
 def _twists(msgs: list[tuple[int, Any]], stamped: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -232,8 +206,8 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
         t_odom, _, tw = _odometry(msgs[full('odom')])
         if len(t_odom) >= 2:
             twist = np.stack([np.interp(t, t_odom, tw[:, i]) for i in range(2)], axis=1)
-    reference, rejected = _references(msgs[full('reference_trajectory')],
-                                      f'{info.path}: {full("reference_trajectory")}')
+    reference, rejected = join_references(msgs[full('reference_trajectory')],
+                                          f'{info.path}: {full("reference_trajectory")}')
     stamped = info.topics[full('cmd_vel')].msgtype.endswith('TwistStamped')
     cmd_t, cmd = _twists(msgs[full('cmd_vel')], stamped)
     if len(cmd_t) == 0:
@@ -254,44 +228,6 @@ def load_run(path: str | os.PathLike[str], namespace: str = '') -> RunData:
                    vref_t=shift(vref_t), vref=vref, state_t=shift(state_t), state=state,
                    pose_source=source, t0=t0, path=str(info.path), theta_t=shift(theta_t),
                    theta=theta, rejected_references=rejected)
-
-
-def load_reference(path: str | os.PathLike[str], namespace: str = '',
-                   time_scale: float = 1.0) -> ReferenceTrajectory:
-    """
-    Return the reference recorded on ``reference_trajectory`` as a trajectory starting at 0 s.
-
-    This is how a run recorded on a real robot is re-run (``smnac sim --trajectory-bag``, the
-    reference_publisher's ``trajectory: bag``): the messages are read as the nodes read them
-    and joined as the report joins them (:func:`_references`), shifted so that the first
-    point is at t = 0 and replayed by
-    :class:`~smnac_ros.core.reference.ReferenceTrajectory` (the Hermite interpolation of
-    :meth:`~smnac_ros.core.reference.Reference.evaluate`).
-
-    Raises
-    ------
-    BagError
-        the bag is unreadable, or has no reference_trajectory of the right type, or fewer
-        than two reference points.
-
-    """
-    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
-    topic = f'{ns}/reference_trajectory'
-    want = REQUIRED_TOPICS['reference_trajectory']
-    with open_bag(path) as bag:
-        info = bag.info
-        meta = info.topics.get(topic)
-        if meta is None:
-            raise BagError(f'{info.path}: no topic {topic} in the bag')
-        if meta.msgtype != want:
-            raise BagError(f'{info.path}: topic {topic} has type {meta.msgtype}, expected '
-                           f'{want}')
-        msgs = bag.read_messages([topic], plain=False)[topic]
-    ref, _ = _references(msgs, f'{info.path}: {topic}')
-    try:
-        return ReferenceTrajectory(ref, time_scale=time_scale, source=f'{info.path}:{topic}')
-    except SampleError as exc:
-        raise BagError(f'{info.path}: {topic}: {exc}') from None
 
 
 def switch_time(run: RunData) -> float | None:

@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import Iterable
 
-from smnac_ros.bag.io import write_bag
+from smnac_ros.bag.writer import write_bag
 from smnac_ros.core.loop import SimResult
 from smnac_ros.core.stamps import quaternion_of_yaw, split_ns, to_ns
 
