@@ -26,6 +26,10 @@
        is a pip rosdep key in the rosdistro "python3-NAME-pip" style. If your rosdep sources do
        not resolve it, install it by hand: `pip install rosbags`. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- apsw (imported by smnac_ros.bag.errors for the errors of rosbags' sqlite3 reader) has no
+       rosdep key (rosdistro's rosdep/python.yaml lists none, apt or pip), so none is declared
+       here: rosbags requires apsw, so python3-rosbags-pip (or `pip install rosbags`) installs
+       it; setup.py's install_requires names it. -->
   <!-- mcap is needed only by smnac_ros.bag.recovery.recover_bag for MCAP files (pip install mcap). -->
   <exec_depend>python3-mcap-pip</exec_depend>
 

@@ -21,7 +21,8 @@ setup(
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),
     ],
     python_requires='>=3.11',
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'rosbags', 'matplotlib', 'mcap'],
+    # apsw: smnac_ros.bag.errors catches the errors of rosbags' sqlite3 reader, which are apsw's
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'rosbags', 'apsw', 'matplotlib', 'mcap'],
     zip_safe=True,
     maintainer='smnac_ros maintainers',
     maintainer_email='smnac-ros@example.com',

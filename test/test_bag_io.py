@@ -4,17 +4,23 @@ Tests of smnac_ros.bag: round trip, QoS conversion, one open per read, typed err
 Each error class of a bad bag is made for real in tmp_path (a truncated or corrupt storage
 file, an unknown storage, no metadata.yaml, foreign metadata, a broken definition hash, an
 undecodable message); a programming error in or under a read surfaces as itself; a failed
-write leaves no bag that reads as complete.
+write leaves no bag that reads as complete; the package imports only what it declares.
 """
 
 from __future__ import annotations
 
+import ast
 import errno
+import importlib.metadata
 from pathlib import Path
+import re
 import shutil
 import struct
+import sys
 from typing import Any, Iterator
+from xml.etree import ElementTree
 
+from conftest import REPO_ROOT
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -506,3 +512,61 @@ def test_every_bag_error_is_a_bag_error() -> None:
                 BagWriteError, CorruptBagError, MessageDecodeError, MessageDefinitionError,
                 NotABagError, UnclosedBagError, UnknownMessageTypeError, UnknownStorageError):
         assert issubclass(cls, BagError)
+
+
+def _distribution(requirement: str) -> str:
+    """Return the normalized distribution name of a requirement ('PyYAML>=6' -> 'pyyaml')."""
+    name = re.match(r'[A-Za-z0-9._-]+', requirement.strip()).group(0)
+    return re.sub(r'[-_.]+', '-', name).lower()
+
+
+def _install_requires(setup_py: Path) -> set[str]:
+    """Return the distributions setup.py's ``setup(install_requires=...)`` names, normalized."""
+    for node in ast.walk(ast.parse(setup_py.read_text())):
+        if isinstance(node, ast.Call) and getattr(node.func, 'id', '') == 'setup':
+            for kw in node.keywords:
+                if kw.arg == 'install_requires':
+                    return {_distribution(r) for r in ast.literal_eval(kw.value)}
+    raise AssertionError(f'{setup_py}: no setup(install_requires=[...])')
+
+
+def _third_party_imports(folder: Path) -> dict[str, list[str]]:
+    """Return the top-level names a folder's modules import, but the stdlib's and smnac_ros."""
+    found: dict[str, list[str]] = {}
+    for path in sorted(folder.glob('*.py')):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                top = name.split('.')[0]
+                if top not in sys.stdlib_module_names and top != 'smnac_ros':
+                    found.setdefault(top, []).append(f'{path.name}:{node.lineno}')
+    return found
+
+
+def test_the_bag_package_imports_only_declared_dependencies() -> None:
+    """
+    Each third-party module smnac_ros/bag/*.py imports is declared, at the top or in a function.
+
+    Declared: installed from a distribution that setup.py's install_requires names (so
+    rosbags' own dependencies, apsw and ruamel.yaml, count only if named there), or a ROS
+    package that package.xml's exec_depend names (rclpy, the message packages).
+    """
+    requires = _install_requires(REPO_ROOT / 'setup.py')
+    ros = {e.text.strip() for e in ElementTree.parse(REPO_ROOT / 'package.xml').getroot()
+           .iter('exec_depend')}
+    providers = importlib.metadata.packages_distributions()
+    imports = _third_party_imports(REPO_ROOT / 'smnac_ros' / 'bag')
+    assert {'rosbags', 'apsw', 'numpy'} <= set(imports)  # the scan sees what is there
+    undeclared = {
+        name: where for name, where in imports.items()
+        if name not in ros and not requires & {_distribution(d) for d in providers.get(name, [])}
+    }
+    assert not undeclared, (
+        'smnac_ros/bag imports modules that neither the install_requires of setup.py nor '
+        f'the exec_depend of package.xml declares: {undeclared} (installed from '
+        f'{ {name: providers.get(name) for name in undeclared} })')

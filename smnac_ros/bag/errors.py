@@ -19,6 +19,12 @@ the words of its message): :class:`~smnac_ros.core.errors.BagAccessError`,
 for the errors a bad file makes them raise (:data:`READ_ERRORS`, :data:`WRITE_ERRORS`): an
 AssertionError, KeyError, TypeError or IndexError (a bug, here or in rosbags) surfaces as
 itself.
+
+rosbags (0.11) reads a ``.db3`` file with :mod:`apsw` and lets apsw's errors out of a read
+unwrapped, and names no class of its own for them: so this module, the only one of the package
+that imports apsw, guards for apsw's (setup.py declares apsw: that rosbags requires it today
+is rosbags' choice, not a promise). What ``storage_identifier`` a rejected metadata.yaml
+declares is read with PyYAML, the package's YAML library (rosbags' own is ruamel.yaml).
 """
 
 from __future__ import annotations
@@ -33,7 +39,6 @@ from rosbags.highlevel import AnyReaderError
 from rosbags.rosbag2 import ReaderError
 from rosbags.serde import SerdeError
 from rosbags.typesys.base import TypesysError
-from ruamel.yaml import YAML, YAMLError
 
 from smnac_ros.bag.storage import storage_file, STORAGES
 from smnac_ros.core.errors import (
@@ -44,6 +49,7 @@ from smnac_ros.core.errors import (
     MessageDefinitionError,
     UnknownStorageError,
 )
+import yaml
 
 __all__ = ['READ_ERRORS', 'SQLITE_READ_ERRORS', 'WRITE_ERRORS', 'read_error', 'one_line']
 
@@ -92,8 +98,8 @@ def _raised_in(exc: BaseException) -> tuple[BaseException, str]:
 
 def _declared_storage(meta: Path) -> str | None:
     """Return the ``storage_identifier`` metadata.yaml declares (None if it cannot say)."""
-    with suppress(OSError, YAMLError, TypeError, KeyError, AttributeError):
-        value = YAML(typ='safe').load(meta.read_text())['rosbag2_bagfile_information'][
+    with suppress(OSError, ValueError, yaml.YAMLError, TypeError, KeyError, AttributeError):
+        value = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information'][
             'storage_identifier']
         return value if isinstance(value, str) else None
     return None
