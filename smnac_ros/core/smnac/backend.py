@@ -33,7 +33,7 @@ import numpy as np
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.smnac import laws
 
-__all__ = ['Backend', 'BACKENDS', 'select', 'default_backend', 'ENVIRONMENT']
+__all__ = ['Backend', 'BACKENDS', 'select', 'default_backend', 'warm_up', 'ENVIRONMENT']
 
 #: the values of ``backend``
 BACKENDS = ('auto', 'compiled', 'python')
@@ -49,7 +49,7 @@ class Backend(NamedTuple):
     #: why ``auto`` chose ``python`` ('' otherwise)
     why: str
     #: :func:`~smnac_ros.core.smnac.laws.sample`, compiled or not
-    sample: Callable[..., tuple[int, Any]]
+    sample: Callable[..., tuple[int, Any, Any]]
     #: :func:`~smnac_ros.core.smnac.laws.reference_sample`, compiled or not
     reference_sample: Callable[..., tuple[int, Any]]
 
@@ -61,7 +61,7 @@ class Backend(NamedTuple):
             'samples on the Python laws'
 
 
-def _python_sample(gains: Any, state: Any, *sample: Any) -> tuple[int, Any]:
+def _python_sample(gains: Any, state: Any, *sample: Any) -> tuple[int, Any, Any]:
     """Run :func:`~smnac_ros.core.smnac.laws.sample` in Python (fields read by attribute)."""
     return laws.sample(gains.view(np.recarray), state.view(np.recarray), *sample)
 
@@ -123,3 +123,26 @@ def default_backend(environ: Any = None) -> str:
     if name not in BACKENDS:
         raise ConfigError(f'{ENVIRONMENT} must be one of {", ".join(BACKENDS)}, got {name!r}')
     return name
+
+
+def warm_up(sizes: tuple[int, ...] = (9,)) -> str:
+    """
+    Load the compiled laws for networks of ``sizes`` neurons; return a line saying what runs.
+
+    Where numba's cache has none, they are compiled into it (seconds a size). One update, one
+    observe with and one without a measured ``x`` for each size: every function the nodes
+    call. ``make venv`` runs it, so that no node start waits seconds for a compile.
+    """
+    from smnac_ros.core.smnac.config import SmnacConfig
+    from smnac_ros.core.smnac.controller import Smnac
+
+    backend = select('auto')
+    if backend.name != 'compiled':
+        return f'SMNAC laws: Python ({backend.why})'
+    for m in sizes:
+        centres = 'grid' if round(m ** 0.5) ** 2 == m else 'axes'
+        ctrl = Smnac(SmnacConfig(neurons=m, centres=centres), backend='compiled')
+        ctrl.update(0.0, (0.1, 0.0), (0.1, 0.0))
+        ctrl.observe(0.1, (0.1, 0.0))
+        ctrl.observe(0.2, (0.1, 0.0), (0.1, 0.0))
+    return f'SMNAC laws: compiled (numba), for {", ".join(map(str, sizes))} neurons'

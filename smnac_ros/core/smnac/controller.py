@@ -49,7 +49,8 @@ from smnac_ros.core.smnac import laws
 from smnac_ros.core.smnac.backend import Backend, select
 from smnac_ros.core.smnac.config import (ADAPTATION_LAWS, CENTRE_LAYOUTS, default_centres,
                                          grid_centres, Pair, SmnacConfig)
-from smnac_ros.core.smnac.records import frozen, LEARNED, make_gains, new_state, Record
+from smnac_ros.core.smnac.records import (frozen, LEARNED, make_gains, new_state, Record,
+                                          SmnacOutput)
 
 __all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'Learned', 'default_centres',
            'grid_centres', 'STATE_FORMAT', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS',
@@ -63,25 +64,8 @@ _FINITE = (sys.float_info.max, sys.float_info.max)
 _RESTART = {'t_prev': np.nan, 'u_prev': 0.0, 'int_e': 0.0, 'int_S': 0.0, 'has_x_prev': False,
             'x_prev': 0.0, 'xi_prev': 0.0, 'f_nom_prev': 0.0, 'reg_ready': False,
             'dx_ref': 0.0, 'x_ref_prev': 0.0}
-#: the pairs of SmnacOutput after the command, as fields of the state
-_PAIRS = ('S', 'e', 'S_D', 'f_hat', 'theta_g')
 _FORGET = {**_RESTART, 'engaging': False, 'engage_u': 0.0, 'reg_y': 0.0, 'reg_xi': 0.0,
            'reg_u': 0.0, 'eps2': 0.0, 'has_R': False, 'R': 0.0}
-
-
-class SmnacOutput(NamedTuple):
-    """What one :meth:`Smnac.update` gives: the command and the internals to plot."""
-
-    u1: float
-    u2: float
-    S: tuple[float, float]
-    e: tuple[float, float]
-    S_D: tuple[float, float]
-    f_hat: tuple[float, float]
-    g_hat: tuple[float, float]
-    weight_norm: float
-    saturated: bool
-    adapted: bool
 
 
 class Learned(NamedTuple):
@@ -346,9 +330,9 @@ class Smnac:
             status, new = self._backend.reference_sample(self._gains, self._state, t, *xr)
         else:
             u = self._applied(t, applied)
-            status, new = self._backend.sample(self._gains, self._state, False,
-                                               self.adapt and self.config.learn_while_off, t,
-                                               *xm, *xr, *u)
+            status, new, _ = self._backend.sample(self._gains, self._state, False,
+                                                  self.adapt and self.config.learn_while_off,
+                                                  t, *xm, *xr, *u)
         self._commit(status, new, t, xr)
 
     def update(self, t: float, x: tuple[float, float], x_ref: tuple[float, float],
@@ -369,12 +353,10 @@ class Smnac:
         """
         t, x, xr = checked_sample(t, self._t_prev(), x, x_ref, self._bounds)
         u = self._applied(t, applied)
-        status, new = self._backend.sample(self._gains, self._state, True, self.adapt, t, *x,
-                                           *xr, *u)
+        status, new, out = self._backend.sample(self._gains, self._state, True, self.adapt, t,
+                                                *x, *xr, *u)
         self._commit(status, new, t, xr)
-        u1, u2 = new['u_prev'][0].tolist()
-        return SmnacOutput(u1, u2, *(tuple(new[name][0].tolist()) for name in _PAIRS),
-                           *new[['weight_norm', 'saturated', 'adapted']][0].tolist())
+        return out
 
     def _commit(self, status: int, new: Record, t: float, xr: Pair) -> None:
         """Commit ``new`` (read-only) when the laws took the sample, else raise SampleError."""

@@ -43,7 +43,7 @@ import math
 
 import numpy as np
 
-from smnac_ros.core.smnac.records import PREDICTION, TRACKING
+from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
@@ -467,7 +467,7 @@ def check(g, o, control):
 
 def sample(gains, state, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     """
-    Take one checked sample; return ``(status, new)``, the new state a copy of ``state``.
+    Take one checked sample; return ``(status, new, output)``, ``new`` a copy of ``state``.
 
     ``control``: an update (Sw1 on: the control law, then Eqs. 51-55) or an observe with a
     measured ``x`` (Sw1 off: the prediction term only; the reference is the last command).
@@ -480,7 +480,18 @@ def sample(gains, state, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     first sample or after a gap (``dt`` 0: the integrals restart too).
     """
     new = state.copy()
-    return _sample(gains[0], new[0], control, learn, t, x0, x1, xr0, xr1, ua0, ua1), new
+    o = new[0]
+    status = _sample(gains[0], o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1)
+    u, g = o.u_prev, o.theta_g
+    output = SmnacOutput(float(u[0]), float(u[1]), _pair(o.S), _pair(o.e), _pair(o.S_D),
+                         _pair(o.f_hat), _pair(g), float(o.weight_norm), bool(o.saturated),
+                         bool(o.adapted))
+    return status, new, output
+
+
+def _pair(a):
+    """Return the two elements of ``a`` as a tuple of floats."""
+    return float(a[0]), float(a[1])
 
 
 def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
@@ -571,4 +582,4 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, activations, gradients, filtered_derivative, control_law, forgetting,
-        cholesky_solve, derivative, _engage, predict, track, project, check, _sample)
+        cholesky_solve, derivative, _engage, predict, track, project, check, _sample, _pair)

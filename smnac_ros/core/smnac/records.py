@@ -21,7 +21,7 @@ A time that is NaN means "no sample yet"; flags are numpy booleans.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -30,7 +30,7 @@ from smnac_ros.core.smnac.config import ADAPTATION_LAWS, settings, SmnacConfig
 
 __all__ = ['DERIVED', 'STATE', 'LEARNED', 'OUTPUT', 'PREDICTION', 'TRACKING', 'COMPOSITE',
            'gains_table', 'gains_dtype', 'state_dtype', 'make_gains', 'new_state', 'frozen',
-           'Record']
+           'Record', 'SmnacOutput']
 
 #: a record: a one-element structured array (``r['theta_f'][0]``, or as ``np.recarray``
 #: ``r[0].theta_f``)
@@ -64,6 +64,21 @@ def gains_table() -> tuple[tuple[str, tuple[Any, ...], str, str], ...]:
     own = tuple((name, () if s.size == 1 else (s.size,), _KINDS[s.kind], s.description)
                 for name, s in settings().items() if s.kind in _KINDS)
     return own + DERIVED
+
+
+class SmnacOutput(NamedTuple):
+    """What one update gives: the command and the internals to plot (from the new state)."""
+
+    u1: float
+    u2: float
+    S: tuple[float, float]
+    e: tuple[float, float]
+    S_D: tuple[float, float]
+    f_hat: tuple[float, float]
+    g_hat: tuple[float, float]
+    weight_norm: float
+    saturated: bool
+    adapted: bool
 
 
 #: what the controller learns (what reset forgets and a state file holds)
