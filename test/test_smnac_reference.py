@@ -142,12 +142,13 @@ def test_both_backends_give_the_reference_answers(name, fixture):
         runs[backend] = replay(ctrl, calls, meta['checkpoints'], fixture[f'{name}/states'],
                                meta['state_keys'])
     (compiled, worst_c), (python, worst_p) = runs['compiled'], runs['python']
-    assert difference(compiled, python) <= BACKENDS_AGREE
+    between = difference(compiled, python)
+    assert between <= BACKENDS_AGREE
     updates = int(np.sum((calls[:, KIND] == UPDATE) & (calls[:, OK] == 1)))
     assert updates > 100
     print(f'\n{name}: {len(calls)} calls, {updates} updates taken, '
           f'{int(np.sum(calls[:, OK] == 0))} rejected; from the reference: compiled '
-          f'{worst_c:.1e}, python {worst_p:.1e}')
+          f'{worst_c:.1e}, python {worst_p:.1e}; compiled from python {between:.1e}')
 
 
 #: the model's scenarios: (internal step, step durations, disturbance, payload change)

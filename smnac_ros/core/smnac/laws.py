@@ -67,6 +67,11 @@ def f_nominal(g, x0, x1):
     return (t[2] * x1 * x1 - t[3] * x0) / t[0], (-t[4] * x0 * x1 - t[5] * x1) / t[1]
 
 
+def _difference(x0, x1, c, j, scale):
+    """Return ``x - c_j`` on velocities scaled by ``scale`` (1 / the speed limits)."""
+    return x0 * scale[0] - c[j, 0] * scale[0], x1 * scale[1] - c[j, 1] * scale[1]
+
+
 def activations(x0, x1, c, zeta, scale, out):
     """
     Write ``xi(x)`` of Eq. 26 into ``out``: ``exp(-zeta_j^2 |x - c_j|^2)``.
@@ -74,22 +79,16 @@ def activations(x0, x1, c, zeta, scale, out):
     On velocities scaled by ``scale`` (1 / the speed limits), centres ``c`` (m x 2) and
     spreads ``zeta`` (m).
     """
-    s0, s1 = scale[0], scale[1]
-    xs0, xs1 = x0 * s0, x1 * s1
     for j in range(c.shape[0]):
-        d0 = xs0 - c[j, 0] * s0
-        d1 = xs1 - c[j, 1] * s1
+        d0, d1 = _difference(x0, x1, c, j, scale)
         z = zeta[j]
         out[j] = math.exp(-(z * z) * (d0 * d0 + d1 * d1))
 
 
 def gradients(x0, x1, c, zeta, scale, xi, dxi_dc, dxi_dzeta):
     """Write ``dxi/dc`` (m x 2, on scaled velocities) and ``dxi/dzeta`` of Eq. 39."""
-    s0, s1 = scale[0], scale[1]
-    xs0, xs1 = x0 * s0, x1 * s1
     for j in range(c.shape[0]):
-        d0 = xs0 - c[j, 0] * s0
-        d1 = xs1 - c[j, 1] * s1
+        d0, d1 = _difference(x0, x1, c, j, scale)
         z = zeta[j]
         k = 2.0 * z * z * xi[j]
         dxi_dc[j, 0] = k * d0
@@ -581,5 +580,6 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
-LAWS = (clip, f_nominal, activations, gradients, filtered_derivative, control_law, forgetting,
-        cholesky_solve, derivative, _engage, predict, track, project, check, _sample, _pair)
+LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
+        forgetting, cholesky_solve, derivative, _engage, predict, track, project, check,
+        _sample, _pair)
