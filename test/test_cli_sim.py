@@ -122,6 +122,19 @@ def test_load_change_time_loads_the_robot_from_that_time_on():
     assert unit == none
 
 
+def test_profile_pioneer2dx_real_is_the_real_robots_odometry_and_link():
+    common = ('--duration', '40', '--switch-at', '20')
+    ideal = _json(*common)
+    real = _json(*common, '--profile', 'pioneer2dx_real')
+    assert (ideal['profile'], real['profile']) == ('ideal', 'pioneer2dx_real')
+    # the quantised odometry makes the SMNAC's commands rougher, and the tracking worse
+    assert real['chattering'] > 1.5 * ideal['chattering']
+    assert real['steady_rms_error_m'] > ideal['steady_rms_error_m']
+    assert _json(*common, '--profile', 'ideal') == ideal
+    # at 0.04 s the 30 ms delay fits in a period: the run goes
+    assert _json(*common, '--profile', 'pioneer2dx_real', '--control-period', '0.04')['finite']
+
+
 @pytest.mark.parametrize('args, message', [
     (['--controller', 'pid'], "invalid choice: 'pid'"),
     (['--robot-theta', '1,2,3,4,5'], 'six numbers'),
@@ -130,6 +143,9 @@ def test_load_change_time_loads_the_robot_from_that_time_on():
     (['--duration', '-1'], 'must be a positive number'),
     (['--switch-at', '500', '--duration', '10'], 'is not inside the run'),
     (['--params-file', '/nonexistent.yaml'], 'no such parameter file'),
+    (['--profile', 'pioneer2dx_real', '--control-period', '0.03'],
+     '--profile pioneer2dx_real has a 30 ms command delay: use a --control-period above'),
+    (['--profile', 'real'], "invalid choice: 'real'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, message):
     proc = _run(*args)

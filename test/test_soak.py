@@ -270,3 +270,27 @@ def test_full_soak():
     for name in ('bounds', 'drift', 'bursting', 'error'):
         assert r.checks[name]['ok'], _why(r, name)
     assert r.passed
+
+
+def test_the_soak_runs_on_the_one_loop():
+    # the soak is core.loop's scenario: its disturbances are the loop's schedules (what
+    # _robot gives at every control instant), its Sw1 goes on at switch_at, its robot has the
+    # profile's quantisation and delay; a control period the delay does not fit is refused
+    from smnac_ros.core.loop import simulate
+    cfg = soak.SoakConfig.for_hours(CI_HOURS)
+    scfg, blend = soak._smnac_setup(None, cfg.noise)
+    scn = soak._scenario(scfg, blend, cfg.base_theta, cfg.noise, cfg.profile,
+                         cfg.control_period, cfg.seed, cfg.duration, cfg.window, cfg.switch_at)
+    assert scn.profile == 'pioneer2dx_real' and scn.switch_at == 10.0
+    seen = []
+    simulate(scn, hook=lambda step: seen.append((step.t, step.model.theta,
+                                                 step.model.disturbance.delta_x,
+                                                 step.odometry.u)) or step.k == 1300)
+    for t, theta, dx, _ in seen:
+        assert (theta, dx) == soak._robot(cfg.base_theta, t, cfg.window), t
+    assert len({s[1] for s in seen}) == 4
+    assert {s[2] for s in seen} == {(0.0, 0.0), (-0.05, 0.0)}
+    u = np.array([s[3] for s in seen])
+    assert np.allclose(u * 1000.0, np.round(u * 1000.0), rtol=0.0, atol=1e-6)
+    with pytest.raises(ConfigError, match='30 ms command delay'):
+        soak.SoakConfig.for_hours(CI_HOURS, control_period=0.02)

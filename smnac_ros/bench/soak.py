@@ -37,14 +37,12 @@ import numpy as np
 
 from smnac_ros.bench.scenarios import NOISE
 from smnac_ros.core.config import load_params, smnac_config
-from smnac_ros.core.drive import Drive, PROFILES, quantize_odometry, Resolution
+from smnac_ros.core.drive import check_control_period, PROFILES
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.kinematic import KinematicController
+from smnac_ros.core.loop import kinematic_from_params, LoopStep, Scenario, simulate
 from smnac_ros.core.metrics import distance_error, rms
-from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, point_h, Theta
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, point_h, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
-from smnac_ros.core.stamps import NS
-from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import Sample, Trajectory
 
 __all__ = ['BLOCK', 'SoakPath', 'Phase', 'SCHEDULE', 'SoakConfig', 'Criteria', 'SoakResult',
@@ -203,6 +201,7 @@ class SoakConfig:
         if not (0.001 <= self.control_period <= 0.5):
             raise ConfigError(f'control period must be in [0.001, 0.5] s, '
                               f'got {self.control_period}')
+        check_control_period(self.profile, self.control_period)
 
     @classmethod
     def for_hours(cls, hours: float, **kw: Any) -> SoakConfig:
@@ -244,66 +243,84 @@ def _learned_row(ctrl: Smnac, centre_bound: np.ndarray) -> tuple[float, ...]:
             float(L.ki[0]), float(L.ki[1]))
 
 
-class _Loop:
+def _schedules(base: Theta, noise: tuple[float, float], window: float, duration: float
+               ) -> tuple[list[tuple[float, Theta]], list[tuple[float, Disturbance]]]:
     """
-    The closed loop of core.loop.simulate, with what that loop lacks.
+    Return :data:`SCHEDULE` over ``duration`` as the loop's theta and disturbance schedules.
 
-    Odometry quantised by a sensor profile, the link's transport delay (core.drive.Drive),
-    disturbances that change over the run (:data:`SCHEDULE`), Sw1 switched from outside.
+    One entry wherever a phase starts or ends and what :func:`_robot` gives changes; the value
+    is :func:`_robot`'s in the middle of the span that starts there.
     """
+    cuts = sorted({0.0, 1.0} | {ph.start for ph in SCHEDULE} | {ph.end for ph in SCHEDULE})
+    theta_s: list[tuple[float, Theta]] = []
+    dist_s: list[tuple[float, Disturbance]] = []
+    theta, dx = _robot(base, 0.0, window)
+    for i in range(int(round(duration / window))):
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            at = i * window + lo * window
+            th, d = _robot(base, i * window + 0.5 * (lo + hi) * window, window)
+            if th != theta:
+                theta_s.append((at, th))
+            if d != dx:
+                dist_s.append((at, Disturbance(velocity_noise_std=noise, delta_x=d)))
+            theta, dx = th, d
+    return theta_s, dist_s
 
-    def __init__(self, cfg_smnac: SmnacConfig, blend: float, base: Theta,
-                 noise: tuple[float, float], profile: str, period: float, seed: int,
-                 trajectory: Trajectory, window: float | None, switch_at: float | None) -> None:
-        prof = PROFILES[profile]
-        self.res = Resolution(position=prof['position_resolution'], yaw=prof['yaw_resolution'],
-                              linear_velocity=prof['linear_velocity_resolution'],
-                              angular_velocity=prof['angular_velocity_resolution'])
-        self.drive = Drive(prof['transport_delay'], cmd_timeout=max(0.5, 3.0 * period))
-        self.dist = Disturbance(velocity_noise_std=noise)
-        self.base = base
-        self.window = window
-        theta, dx = _robot(base, 0.0, window) if window else (base, (0.0, 0.0))
-        self.model = PioneerModel(theta=theta, a=0.2, disturbance=replace(self.dist, delta_x=dx),
-                                  max_linear_speed=cfg_smnac.max_linear_speed,
-                                  max_angular_speed=cfg_smnac.max_angular_speed, seed=seed)
-        self.model.reset(0.0, 0.0, 0.0)
-        self.kin = KinematicController(a=0.2)
-        self.ctrl = Smnac(cfg_smnac, PIONEER_2DX)
-        self.sw1 = Sw1(self.ctrl, blend, on=switch_at is not None and switch_at <= 0.0)
-        self.switch_at = switch_at
-        self.traj = trajectory
-        self.T = period
-        self.T_ns = int(round(period * NS))
-        self.limit = np.array([cfg_smnac.max_linear_speed, cfg_smnac.max_angular_speed])
-        self.centre_bound = 1.5 * self.limit
-        self.phase: tuple[Theta, tuple[float, float]] = (theta, dx)
 
-    def step(self, k: int) -> tuple[float, Any, tuple[float, float], float]:
-        """Run control instant ``k``; return its time, Sw1's output, the source's value, error."""
-        t = k * self.T
-        if self.window:
-            phase = _robot(self.base, t, self.window)
-            if phase != self.phase:
-                self.phase = phase
-                self.model.theta = phase[0]
-                self.model.disturbance = replace(self.dist, delta_x=phase[1])
-        sw1 = self.sw1
-        if self.switch_at is not None and not sw1.on and t >= self.switch_at - 1e-9:
-            sw1.set(True, t)
-            self.switch_at = None
-        m = quantize_odometry(self.model.measure(), self.res)
-        ref = self.traj.sample(t)
-        u_ref, w_ref, _, _ = self.kin.compute(m.x, m.y, m.psi, ref.x, ref.y, ref.vx, ref.vy)
-        out = sw1.step(t, (m.u, m.omega), (u_ref, w_ref))
-        source = (out.inner.u1, out.inner.u2) if out.inner is not None else (u_ref, w_ref)
-        s = self.model.state
-        err = float(distance_error(np.array([[ref.x, ref.y]]),
-                                   np.array([point_h(s.x, s.y, s.psi, 0.2)]))[0])
-        t_ns = k * self.T_ns
-        self.drive.command(t_ns, out.u1, out.u2)
-        self.drive.advance(self.model, t_ns, t_ns + self.T_ns)
-        return t, out, source, err
+def _scenario(cfg_smnac: SmnacConfig, blend: float, base: Theta, noise: tuple[float, float],
+              profile: str, period: float, seed: int, duration: float, window: float | None,
+              switch_at: float | None,
+              sw1_schedule: Sequence[tuple[float, bool]] = ()) -> Scenario:
+    """
+    Return the soak's scenario for :func:`~smnac_ros.core.loop.simulate` (validated).
+
+    The SMNAC (believing the nominal 2DX) on :class:`SoakPath`, the kinematic controller of
+    ``config/kinematic_controller.yaml`` (its ``a`` is point h for the model and the error),
+    odometry and commands as ``profile`` says, velocity ``noise``; with ``window``, the
+    disturbances of :data:`SCHEDULE` repeated every window.
+    """
+    kin = kinematic_from_params(load_params('kinematic_controller'))
+    theta_s, dist_s = _schedules(base, noise, window, duration) if window else ([], [])
+    scn = Scenario(controller='smnac', trajectory=SoakPath(), robot_theta=base,
+                   nominal_theta=PIONEER_2DX, a=kin.a, kinematic=kin, duration=duration,
+                   control_period=period, switch_at=switch_at, seed=seed,
+                   disturbance=Disturbance(velocity_noise_std=noise), smnac=cfg_smnac,
+                   blend_time=blend, max_linear_speed=cfg_smnac.max_linear_speed,
+                   max_angular_speed=cfg_smnac.max_angular_speed, profile=profile,
+                   theta_schedule=theta_s, disturbance_schedule=dist_s,
+                   sw1_schedule=sw1_schedule)
+    scn.validate()   # a bad configuration raises here, before the run that reports errors
+    return scn
+
+
+class _SoakRecorder:
+    """The soak's hook of the loop: error, command and learned state at every step."""
+
+    def __init__(self, n: int, a: float, cfg_smnac: SmnacConfig) -> None:
+        self.t = np.empty(n)
+        self.err = np.empty(n)
+        self.cmd = np.empty((n, 2))
+        self.learned = np.empty((n, len(LEARNED)))
+        self.a = a
+        self.centre_bound = 1.5 * np.array([cfg_smnac.max_linear_speed,
+                                            cfg_smnac.max_angular_speed])
+        self.done = 0
+        self.finite = True
+
+    def __call__(self, step: LoopStep) -> bool:
+        """Record instant ``step.k``; return True (end the run) on a non-finite value."""
+        k, out, ref, s = step.k, step.out, step.reference, step.model.state
+        assert out is not None
+        self.t[k] = step.t
+        self.err[k] = err = float(distance_error(
+            np.array([[ref.x, ref.y]]), np.array([point_h(s.x, s.y, s.psi, self.a)]))[0])
+        self.cmd[k] = (out.u1, out.u2)
+        self.learned[k] = row = _learned_row(step.controller, self.centre_bound)
+        self.done = k + 1
+        if not (math.isfinite(out.u1) and math.isfinite(out.u2) and math.isfinite(err)
+                and np.all(np.isfinite(row))):
+            self.finite = False
+        return not self.finite
 
 
 @dataclass
@@ -359,28 +376,18 @@ def run_soak(cfg: SoakConfig | None = None, keep_records: bool = False) -> SoakR
     cfg = cfg or SoakConfig()
     t0 = time.perf_counter()
     scfg, blend = _smnac_setup(cfg.smnac, cfg.noise)
-    loop = _Loop(scfg, blend, cfg.base_theta, cfg.noise, cfg.profile, cfg.control_period,
-                 cfg.seed, SoakPath(), cfg.window, cfg.switch_at)
     n = int(round(cfg.duration / cfg.control_period)) + 1
-    t = np.empty(n)
-    err = np.empty(n)
-    cmd = np.empty((n, 2))
-    learned = np.empty((n, len(LEARNED)))
-    finite = True
+    scn = _scenario(scfg, blend, cfg.base_theta, cfg.noise, cfg.profile, cfg.control_period,
+                    cfg.seed, (n - 1) * cfg.control_period, cfg.window, cfg.switch_at)
+    rec = _SoakRecorder(n, scn.a, scfg)
     error = None
-    done = 0
     try:
-        for k in range(n):
-            t[k], out, _, err[k] = loop.step(k)
-            cmd[k] = (out.u1, out.u2)
-            learned[k] = _learned_row(loop.ctrl, loop.centre_bound)
-            done = k + 1
-            if not (math.isfinite(out.u1) and math.isfinite(out.u2) and math.isfinite(err[k])
-                    and np.all(np.isfinite(learned[k]))):
-                finite = False
-                break
+        finite = simulate(scn, hook=rec).finite and rec.finite
     except Exception as exc:  # noqa: BLE001 - the run reports a crash instead of raising it
-        error = f'{type(exc).__name__} at t = {done * cfg.control_period:g} s: {exc}'
+        finite = rec.finite
+        error = f'{type(exc).__name__} at t = {rec.done * cfg.control_period:g} s: {exc}'
+    done = rec.done
+    t, err, learned, cmd = rec.t, rec.err, rec.learned, rec.cmd
     t, err, learned, cmd = t[:done], err[:done], learned[:done], cmd[:done]
     wall = time.perf_counter() - t0
     result = judge(cfg, scfg, t, err, learned, finite, wall, command=cmd)
@@ -628,15 +635,40 @@ def _chan_max(a: np.ndarray) -> list[float]:
 
 def _normal_step(cfg: ToggleConfig, scfg: SmnacConfig, blend: float, on: bool) -> list[float]:
     """Return the largest command step of a run with Sw1 on (or off) throughout."""
-    loop = _Loop(scfg, blend, cfg.base_theta, cfg.noise, cfg.profile, cfg.control_period,
-                 cfg.seed, SoakPath(), window=None, switch_at=0.0 if on else None)
     skip = int(round(cfg.lead_in / cfg.control_period))
     n = skip + int(round(cfg.reference_blocks * BLOCK / cfg.control_period)) + 1
-    cmd = np.empty((n, 2))
-    for k in range(n):
-        _, out, _, _ = loop.step(k)
-        cmd[k] = (out.u1, out.u2)
-    return _chan_max(np.abs(np.diff(cmd[skip:], axis=0)))
+    res = simulate(_scenario(scfg, blend, cfg.base_theta, cfg.noise, cfg.profile,
+                             cfg.control_period, cfg.seed, (n - 1) * cfg.control_period,
+                             window=None, switch_at=0.0 if on else None))
+    return _chan_max(np.abs(np.diff(res.cmd[skip:], axis=0)))
+
+
+class _ToggleRecorder:
+    """The toggle run's hook of the loop: command, source, blend state at every step."""
+
+    def __init__(self, n: int, toggles: Sequence[int]) -> None:
+        self.at = set(toggles)
+        self.cmd = np.full((n, 2), np.nan)
+        self.src = np.full((n, 2), np.nan)
+        self.start = np.full((n, 2), np.nan)   # b: the command a running blend started from
+        self.blending = np.zeros(n, dtype=bool)
+        self.switched = np.zeros(n, dtype=bool)
+        self.b = (math.nan, math.nan)
+        self.last = (0.0, 0.0)                 # what Sw1 sent last (its ``last``)
+        self.done = 0
+
+    def __call__(self, step: LoopStep) -> None:
+        """Record instant ``step.k`` (Sw1 has switched there if the schedule said so)."""
+        k, out = step.k, step.out
+        assert out is not None
+        if k in self.at:
+            self.switched[k] = True
+            self.b = self.last                 # a switch blends from the last command
+        self.cmd[k] = self.last = (out.u1, out.u2)
+        self.src[k] = (out.inner.u1, out.inner.u2) if out.inner is not None else step.x_ref
+        self.start[k] = self.b
+        self.blending[k] = out.blending
+        self.done = k + 1
 
 
 def run_toggles(cfg: ToggleConfig | None = None) -> ToggleResult:
@@ -648,33 +680,23 @@ def run_toggles(cfg: ToggleConfig | None = None) -> ToggleResult:
     cfg = cfg or ToggleConfig()
     t0 = time.perf_counter()
     scfg, blend = _smnac_setup(cfg.smnac, cfg.noise)
-    loop = _Loop(scfg, blend, cfg.base_theta, cfg.noise, cfg.profile, cfg.control_period,
-                 cfg.seed, SoakPath(), window=None, switch_at=None)
     toggles = _toggle_times(cfg)
-    at = set(toggles)
     after_steps = int(round(blend / cfg.control_period))
     n = toggles[-1] + 2 * after_steps + 2
-    cmd = np.full((n, 2), np.nan)
-    src = np.full((n, 2), np.nan)
-    start = np.full((n, 2), np.nan)             # b: the command a running blend started from
-    on = np.zeros(n, dtype=bool)
-    blending = np.zeros(n, dtype=bool)
-    switched = np.zeros(n, dtype=bool)
-    b = (math.nan, math.nan)
+    # Sw1 starts off: the first toggle puts it on, the next off, and so on
+    schedule = [(k * cfg.control_period, i % 2 == 0) for i, k in enumerate(toggles)]
+    scn = _scenario(scfg, blend, cfg.base_theta, cfg.noise, cfg.profile, cfg.control_period,
+                    cfg.seed, (n - 1) * cfg.control_period, window=None, switch_at=None,
+                    sw1_schedule=schedule)
+    rec = _ToggleRecorder(n, toggles)
     error = None
-    done = 0
     try:
-        for k in range(n):
-            if k in at:
-                loop.sw1.set(not loop.sw1.on, k * cfg.control_period)
-                switched[k] = True
-                b = loop.sw1.last
-            _, out, source, _ = loop.step(k)
-            cmd[k], src[k], start[k] = (out.u1, out.u2), source, b
-            on[k], blending[k] = out.on, out.blending
-            done = k + 1
+        simulate(scn, hook=rec)
     except Exception as exc:  # noqa: BLE001 - the run reports a crash instead of raising it
-        error = f'{type(exc).__name__} at step {done}: {exc}'
+        error = f'{type(exc).__name__} at step {rec.done}: {exc}'
+    done = rec.done
+    cmd, src, start = rec.cmd, rec.src, rec.start
+    blending, switched = rec.blending, rec.switched
     cmd, src, start = cmd[:done], src[:done], start[:done]
     blending, switched = blending[:done], switched[:done]
     finite = bool(np.all(np.isfinite(cmd)))

@@ -7,6 +7,10 @@ the best feedback gain K of :data:`~smnac_ros.bench.scenarios.ORACLE_K`, the ada
 peer (Martins et al. 2008) at its best (gamma^-1, K) of the stated grid, the SMNAC adapting, the
 same SMNAC frozen (adaptation off from the start) and its informed twin (told the true theta,
 frozen). "Best" is the smallest steady RMS. Nothing here asserts: it prints figures.
+
+``profile`` (default ``ideal``) is the odometry and command link of every run
+(:data:`~smnac_ros.core.drive.PROFILES`): ``pioneer2dx_real`` quantises the odometry and delays
+the commands by 30 ms, and keeps only the cases whose control period is above that delay.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import numpy as np
 from smnac_ros.bench.scenarios import (ADAPTIVE_GAMMA, ADAPTIVE_K, Case, HELD_OUT_PATHS,
                                        HELD_OUT_ROBOTS, ORACLE_K, PATHS, PERIODS, ROBOTS)
 from smnac_ros.core.config import load_params, smnac_config
+from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.metrics import rms
 from smnac_ros.core.model import PIONEER_2DX
@@ -54,7 +59,7 @@ def settle_time(t: np.ndarray, err: np.ndarray, switch_at: float, steady: float,
     return 0.0 if last is None else last - switch_at
 
 
-def _scenario(case: Case, cfg: SmnacConfig, **kw: Any) -> Scenario:
+def _scenario(case: Case, cfg: SmnacConfig, profile: str = 'ideal', **kw: Any) -> Scenario:
     r = case.robot
     load = {}
     if r.load_change_fraction is not None:
@@ -65,7 +70,7 @@ def _scenario(case: Case, cfg: SmnacConfig, **kw: Any) -> Scenario:
     cfg = replace(cfg, velocity_noise=r.noise)
     base = dict(trajectory=case.path.make(), robot_theta=r.theta, nominal_theta=PIONEER_2DX,
                 duration=case.duration, control_period=case.period, switch_at=case.switch_at,
-                disturbance=case.disturbance(), smnac=cfg, seed=1, **load)
+                disturbance=case.disturbance(), smnac=cfg, seed=1, profile=profile, **load)
     base.update(kw)
     return Scenario(**base)
 
@@ -96,31 +101,42 @@ def _best(case: Case, scns: Iterable[tuple[dict[str, Any], Scenario]]) -> dict[s
 
 
 def run_case(case: Case, cfg: SmnacConfig | None = None,
-             controllers: Sequence[str] = CONTROLLERS) -> dict[str, Any]:
-    """Run every controller of ``controllers`` on ``case``; return its row of the table."""
+             controllers: Sequence[str] = CONTROLLERS, profile: str = 'ideal') -> dict[str, Any]:
+    """
+    Run every controller of ``controllers`` on ``case``; return its row of the table.
+
+    ``profile``: the odometry and command link of each run; a row of another profile than
+    ``ideal`` says which (``profile``).
+    """
     cfg = cfg or smnac_config(load_params('smnac_controller'))
     true = case.robot.true_theta()
     row: dict[str, Any] = {'case': case.key, 'robot': case.robot.name, 'path': case.path.name,
                            'period_s': case.period}
+    if profile != 'ideal':
+        row['profile'] = profile
+
+    def scenario(**kw: Any) -> Scenario:
+        return _scenario(case, cfg, profile=profile, **kw)
+
     for name in controllers:
         if name == 'kinematic':
-            row[name] = _metrics(case, _scenario(case, cfg, controller='kinematic'))
+            row[name] = _metrics(case, scenario(controller='kinematic'))
         elif name in ('nominal-id', 'oracle'):
             theta = PIONEER_2DX if name == 'nominal-id' else true
-            row[name] = _best(case, (({'K': k}, _scenario(
-                case, cfg, controller='inverse-dynamics', nominal_theta=theta,
+            row[name] = _best(case, (({'K': k}, scenario(
+                controller='inverse-dynamics', nominal_theta=theta,
                 controller_options={'K': (k, k)})) for k in ORACLE_K))
         elif name == 'adaptive':
-            row[name] = _best(case, (({'gamma_inv': g, 'K': k}, _scenario(
-                case, cfg, controller='adaptive-dynamics',
+            row[name] = _best(case, (({'gamma_inv': g, 'K': k}, scenario(
+                controller='adaptive-dynamics',
                 controller_options={'K': (k, k), 'gamma_inv': g}))
                 for g, k in itertools.product(ADAPTIVE_GAMMA, ADAPTIVE_K)))
         elif name == 'smnac':
-            row[name] = _metrics(case, _scenario(case, cfg))
+            row[name] = _metrics(case, scenario())
         elif name == 'frozen':
-            row[name] = _metrics(case, _scenario(case, cfg, adapt=False))
+            row[name] = _metrics(case, scenario(adapt=False))
         elif name == 'twin':
-            row[name] = _metrics(case, _scenario(case, cfg, adapt=False, nominal_theta=true))
+            row[name] = _metrics(case, scenario(adapt=False, nominal_theta=true))
         else:
             raise ValueError(f'unknown controller {name!r}')
     s = row.get('smnac', {}).get('steady_rms_error_m')
@@ -130,11 +146,19 @@ def run_case(case: Case, cfg: SmnacConfig | None = None,
     return row
 
 
-def cases(held_out: bool = False, quick: bool = False) -> list[Case]:
-    """Return the benchmark matrix (or the held-out one); ``quick``: a subset (half a minute)."""
+def cases(held_out: bool = False, quick: bool = False, profile: str = 'ideal') -> list[Case]:
+    """
+    Return the benchmark matrix (or the held-out one); ``quick``: a subset (half a minute).
+
+    ``profile``: only the control periods above its command delay (``pioneer2dx_real``: 0.1 s).
+    """
+    if profile not in PROFILES:
+        raise ValueError(f'unknown profile {profile!r}; choose one of {", ".join(PROFILES)}')
+    delay = PROFILES[profile]['transport_delay']
     robots = HELD_OUT_ROBOTS if held_out else ROBOTS
     paths = HELD_OUT_PATHS if held_out else PATHS
-    out = [Case(r, p, T) for r in robots.values() for p in paths.values() for T in PERIODS]
+    out = [Case(r, p, T) for r in robots.values() for p in paths.values() for T in PERIODS
+           if T > delay]
     if quick:
         # every robot on the fast figure eight and the tight turns at 0.1 s, plus the slow
         # figure eight, the noisy robot and one 50 Hz case
@@ -146,17 +170,17 @@ def cases(held_out: bool = False, quick: bool = False) -> list[Case]:
     return out
 
 
-def _run_one(args: tuple[Case, SmnacConfig | None, Sequence[str]]) -> dict[str, Any]:
+def _run_one(args: tuple[Case, SmnacConfig | None, Sequence[str], str]) -> dict[str, Any]:
     return run_case(*args)
 
 
 def run_matrix(selected: Sequence[Case], cfg: SmnacConfig | None = None,
                controllers: Sequence[str] = CONTROLLERS, jobs: int | None = None,
-               progress: Callable[[dict[str, Any]], None] | None = None
-               ) -> list[dict[str, Any]]:
+               progress: Callable[[dict[str, Any]], None] | None = None,
+               profile: str = 'ideal') -> list[dict[str, Any]]:
     """Run ``selected`` cases over ``jobs`` processes (default: the CPU count), in order."""
     jobs = jobs or os.cpu_count() or 1
-    work = [(c, cfg, tuple(controllers)) for c in selected]
+    work = [(c, cfg, tuple(controllers), profile) for c in selected]
     rows = []
     if jobs == 1:
         for w in work:
@@ -261,6 +285,16 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
     return out
 
 
+def _profile_note(rows: Sequence[dict[str, Any]]) -> str:
+    """Say which odometry profile the rows ran under (nothing for ``ideal``)."""
+    names = sorted({r.get('profile', 'ideal') for r in rows})
+    if names == ['ideal'] or not names:
+        return ''
+    return (f' Odometry and command link: profile {", ".join(names)} (core.drive.PROFILES: '
+            'pioneer2dx_real quantises the odometry to 1 mm, 1/4096 of a turn and 1 mm/s, and '
+            'delays every command by 30 ms).')
+
+
 def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tracking',
                   wall: float | None = None) -> str:
     """Return the whole report: how it was made, the table, the target misses, the details."""
@@ -285,7 +319,8 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tr
         '(the twin: the true theta, frozen). Peers at their best (smallest steady RMS): '
         f'nominal inverse dynamics and the oracle over K in {list(sc.ORACLE_K)}, adaptive '
         f'dynamics over gamma^-1 in {list(sc.ADAPTIVE_GAMMA)} x K in {list(sc.ADAPTIVE_K)}. '
-        'The oracle and the twin know the theta in force at the end of the run.', '',
+        'The oracle and the twin know the theta in force at the end of the run.'
+        + _profile_note(rows), '',
         'Robots: ' + '; '.join(f'`{n}` {robots[n].note}' for n in used_r) + '.', '',
         'Paths: ' + '; '.join(f'`{n}` {paths[n].note} ({paths[n].duration:g} s)'
                               for n in used_p) + '.', '',

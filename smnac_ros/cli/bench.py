@@ -67,6 +67,10 @@ def add_parser(subparsers: Any) -> None:
                         'instead of the benchmark matrix')
     p.add_argument('--jobs', type=positive_int, default=None, metavar='N',
                    help='tracking: worker processes (default: the CPU count)')
+    p.add_argument('--profile', choices=('ideal', 'pioneer2dx_real'), default='ideal',
+                   help="tracking: odometry and command link, as pioneer_sim's profile "
+                        '(default ideal; pioneer2dx_real: quantised odometry, commands 30 ms '
+                        'late, only the 0.1 s cases)')
     p.add_argument('--hours', type=positive, default=1.0, metavar='H',
                    help='soak: hours of sim time, >= 0.1 (default: 1; 0.1 is the span of '
                         'test/test_soak.py)')
@@ -103,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
                            executors=None if args.executor is None else tuple(args.executor))
     from smnac_ros.bench import tracking
     t0 = time.perf_counter()
-    selected = tracking.cases(held_out=args.held_out, quick=args.quick)
+    selected = tracking.cases(held_out=args.held_out, quick=args.quick, profile=args.profile)
     done = []
 
     def progress(row: dict[str, Any]) -> None:
@@ -112,10 +116,12 @@ def run(args: argparse.Namespace) -> int:
             print(f'  [{len(done):3d}/{len(selected)}] {row["case"]}', file=sys.stderr,
                   flush=True)
 
-    rows = tracking.run_matrix(selected, jobs=args.jobs, progress=progress)
+    rows = tracking.run_matrix(selected, jobs=args.jobs, progress=progress,
+                               profile=args.profile)
     wall = time.perf_counter() - t0
     command = 'smnac bench tracking' + ''.join(
-        f' --{k.replace("_", "-")}' for k in ('quick', 'held_out') if getattr(args, k))
+        f' --{k.replace("_", "-")}' for k in ('quick', 'held_out') if getattr(args, k)) + (
+        f' --profile {args.profile}' if args.profile != 'ideal' else '')
     text = tracking.format_report(rows, command=command, wall=wall)
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)

@@ -38,6 +38,7 @@ from typing import Any
 
 from smnac_ros.cli.types import finite
 from smnac_ros.core.config import load_params
+from smnac_ros.core.drive import check_control_period
 from smnac_ros.core.errors import ConfigError, SmnacError
 from smnac_ros.core.model import parse_theta, ROBOTS
 from smnac_ros.core.stamps import NS
@@ -183,9 +184,7 @@ def _options(args: argparse.Namespace) -> _Options:
         raise ConfigError(f'--domain-id must be in {DOMAIN_IDS[0]}..{DOMAIN_IDS[-1]}, got '
                           f'{domain}')
     theta = parse_theta(args.robot_theta, '--robot-theta')
-    if args.profile == 'pioneer2dx_real' and args.control_period <= 0.03:
-        raise ConfigError('--profile pioneer2dx_real has a 30 ms command delay: use a '
-                          '--control-period above 0.03 s')
+    check_control_period(args.profile, args.control_period, '--control-period', '--profile')
     timeout = args.timeout if args.timeout is not None else 60.0 + duration
     if not timeout > 0.0:
         raise ConfigError(f'--timeout must be > 0 s, got {timeout:g}')

@@ -3,6 +3,9 @@
 
 Gains come from the package's ``config/smnac_controller.yaml`` and
 ``config/kinematic_controller.yaml`` (the files the nodes load), or from ``--params-file``.
+``--profile`` is ``pioneer_sim``'s: ``pioneer2dx_real`` quantises the odometry (1 mm, 1/4096
+of a turn, 1 mm/s) and delays every command by 30 ms, as the ROS graph does under
+``smnac demo --profile pioneer2dx_real``.
 """
 
 from __future__ import annotations
@@ -17,9 +20,9 @@ from typing import Any
 
 from smnac_ros.cli.types import non_negative, positive
 from smnac_ros.core.config import load_params, smnac_config
+from smnac_ros.core.drive import check_control_period, PROFILES
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.kinematic import KinematicController
-from smnac_ros.core.loop import CONTROLLERS, Scenario, simulate
+from smnac_ros.core.loop import CONTROLLERS, kinematic_from_params, Scenario, simulate
 from smnac_ros.core.model import Disturbance, parse_theta, ROBOTS
 from smnac_ros.core.smnac.backend import BACKENDS, select
 from smnac_ros.core.trajectory import load_csv, make_trajectory, TRAJECTORIES
@@ -68,6 +71,10 @@ def add_parser(subparsers: Any) -> None:
                    help='simulated seconds (default 160: two laps; a CSV file: its length)')
     p.add_argument('--control-period', type=positive, default=0.1, metavar='S',
                    help='control period (default 0.1 s, a real Pioneer; 0.01-0.02 for 50-100 Hz)')
+    p.add_argument('--profile', choices=sorted(PROFILES), default='ideal',
+                   help="odometry and command link, as pioneer_sim's profile (default ideal: "
+                        'exact, no delay; pioneer2dx_real: odometry in 1 mm, 1/4096 turn, '
+                        '1 mm/s, commands 30 ms late)')
     p.add_argument('--switch-at', type=non_negative, default=0.0, metavar='S',
                    help='time Sw1 puts the dynamic controller in the loop (default 0)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise generator')
@@ -114,10 +121,9 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     else:
         trajectory = make_trajectory(args.trajectory, args.time_scale)
         duration = args.duration or 160.0
-    kin_keys = ('a', 'kx', 'ky', 'lx', 'ly')
-    kinematic = KinematicController(**{k: float(kin_params[k]) for k in kin_keys
-                                       if k in kin_params})
+    kinematic = kinematic_from_params(kin_params)
     cfg = smnac_config(smnac_params)
+    check_control_period(args.profile, args.control_period, '--control-period', '--profile')
     load = {}
     if args.load_change_time is not None:
         load = {'load_change_time': args.load_change_time,
@@ -133,7 +139,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         kinematic=kinematic, adapt=not args.no_adapt, initial_state_file=args.initial_state,
         blend_time=float(smnac_params.get('switch_blend_time', 1.0)),
         max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
-        backend=getattr(args, 'backend', 'auto'), **load)
+        backend=getattr(args, 'backend', 'auto'), profile=args.profile, **load)
 
 
 def _fmt(value: Any, scale: float = 1.0, unit: str = '') -> str:
@@ -158,6 +164,7 @@ def run(args: argparse.Namespace) -> int:
         res.controller.save_state(args.save_state)
     m = dict(res.metrics)
     m.update({'controller': scn.controller, 'control_period_s': scn.control_period,
+              'profile': scn.profile,
               'time_scale': scn.trajectory.time_scale,
               'robot_theta': list(scn.robot_theta.as_tuple()),
               'nominal_theta': list(scn.nominal_theta.as_tuple()),
@@ -180,8 +187,8 @@ def run(args: argparse.Namespace) -> int:
         sw1 = ('kinematic only' if scn.controller == 'kinematic'
                else f'Sw1 at {scn.switch_at:g} s')
         print(f'smnac sim: {scn.controller} on {source}, '
-              f'{scn.duration:g} s at T = {scn.control_period:g} s ({sw1}), '
-              f'{wall:.2f} s wall')
+              f'{scn.duration:g} s at T = {scn.control_period:g} s ({sw1}), profile '
+              f'{scn.profile}, {wall:.2f} s wall')
         print(f'  distance error  RMS {_fmt(m["rms_error_m"], mm, " mm")}, '
               f'steady RMS {_fmt(m["steady_rms_error_m"], mm, " mm")}, '
               f'max {_fmt(m["max_error_m"], mm, " mm")}, IAE {_fmt(m["iae_m_s"], 1, " m s")}')

@@ -12,7 +12,9 @@ and matches the offline loop step for step.
 
 :func:`quantize_odometry` rounds a state as a Pioneer's odometry reports it (positions in mm,
 heading in 1/4096 of a turn, velocities in mm/s); :data:`PROFILES` names sensor settings:
-``ideal`` (the default of ``pioneer_sim``) and ``pioneer2dx_real``.
+``ideal`` (the default of ``pioneer_sim``) and ``pioneer2dx_real``;
+:func:`check_control_period` refuses a control period that a profile's command delay does not
+fit in (``smnac demo`` and the offline loop alike).
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import PioneerModel, RobotState
 from smnac_ros.core.stamps import NS, to_ns
 
-__all__ = ['Drive', 'Resolution', 'quantize', 'quantize_odometry', 'PROFILES']
+__all__ = ['check_control_period', 'Drive', 'Resolution', 'quantize', 'quantize_odometry',
+           'PROFILES']
 
 
 class Drive:
@@ -148,3 +151,21 @@ PROFILES: dict[str, dict[str, float]] = {
         'angular_velocity_resolution': 0.001 / 0.33,
     },
 }
+
+
+def check_control_period(profile: str, control_period: float, period: str = 'control period',
+                         name: str = 'profile') -> None:
+    """
+    Raise ConfigError unless a command of ``profile`` reaches the servos within one period.
+
+    A command sent at a control instant takes effect ``transport_delay`` later; a period not
+    above it would let the next command overtake it (and the lockstep sim refuses a delay not
+    below its ``control_period``). ``period`` and ``name`` are how the caller names the control
+    period and the profile in the message (e.g. ``--control-period``, ``--profile``).
+    """
+    if profile not in PROFILES:
+        raise ConfigError(f'unknown {name} {profile!r}; choose one of {", ".join(PROFILES)}')
+    delay = PROFILES[profile]['transport_delay']
+    if delay > 0.0 and not control_period > delay:
+        raise ConfigError(f'{name} {profile} has a {1000.0 * delay:g} ms command delay: use a '
+                          f'{period} above {delay:g} s, got {control_period:g} s')

@@ -8,30 +8,61 @@ reference of point h at ``t_k``, computes ``x_ref`` (Eq. 4), lets :class:`~smnac
 switch.Sw1` choose between ``x_ref`` and the dynamic controller's command, and holds that
 command on the model for one control period ``T`` (0.1 s for a real Pioneer). The ROS nodes
 call the same objects, one method per message.
+
+A :class:`Scenario` also says what lies between the controllers and the robot, as
+``pioneer_sim`` does in lockstep: its ``profile`` (:data:`~smnac_ros.core.drive.PROFILES`)
+quantises the odometry (:func:`~smnac_ros.core.drive.quantize_odometry`) and delays each
+command on its way to the servos (:class:`~smnac_ros.core.drive.Drive`); the odometry comes
+once per control period, as in the lockstep graph (the profile's ``odom_rate`` is the
+real-time sim's). Schedules change the robot (``theta_schedule``, ``disturbance_schedule``: at
+their exact times, within a control period if need be) and switch Sw1 from outside
+(``sw1_schedule``: at the first control instant at or after each time). A ``hook`` of
+:func:`simulate` sees every control instant (:class:`LoopStep`) and may end the run, e.g. to
+record what a bench needs or to inject a fault between two steps.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
+from smnac_ros.core.drive import check_control_period, Drive, PROFILES, quantize_odometry
+from smnac_ros.core.drive import Resolution
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.filters import all_finite
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, Theta
 from smnac_ros.core.smnac import Smnac, SmnacConfig
-from smnac_ros.core.switch import Sw1
+from smnac_ros.core.stamps import to_ns
+from smnac_ros.core.switch import Sw1, Sw1Output
 from smnac_ros.core.trajectory import figure8, Trajectory
 
-__all__ = ['CONTROLLERS', 'Scenario', 'SimResult', 'make_controller', 'simulate']
+__all__ = ['CONTROLLERS', 'Hook', 'LoopStep', 'Scenario', 'SimResult', 'kinematic_from_params',
+           'make_controller', 'profile_resolution', 'simulate']
 
 #: names of the dynamic controllers ``smnac sim --controller`` accepts
 CONTROLLERS = ('kinematic', 'smnac', 'inverse-dynamics', 'adaptive-dynamics')
+
+
+def kinematic_from_params(params: dict[str, Any]) -> KinematicController:
+    """Return the kinematic controller of ``kinematic_controller``'s parameters (its ``a`` too)."""
+    keys = ('a', 'kx', 'ky', 'lx', 'ly')
+    return KinematicController(**{k: float(params[k]) for k in keys if k in params})
+
+
+def profile_resolution(profile: str) -> Resolution:
+    """Return the odometry resolutions of ``profile`` (:data:`~smnac_ros.core.drive.PROFILES`)."""
+    if profile not in PROFILES:
+        raise ConfigError(f'unknown profile {profile!r}; choose one of {", ".join(PROFILES)}')
+    p = PROFILES[profile]
+    return Resolution(position=p['position_resolution'], yaw=p['yaw_resolution'],
+                      linear_velocity=p['linear_velocity_resolution'],
+                      angular_velocity=p['angular_velocity_resolution'])
 
 
 def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
@@ -67,6 +98,42 @@ def make_controller(name: str, nominal_theta: Theta = PIONEER_2DX,
     raise ConfigError(f'unknown controller {name!r}; choose one of {", ".join(CONTROLLERS)}')
 
 
+#: slack of the schedules' times against the control instants (s)
+_EPS = 1e-9
+
+
+def _is_time(value: Any) -> bool:
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)) and math.isfinite(value))
+
+
+def _check_schedule(name: str, entries: Any, kind: type | tuple[type, ...], what: str,
+                    duration: float) -> list[tuple[float, Any]]:
+    """Return ``entries`` as ``(time, value)`` pairs, or raise the ConfigError saying why not."""
+    try:
+        items = list(entries)
+    except TypeError:
+        raise ConfigError(f'{name} must be a list of (time, {what}) pairs, '
+                          f'got {entries!r}') from None
+    out: list[tuple[float, Any]] = []
+    for i, entry in enumerate(items):
+        try:
+            t, value = entry
+        except (TypeError, ValueError):
+            raise ConfigError(f'{name}[{i}] must be a (time, {what}) pair, '
+                              f'got {entry!r}') from None
+        if not (_is_time(t) and 0.0 <= t <= duration + _EPS):
+            raise ConfigError(f'{name}[{i}]: the time must be a number of seconds in '
+                              f'[0, duration = {duration:g}], got {t!r}')
+        if out and t < out[-1][0]:
+            raise ConfigError(f'{name} must be in time order: entry {i} at {t:g} s comes after '
+                              f'{out[-1][0]:g} s')
+        if not isinstance(value, kind):
+            raise ConfigError(f'{name}[{i}] at {t:g} s must be {what}, got {value!r}')
+        out.append((float(t), value))
+    return out
+
+
 @dataclass
 class Scenario:
     """Everything one offline run needs; defaults are the paper's figure eight on a 2DX."""
@@ -75,17 +142,23 @@ class Scenario:
     trajectory: Trajectory = field(default_factory=figure8)
     robot_theta: Theta = PIONEER_2DX
     nominal_theta: Theta = PIONEER_2DX
+    #: point h ahead of the axle (m): the model's, the kinematic controller's (which must
+    #: agree, see ``kinematic``) and the metrics'
     a: float = 0.2
     duration: float = 160.0
     control_period: float = 0.1
-    #: Sw1 goes on at this time (0: the dynamic controller is in the loop from the start)
-    switch_at: float = 0.0
+    #: Sw1 goes on at this time (0: the dynamic controller is in the loop from the start;
+    #: None: only ``sw1_schedule`` switches it). The before/after metrics split here
+    switch_at: float | None = 0.0
     seed: int = 0
     initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     disturbance: Disturbance = field(default_factory=Disturbance)
+    #: one payload change, as pioneer_sim's parameters of the same names: the model switches
+    #: to ``loaded_theta`` from its first internal step at or after this time
     load_change_time: float | None = None
     loaded_theta: Theta | None = None
     smnac: SmnacConfig = field(default_factory=SmnacConfig)
+    #: the kinematic controller (default: the package's gains with ``a``); its ``a`` is ``a``
     kinematic: KinematicController | None = None
     adapt: bool = True
     initial_state_file: str | None = None
@@ -96,20 +169,70 @@ class Scenario:
     blend_time: float = 1.0
     max_linear_speed: float = 0.75
     max_angular_speed: float = 1.75
+    #: odometry and command link of core.drive.PROFILES: ``ideal`` (exact, no delay) or
+    #: ``pioneer2dx_real`` (odometry in mm, 1/4096 turn, mm/s; commands 30 ms late)
+    profile: str = 'ideal'
+    #: ``(time, Theta)``: the robot's dynamics from that time on (in time order; the more
+    #: general form of ``load_change_time``, not to be combined with it)
+    theta_schedule: Sequence[tuple[float, Theta]] = ()
+    #: ``(time, Disturbance)``: the disturbances and odometry noise from that time on
+    disturbance_schedule: Sequence[tuple[float, Disturbance]] = ()
+    #: ``(time, on)``: Sw1 set on (True) or off at the first control instant at or after the
+    #: time, as the ``smnac_controller/sw1`` service would (in time order; after ``switch_at``
+    #: at the same time)
+    sw1_schedule: Sequence[tuple[float, bool]] = ()
 
     def validate(self) -> None:
-        """Raise :class:`ConfigError` for a duration, period or switch time out of range."""
+        """Raise :class:`ConfigError` for a field out of range or fields that disagree."""
         if not (math.isfinite(self.duration) and self.duration > 0.0):
             raise ConfigError(f'duration must be a positive number of seconds, '
                               f'got {self.duration}')
         if not (math.isfinite(self.control_period) and 0.001 <= self.control_period <= 1.0):
             raise ConfigError(f'control period must be in [0.001, 1] s, '
                               f'got {self.control_period}')
-        if not (math.isfinite(self.switch_at) and self.switch_at >= 0.0):
-            raise ConfigError(f'switch time must be >= 0 s, got {self.switch_at}')
+        if self.switch_at is not None and not (_is_time(self.switch_at)
+                                               and self.switch_at >= 0.0):
+            raise ConfigError(f'switch time must be >= 0 s (or None: never by time), '
+                              f'got {self.switch_at}')
         if self.controller not in CONTROLLERS:
             raise ConfigError(f'unknown controller {self.controller!r}; '
                               f'choose one of {", ".join(CONTROLLERS)}')
+        if not (_is_time(self.a) and self.a > 0.0):
+            raise ConfigError(f'a (point h ahead of the axle) must be a positive number of '
+                              f'metres, got {self.a!r}')
+        if self.kinematic is not None and self.kinematic.a != self.a:
+            raise ConfigError(f'the kinematic controller has a = {self.kinematic.a:g} m but the '
+                              f'scenario a = {self.a:g} m: point h must be the same point')
+        if self.profile not in PROFILES:
+            raise ConfigError(f'unknown profile {self.profile!r}; '
+                              f'choose one of {", ".join(PROFILES)}')
+        check_control_period(self.profile, self.control_period)
+        if (self.load_change_time is None) != (self.loaded_theta is None):
+            raise ConfigError('load_change_time and loaded_theta go together: set both or none')
+        if self.load_change_time is not None:
+            if not (_is_time(self.load_change_time) and self.load_change_time >= 0.0):
+                raise ConfigError(f'load_change_time must be >= 0 s, '
+                                  f'got {self.load_change_time!r}')
+            if not isinstance(self.loaded_theta, Theta):
+                raise ConfigError(f'loaded_theta must be a Theta, got {self.loaded_theta!r}')
+        self.schedules()
+
+    def schedules(self) -> tuple[list[tuple[float, Theta]], list[tuple[float, Disturbance]],
+                                 list[tuple[float, bool]]]:
+        """Return the theta, disturbance and Sw1 schedules, checked (ConfigError if not)."""
+        d = self.duration
+        theta = _check_schedule('theta_schedule', self.theta_schedule, Theta, 'a Theta', d)
+        dist = _check_schedule('disturbance_schedule', self.disturbance_schedule, Disturbance,
+                               'a Disturbance', d)
+        sw1 = _check_schedule('sw1_schedule', self.sw1_schedule, (bool, np.bool_),
+                              'True (on) or False (off)', d)
+        if theta and self.load_change_time is not None:
+            raise ConfigError('theta_schedule and load_change_time both change the robot: put '
+                              'the payload change into theta_schedule')
+        if sw1 and self.controller == 'kinematic':
+            raise ConfigError('sw1_schedule needs a dynamic controller: with controller '
+                              "'kinematic' Sw1 has nothing to switch to")
+        return theta, dist, [(t, bool(on)) for t, on in sw1]
 
 
 @dataclass
@@ -118,7 +241,7 @@ class SimResult:
 
     t: np.ndarray
     pose: np.ndarray      # x, y, psi of the axle (ground truth)
-    x: np.ndarray         # measured u, omega
+    x: np.ndarray         # measured u, omega (as the odometry of the profile reports them)
     x_ref: np.ndarray     # kinematic controller's u_ref, omega_ref
     cmd: np.ndarray       # command sent to the robot
     h: np.ndarray         # point h (ground truth)
@@ -133,13 +256,94 @@ class SimResult:
     controller: Any = None             # the dynamic controller, when asked to keep it
 
 
-def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
+class LoopStep:
+    """
+    One control instant as a :data:`Hook` sees it (one object, refilled at every instant).
+
+    ``k``, ``t`` (s), the ``odometry`` the controllers read (a
+    :class:`~smnac_ros.core.model.RobotState`, quantised by the profile), the trajectory's
+    ``reference`` sample, the kinematic controller's ``x_ref``, Sw1's ``out`` (the command
+    and the dynamic controller's output); and the loop's parts: the ``model`` (its ``state``
+    is the ground truth at ``t``), the dynamic ``controller``, ``sw1`` and the ``drive`` (None
+    without a transport delay).
+    """
+
+    __slots__ = ('k', 't', 'odometry', 'reference', 'x_ref', 'out', 'model', 'controller',
+                 'sw1', 'drive')
+
+    def __init__(self, model: PioneerModel, controller: Any, sw1: Sw1,
+                 drive: Drive | None) -> None:
+        """Hold the loop's parts; the per-instant fields are filled by :func:`simulate`."""
+        self.k = 0
+        self.t = 0.0
+        self.odometry: Any = None
+        self.reference: Any = None
+        self.x_ref = (0.0, 0.0)
+        self.out: Sw1Output | None = None
+        self.model = model
+        self.controller = controller
+        self.sw1 = sw1
+        self.drive = drive
+
+
+#: called at every control instant once Sw1 has chosen the command and before the robot gets
+#: it; a true return ends the run after this instant (its row is kept). Changes to the model,
+#: the controller or Sw1 act from then on: a fault injected between two steps
+Hook = Callable[[LoopStep], Any]
+
+
+def _apply(model: PioneerModel, plant: list[tuple[float, str, Any]], i: int,
+           until: float) -> int:
+    """Apply the plant changes from ``plant[i]`` due at ``until`` (s); return the next index."""
+    while i < len(plant) and plant[i][0] <= until + _EPS:
+        _, what, value = plant[i]
+        if what == 'theta':
+            model.theta = value
+        else:
+            model.disturbance = value
+        i += 1
+    return i
+
+
+def _advance(model: PioneerModel, drive: Drive | None, plant: list[tuple[float, str, Any]],
+             i: int, u1: float, u2: float, t: float, T: float, t_ns: int, T_ns: int) -> int:
+    """
+    Hold ``(u1, u2)`` from ``t`` over one period (through the drive), changing the plant on time.
+
+    Returns the index of the next plant change (those strictly inside the period are applied
+    at their times, the model integrated up to each).
+    """
+    end = t + T
+    if drive is not None:
+        drive.command(t_ns, u1, u2)
+    cur, cur_ns = t, t_ns
+    while i < len(plant) and plant[i][0] < end - _EPS:
+        te = plant[i][0]
+        if drive is not None:
+            te_ns = to_ns(te)
+            drive.advance(model, cur_ns, te_ns)
+            cur_ns = te_ns
+        else:
+            model.step(u1, u2, te - cur)
+        cur = te
+        i = _apply(model, plant, i, te)
+    if drive is not None:
+        drive.advance(model, cur_ns, t_ns + T_ns)
+    else:
+        model.step(u1, u2, end - cur)
+    return i
+
+
+def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = None) -> SimResult:
     """
     Run the closed loop of ``scn``; never raises on divergence (``finite`` says).
 
     With ``keep_controller`` the result holds the dynamic controller (to save what it learned).
+    ``hook`` is called at every control instant (:data:`Hook`); what it raises, and what the
+    controllers raise, propagates.
     """
     scn.validate()
+    theta_sched, dist_sched, sw1_sched = scn.schedules()
     model = PioneerModel(theta=scn.robot_theta, a=scn.a,
                          max_linear_speed=scn.max_linear_speed,
                          max_angular_speed=scn.max_angular_speed,
@@ -152,7 +356,28 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     kinematic_only = scn.controller == 'kinematic'
     sw1 = Sw1(dyn, scn.blend_time, on=(scn.switch_at == 0.0 and not kinematic_only))
     T = scn.control_period
+    T_ns = to_ns(T)
     n = int(math.floor(scn.duration / T + 1e-9)) + 1
+    # the profile: odometry resolutions, and the drive's delay line when there is a delay
+    res = profile_resolution(scn.profile)
+    quantised = res != Resolution()
+    delay = PROFILES[scn.profile]['transport_delay']
+    # the offline loop sends a command every period: the watchdog never fires
+    drive = Drive(delay, cmd_timeout=max(0.5, 3.0 * T)) if delay > 0.0 else None
+    # Sw1's switchings (switch_at first at a tie), the plant's changes (stable in time order)
+    toggles = [] if kinematic_only else sorted(
+        ([(float(scn.switch_at), True)] if scn.switch_at else []) + sw1_sched,
+        key=lambda e: e[0])
+    plant = sorted([(t, 'theta', v) for t, v in theta_sched]
+                   + [(t, 'disturbance', v) for t, v in dist_sched], key=lambda e: e[0])
+    sw_i = pl_i = 0
+    sw_next = toggles[0][0] - _EPS if toggles else math.inf
+    pl_next = plant[0][0] - _EPS if plant else math.inf
+    next_event = min(sw_next, pl_next)
+    # a plain period (the model holds the command for T): no delay line and no plant change
+    # before the next instant, i.e. while t < plain_until
+    plain_until = pl_next - T + 2.0 * _EPS if drive is None else -math.inf
+    view = LoopStep(model, dyn, sw1, drive) if hook is not None else None
     finite = True
     nan2 = (math.nan, math.nan)
     measure, sample, compute, step = model.measure, scn.trajectory.sample, kin.compute, sw1.step
@@ -161,12 +386,22 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
     cos, sin = math.cos, math.sin
     # which of S, g^ and the weights' norm the controller's output carries, by its type
     carries: dict[type, tuple[bool, bool, bool]] = {}
-    switch_at = scn.switch_at - 1e-9
     for k in range(n):
         t = k * T
-        if not kinematic_only and not sw1.on and t >= switch_at:
-            sw1.set(True, t)
+        if t >= next_event:
+            while sw_i < len(toggles) and t >= toggles[sw_i][0] - _EPS:
+                sw1.set(toggles[sw_i][1], t)
+                sw_i += 1
+            sw_next = toggles[sw_i][0] - _EPS if sw_i < len(toggles) else math.inf
+            if t >= pl_next:
+                pl_i = _apply(model, plant, pl_i, t)
+                pl_next = plant[pl_i][0] - _EPS if pl_i < len(plant) else math.inf
+                if drive is None:
+                    plain_until = pl_next - T + 2.0 * _EPS
+            next_event = min(sw_next, pl_next)
         m = measure()
+        if quantised:
+            m = quantize_odometry(m, res)
         ref = sample(t)
         u_ref, w_ref, _, _ = compute(m.x, m.y, m.psi, ref.x, ref.y, ref.vx, ref.vy)
         out = step(t, (m.u, m.omega), (u_ref, w_ref))
@@ -188,11 +423,28 @@ def simulate(scn: Scenario, keep_controller: bool = False) -> SimResult:
         u1, u2 = out.u1, out.u2
         append((t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2,
                 hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn))
-        if not all_finite(t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2, hx, hy, ref.x,
-                          ref.y):
+        if view is not None:
+            view.k, view.t, view.odometry, view.reference = k, t, m, ref
+            view.x_ref, view.out = (u_ref, w_ref), out
+            stop = hook(view)  # type: ignore[misc]
+            if not all_finite(t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2, hx, hy,
+                              ref.x, ref.y):
+                finite = False
+                break
+            if stop:
+                break
+        elif not all_finite(t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2, hx, hy, ref.x,
+                            ref.y):
             finite = False
             break
-        model_step(u1, u2, T)
+        if t < plain_until:
+            model_step(u1, u2, T)
+        else:
+            pl_i = _advance(model, drive, plant, pl_i, u1, u2, t, T, k * T_ns, T_ns)
+            pl_next = plant[pl_i][0] - _EPS if pl_i < len(plant) else math.inf
+            next_event = min(sw_next, pl_next)
+            if drive is None:
+                plain_until = pl_next - T + 2.0 * _EPS
     rows = np.array(rows, dtype=float)
     switch_time = None if kinematic_only else scn.switch_at
     ev = evaluate(rows[:, 0], rows[:, 1:4], rows[:, 12:14], scn.a, cmd=rows[:, 8:10],
