@@ -189,10 +189,11 @@ def test_demo_records_sqlite3_under_the_pioneer2dx_real_profile(tmp_path):
                            '--storage', 'sqlite3', '--profile', 'pioneer2dx_real'],
                           env=graph_env(100), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert '(sqlite3)' in proc.stdout and 'not comparable' in proc.stdout
+    assert '(sqlite3)' in proc.stdout
+    assert 'adaptation off, under the odometry profile pioneer2dx_real' in proc.stdout
     demo = json.loads((out / 'summary.json').read_text())
     assert demo['profile'] == 'pioneer2dx_real'
-    assert 'without the odometry profile pioneer2dx_real' in demo['frozen_scenario']
+    assert 'under the odometry profile pioneer2dx_real' in demo['frozen_scenario']
     assert demo['samples'] == demo['expected_samples'] == 31
     assert demo['switch_time_s'] == 1.0
     info = bag_info(out / 'bag')

@@ -319,8 +319,7 @@ def run(args: argparse.Namespace) -> int:
     summary: dict[str, Any] = run_metrics(monitor, a, opt.duration, t_sw, blend)
     summary = _with_frozen(summary, frozen_metrics(opt.cfg, opt.duration, opt.switch_at))
     if opt.cfg.profile != 'ideal':
-        summary['frozen_scenario'] += (f' and without the odometry profile {opt.cfg.profile} '
-                                       '(the core has exact odometry and no transport delay)')
+        summary['frozen_scenario'] += f' under the odometry profile {opt.cfg.profile}'
     summary.update({
         'switch_time_s': t_sw, 'requested_switch_time_s': opt.switch_at,
         'switch_response': res.switch_response,
@@ -406,7 +405,7 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
           f'steady (final half): {vs("steady_rms_error_m", "frozen_steady_rms_error_m")} '
           '(frozen: the same scenario offline, adaptation off'
           + ('' if s.get('profile', 'ideal') == 'ideal' else
-             f', without the odometry profile {s["profile"]}: not comparable') + ')')
+             f', under the odometry profile {s["profile"]}') + ')')
     print(f'  {s["duration_s"]:g} s of sim time in {s["wall_time_s"]:g} s of wall time: '
           f'{s["speedup"]}x real time ({s["samples"]} of {s["expected_samples"]} samples; '
           f'{s["total_wall_time_s"]:g} s with start and stop)')

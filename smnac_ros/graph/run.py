@@ -189,8 +189,8 @@ def offline_scenario(cfg: GraphConfig, duration: float, switch_at: float,
     seed), reference (``trajectory``, ``trajectory_bag``, ``time_scale``), control period,
     Sw1 time and blend, kinematic gains and SMNAC configuration (``nominal_theta`` included)
     as the nodes get from ``config/*.yaml`` and ``cfg.overrides``; ``adapt`` False freezes
-    the adaptation. It is the lockstep graph's scenario: the odometry ``profile`` (quantisation,
-    transport delay) and real time have no offline counterpart.
+    the adaptation. It is the lockstep graph's scenario, the odometry ``profile`` included
+    (quantisation, transport delay: the loop's drive); real time has no offline counterpart.
     """
     from smnac_ros.core.config import smnac_config
     from smnac_ros.core.kinematic import KinematicController
@@ -233,7 +233,8 @@ def offline_scenario(cfg: GraphConfig, duration: float, switch_at: float,
         initial_state_file=str(smn.get('initial_state_file') or '') or None,
         blend_time=float(smn.get('switch_blend_time', 1.0)),
         max_linear_speed=float(sim.get('max_linear_speed', 0.75)),
-        max_angular_speed=float(sim.get('max_angular_speed', 1.75)), **load)
+        max_angular_speed=float(sim.get('max_angular_speed', 1.75)), profile=cfg.profile,
+        **load)
 
 
 def frozen_metrics(cfg: GraphConfig, duration: float, switch_at: float) -> dict[str, Any]:
