@@ -9,7 +9,7 @@ DEMO_OUT ?= out/demo
 DEMO_ARGS ?=
 TEST_TIMEOUT ?= 300
 # pytest-xdist workers: the tests that start no ROS process run beside the others, which one
-# worker runs one after another (test/conftest.py, CONCURRENT_FILES); TEST_JOBS=0: no workers
+# worker runs one after another (test/conftest.py, pytest.mark.no_ros); TEST_JOBS=0: no workers
 TEST_JOBS ?= 2
 PYTEST_ARGS ?=
 

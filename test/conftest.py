@@ -10,9 +10,12 @@ change (:func:`skip_forbidden`: network namespaces refused). Every skip names it
 the short test summary (``-rs`` is on for every run of the suite).
 """
 
+from contextlib import contextmanager
 import os
 from pathlib import Path
 import sys
+import traceback
+from typing import Iterator
 
 import pytest
 from smnac_ros.graph.processes import fast_discovery
@@ -29,24 +32,18 @@ STRICT = os.environ.get('SMNAC_TEST_STRICT', '') not in ('', '0')
 os.environ.update(fast_discovery(dict(os.environ)))
 
 
-#: the test files that start no ROS process and send no DDS traffic (core maths, offline CLI
-#: runs, bags, lint, colcon builds). Under pytest-xdist (`make test` runs two workers) each
-#: group has a worker of its own: these files, group "concurrent", run in one, at the lowest
-#: CPU priority (nice 19: they take what the other leaves idle); every other file, including
-#: any new one until it is listed here, is in group "ros" and runs in the other, one test
-#: after another as without xdist, so that two real-time graphs never share the CPUs nor a ROS
-#: domain and no graph waits for a core behind the numerics
-CONCURRENT_FILES = frozenset({
-    'test_bag_io', 'test_bench', 'test_cli_sim', 'test_drive', 'test_evaluation',
-    'test_smnac_reference', 'test_filters', 'test_flake8', 'test_graph_readiness',
-    'test_graph_run',
-    'test_graph_table', 'test_horizon', 'test_identify', 'test_identify_excitation',
-    'test_inputs', 'test_kinematic', 'test_launch_file', 'test_learning', 'test_loop',
-    'test_metrics', 'test_model', 'test_node_updates', 'test_packaging', 'test_pep257',
-    'test_plausibility', 'test_playback', 'test_rbf', 'test_reference', 'test_reference_parse',
-    'test_report', 'test_report_learning', 'test_simulator', 'test_smnac', 'test_soak',
-    'test_state_resume', 'test_trajectory', 'test_transactional',
-})
+#: the marker of a test file that starts no ROS process and sends no DDS traffic (core maths,
+#: offline CLI runs, bags, lint, colcon builds): `pytestmark = pytest.mark.no_ros` (registered
+#: in setup.cfg). Under pytest-xdist (`make test` runs two workers) each group has a worker of
+#: its own: the marked tests, group "concurrent", run in one, at the lowest CPU priority (nice
+#: 19: they take what the other leaves idle); every other test, including any new file until it
+#: is marked, is in group "ros" and runs in the other, one test after another as without xdist,
+#: so that two real-time graphs never share the CPUs nor a ROS domain and no graph waits for a
+#: core behind the numerics. A marked file imports no rclpy at import time, so that its pure
+#: maths runs where ROS is not installed; one that needs rclpy for some tests (message
+#: serialization, in-process nodes) imports it in :func:`ros_imports`, which skips those there
+NO_ROS = 'no_ros'
+
 #: the niceness of the worker that runs the "concurrent" group
 CONCURRENT_NICE = 19
 
@@ -58,12 +55,17 @@ ROS_FIRST = ('test_bag_nodes', 'test_bench_compute', 'test_cli_switch', 'test_gr
              'test_nodes_carry_over', 'test_nodes_sim_theta', 'test_nodes_reference')
 
 
+def is_no_ros(item: pytest.Item) -> bool:
+    """Tell whether a test carries the marker NO_ROS, from its file or its own."""
+    return item.get_closest_marker(NO_ROS) is not None
+
+
 def pytest_collection_modifyitems(config, items):
-    """Put each test in xdist group "concurrent" or "ros", ROS_FIRST's files first."""
+    """Put each test in xdist group "concurrent" (marked no_ros) or "ros", ROS_FIRST first."""
     first = {stem: i for i, stem in enumerate(ROS_FIRST)}
     items.sort(key=lambda item: first.get(item.path.stem, len(first)))  # stable
     for item in items:
-        group = 'concurrent' if item.path.stem in CONCURRENT_FILES else 'ros'
+        group = 'concurrent' if is_no_ros(item) else 'ros'
         item.add_marker(pytest.mark.xdist_group(group))
 
 
@@ -86,7 +88,7 @@ def _yield_the_cpu() -> None:
     os.setpriority(os.PRIO_PROCESS, 0, CONCURRENT_NICE)
 
 
-#: the one ROS domain a test of CONCURRENT_FILES may join: in-process nodes whose callbacks
+#: the one ROS domain a test marked no_ros may join: in-process nodes whose callbacks
 #: the test calls itself, no traffic (test_node_updates)
 NO_TRAFFIC_DOMAIN = 230
 
@@ -94,31 +96,36 @@ NO_TRAFFIC_DOMAIN = 230
 @pytest.fixture(autouse=True)
 def _concurrent_tests_yield_the_cpu(request, monkeypatch):
     """
-    Run a test of CONCURRENT_FILES as that group must: no ROS traffic, the lowest CPU priority.
+    Run a test marked no_ros as its group must: no ROS traffic, the lowest CPU priority.
 
     In any run, such a test fails at once if it starts a ProcessGroup or joins a ROS domain
-    other than NO_TRAFFIC_DOMAIN (its file must then leave CONCURRENT_FILES); a graph that a
-    subprocess starts on its own is not seen here. In an xdist worker the process takes the
+    other than NO_TRAFFIC_DOMAIN (its file must then lose the marker); a graph that a
+    subprocess starts on its own is not seen here. Where rclpy is not installed there is no
+    domain to join and only ProcessGroup is watched. In an xdist worker the process takes the
     lowest CPU priority (:func:`_yield_the_cpu`).
     """
-    stem = request.node.path.stem
-    if stem in CONCURRENT_FILES:
-        import rclpy
+    if is_no_ros(request.node):
         from smnac_ros.graph.processes import ProcessGroup
+        stem = request.node.path.stem
 
         def refuse(what):
-            pytest.fail(f'{stem} is in CONCURRENT_FILES (test/conftest.py: tests that start '
-                        f'no ROS process and send no DDS traffic) but {what}: take it out of '
-                        'that list', pytrace=False)
+            pytest.fail(f'{stem} is marked {NO_ROS} (pytest.mark.{NO_ROS}, test/conftest.py: '
+                        f'tests that start no ROS process and send no DDS traffic) but {what}: '
+                        'take the marker off', pytrace=False)
 
-        real_init = rclpy.init
+        try:
+            import rclpy
+        except ImportError:  # no ROS here: the pure maths runs without it
+            rclpy = None
+        if rclpy is not None:
+            real_init = rclpy.init
 
-        def init(*args, **kwargs):
-            if kwargs.get('domain_id') != NO_TRAFFIC_DOMAIN:
-                refuse(f'joins ROS domain {kwargs.get("domain_id")}')
-            return real_init(*args, **kwargs)
+            def init(*args, **kwargs):
+                if kwargs.get('domain_id') != NO_TRAFFIC_DOMAIN:
+                    refuse(f'joins ROS domain {kwargs.get("domain_id")}')
+                return real_init(*args, **kwargs)
 
-        monkeypatch.setattr(rclpy, 'init', init)
+            monkeypatch.setattr(rclpy, 'init', init)
         monkeypatch.setattr(ProcessGroup, 'start',
                             lambda self, spec, *a, **k: refuse(f'starts {spec.name}'))
         if (os.environ.get('PYTEST_XDIST_WORKER')
@@ -156,6 +163,41 @@ def skip_forbidden(reason):
     """
     pytest.skip(f'{reason} (forbidden by the kernel or container: no install can change it, '
                 'so this is a skip also under SMNAC_TEST_STRICT)')
+
+
+def _from_ros(name: str) -> bool:
+    """Tell whether module ``name`` comes with ROS 2 (rclpy, rosidl, message packages)."""
+    top = name.partition('.')[0]
+    return (top in ('rclpy', 'rpyutils', 'builtin_interfaces')
+            or top.startswith(('rosidl', 'rcl_', 'ament_'))
+            or top.endswith(('_msgs', '_srvs', '_interfaces')))
+
+
+@contextmanager
+def ros_imports() -> Iterator[None]:
+    """
+    Import what comes with ROS 2 inside this block; where ROS is missing, skip what needs it.
+
+    For a file marked no_ros whose pure maths must run where rclpy is not installed: its
+    imports of rclpy (or of smnac_ros modules that import it, or of messages) go in a ``with
+    ros_imports():`` block, at the top of the file (the whole file is skipped there) or in the
+    test that needs them (that test alone is). Under `make test` (SMNAC_TEST_STRICT=1) the venv
+    has ROS, so a missing module is a failure there; an ImportError of any other module is
+    raised as it is.
+    """
+    try:
+        yield
+    except ImportError as exc:
+        if not _from_ros(exc.name or ''):
+            raise
+        where = next(f for f in traceback.extract_tb(exc.__traceback__)
+                     if f.filename != __file__)  # the import in the test file
+        reason = (f'{Path(where.filename).name}:{where.lineno} needs ROS 2, which is not '
+                  f'installed here ({exc})')
+        if STRICT:
+            pytest.fail(reason + ' (SMNAC_TEST_STRICT is set, so this is a failure)',
+                        pytrace=False)
+        pytest.skip(reason, allow_module_level=True)
 
 
 @pytest.fixture(scope='session')

@@ -20,13 +20,15 @@ import sys
 from typing import Any, Iterator
 from xml.etree import ElementTree
 
-from conftest import REPO_ROOT
-from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
+from conftest import REPO_ROOT, ros_imports
 import numpy as np
 import pytest
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+with ros_imports():  # the messages of the bags written here, and their QoS
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Bool
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2.storage_mcap import McapReader, McapWriter
@@ -58,7 +60,8 @@ from smnac_ros.core.errors import (
     UnknownMessageTypeError,
     UnknownStorageError,
 )
-from std_msgs.msg import Bool
+
+pytestmark = pytest.mark.no_ros
 
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,

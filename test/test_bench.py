@@ -10,6 +10,8 @@ import pytest
 from smnac_ros.bench import scenarios as sc
 from smnac_ros.bench import tracking
 
+pytestmark = pytest.mark.no_ros
+
 
 def test_settle_time_by_hand():
     # 10 mm until t = 5 s, then 0.1 mm: the steady level is 1.5 x 0.1 + 0.2 = 0.35 mm, the

@@ -7,6 +7,8 @@ import sys
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.no_ros
+
 CMD = [sys.executable, '-m', 'smnac_ros.cli', 'sim']
 
 

@@ -9,6 +9,8 @@ from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import PioneerModel, RobotState
 from smnac_ros.core.stamps import NS
 
+pytestmark = pytest.mark.no_ros
+
 T = NS // 10  # a 0.1 s control period in ns
 
 

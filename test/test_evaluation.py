@@ -8,6 +8,8 @@ import pytest
 from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.reference import Reference
 
+pytestmark = pytest.mark.no_ros
+
 A = 0.5
 #: a robot at rest at the origin heading +x: point h is at (0.5, 0)
 T = np.array([0.0, 1.0, 2.0, 3.0, 4.0])

@@ -26,6 +26,8 @@ from smnac_ros.core.filters import (
     MIN_SAMPLE_INTERVAL,
 )
 
+pytestmark = pytest.mark.no_ros
+
 #: every value here is a few float operations on binary-exact numbers
 TOL = 1e-12
 #: PLAUSIBLE_FACTOR x speed limits of (0.5 m/s, 1.0 rad/s)

@@ -11,15 +11,18 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+from conftest import ros_imports
 import pytest
 from smnac_ros.graph import (
     graph_processes,
-    graph_ready,
     GraphConfig,
     recorder_process,
     RECORDER_TOPICS,
-    TOPIC_NAMES,
 )
+with ros_imports():  # graph.readiness and graph.monitor import rclpy and the messages
+    from smnac_ros.graph import graph_ready, TOPIC_NAMES
+
+pytestmark = pytest.mark.no_ros
 
 
 class Client:

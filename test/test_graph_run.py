@@ -18,6 +18,8 @@ from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8
 from smnac_ros.graph import DemoError, run_metrics
 
+pytestmark = pytest.mark.no_ros
+
 DURATION, SWITCH, PERIOD, A, BLEND = 20.0, 10.0, 0.1, 0.2, 1.0
 KEYS = ('rms_error_m', 'rms_error_before_switch_m', 'rms_error_after_switch_m',
         'steady_rms_error_m', 'max_error_m', 'iae_m_s', 'control_effort', 'chattering',

@@ -26,6 +26,8 @@ from smnac_ros.graph import (
     RECORDER_TOPICS,
 )
 
+pytestmark = pytest.mark.no_ros
+
 LAUNCH_FILE = REPO_ROOT / 'launch' / 'smnac_sim.launch.py'
 
 

@@ -10,6 +10,8 @@ from smnac_ros.core.horizon import HorizonGrid
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8, Sample, Trajectory
 
+pytestmark = pytest.mark.no_ros
+
 MS = 1_000_000
 
 

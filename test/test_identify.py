@@ -9,6 +9,8 @@ from smnac_ros.core.errors import IdentificationError
 from smnac_ros.core.identify import identify
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PIONEER_3DX, PioneerModel, Theta
 
+pytestmark = pytest.mark.no_ros
+
 MAIN = (0, 1, 3, 5)  # theta1, theta2, theta4, theta6
 
 

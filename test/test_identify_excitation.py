@@ -2,6 +2,7 @@
 
 from dataclasses import replace
 
+from conftest import ros_imports
 import numpy as np
 import pytest
 
@@ -10,6 +11,8 @@ from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX, PIONEER_3DX
 from smnac_ros.core.trajectory import (
     excitation, EXCITATION_DURATION, figure8, make_trajectory, TRAJECTORIES)
+
+pytestmark = pytest.mark.no_ros
 
 #: a robot the package does not know: a loaded 3DX whose servos damp 20 % more
 UNKNOWN = replace(PIONEER_3DX.loaded(1.8), theta4=PIONEER_3DX.theta4 * 1.2,
@@ -89,6 +92,8 @@ def test_smnac_demo_runs_the_excitation_at_its_own_time_scale():
     from smnac_ros.cli import build_parser
     from smnac_ros.cli.demo import _options
     from smnac_ros.graph import DEFAULT_TIME_SCALE
+    with ros_imports():  # the demo's options check pioneer_sim's parameter table (a node)
+        import smnac_ros.nodes.pioneer_sim  # noqa: F401
 
     parser = build_parser()
     opt = _options(parser.parse_args(['demo', '--trajectory', 'excitation', '--domain-id', '1']))

@@ -20,6 +20,8 @@ from smnac_ros.core.inputs import (
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.reference import Reference
 
+pytestmark = pytest.mark.no_ros
+
 
 def ms(k):
     """Return ``k`` milliseconds in nanoseconds."""

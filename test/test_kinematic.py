@@ -7,6 +7,8 @@ import pytest
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.kinematic import KinematicController
 
+pytestmark = pytest.mark.no_ros
+
 
 def test_zero_error_is_pure_feed_forward():
     kin = KinematicController(a=0.2)

@@ -11,6 +11,8 @@ from smnac_ros.core.smnac import SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import figure8
 
+pytestmark = pytest.mark.no_ros
+
 ROBOTS = {'2dx': PIONEER_2DX, '3dx': PIONEER_3DX, 'loaded2dx': PIONEER_2DX.loaded(2.0)}
 DEFAULTS = smnac_config(load_params('smnac_controller'))
 

@@ -5,6 +5,8 @@ import pytest
 
 from smnac_ros.core.metrics import distance_error, iae, rms, summarize
 
+pytestmark = pytest.mark.no_ros
+
 
 def test_distance_error():
     err = distance_error(np.array([[3.0, 4.0], [1.0, 1.0]]), np.array([[0.0, 0.0], [1.0, 1.0]]))

@@ -9,6 +9,8 @@ from smnac_ros.core.model import (
     Disturbance, parse_theta, PIONEER_2DX, PIONEER_3DX, PioneerModel, point_h, Theta,
     velocity_derivative)
 
+pytestmark = pytest.mark.no_ros
+
 
 def test_velocity_derivative_by_hand():
     theta = Theta(0.5, 0.25, 0.1, 1.0, 0.2, 1.5)

@@ -9,20 +9,24 @@ unless the regression itself changes: nominal_theta, model_prior, a speed limit)
 publishes them. And nodes/params.py's declare_params: a wrong start value names the type.
 """
 
-from geometry_msgs.msg import TwistStamped
+from conftest import ros_imports
 import numpy as np
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.parameter import Parameter
-from ros_harness import Recorder
+with ros_imports():  # in-process nodes: rclpy, the messages and the nodes' modules
+    from geometry_msgs.msg import TwistStamped
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from ros_harness import Recorder
+    from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
+    from smnac_ros.nodes.params import declare_params, Param
+    from smnac_ros.nodes.smnac_controller import SmnacControllerNode, STATE_FIELDS
+    from std_srvs.srv import SetBool
 
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import RobotState
-from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
-from smnac_ros.nodes.params import declare_params, Param
-from smnac_ros.nodes.smnac_controller import SmnacControllerNode, STATE_FIELDS
-from std_srvs.srv import SetBool
+
+pytestmark = pytest.mark.no_ros
 
 XREF = (0.22, 0.12)   # the velocity reference _drive sends
 PERIOD = 0.02         # of _drive's samples (s)

@@ -17,6 +17,8 @@ import sys
 from conftest import REPO_ROOT, skip_or_fail
 import pytest
 
+pytestmark = pytest.mark.no_ros
+
 PACKAGE = 'smnac_ros'
 EXCLUDED = {'.venv', '.git', 'build', 'install', 'log', 'out', '.pytest_cache', '__pycache__'}
 

@@ -2,6 +2,7 @@
 
 import math
 
+from conftest import ros_imports
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 import pytest
@@ -17,7 +18,8 @@ from smnac_ros.core.plausibility import (
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import Sample
 from smnac_ros.nodes.convert import quaternion_to_yaw, samples_to_trajectory, yaw_to_quaternion
-from smnac_ros.nodes.params import plausibility_limits, PLAUSIBILITY_PARAMS
+
+pytestmark = pytest.mark.no_ros
 
 LIMITS = Limits()
 NAMES = ('u', 'omega')
@@ -29,6 +31,8 @@ def _guard(reset_gap=0.5):
 
 def test_the_defaults_are_five_times_the_pioneer_limits_and_the_parameters_match():
     assert LIMITS.speed == (3.75, 8.75)
+    with ros_imports():  # nodes.params reads ROS parameters: rclpy
+        from smnac_ros.nodes.params import plausibility_limits, PLAUSIBILITY_PARAMS
     defaults = {p.name: p.default for p in PLAUSIBILITY_PARAMS}
     assert plausibility_limits(defaults) == LIMITS
 

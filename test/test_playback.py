@@ -26,6 +26,8 @@ from smnac_ros.bag.recording import (
 from smnac_ros.bag.topics import RecordFilter, replay_topics, topic_list
 from smnac_ros.core.errors import BagError, ConfigError
 
+pytestmark = pytest.mark.no_ros
+
 T0 = 1_700_000_000_000_000_000
 MS = 1_000_000
 

@@ -7,6 +7,8 @@ import pytest
 
 from smnac_ros.core import rbf
 
+pytestmark = pytest.mark.no_ros
+
 
 def test_activations_by_hand():
     c = np.array([[0.0, 0.0], [1.0, 1.0]])

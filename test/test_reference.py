@@ -9,6 +9,8 @@ from smnac_ros.core.errors import SampleError
 from smnac_ros.core.reference import merge, Reference
 from smnac_ros.core.trajectory import figure8
 
+pytestmark = pytest.mark.no_ros
+
 
 def _horizon(traj, t0, t1, step, velocities=True, accelerations=True):
     t = np.arange(t0, t1 + 1e-9, step)

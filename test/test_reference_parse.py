@@ -11,6 +11,7 @@ with bag.reference.load_reference; all three must give the same reference at the
 
 import math
 
+from conftest import ros_imports
 import numpy as np
 import pytest
 
@@ -23,6 +24,8 @@ from smnac_ros.core.stamps import NS, quaternion_of_yaw, split_ns
 from smnac_ros.core.trajectory import figure8, Sample
 from smnac_ros.report.data import load_run
 
+pytestmark = pytest.mark.no_ros
+
 #: first horizon's stamp (s): a sim-time bag whose reference does not start at 0
 START = 3.0
 HORIZONS = 16
@@ -34,7 +37,8 @@ SAME = 1e-12
 
 
 def _horizon(k):
-    from smnac_ros.nodes.convert import samples_to_trajectory
+    with ros_imports():  # the horizons are trajectory_msgs messages
+        from smnac_ros.nodes.convert import samples_to_trajectory
     traj = figure8(2.0)
     stamp = int(round((START + k * PERIOD) * NS))
     offsets = [int(round(i * STEP * NS)) for i in range(int(round(HORIZON / STEP)) + 1)]
@@ -58,10 +62,11 @@ def horizons():
 
 @pytest.fixture(scope='module')
 def bag(horizons, tmp_path_factory):
-    from geometry_msgs.msg import Twist
-    from nav_msgs.msg import Odometry
-    from rclpy.serialization import serialize_message
-    from std_msgs.msg import Bool
+    with ros_imports():
+        from geometry_msgs.msg import Twist
+        from nav_msgs.msg import Odometry
+        from rclpy.serialization import serialize_message
+        from std_msgs.msg import Bool
     msgs = [('/reference_trajectory', 'trajectory_msgs/msg/MultiDOFJointTrajectory',
              stamp, serialize_message(msg)) for stamp, msg in horizons]
     for i in range(int((HORIZONS * PERIOD + HORIZON) / STEP)):

@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+from conftest import ros_imports
 import numpy as np
 import pytest
 
@@ -16,6 +17,8 @@ from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.report import make_report
 from smnac_ros.report.data import analyse, load_run, switch_time
 from smnac_ros.report.simbag import write_sim_bag
+
+pytestmark = pytest.mark.no_ros
 
 KEYS = ('rms_error_m', 'steady_rms_error_m', 'max_error_m', 'iae_m_s',
         'rms_error_before_switch_m', 'rms_error_after_switch_m', 'control_effort',
@@ -30,12 +33,14 @@ def sim_run():
 
 @pytest.fixture(scope='module')
 def sim_bag(sim_run, tmp_path_factory):
-    return write_sim_bag(sim_run, tmp_path_factory.mktemp('bags') / 'bag')
+    with ros_imports():  # the bag's messages, serialized by rclpy
+        return write_sim_bag(sim_run, tmp_path_factory.mktemp('bags') / 'bag')
 
 
 @pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
 def test_report_equals_core_metrics(sim_run, tmp_path, storage):
-    bag = write_sim_bag(sim_run, tmp_path / 'bag', storage=storage)
+    with ros_imports():
+        bag = write_sim_bag(sim_run, tmp_path / 'bag', storage=storage)
     summary = make_report(bag, tmp_path / 'report')
     for key in KEYS:
         assert summary[key] == pytest.approx(sim_run.metrics[key], rel=1e-9, abs=1e-12), key
@@ -94,16 +99,18 @@ def test_corrupt_bag(sim_bag, tmp_path):
 
 
 def test_missing_topic(tmp_path):
-    from std_msgs.msg import Bool
-    from rclpy.serialization import serialize_message
+    with ros_imports():
+        from std_msgs.msg import Bool
+        from rclpy.serialization import serialize_message
     bag = write_bag(tmp_path / 'only_sw1', [
         ('/smnac_controller/sw1_state', 'std_msgs/msg/Bool', 0, serialize_message(Bool()))])
     _one_line_error(_report_cli(str(bag), '--no-figures'), 'no topic /odom')
 
 
 def test_wrong_message_type(tmp_path):
-    from std_msgs.msg import Bool
-    from rclpy.serialization import serialize_message
+    with ros_imports():
+        from std_msgs.msg import Bool
+        from rclpy.serialization import serialize_message
     data = serialize_message(Bool())
     msgs = [(f'/{name}', 'std_msgs/msg/Bool', 0, data)
             for name in ('odom', 'reference_trajectory', 'cmd_vel',

@@ -9,9 +9,12 @@ robot's ``pioneer_sim/true_theta``.
 import json
 import math
 
+from conftest import ros_imports
 import numpy as np
 import pytest
-from rclpy.serialization import serialize_message
+with ros_imports():  # the bags of the report: messages and their serialization
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.metrics import rms
@@ -27,7 +30,8 @@ from smnac_ros.report.data import (
     windowed_rms,
 )
 from smnac_ros.report.simbag import write_sim_bag
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+pytestmark = pytest.mark.no_ros
 
 NS = 1_000_000_000
 SWITCH, LOAD_CHANGE, DURATION = 20.0, 30.0, 60.0

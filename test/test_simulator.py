@@ -25,6 +25,8 @@ from smnac_ros.core.simulator import (
 )
 from smnac_ros.core.stamps import NS
 
+pytestmark = pytest.mark.no_ros
+
 PERIOD = NS // 10
 
 

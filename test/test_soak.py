@@ -22,6 +22,8 @@ from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.smnac import backend, laws
 from smnac_ros.core.switch import Sw1
 
+pytestmark = pytest.mark.no_ros
+
 CI_HOURS = 0.1
 
 

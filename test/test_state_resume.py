@@ -22,6 +22,8 @@ from smnac_ros.core.smnac import Smnac, SmnacConfig, STATE_FORMAT
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import figure8
 
+pytestmark = pytest.mark.no_ros
+
 LOADED = PIONEER_2DX.loaded(2.0)
 NOISE = (0.005, 0.01)
 T = 0.1

@@ -7,6 +7,8 @@ import pytest
 from smnac_ros.core.errors import ConfigError, TrajectoryFileError
 from smnac_ros.core.trajectory import circle, ellipse, figure8, load_csv, make_trajectory
 
+pytestmark = pytest.mark.no_ros
+
 
 def test_figure8_is_eq57():
     f = figure8()
