@@ -3,17 +3,21 @@ Check launch/smnac_sim.launch.py without launch installed.
 
 It parses; its nodes are the rows of smnac_ros.graph.table (test_graph_table.py imports it
 with stand-ins and compares them with the demo's processes); every row names an executable
-that setup.py installs and a config file that exists and is installed; every launch argument
-it declares is one the table reads, and only those.
+that the installed package provides (a console script of its distribution) and a config file
+that exists and is installed in its share/ directory, with the launch file; every launch
+argument it declares is one the table reads, and only those.
 """
 
 import ast
-from pathlib import Path
-import re
+import importlib.metadata
+from pathlib import Path, PurePosixPath
 
+from conftest import skip_or_fail
 import pytest
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.graph.table import LAUNCH_ARGUMENTS, launch_config, launch_nodes
+
+pytestmark = pytest.mark.no_ros
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / 'launch' / 'smnac_sim.launch.py'
@@ -23,9 +27,27 @@ def _tree():
     return ast.parse(LAUNCH.read_text(), filename=str(LAUNCH))
 
 
-def _console_scripts():
-    text = (ROOT / 'setup.py').read_text()
-    return set(re.findall(r"'(\w+) = smnac_ros[\w.]*:main'", text))
+@pytest.fixture(scope='module')
+def installed():
+    """
+    Return the installed package's console scripts and the files of its share/smnac_ros/.
+
+    As pip installed them (importlib.metadata: the entry points and the record of the
+    distribution's files), not as setup.py spells them; skipped or failed when not installed.
+    """
+    try:
+        dist = importlib.metadata.distribution('smnac_ros')
+    except importlib.metadata.PackageNotFoundError:
+        skip_or_fail('smnac_ros is not installed (run `make venv`)')
+    scripts = {ep.name: ep.value for ep in dist.entry_points if ep.group == 'console_scripts'}
+    share = set()
+    for f in dist.files or ():
+        parts = PurePosixPath(f).parts
+        if 'share' in parts and parts[parts.index('share') + 1:][:1] == ('smnac_ros',):
+            rel = PurePosixPath(*parts[parts.index('share') + 2:])
+            if dist.locate_file(f).is_file():
+                share.add(rel.as_posix())
+    return scripts, share
 
 
 def _rows():
@@ -52,22 +74,24 @@ def test_the_launch_file_builds_its_nodes_from_the_graph_table():
     assert packages == {'smnac_ros'}
 
 
-def test_every_executable_it_starts_is_a_console_script_of_setup_py():
-    scripts = _console_scripts()
+def test_every_executable_it_starts_is_an_installed_console_script(installed):
+    scripts, _ = installed
     executables = {row.executable for row in _rows()}
     assert executables == {'pioneer_sim', 'reference_publisher', 'kinematic_controller',
                            'smnac_controller'}
-    assert executables <= scripts
+    for name in executables:  # `ros2 run smnac_ros NAME` runs the node's main
+        assert scripts.get(name) == f'smnac_ros.nodes.{name}:main', (name, scripts)
 
 
-def test_every_config_file_it_names_exists_and_is_installed():
+def test_every_config_file_it_names_exists_and_is_installed(installed):
+    _, share = installed
     named = {row.config for row in _rows()}
     assert named == {'pioneer_sim.yaml', 'reference_publisher.yaml',
                      'kinematic_controller.yaml', 'smnac_controller.yaml'}
     for name in named:
         assert (ROOT / 'config' / name).is_file(), name
-    setup = (ROOT / 'setup.py').read_text()
-    assert "glob('config/*.yaml')" in setup and "glob('launch/*.launch.py')" in setup
+        assert f'config/{name}' in share, f'{name} is not installed (run `make venv`)'
+    assert f'launch/{LAUNCH.name}' in share, f'{LAUNCH.name} is not installed'
 
 
 def test_every_launch_argument_is_read_and_no_other_is_taken():

@@ -19,6 +19,8 @@ from smnac_ros.core.smnac import laws, Smnac, SmnacConfig
 from smnac_ros.core.smnac.records import make_gains
 from smnac_ros.core.trajectory import ellipse, figure8
 
+pytestmark = pytest.mark.no_ros
+
 LOADED = PIONEER_2DX.loaded(2.0)
 
 
@@ -126,7 +128,7 @@ def test_the_paper_laws_still_adapt_the_right_way():
     assert paper < 0.5 * _steady(smnac=SmnacConfig(adaptation='tracking'), adapt=False, **common)
 
 
-def test_learned_quantities_stay_within_bounds_under_noise_and_a_payload_change():
+def test_under_noise_and_a_payload_change_the_gain_stays_bounded_and_g_follows():
     cfg = SmnacConfig(velocity_noise=(0.005, 0.01))
     res = simulate(Scenario(robot_theta=PIONEER_2DX, trajectory=figure8(2.0), duration=120.0,
                             switch_at=10.0, load_change_time=50.0,
@@ -134,13 +136,10 @@ def test_learned_quantities_stay_within_bounds_under_noise_and_a_payload_change(
                             disturbance=Disturbance(velocity_noise_std=(0.005, 0.01))),
                    keep_controller=True)
     assert res.finite
-    after = res.t >= 10.0
-    g = res.g_hat[after]
-    assert np.all((g >= cfg.g_min) & (g <= cfg.g_max))
-    assert np.all(res.weight_norm[after] <= math.sqrt(2 * cfg.neurons) * cfg.weight_max)
+    # nothing here comes near the projection's bounds (g^ within 1.45-3.53 of [0.5, 20], |theta_f|
+    # 3.6 of 212, zeta and the PI gains hardly move): test_smnac.py's
+    # test_projection_keeps_bounds_under_forced_adaptation drives each one to its bound
     L = res.controller.learned
-    assert np.all((L.zeta >= cfg.zeta_min) & (L.zeta <= cfg.zeta_max))
-    assert np.all((L.kp >= 0.0) & (L.kp <= cfg.kp_max) & (L.ki <= cfg.ki_max))
     # the information matrices stay symmetric and at least the prior: the gain is bounded
     rho = cfg.prediction_prior / 0.1
     for R in res.controller.state.R:
@@ -174,12 +173,19 @@ def test_carry_over_from_the_ellipse(tmp_path, model_prior):
     print(f'model_prior {model_prior}: first 30 s after Sw1, adapting {1000 * carried:.3f} mm '
           f'from the ellipse state, {1000 * fresh:.3f} mm fresh; frozen '
           f'{1000 * carried_frozen:.3f} mm from it, {1000 * fresh_frozen:.3f} mm fresh')
-    assert carried <= fresh, (carried, fresh)
     if not model_prior:
         # the network alone: what the ellipse taught is most of the model, and it carries over
-        # (frozen: 0.59 mm against 6.1 mm from untrained weights)
+        # (frozen: 0.59 mm against 6.1 mm from untrained weights; adapting: 0.57 mm against
+        # 0.67 mm)
         assert carried < 0.9 * fresh, (carried, fresh)
         assert carried_frozen < 0.2 * fresh_frozen, (carried_frozen, fresh_frozen)
+        return
     # with the model prior, the ellipse state frozen does not generalise (0.92 mm against
     # 0.62 mm from the nominal start, docs/equations.md): the slow ellipse visits a narrow band
-    # of velocities; adapting, it never costs (the assertion above)
+    # of velocities. What it costs frozen is the scale of the claim that, adapting, it costs
+    # nothing: at most a tenth of that (measured: 0.600 mm carried, 0.601 mm fresh, against a
+    # cost of 0.30 mm frozen). The two adapting runs are the same to 0.2 %, which measures no
+    # effect: neither `carried <= fresh` nor a margin of that size says anything
+    cost = carried_frozen - fresh_frozen
+    assert cost > 0.2 * fresh_frozen, (carried_frozen, fresh_frozen)  # the state was used
+    assert carried - fresh < 0.1 * cost, (carried, fresh, cost)

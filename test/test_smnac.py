@@ -11,6 +11,8 @@ from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.trajectory import figure8
 
+pytestmark = pytest.mark.no_ros
+
 FROZEN = (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -42,17 +44,28 @@ def test_boundary_layer_distance():
     assert out.S_D == pytest.approx((0.2, 0.0), abs=1e-12)
 
 
-def test_adaptation_moves_f_hat_toward_the_error():
-    # S_D > 0 persists when f > f^: Eq. 51 with the right sign raises f^ at x
-    ctrl = Smnac(SmnacConfig(gamma=(10.0, 0.0, 0.0, 0.0, 0.0), leakage=0.0,
-                             boundary_layer=(0.01, 0.01)))
-    x = (0.1, 0.0)
-    ctrl.update(0.0, x, (0.0, 0.0))
-    before = ctrl.update(0.1, x, (0.0, 0.0))   # S_D = 0.09 > 0: learns after computing u
-    assert before.adapted and before.S_D[0] > 0.0
-    after = ctrl.update(0.2, x, (0.0, 0.0))
-    assert after.f_hat[0] > before.f_hat[0]
-    assert ctrl.learned.theta_f[0].sum() > 0.0
+def test_eq51_moves_the_weights_by_gamma1_s_xi_toward_the_error():
+    # adaptation: tracking (under the default, prediction, Eq. 51 is off): one adapted sample
+    # moves theta_f by dt gamma1 S_L xi(x)^T (the dead zone's S_L = S - clip(S, -dz, dz)),
+    # with the plus sign: S > 0 persists when f > f^, so f^ rises at x. Only Eq. 51 acts
+    # (gamma2..5 and the leakage zero), far inside the weights' bound
+    gamma1, dt, dz = 10.0, 0.1, (0.02, 0.01)
+    ctrl = Smnac(SmnacConfig(adaptation='tracking', gamma=(gamma1, 0.0, 0.0, 0.0, 0.0),
+                             leakage=0.0, boundary_layer=(0.01, 0.01), tracking_dead_zone=dz,
+                             kp0=(1.0, 1.0), ki0=(0.5, 0.5)))
+    x, x_ref = (0.3, 0.2), (0.1, 0.05)
+    ctrl.update(0.0, x, x_ref)   # a first sample: nothing learned
+    theta_f, xi = ctrl.learned.theta_f.copy(), ctrl.activations(x)
+    f_hat = ctrl.f_hat(x)
+    out = ctrl.update(dt, x, x_ref)
+    assert out.adapted and not out.saturated
+    S = np.array(out.S)
+    assert (S > np.array(dz)).all()   # both channels outside the dead zone, S > 0
+    S_L = S - np.array(dz)
+    expected = theta_f + dt * gamma1 * np.outer(S_L, xi)
+    assert ctrl.learned.theta_f == pytest.approx(expected, abs=1e-12)
+    assert (ctrl.learned.theta_f - theta_f > 0.0).all()   # the sign of Eq. 51
+    assert (ctrl.f_hat(x) > f_hat).all()   # f^ rises toward f at x
 
 
 def test_saturation_freezes_adaptation_and_integrals():
@@ -83,12 +96,16 @@ def test_saturation_freezes_the_pi_gains_not_the_prediction_term():
 
 
 def test_projection_keeps_bounds_under_forced_adaptation():
+    # composite: the prediction term and the S-driven laws (Eqs. 51-55) both push, so that
+    # every bound is reached (counted below: a bound never reached would prove nothing)
     cfg = SmnacConfig(gamma=(1e4, 1e4, 1e4, 1e4, 1e4), weight_max=2.0, g_min=1.0, g_max=4.0,
                       zeta_min=0.5, zeta_max=2.0, kp_max=1.5, ki_max=1.0, leakage=0.0,
-                      max_linear_speed=10.0, max_angular_speed=20.0)  # the largest allowed
+                      max_linear_speed=10.0, max_angular_speed=20.0,  # the largest allowed
+                      adaptation='composite')
     ctrl = Smnac(cfg)
     rng = np.random.default_rng(0)
     t = 0.0
+    reached = set()
     for _ in range(200):
         t += 0.1
         ctrl.update(t, rng.normal(0, 0.5, 2), rng.normal(0, 0.5, 2))
@@ -98,6 +115,14 @@ def test_projection_keeps_bounds_under_forced_adaptation():
         assert np.all((L.zeta >= 0.5) & (L.zeta <= 2.0))
         assert np.all((L.kp >= 0.0) & (L.kp <= 1.5)) and np.all(L.ki <= 1.0)
         assert np.all(np.abs(ctrl.state.int_e) <= np.array(cfg.integral_limit))
+        for name, at in (('weight_max', np.abs(L.theta_f) == 2.0), ('g_min', L.theta_g == 1.0),
+                         ('g_max', L.theta_g == 4.0), ('zeta_min', L.zeta == 0.5),
+                         ('zeta_max', L.zeta == 2.0), ('kp_max', L.kp == 1.5),
+                         ('ki_max', L.ki == 1.0)):
+            if at.any():
+                reached.add(name)
+    assert reached == {'weight_max', 'g_min', 'g_max', 'zeta_min', 'zeta_max', 'kp_max',
+                       'ki_max'}
 
 
 def test_bad_sample_changes_nothing():
