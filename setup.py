@@ -15,7 +15,7 @@ setup(
                                      exclude=['*.__pycache__']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
-        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name, ['package.xml', 'LICENSE']),
         ('share/' + package_name + '/config',
          sorted(glob('config/*.yaml')) + sorted(glob('config/*.xml'))),
         ('share/' + package_name + '/launch', sorted(glob('launch/*.launch.py'))),

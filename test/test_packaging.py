@@ -144,6 +144,7 @@ def test_colcon_layout(colcon_ws):
     assert (prefix / 'share/ament_index/resource_index/packages' / PACKAGE).is_file()
     share = prefix / 'share' / PACKAGE
     assert (share / 'package.xml').is_file()
+    assert (share / 'LICENSE').read_text() == (REPO_ROOT / 'LICENSE').read_text()
     for yaml in (REPO_ROOT / 'config').glob('*.yaml'):
         assert (share / 'config' / yaml.name).exists(), f'{yaml.name} not installed'
 
