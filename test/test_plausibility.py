@@ -3,8 +3,6 @@
 import math
 
 from conftest import ros_imports
-from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
 import pytest
 from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference, twist_to_pair
@@ -17,7 +15,6 @@ from smnac_ros.core.plausibility import (
 )
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import Sample
-from smnac_ros.nodes.convert import quaternion_to_yaw, samples_to_trajectory, yaw_to_quaternion
 
 pytestmark = pytest.mark.no_ros
 
@@ -108,6 +105,9 @@ def test_the_rejection_log_gives_one_line_per_burst():
 
 
 def _odometry(**fields):
+    with ros_imports():  # the message conversions take ROS messages
+        from nav_msgs.msg import Odometry
+        from smnac_ros.nodes.convert import yaw_to_quaternion
     msg = Odometry()
     msg.header.stamp.sec = 3
     msg.pose.pose.orientation = yaw_to_quaternion(0.5)
@@ -154,6 +154,8 @@ def test_without_limits_only_non_finite_odometry_is_rejected():
 
 
 def test_quaternion_norm_tolerance():
+    with ros_imports():
+        from smnac_ros.nodes.convert import quaternion_to_yaw, yaw_to_quaternion
     q = yaw_to_quaternion(1.0)
     q.z, q.w = q.z * 1.009, q.w * 1.009
     assert quaternion_to_yaw(q) == pytest.approx(1.0, abs=1e-12)
@@ -163,6 +165,8 @@ def test_quaternion_norm_tolerance():
 
 
 def test_a_command_beyond_the_plausible_speed_is_rejected():
+    with ros_imports():
+        from geometry_msgs.msg import Twist
     tw = Twist()
     tw.linear.x = 3.7
     assert twist_to_pair(tw, LIMITS, 'cmd_vel') == (3.7, 0.0)
@@ -177,6 +181,8 @@ def test_a_command_beyond_the_plausible_speed_is_rejected():
 
 
 def _trajectory(points):
+    with ros_imports():
+        from smnac_ros.nodes.convert import samples_to_trajectory
     samples = [Sample(*p[1:]) for p in points]
     return samples_to_trajectory(0, [int(round(p[0] * NS)) for p in points], samples)
 
