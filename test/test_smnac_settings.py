@@ -23,6 +23,8 @@ from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.smnac.config import Resets, settings, settings_table
 from smnac_ros.core.smnac.reconfigure import INFORMATION, reconfigure, what_resets
 
+pytestmark = pytest.mark.no_ros
+
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = settings()
 #: what the SMNAC learns (Smnac.state_dict)
