@@ -3,8 +3,9 @@ Learning: the prediction-error least squares by hand, and what it buys in closed
 
 The estimator of ``laws.predict`` against the batch least squares it is the recursion
 of; its fit of a robot it can excite; then, on the offline loop, the criteria of docs/design.md
-("When it learns"): adapting beats frozen on the slow figure eight, the learned quantities stay
-within their bounds, and a state trained on the ellipse carries over to the figure eight.
+("When it learns"): adapting beats frozen on the slow figure eight, under noise and a payload
+change the least squares' gain stays bounded and g^ follows, and a state trained on the
+ellipse carries over to the figure eight (the projection's bounds: test_smnac.py).
 """
 
 import math
