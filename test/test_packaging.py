@@ -17,6 +17,8 @@ import sys
 from conftest import REPO_ROOT, skip_or_fail
 import pytest
 
+pytestmark = pytest.mark.no_ros
+
 PACKAGE = 'smnac_ros'
 EXCLUDED = {'.venv', '.git', 'build', 'install', 'log', 'out', '.pytest_cache', '__pycache__'}
 
@@ -142,6 +144,7 @@ def test_colcon_layout(colcon_ws):
     assert (prefix / 'share/ament_index/resource_index/packages' / PACKAGE).is_file()
     share = prefix / 'share' / PACKAGE
     assert (share / 'package.xml').is_file()
+    assert (share / 'LICENSE').read_text() == (REPO_ROOT / 'LICENSE').read_text()
     for yaml in (REPO_ROOT / 'config').glob('*.yaml'):
         assert (share / 'config' / yaml.name).exists(), f'{yaml.name} not installed'
 
