@@ -17,7 +17,6 @@ def xi_at(x, c, zeta, scale=UNSCALED):
     laws.activations(x[0], x[1], c, zeta, scale, out)
     return out
 
-pytestmark = pytest.mark.no_ros
 
 
 def test_activations_by_hand():

@@ -41,6 +41,8 @@ from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.switch import Sw1
 from smnac_ros.core.trajectory import figure8
 
+pytestmark = pytest.mark.no_ros
+
 #: the robot of the loop: the nominal 2DX, on which every adaptation law settles within the
 #: tail (on a loaded one the S-driven laws leave transients of several cm for 20 s and more,
 #: clean or not, which would hide what a bad sample did)

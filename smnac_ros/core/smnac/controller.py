@@ -308,9 +308,9 @@ class Smnac:
 
     def _applied(self, t: float, applied: Any) -> Pair:
         """Return the command over the last interval: ``applied`` or the SMNAC's own, checked."""
-        if applied is None:
-            s = self.state
-            applied = s.engage_u if s.engaging else s.u_prev
+        if applied is None:  # the last command (a pending engagement's)
+            s = self._state[0]
+            applied = s['engage_u'] if s['engaging'] else s['u_prev']
         return checked_pair(t, 'applied command', applied, self._bounds)
 
     def observe(self, t: float, x_ref: tuple[float, float],
