@@ -213,7 +213,7 @@ def test_an_accepted_gain_update_rebuilds_the_smnac_and_keeps_running(ros):
         restarts = [i for i, r in enumerate(rows) if r['S1'] == r['e1'] and r['S2'] == r['e2']]
         assert restarts, 'no sample with int(e) = 0 after the update: the SMNAC was not rebuilt'
         k = restarts[0]
-        # S = e + Lambda int(e) with int(e) += e dt (Eq. 13, core.smnac._control_law): from
+        # S = e + Lambda int(e) with int(e) += e dt (Eq. 13, core.smnac.laws.control_law): from
         # one sample to the next S - e grows by Lambda e dt (integrals far from their clamp,
         # no saturation: the anti-windup would hold them)
         pairs = [(a, b) for a, b in zip(rows[k:], rows[k + 1:])
