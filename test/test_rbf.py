@@ -18,7 +18,6 @@ def xi_at(x, c, zeta, scale=UNSCALED):
     return out
 
 
-
 def test_activations_by_hand():
     c = np.array([[0.0, 0.0], [1.0, 1.0]])
     zeta = np.array([1.0, 2.0])
