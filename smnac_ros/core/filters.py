@@ -20,6 +20,7 @@ from typing import Any, NamedTuple, Sequence
 import numpy as np
 
 from smnac_ros.core.errors import ConfigError, SampleError
+from smnac_ros.core.smnac.laws import filtered_derivative
 
 __all__ = ['FilteredDerivative', 'DerivativeState', 'all_finite', 'check_time', 'check_sample',
            'check_pair', 'checked_sample', 'checked_pair', 'MAX_TIME', 'MIN_SAMPLE_INTERVAL',
@@ -195,9 +196,6 @@ class FilteredDerivative:
             raise ConfigError(f'derivative filter bound must be positive and finite, '
                               f'got {bound}')
         self.state = DerivativeState(np.zeros(self.size), None, None)
-        # the formula is the SMNAC's law (imported here: that package imports this module)
-        from smnac_ros.core.smnac.laws import filtered_derivative
-        self._formula = filtered_derivative
 
     @property
     def value(self) -> np.ndarray:
@@ -268,7 +266,7 @@ class FilteredDerivative:
 
     def _filtered(self, s: DerivativeState, x: Sequence[float], dt: float) -> list[float]:
         """Return the filter's new value (the law :func:`.laws.filtered_derivative`)."""
-        return [self._formula(v, a, b, dt, self.tau)
+        return [filtered_derivative(v, a, b, dt, self.tau)
                 for a, b, v in zip(x, s.prev.tolist(), s.value.tolist())]
 
     def commit(self, state: DerivativeState) -> None:
