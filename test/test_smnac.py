@@ -1,6 +1,7 @@
 """SMNAC, Eqs. 12-31, 44, 51-55: one step by hand, boundary layer, projection, adaptation sign."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX
-from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.smnac import laws, Smnac, SmnacConfig
 from smnac_ros.core.trajectory import figure8
 
 pytestmark = pytest.mark.no_ros
@@ -237,3 +238,59 @@ def test_the_network_alone_learns_what_the_nominal_model_would_give():
     adaptive = _steady(smnac=cfg, **common)
     frozen = _steady(smnac=cfg, adapt=False, **common)
     assert adaptive < 0.5 * frozen, (adaptive, frozen)
+
+
+# -- the base's acceleration limits (issue 19) -------------------------------------------------
+
+def test_the_firmware_ramp_by_hand():
+    # from 0.2 towards 1.0 at 0.3 m/s^2 over 0.1 s: held back, it ends at 0.23 and averages
+    # 0.215; towards 0.21 it gets there after 1/30 s: mean 0.21 - 0.01 * 0.01 / (2 * 0.03)
+    assert laws.ramp(0.2, 1.0, 0.3, 0.1) == pytest.approx((0.215, 0.23, True), abs=1e-15)
+    assert laws.ramp(0.2, -1.0, 0.3, 0.1) == pytest.approx((0.185, 0.17, True), abs=1e-15)
+    mean, end, held = laws.ramp(0.2, 0.21, 0.3, 0.1)
+    assert (end, held) == (0.21, False) and mean == pytest.approx(0.21 - 1e-4 / 0.06, abs=1e-15)
+    assert laws.ramp(0.2, 1.0, 0.0, 0.1) == (1.0, 1.0, False)  # no limit
+
+
+def test_the_command_stays_within_what_the_base_can_reach():
+    # a large error asks for a big change of u at once; with the limit 0.3 m/s^2 at 0.1 s the
+    # command moves at most 0.03 m/s a sample from the setpoint the base has reached, and the
+    # shaped channel counts as saturated (its integrals are kept, nothing S-driven learned)
+    cfg = SmnacConfig(max_linear_acceleration=0.3, max_angular_acceleration=1.0)
+    ctrl, free = Smnac(cfg), Smnac(SmnacConfig())
+    out = ctrl.update(0.0, (0.0, 0.0), (0.5, 0.0), applied=(0.0, 0.0))
+    setpoint = 0.0  # a first sample: the base is taken to have reached its last command
+    for k in range(1, 6):
+        # the base's setpoint after the interval: the last command through the ramp
+        setpoint = laws.ramp(setpoint, out.u1, 0.3, 0.1)[1]
+        int_e = ctrl.state.int_e.copy()
+        out = ctrl.update(0.1 * k, (0.0, 0.0), (0.5, 0.0), applied=(out.u1, out.u2))
+        assert abs(out.u1 - setpoint) <= 0.03 + 1e-12 and out.saturated
+        assert ctrl.state.int_e[0] == int_e[0]
+    # without the limit the same error commands the saturated speed at once
+    assert free.update(0.1, (0.0, 0.0), (0.5, 0.0)).u1 == pytest.approx(0.75)
+
+
+def test_an_interval_the_limit_held_back_teaches_nothing():
+    # Sw1 off, the kinematic controller's command steps by 0.5 m/s: the base (limit 0.3 m/s^2)
+    # needs 1.7 s to follow; those intervals are flagged and the least squares keeps p and R
+    cfg = SmnacConfig(max_linear_acceleration=0.3, max_angular_acceleration=1.0)
+    ctrl = Smnac(cfg)
+    u = 0.1
+    for k in range(40):  # settle, the least squares started
+        ctrl.observe(0.1 * k, (u, 0.1 * math.sin(0.3 * k)), (u, 0.1 * math.sin(0.3 * k)),
+                     applied=(u, 0.1 * math.sin(0.3 * (k - 1))))
+    assert ctrl.state.has_R and not ctrl.state.limited
+    before = ctrl.state_dict()
+    ctrl.observe(4.0, (0.6, 0.0), (0.1, 0.0), applied=(0.6, 0.0))
+    assert ctrl.state.limited
+    after = ctrl.state_dict()
+    for key in ('theta_f', 'theta_g', 'R'):
+        assert np.array_equal(after[key], before[key]), key
+    # within the limit the same sample teaches (theta_g moves)
+    twin = Smnac(cfg)
+    for k in range(40):
+        twin.observe(0.1 * k, (u, 0.1 * math.sin(0.3 * k)), (u, 0.1 * math.sin(0.3 * k)),
+                     applied=(u, 0.1 * math.sin(0.3 * (k - 1))))
+    twin.observe(4.0, (0.12, 0.0), (0.1, 0.0), applied=(0.12, 0.0))
+    assert not twin.state.limited and twin.state_dict()['R'] != before['R']

@@ -41,10 +41,11 @@ def test_every_field_has_a_setting_and_the_parameter_names_of_the_contract():
     assert {n for n, m in SETTINGS.items() if m.read_only} == {'neurons', 'centres'}
     assert {n for n, m in SETTINGS.items() if m.resets is Resets.EVERYTHING} == {
         'neurons', 'centres'}
-    # what makes a new regression (f_nom's switch, the basis' scale): as smnac_controller
-    # decided before the core did
+    # what makes a new regression (f_nom's switch, the basis' scale, the setpoint the base
+    # executes): as smnac_controller decided before the core did, and the acceleration limits
     assert {n for n, m in SETTINGS.items() if m.resets is Resets.REGRESSION} == {
-        'model_prior', 'max_linear_speed', 'max_angular_speed'}
+        'model_prior', 'max_linear_speed', 'max_angular_speed', 'max_linear_acceleration',
+        'max_angular_acceleration'}
     # every number has a range; a scalar's is closed (ROS's ranges are)
     for name, m in SETTINGS.items():
         if m.kind in (int, float):

@@ -323,6 +323,13 @@ class SmnacConfig:
     max_sample_gap: float = _setting(
         0.5, 'a longer gap between samples restarts the integrators and the filter, and is '
         'not learned (s)', 1e-3, 100.0)
+    max_linear_acceleration: float = _setting(
+        0.0, "the base firmware's acceleration limit on u (m/s^2; a Pioneer's TransAccel): "
+        'the command is shaped within it and the prediction term learns from the setpoint '
+        'the base executes; 0: no limit', 0.0, 100.0, resets=Resets.REGRESSION)
+    max_angular_acceleration: float = _setting(
+        0.0, "the base firmware's acceleration limit on omega (rad/s^2; RotAccel); 0: no "
+        'limit', 0.0, 1000.0, resets=Resets.REGRESSION)
 
     def __post_init__(self) -> None:
         """Check every field against its :class:`Setting`, then the fields against each other."""

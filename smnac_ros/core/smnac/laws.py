@@ -47,7 +47,7 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
-           'filtered_derivative', 'cholesky_solve', 'clip', 'LAWS', 'OK', 'SINGULAR',
+           'filtered_derivative', 'cholesky_solve', 'ramp', 'clip', 'LAWS', 'OK', 'SINGULAR',
            'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: what a sample answers: taken, or why not
@@ -188,6 +188,25 @@ def cholesky_solve(R, rhs, out):
     return True
 
 
+def ramp(u_set, u, accel, dt):
+    """
+    Return the firmware's setpoint ramp over ``dt``: ``(mean, end, limited)``.
+
+    A base whose firmware limits its acceleration to ``accel`` moves its setpoint ``u_set``
+    towards the command ``u`` at that rate: it ends at ``end``, averages ``mean`` over the
+    interval (what the base executed), and ``limited`` says the limit held it back (the
+    command was not reached within ``dt``). ``accel`` 0: no limit (the command at once).
+    """
+    if accel == 0.0:
+        return u, u, False
+    d = u - u_set
+    step = accel * dt
+    if abs(d) > step:
+        s = step if d > 0.0 else -step
+        return u_set + 0.5 * s, u_set + s, True
+    return u - d * abs(d) / (2.0 * step), u, False
+
+
 def derivative(g, o, t, xr0, xr1):
     """
     Advance the dx_ref/dt filter to the reference ``x_ref`` at ``t``; return ``(status, dt)``.
@@ -226,7 +245,7 @@ def _engage(o):
         o.engaging = False
 
 
-def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1):
+def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
     """
     One step of the prediction-error least squares; answer :data:`OK` or why not.
 
@@ -242,8 +261,10 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1):
         p_i  += R_i^-1 (phi_i eps_D,i + (1 - lambda) R0 (p0_i - p_i))
 
     then projected onto the bounds of the weights and of g^. The first sample of the
-    regression only starts its filter. :data:`SINGULAR` / :data:`STEP`: the least squares
-    cannot take the sample (an ``R_i`` not positive definite, a step not finite).
+    regression only starts its filter; without ``teach`` (the base's acceleration limit held
+    its setpoint back over the interval) the filters run and nothing is learned.
+    :data:`SINGULAR` / :data:`STEP`: the least squares cannot take the sample (an ``R_i`` not
+    positive definite, a step not finite).
     """
     m = xi.shape[0]
     n = m + 1
@@ -283,6 +304,8 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1):
                                   tol[0], sigmas, beta, dt, memory, memory_min)
     eD1, e2[1], lam1 = forgetting(yf[1] - (net1 + theta_g[1] * uf[1]), e2[1], sigma[1] * noise,
                                   tol[1], sigmas, beta, dt, memory, memory_min)
+    if not teach:
+        return OK
     R = o.R
     if not o.has_R:  # the prior R0 = rho I at the start of learning
         for i in range(2):
@@ -506,8 +529,19 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     fn0, fn1 = f_nominal(g, x0, x1)
     learn = learn and dt > 0.0
     mode = g.mode
+    # what the base executed over the interval: the applied command through its acceleration
+    # limits (the setpoint ramp); an interval the limit held back teaches nothing
+    ue = o.u_exec
+    accel = (g.max_linear_acceleration, g.max_angular_acceleration)
+    if dt > 0.0:
+        m0, ue[0], held0 = ramp(ue[0], ua0, accel[0], dt)
+        m1, ue[1], held1 = ramp(ue[1], ua1, accel[1], dt)
+        o.limited = held0 or held1
+    else:  # a first sample, or after a gap: the base is taken to have reached the command
+        m0, m1 = ua0, ua1
+        ue[0], ue[1], o.limited = ua0, ua1, False
     if learn and o.has_x_prev and mode != TRACKING:
-        status = predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1)
+        status = predict(g, o, dt, x0, x1, xi, fn0, fn1, m0, m1, not o.limited)
         if status != OK:
             return status
     S, e, S_D, f_hat = o.S, o.e, o.S_D, o.f_hat
@@ -530,6 +564,11 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
             u[i], S[i], e[i], S_D[i], int_e, int_S, free_i = control_law(
                 x[i], xr[i], o.int_e[i], o.int_S[i], dt, lam[i], phi[i], eta[i], il[i],
                 lim[i], f_hat[i], kp[i], ki[i], dx[i], theta_g[i])
+            if accel[i] != 0.0 and dt > 0.0:  # within what the base can reach in a period
+                step = accel[i] * dt
+                shaped = clip(u[i], ue[i] - step, ue[i] + step)
+                free_i = free_i and shaped == u[i]
+                u[i] = shaped
             if free_i:  # anti-windup: a saturated channel keeps its integrals
                 o.int_e[i] = int_e
                 o.int_S[i] = int_S
@@ -581,5 +620,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
-        forgetting, cholesky_solve, derivative, _engage, predict, track, project, check,
+        forgetting, cholesky_solve, ramp, derivative, _engage, predict, track, project, check,
         _sample, _pair)

@@ -104,6 +104,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('int_S', (2,), 'f8', 'int(S) of Eq. 31'),
     ('engaging', (), '?', 'Sw1 went on: the next sample restarts the integrals'),
     ('engage_u', (2,), 'f8', '... and takes this as the last command'),
+    ('u_exec', (2,), 'f8', "the base's ramped setpoint (its acceleration limits), modelled"),
     ('has_x_prev', (), '?', 'x_prev, xi_prev and f_nom_prev hold a sample'),
     ('x_prev', (2,), 'f8', 'the last measured velocities'),
     ('xi_prev', ('m',), 'f8', 'their activations'),
@@ -120,6 +121,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('dx_ref', (2,), 'f8', 'filtered dx_ref/dt'),
     ('x_ref_prev', (2,), 'f8', 'the last reference'),
     # what the last sample computed
+    ('limited', (), '?', "the base's acceleration limit held the setpoint back (not learned)"),
     ('S', (2,), 'f8', 'the sliding surface, Eq. 13'),
     ('e', (2,), 'f8', 'the velocity error, Eq. 12'),
     ('S_D', (2,), 'f8', 'S outside the boundary layer, Eq. 44'),
