@@ -158,6 +158,8 @@ def test_sw1_service_toggles_both_ways_and_sw1_state_is_latched(ros):
     row = dict(zip(ros.states[-1].layout.dim[0].label.split(','), ros.states[-1].data))
     assert list(row) == list(STATE_FIELDS) and row['sw1'] == 1.0
     assert math.isfinite(row['S1']) and math.isfinite(row['g_hat1'])
+    # what the least squares sees, and whether the base's limits held it back (none set)
+    assert row['eps2_1'] >= 0.0 and row['eps2_2'] >= 0.0 and row['limited'] == 0.0
 
     late = []
     sub = ros.node.create_subscription(Bool, 'smnac_controller/sw1_state',

@@ -89,10 +89,14 @@ __all__ = ['SmnacControllerNode', 'main', 'parameter_table', 'STATE_FIELDS']
 #: (s); ``sw1``, ``blending``, ``saturated``, ``adapted``: 0 or 1; ``u, omega``: measured
 #: velocities; ``u_ref, omega_ref``: velocity reference; ``u_cmd, omega_cmd``: command sent;
 #: ``e = x - x_ref``; ``S``, ``S_D``, ``f_hat``: NaN while the SMNAC is out of the loop;
-#: ``g_hat`` and ``weight_norm``: what the SMNAC has learned.
+#: ``g_hat`` and ``weight_norm``: what the SMNAC has learned; ``eps2_1, eps2_2``: the mean
+#: square prediction error of its least squares (what its variable forgetting sees);
+#: ``limited``: 1 when the base's acceleration limits held its setpoint back over the last
+#: interval (that interval was not learned from).
 STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_cmd',
                 'omega_cmd', 'e1', 'e2', 'S1', 'S2', 'S_D1', 'S_D2', 'f_hat1', 'f_hat2',
-                'g_hat1', 'g_hat2', 'weight_norm', 'saturated', 'adapted')
+                'g_hat1', 'g_hat2', 'weight_norm', 'saturated', 'adapted', 'eps2_1', 'eps2_2',
+                'limited')
 
 #: rate of the stale-input watchdog on the node clock (Hz)
 WATCHDOG_RATE = 20.0
@@ -384,7 +388,8 @@ class SmnacControllerNode(Node):
                   float(learned.theta_g[0]), float(learned.theta_g[1]),
                   self.controller.weight_norm,
                   float(bool(inner is not None and inner.saturated)),
-                  float(bool(inner is not None and inner.adapted)))
+                  float(bool(inner is not None and inner.adapted)),
+                  float(learned.eps2[0]), float(learned.eps2[1]), float(learned.limited))
         self._state_pub.publish(Float64MultiArray(layout=self._layout,
                                                   data=[float(v) for v in values]))
 
