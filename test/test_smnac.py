@@ -294,3 +294,27 @@ def test_an_interval_the_limit_held_back_teaches_nothing():
                      applied=(u, 0.1 * math.sin(0.3 * (k - 1))))
     twin.observe(4.0, (0.12, 0.0), (0.1, 0.0), applied=(0.12, 0.0))
     assert not twin.state.limited and twin.state_dict()['R'] != before['R']
+
+
+def test_the_authority_of_what_was_learned_follows_the_evidence():
+    # 1 - eps2 / eps2_start, within [0, 1]; none without evidence
+    assert laws.authority(0.25, 1.0) == 0.75
+    assert laws.authority(2.0, 1.0) == 0.0 and laws.authority(0.0, 1.0) == 1.0
+    assert laws.authority(0.1, 0.0) == 0.0
+    # with evidence_authority and no evidence yet (eps2_start 0: a fresh regression) the
+    # command is the start's (p0, here the nominal model), whatever was learned
+    nominal = Smnac(SmnacConfig(evidence_authority=True))
+    d = nominal.state_dict()
+    d['p0'] = np.concatenate([nominal.state.theta_f, nominal.state.theta_g[:, None]], 1).tolist()
+    d['theta_g'], d['theta_f'] = [1.5, 2.0], np.full((2, 9), 0.3).tolist()
+    learned, plain = Smnac(SmnacConfig(evidence_authority=True)), Smnac(SmnacConfig())
+    for ctrl in (learned, plain):
+        ctrl.load_state_dict(d)
+        assert np.array_equal(ctrl.state.p0, np.array(d['p0']))
+    outs = []
+    for ctrl in (learned, nominal, plain):
+        out = ctrl.update(0.0, (0.1, 0.05), (0.12, 0.06))
+        outs.append(ctrl.update(0.1, (0.1, 0.05), (0.12, 0.06), applied=(out.u1, out.u2)))
+    a, b, c = outs
+    assert (a.u1, a.u2) == (b.u1, b.u2)  # no evidence: the nominal model's command
+    assert (a.u1, a.u2) != (c.u1, c.u2)  # the learned state acts without the evidence rule

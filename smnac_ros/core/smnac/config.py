@@ -323,6 +323,10 @@ class SmnacConfig:
     max_sample_gap: float = _setting(
         0.5, 'a longer gap between samples restarts the integrators and the filter, and is '
         'not learned (s)', 1e-3, 100.0)
+    evidence_authority: bool = _setting(
+        False, 'what the prediction term learned (theta_f, g^) acts on the command only as far '
+        'as it predicts better than the start (the nominal model): weight 1 - eps2 / '
+        'eps2_start per channel', resets=Resets.INTEGRATORS)
     max_linear_acceleration: float = _setting(
         0.0, "the base firmware's acceleration limit on u (m/s^2; a Pioneer's TransAccel): "
         'the command is shaped within it and the prediction term learns from the setpoint '

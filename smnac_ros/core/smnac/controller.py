@@ -65,7 +65,7 @@ _RESTART = {'t_prev': np.nan, 'u_prev': 0.0, 'int_e': 0.0, 'int_S': 0.0, 'has_x_
             'x_prev': 0.0, 'xi_prev': 0.0, 'f_nom_prev': 0.0, 'reg_ready': False,
             'dx_ref': 0.0, 'x_ref_prev': 0.0}
 _FORGET = {**_RESTART, 'engaging': False, 'engage_u': 0.0, 'reg_y': 0.0, 'reg_xi': 0.0,
-           'reg_u': 0.0, 'eps2': 0.0, 'has_R': False, 'R': 0.0}
+           'reg_u': 0.0, 'eps2': 0.0, 'eps2_start': 0.0, 'has_R': False, 'R': 0.0}
 
 
 class Learned(NamedTuple):

@@ -47,8 +47,8 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
-           'filtered_derivative', 'cholesky_solve', 'ramp', 'clip', 'LAWS', 'OK', 'SINGULAR',
-           'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'filtered_derivative', 'cholesky_solve', 'ramp', 'authority', 'clip', 'LAWS', 'OK',
+           'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -207,6 +207,20 @@ def ramp(u_set, u, accel, dt):
     return u - d * abs(d) / (2.0 * step), u, False
 
 
+def authority(e2, e2_start):
+    """
+    Return the weight of what was learned against the start, from the evidence (0 to 1).
+
+    ``e2`` and ``e2_start``: the filtered mean square prediction errors of the learned model
+    and of the start p0 (the nominal model) on the same regression. The learned model has
+    full authority where its error is a small part of the start's, none where it explains
+    the data no better: ``1 - e2 / e2_start``, within [0, 1].
+    """
+    if not e2_start > 0.0:
+        return 0.0
+    return clip(1.0 - e2 / e2_start, 0.0, 1.0)
+
+
 def derivative(g, o, t, xr0, xr1):
     """
     Advance the dx_ref/dt filter to the reference ``x_ref`` at ``t``; return ``(status, dt)``.
@@ -304,6 +318,14 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
                                   tol[0], sigmas, beta, dt, memory, memory_min)
     eD1, e2[1], lam1 = forgetting(yf[1] - (net1 + theta_g[1] * uf[1]), e2[1], sigma[1] * noise,
                                   tol[1], sigmas, beta, dt, memory, memory_min)
+    # the same error of the start p0 (the nominal model): the evidence for what was learned
+    p0, e2n = o.p0, o.eps2_start
+    for i in range(2):
+        net = 0.0
+        for j in range(m):
+            net += p0[i, j] * rxi[j]
+        e = yf[i] - (net + p0[i, m] * uf[i])
+        e2n[i] = e2n[i] + beta * (e * e - e2n[i])
     if not teach:
         return OK
     R = o.R
@@ -326,7 +348,6 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
     lam = (lam0, lam1)
     prior = ((1.0 - lam0) * rho, (1.0 - lam1) * rho)
     err = (eD0, eD1)
-    p0 = o.p0
     R_new = np.empty((2, n, n))
     rhs = np.empty((2, n))
     for i in range(2):
@@ -556,14 +577,23 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         fn = (fn0, fn1)
         lam, phi, eta, il, lim = g.lambda_, g.boundary_layer, g.eta, g.integral_limit, g.limit
         free = True
+        p0 = o.p0
         for i in range(2):
             net = 0.0
             for j in range(m):
                 net += theta_f[i, j] * xi[j]
+            g_i = theta_g[i]
+            if g.evidence_authority:  # what was learned, as far as the evidence carries it
+                w = authority(o.eps2[i], o.eps2_start[i])
+                net0 = 0.0
+                for j in range(m):
+                    net0 += p0[i, j] * xi[j]
+                net = net0 + w * (net - net0)
+                g_i = p0[i, m] + w * (g_i - p0[i, m])
             f_hat[i] = fn[i] + net
             u[i], S[i], e[i], S_D[i], int_e, int_S, free_i = control_law(
                 x[i], xr[i], o.int_e[i], o.int_S[i], dt, lam[i], phi[i], eta[i], il[i],
-                lim[i], f_hat[i], kp[i], ki[i], dx[i], theta_g[i])
+                lim[i], f_hat[i], kp[i], ki[i], dx[i], g_i)
             if accel[i] != 0.0 and dt > 0.0:  # within what the base can reach in a period
                 step = accel[i] * dt
                 shaped = clip(u[i], ue[i] - step, ue[i] + step)
@@ -620,5 +650,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
-        forgetting, cholesky_solve, ramp, derivative, _engage, predict, track, project, check,
-        _sample, _pair)
+        forgetting, cholesky_solve, ramp, authority, derivative, _engage, predict, track,
+        project, check, _sample, _pair)

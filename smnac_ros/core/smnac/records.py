@@ -115,6 +115,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('reg_xi', ('m',), 'f8', 'filtered mean activations'),
     ('reg_u', (2,), 'f8', 'filtered applied command'),
     ('eps2', (2,), 'f8', 'mean square prediction error (the variable forgetting)'),
+    ('eps2_start', (2,), 'f8', "the same error of the start p0: what was learned's evidence"),
     ('has_R', (), '?', 'the least squares has started'),
     ('R', (2, 'n', 'n'), 'f8', 'its information matrices'),
     # the dx_ref/dt filter
