@@ -24,7 +24,7 @@ setup(
     # apsw: smnac_ros.bag.errors catches the errors of rosbags' sqlite3 reader, which are apsw's
     install_requires=['setuptools', 'numpy', 'pyyaml', 'rosbags', 'apsw', 'matplotlib', 'mcap'],
     # the SMNAC's laws compiled (smnac_ros.core.smnac.backend); without numba, Python runs them
-    extras_require={'compiled': ['numba']},
+    extras_require={'compiled': ['numba'], 'mujoco': ['mujoco']},
     zip_safe=True,
     maintainer='smnac_ros maintainers',
     maintainer_email='smnac-ros@example.com',
