@@ -32,6 +32,11 @@
        it; setup.py's install_requires names it. -->
   <!-- mcap is needed only by smnac_ros.bag.recovery.recover_bag for MCAP files (pip install mcap). -->
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- mujoco is optional: only smnac_ros.plants (the MuJoCo plant of tests and benchmarks)
+       imports it, on first use (setup.py extra `mujoco`, `pip install mujoco`). rosdistro's
+       rosdep/python.yaml has the pip key python3-mujoco-pip (debian, ubuntu: pip mujoco), not
+       declared here so that a robot's install does not pull in a physics engine; the
+       Makefile's venv installs it for test/test_mujoco_base.py. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
