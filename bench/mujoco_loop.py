@@ -10,9 +10,11 @@ half, the package's ``steady_rms_error_m``, of the ground truth; and the same in
 frame, i.e. without the dead reckoning's drift, which no controller can see), the RMS over
 35-45 s (the pickup), the largest step of the omega command between two control instants
 after 20 s and after 35 s, the smallest g^ after 35 s and the share of that time g^ sits at
-its lower bound.
+its lower bound, and the share of control periods after 35 s at whose end the firmware's
+setpoint still trailed the command (the acceleration limiter engaged all period).
 
-Usage: ``PYTHONPATH=. python bench/mujoco_loop.py [--seeds 0 1 2] [--json FILE]``.
+Usage: ``PYTHONPATH=. python bench/mujoco_loop.py [--seeds 0 1 2] [--kp KP --ki KI]
+[--profile pioneer2dx_real] [--json FILE]``.
 Nothing here asserts: it prints figures.
 """
 
@@ -36,7 +38,7 @@ CASES = (('kinematic only', 'kinematic', True), ('SMNAC', 'smnac', True),
 
 
 def run(controller: str, adapt: bool, seed: int, payload: bool,
-        params: MujocoBaseParams) -> dict[str, Any]:
+        params: MujocoBaseParams, profile: str = 'ideal') -> dict[str, Any]:
     """Return the figures of one run."""
     schedule = [(35.0, 10.0)] if payload else []
 
@@ -46,15 +48,22 @@ def run(controller: str, adapt: bool, seed: int, payload: bool,
                           disturbance=kw['disturbance'], seed=kw['seed'],
                           payload_schedule=schedule)
 
-    odo_err = []
+    odo_err, limited = [], []
+    last = [(0.0, 0.0)]
 
     def hook(step: loop.LoopStep) -> None:
         m, r = step.odometry, step.reference
         odo_err.append(math.hypot(r.x - m.x - scn.a * math.cos(m.psi),
                                   r.y - m.y - scn.a * math.sin(m.psi)))
+        # the firmware's setpoint has not reached the command of the last period: the
+        # acceleration limiter trailed it all period long
+        sp, cmd = step.model.setpoint, step.model.saturate(*last[0])
+        limited.append(abs(sp[0] - cmd[0]) > 1e-9 or abs(sp[1] - cmd[1]) > 1e-9)
+        last[0] = (step.out.u1, step.out.u2)
 
     scn = loop.Scenario(controller=controller, adapt=adapt, duration=80.0,
-                        control_period=0.1, switch_at=20.0, seed=seed, disturbance=NOISE)
+                        control_period=0.1, switch_at=20.0, seed=seed, disturbance=NOISE,
+                        profile=profile)
     t0 = time.perf_counter()
     with mock.patch.object(loop, 'PioneerModel', plant):
         res = loop.simulate(scn, hook=hook)
@@ -70,6 +79,7 @@ def run(controller: str, adapt: bool, seed: int, payload: bool,
            'rms_35_45_mm': 1e3 * float(np.sqrt(np.mean(err[pickup] ** 2))),
            'max_dw_cmd_after20': float(dw[after20].max()),
            'max_dw_cmd_after35': float(dw[after35].max()),
+           'limited_share_after35': float(np.mean(np.array(limited)[t >= 35.0])),
            'finite': bool(res.finite), 'wall_s': wall}
     if np.isfinite(g).any():
         out['g_omega_min_after35'] = float(np.nanmin(g))
@@ -86,13 +96,14 @@ def main() -> None:
     ap.add_argument('--json', help='write the figures to this file')
     ap.add_argument('--kp', type=float, default=MujocoBaseParams.kp, help='wheel PI gain')
     ap.add_argument('--ki', type=float, default=MujocoBaseParams.ki, help='wheel PI gain')
+    ap.add_argument('--profile', default='ideal', help='odometry and link (core.drive.PROFILES)')
     args = ap.parse_args()
     params = MujocoBaseParams(kp=args.kp, ki=args.ki)
     rows = []
     for payload in (False, True):
         for name, controller, adapt in CASES:
             for seed in args.seeds:
-                r = run(controller, adapt, seed, payload, params)
+                r = run(controller, adapt, seed, payload, params, args.profile)
                 r.update(case=name, payload=payload, seed=seed)
                 rows.append(r)
                 g = (f"g^w min {r['g_omega_min_after35']:.3f} at bound "
@@ -103,7 +114,8 @@ def main() -> None:
                       f"{r['steady_rms_odometry_frame_mm']:5.2f}), "
                       f"35-45 s {r['rms_35_45_mm']:7.2f} mm, max |d omega_cmd| "
                       f"{r['max_dw_cmd_after20']:.3f} (after 35 s "
-                      f"{r['max_dw_cmd_after35']:.3f}) rad/s {g} [{r['wall_s']:.1f} s]",
+                      f"{r['max_dw_cmd_after35']:.3f}) rad/s, limiter after 35 s "
+                      f"{100 * r['limited_share_after35']:.0f} % {g} [{r['wall_s']:.1f} s]",
                       flush=True)
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as f:

@@ -221,6 +221,8 @@ def test_what_does_not_apply_says_why():
         base.theta
     with pytest.raises(ConfigError, match='no theta'):
         base.theta = None
+    with pytest.raises(ConfigError, match='no theta'):
+        base.active_theta
     with pytest.raises(ConfigError, match='delta_r'):
         base.disturbance = Disturbance(delta_r=(0.01, 0.0))
     with pytest.raises(ConfigError, match='duration'):

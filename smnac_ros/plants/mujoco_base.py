@@ -39,10 +39,11 @@ derived constants (subtree masses, inverse weights) follow.
 The interface is the part of :class:`~smnac_ros.core.model.PioneerModel` that the offline
 loop (:mod:`smnac_ros.core.loop`), :class:`~smnac_ros.core.drive.Drive` and the simulator use:
 ``reset``, ``step``, ``measure``, ``state``, ``h``, ``a``, ``saturate``, the speed limits,
-``disturbance`` and ``theta``. ``theta`` does not apply (the dynamics are MuJoCo's): reading
-or setting it raises a ConfigError, and so does a disturbance with a slip ``delta_r`` (Eq. 1's
-term has no place in a rigid-body model). ``delta_x`` and ``process_std`` become a force along
-the heading and a yaw torque on the chassis (the mass and yaw inertia times the acceleration).
+``disturbance``, ``theta`` and ``active_theta``. ``theta`` does not apply (the dynamics are
+MuJoCo's): reading or setting it (or ``active_theta``) raises a ConfigError, and so does a
+disturbance with a slip ``delta_r`` (Eq. 1's term has no place in a rigid-body model).
+``delta_x`` and ``process_std`` become a force along the heading and a yaw torque on the
+chassis (the mass and yaw inertia times the acceleration).
 
 MuJoCo is imported on first use: without it this module imports, and building a
 :class:`MujocoBase` raises ConfigError ("the mujoco plant needs `pip install mujoco`").
@@ -316,6 +317,11 @@ class MujocoBase:
     def theta(self, value: Any) -> None:
         raise ConfigError("the mujoco plant has no theta to set: its dynamics are MuJoCo's, "
                           'not Eq. 2; change the payload (kg) instead')
+
+    @property
+    def active_theta(self) -> Any:
+        """Theta in force (PioneerModel's, for ``pioneer_sim/true_theta``): ConfigError."""
+        return self.theta
 
     # -- disturbance and payload -------------------------------------------------------------
 
