@@ -14,7 +14,7 @@ its lower bound, and the share of control periods after 35 s at whose end the fi
 setpoint still trailed the command (the acceleration limiter engaged all period).
 
 Usage: ``PYTHONPATH=. python bench/mujoco_loop.py [--seeds 0 1 2] [--kp KP --ki KI]
-[--profile pioneer2dx_real] [--json FILE]``.
+[--profile pioneer2dx_real] [--time-scale 4] [--json FILE]``.
 Nothing here asserts: it prints figures.
 """
 
@@ -30,6 +30,7 @@ from unittest import mock
 import numpy as np
 from smnac_ros.core import loop
 from smnac_ros.core.model import Disturbance
+from smnac_ros.core.trajectory import figure8
 from smnac_ros.plants import MujocoBase, MujocoBaseParams
 
 NOISE = Disturbance(velocity_noise_std=(0.0045, 0.008))
@@ -38,7 +39,8 @@ CASES = (('kinematic only', 'kinematic', True), ('SMNAC', 'smnac', True),
 
 
 def run(controller: str, adapt: bool, seed: int, payload: bool,
-        params: MujocoBaseParams, profile: str = 'ideal') -> dict[str, Any]:
+        params: MujocoBaseParams, profile: str = 'ideal',
+        time_scale: float = 1.0) -> dict[str, Any]:
     """Return the figures of one run."""
     schedule = [(35.0, 10.0)] if payload else []
 
@@ -63,7 +65,7 @@ def run(controller: str, adapt: bool, seed: int, payload: bool,
 
     scn = loop.Scenario(controller=controller, adapt=adapt, duration=80.0,
                         control_period=0.1, switch_at=20.0, seed=seed, disturbance=NOISE,
-                        profile=profile)
+                        profile=profile, trajectory=figure8(time_scale))
     t0 = time.perf_counter()
     with mock.patch.object(loop, 'PioneerModel', plant):
         res = loop.simulate(scn, hook=hook)
@@ -97,13 +99,15 @@ def main() -> None:
     ap.add_argument('--kp', type=float, default=MujocoBaseParams.kp, help='wheel PI gain')
     ap.add_argument('--ki', type=float, default=MujocoBaseParams.ki, help='wheel PI gain')
     ap.add_argument('--profile', default='ideal', help='odometry and link (core.drive.PROFILES)')
+    ap.add_argument('--time-scale', type=float, default=1.0,
+                    help='run the figure eight this many times faster (4: 20 s a lap)')
     args = ap.parse_args()
     params = MujocoBaseParams(kp=args.kp, ki=args.ki)
     rows = []
     for payload in (False, True):
         for name, controller, adapt in CASES:
             for seed in args.seeds:
-                r = run(controller, adapt, seed, payload, params, args.profile)
+                r = run(controller, adapt, seed, payload, params, args.profile, args.time_scale)
                 r.update(case=name, payload=payload, seed=seed)
                 rows.append(r)
                 g = (f"g^w min {r['g_omega_min_after35']:.3f} at bound "

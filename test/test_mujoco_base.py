@@ -264,6 +264,26 @@ def test_the_offline_loop_runs_on_it(monkeypatch):
     assert res.error.max() < 0.3
 
 
+def test_from_scenario_takes_what_applies_and_refuses_theta_changes():
+    from smnac_ros.core.loop import Scenario
+    from smnac_ros.core.model import PIONEER_2DX
+    noise = Disturbance(velocity_noise_std=(0.01, 0.0))
+    scn = Scenario(a=0.15, initial_pose=(0.5, -0.5, 1.0), max_linear_speed=0.4, seed=7,
+                   disturbance=noise)
+    base = MujocoBase.from_scenario(scn, payload_schedule=[(1.0, 5.0)])
+    s = base.state
+    assert (base.a, base.max_linear_speed, base.seed, base.disturbance) == (0.15, 0.4, 7, noise)
+    assert s.x == pytest.approx(0.5, abs=1e-3) and s.y == pytest.approx(-0.5, abs=1e-3)
+    assert s.psi == pytest.approx(1.0, abs=1e-6)
+    assert base.h == pytest.approx((0.5 + 0.15 * math.cos(1.0), -0.5 + 0.15 * math.sin(1.0)),
+                                   abs=1e-3)
+    assert base.payload_schedule == [(1.0, 5.0)]
+    for bad in (Scenario(load_change_time=10.0, loaded_theta=PIONEER_2DX.loaded(2.0)),
+                Scenario(theta_schedule=[(10.0, PIONEER_2DX.loaded(2.0))])):
+        with pytest.raises(ConfigError, match='payload_schedule'):
+            MujocoBase.from_scenario(bad)
+
+
 def test_missing_mujoco_is_a_config_error(monkeypatch):
     monkeypatch.setattr(mujoco_base, '_mujoco', None)
     monkeypatch.setitem(sys.modules, 'mujoco', None)    # import mujoco raises ImportError
