@@ -1,9 +1,9 @@
 """
 A differential-drive base simulated by MuJoCo: a plant nobody wrote as Eq. 2.
 
-The robot (MJCF in :func:`mjcf`): a 9 kg chassis box whose body frame sits at the axle centre,
-two wheels of 0.195 m diameter on a 0.33 m track, each on a hinge driven by a torque motor
-with a torque limit (``ctrlrange``), and a passive caster (a sphere fixed under the tail of
+The robot (MJCF in :func:`mjcf`; 10.1 kg in all): a 9 kg chassis box whose body frame sits at
+the axle centre, two wheels of 0.195 m diameter on a 0.33 m track, each on a hinge driven by
+a torque motor with a torque limit (``ctrlrange``), and a passive caster (a sphere fixed under the tail of
 the chassis, low friction, ``priority`` so that its friction wins the contact with the
 floor), on a plane of friction 1. Each wheel is a cylinder (its mass and inertia) that
 touches the floor through a sphere of the wheel's radius: one contact point, as a narrow tyre
@@ -22,13 +22,15 @@ per servo tick):
 - the velocity command ``(u1, u2)`` is clipped to ``max_linear_speed`` / ``max_angular_speed``
   and becomes the setpoint through the acceleration limits (TransAccel ``trans_accel``,
   0.3 m/s^2, RotAccel ``rot_accel``, 100 deg/s^2): the setpoint moves towards the command by at
-  most ``limit * servo_period`` per tick;
+  most ``limit * servo_period`` per tick, speeding up and slowing down alike;
 - per wheel a PI loop on the wheel's joint velocity, the torque clipped to ``torque_limit``
-  (the integrator stops while the torque is clipped: conditional integration);
+  (conditional integration: while the torque is clipped the integrator only moves back
+  towards the range, so it does not wind up);
 - odometry as a Pioneer computes it: ``u = r (wR + wL) / 2``, ``omega = r (wR - wL) / track``
   from the wheel joint velocities ``wR``, ``wL`` (rad/s), the pose dead-reckoned from the wheel
   angles' increments at every servo tick. :meth:`MujocoBase.measure` returns it (with the
-  odometry noise of ``disturbance.velocity_noise_std``); :attr:`MujocoBase.state` is the ground
+  odometry noise of ``disturbance.velocity_noise_std``; ``odometry_pose='truth'`` reports the
+  true pose instead); :attr:`MujocoBase.state` is the ground
   truth of the chassis body (axle centre pose, forward speed, yaw rate).
 
 A payload (:attr:`MujocoBase.payload`, kg, changeable mid-run, or ``payload_schedule``) is a
