@@ -2,18 +2,18 @@
 A differential-drive base simulated by MuJoCo: a plant nobody wrote as Eq. 2.
 
 The robot (MJCF in :func:`mjcf`; 10.1 kg in all): a 9 kg chassis box whose body frame sits at
-the axle centre, two wheels of 0.195 m diameter on a 0.33 m track, each on a hinge driven by
-a torque motor with a torque limit (``ctrlrange``), and a passive caster (a sphere fixed under the tail of
-the chassis, low friction, ``priority`` so that its friction wins the contact with the
-floor), on a plane of friction 1. Each wheel is a cylinder (its mass and inertia) that
+the axle centre, two wheels of 0.195 m diameter on a 0.33 m track, each on a hinge driven by a
+torque motor with a torque limit (``ctrlrange``), and a passive caster (a sphere fixed under
+the tail of the chassis, low friction, ``priority`` so that its friction wins the contact with
+the floor), on a plane of friction 1. Each wheel is a cylinder (its mass and inertia) that
 touches the floor through a sphere of the wheel's radius: one contact point, as a narrow tyre
 has. A cylinder's collision gives two contact points 4 cm apart whose scrubbing made the base
 spin in place at 0.81 rad/s at the torque limit for a 1 rad/s command; the sphere turns it at
 1.00 rad/s with 0.05 N m. The friction cone is elliptic: MuJoCo's default pyramid is not
 isotropic, and on it the base drove straight only along the world's axes (3.7 mrad of heading
-lost in 10 s at 0.3 m/s on a heading of 0.5 rad). The contact's softness (about 1 mm) makes
-the rolling radius a little smaller than the wheel's: the odometry reads about 0.5 % fast, as
-on a real tyre.
+lost in 10 s at 0.3 m/s on a heading of 0.5 rad). The contact's softness (about 1 mm) makes the
+rolling radius a little smaller than the wheel's: the odometry reads about 0.5 % fast, as on a
+real tyre.
 
 What a Pioneer's firmware does, in Python at the servo rate ``servo_period`` (5 ms, the
 Pioneer's PID cycle; MuJoCo steps at ``timestep`` = 1 ms, ``servo_period / timestep`` steps
