@@ -30,6 +30,7 @@ from unittest import mock
 import numpy as np
 from smnac_ros.core import loop
 from smnac_ros.core.model import Disturbance
+from smnac_ros.core.smnac import SmnacConfig
 from smnac_ros.core.trajectory import figure8
 from smnac_ros.plants import MujocoBase, MujocoBaseParams
 
@@ -40,7 +41,7 @@ CASES = (('kinematic only', 'kinematic', True), ('SMNAC', 'smnac', True),
 
 def run(controller: str, adapt: bool, seed: int, payload: bool,
         params: MujocoBaseParams, profile: str = 'ideal',
-        time_scale: float = 1.0) -> dict[str, Any]:
+        time_scale: float = 1.0, smnac: SmnacConfig | None = None) -> dict[str, Any]:
     """Return the figures of one run."""
     schedule = [(35.0, 10.0)] if payload else []
 
@@ -65,7 +66,8 @@ def run(controller: str, adapt: bool, seed: int, payload: bool,
 
     scn = loop.Scenario(controller=controller, adapt=adapt, duration=80.0,
                         control_period=0.1, switch_at=20.0, seed=seed, disturbance=NOISE,
-                        profile=profile, trajectory=figure8(time_scale))
+                        profile=profile, trajectory=figure8(time_scale),
+                        smnac=smnac or SmnacConfig())
     t0 = time.perf_counter()
     with mock.patch.object(loop, 'PioneerModel', plant):
         res = loop.simulate(scn, hook=hook)
@@ -101,13 +103,20 @@ def main() -> None:
     ap.add_argument('--profile', default='ideal', help='odometry and link (core.drive.PROFILES)')
     ap.add_argument('--time-scale', type=float, default=1.0,
                     help='run the figure eight this many times faster (4: 20 s a lap)')
+    ap.add_argument('--smnac', nargs='*', default=[], metavar='NAME=VALUE',
+                    help='SMNAC settings (YAML values), e.g. max_linear_acceleration=0.3')
+    ap.add_argument('--payload-only', action='store_true', help='only the +10 kg runs')
     args = ap.parse_args()
     params = MujocoBaseParams(kp=args.kp, ki=args.ki)
+    import yaml
+    smnac = SmnacConfig.from_dict({k: yaml.safe_load(v) for k, v in
+                                   (item.split('=', 1) for item in args.smnac)})
     rows = []
-    for payload in (False, True):
+    for payload in (True,) if args.payload_only else (False, True):
         for name, controller, adapt in CASES:
             for seed in args.seeds:
-                r = run(controller, adapt, seed, payload, params, args.profile, args.time_scale)
+                r = run(controller, adapt, seed, payload, params, args.profile, args.time_scale,
+                        smnac)
                 r.update(case=name, payload=payload, seed=seed)
                 rows.append(r)
                 g = (f"g^w min {r['g_omega_min_after35']:.3f} at bound "
