@@ -34,6 +34,8 @@ __all__ = [
     'SumOfSines',
     'excitation',
     'EXCITATION_DURATION',
+    'excitation_time_scale',
+    'ideal_tracking',
     'SampledTrajectory',
     'load_csv',
     'make_trajectory',
@@ -160,7 +162,8 @@ class SumOfSines(Trajectory):
 EXCITATION_DURATION = 120.0
 
 
-def excitation(time_scale: float = 1.0) -> SumOfSines:
+def excitation(time_scale: float = 1.0, max_linear_accel: float | None = None,
+               max_angular_accel: float | None = None, a: float = 0.2) -> SumOfSines:
     """
     Return the identification path: three sinusoids per axis, incommensurate frequencies.
 
@@ -168,9 +171,85 @@ def excitation(time_scale: float = 1.0) -> SumOfSines:
     kinematic controller a Pioneer drives forwards and backwards (up to 0.65 m/s, 95 % of the
     time below 0.5 m/s) and turns both ways up to about 1.6 rad/s, accelerating and braking
     all the time: what the regression of Eq. 2 needs. Run it :data:`EXCITATION_DURATION` s.
+
+    With ``max_linear_accel`` (m/s^2) or ``max_angular_accel`` (rad/s^2), the base's
+    acceleration limits, it runs slower where needed: at ``min(time_scale,
+    excitation_time_scale(...))``, so that a robot whose point h (``a`` m ahead of the axle)
+    follows it exactly stays within them (run it ``EXCITATION_DURATION / time_scale`` s).
+    Without them the path is the one above, unchanged.
     """
+    if max_linear_accel is not None or max_angular_accel is not None:
+        time_scale = min(_check_scale(time_scale),
+                         excitation_time_scale(max_linear_accel, max_angular_accel, a))
     return SumOfSines(((0.5, 0.2), (0.3, 0.47), (0.15, 1.1)),
                       ((0.5, 0.27), (0.3, 0.66), (0.15, 0.93)), time_scale=time_scale)
+
+
+def ideal_tracking(traj: Trajectory, duration: float, a: float = 0.2,
+                   step: float = 0.01) -> np.ndarray:
+    """
+    Return ``(N, 5)`` rows ``t, u, omega, du/dt, domega/dt`` of a robot whose point h follows.
+
+    The unicycle with point h ``a`` m ahead of the axle tracks ``traj`` exactly from a heading
+    along the reference's velocity at t = 0 (the kinematic controller's steady state):
+    ``u = c vx + s vy``, ``a omega = -s vx + c vy`` with ``c, s = cos, sin psi``; then
+    ``du/dt = c ax + s ay + a omega^2`` and ``a domega/dt = -s ax + c ay - omega u``. The
+    heading is integrated by the classical Runge-Kutta method with ``step`` (s).
+    """
+    if not (a > 0.0 and step > 0.0 and duration > 0.0):
+        raise ConfigError(f'ideal_tracking needs a, step, duration > 0, got {a}, {step}, '
+                          f'{duration}')
+    n = int(math.ceil(duration / step))
+    half = traj.sample_many(np.arange(2 * n + 1) * (0.5 * step))  # samples every step / 2
+    vx, vy = half[:, 2], half[:, 3]
+
+    def rate(psi: float, i: int) -> float:
+        return (-math.sin(psi) * vx[i] + math.cos(psi) * vy[i]) / a
+
+    psi = np.empty(n + 1)
+    psi[0] = math.atan2(vy[0], vx[0]) if (vx[0] or vy[0]) else 0.0
+    for k in range(n):
+        p, i = float(psi[k]), 2 * k
+        k1 = rate(p, i)
+        k2 = rate(p + 0.5 * step * k1, i + 1)
+        k3 = rate(p + 0.5 * step * k2, i + 1)
+        k4 = rate(p + step * k3, i + 2)
+        psi[k + 1] = p + step * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+    s = half[::2]
+    c, sn = np.cos(psi), np.sin(psi)
+    u = c * s[:, 2] + sn * s[:, 3]
+    w = (-sn * s[:, 2] + c * s[:, 3]) / a
+    du = c * s[:, 4] + sn * s[:, 5] + a * w * w
+    dw = (-sn * s[:, 4] + c * s[:, 5] - w * u) / a
+    return np.stack([np.arange(n + 1) * step, u, w, du, dw], axis=1)
+
+
+#: peak |du/dt| (m/s^2) and |domega/dt| (rad/s^2) of the ideal tracking of the excitation at
+#: time scale 1, per distance a of point h (computed once)
+_EXCITATION_PEAKS: dict[float, tuple[float, float]] = {}
+
+
+def excitation_time_scale(max_linear_accel: float | None, max_angular_accel: float | None,
+                          a: float = 0.2) -> float:
+    """
+    Return the largest time scale (<= 1) of :func:`excitation` within the acceleration limits.
+
+    The accelerations of :func:`ideal_tracking` grow with the square of the time scale; the
+    scale is ``min(1, sqrt(limit / peak))`` over the limits given (None: no limit).
+    """
+    for name, v in (('max_linear_accel', max_linear_accel),
+                    ('max_angular_accel', max_angular_accel)):
+        if v is not None and not (math.isfinite(v) and v > 0.0):
+            raise ConfigError(f'{name} must be a positive number (or none), got {v}')
+    if a not in _EXCITATION_PEAKS:
+        rows = ideal_tracking(excitation(), 4.0 * EXCITATION_DURATION, a)
+        _EXCITATION_PEAKS[a] = (float(np.abs(rows[:, 3]).max()),
+                                float(np.abs(rows[:, 4]).max()))
+    scale = 1.0
+    for limit, peak in zip((max_linear_accel, max_angular_accel), _EXCITATION_PEAKS[a]):
+        if limit is not None and peak > 0.0:
+            scale = min(scale, math.sqrt(limit / peak))
+    return scale
 
 
 class SampledTrajectory(Trajectory):
