@@ -4,7 +4,12 @@
 Reads ``nav_msgs/Odometry`` (``twist.twist.linear.x``, ``angular.z``, timed by the header
 stamp) and the velocity command (``geometry_msgs/TwistStamped`` by its header, a plain ``Twist``
 by its receive time), fits theta by :func:`smnac_ros.core.identify.identify`, prints it with its
-standard errors, and writes a ROS 2 parameter file for the controllers and the simulator.
+standard errors, where the base was acceleration-limited and the verdict (usable or not, and
+why), and writes a ROS 2 parameter file for the controllers and the simulator: the verdict goes
+with it (``identification_verdict``; smnac_controller refuses an unusable model unless
+``accept_unusable_model``). Exit 0 with a usable model, 1 with an unusable one (the file, if
+asked for, is written and marked), 2 on an error. ``--excitation`` without a bag prints the
+time scale of the excitation reference within ``--max-linear-accel``, ``--max-angular-accel``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from smnac_ros.core.errors import BagError, ConfigError, IdentificationError
 from smnac_ros.core.identify import (
     DEFAULT_FILTER_TIME_CONSTANT, DEFAULT_MAX_GAP, Identification, identify, MAX_DELAY)
 from smnac_ros.core.stamps import seconds, stamp_ns
+from smnac_ros.core.trajectory import EXCITATION_DURATION, excitation_time_scale
 
 __all__ = ['add_parser', 'run', 'load_identification_data', 'write_params']
 
@@ -54,7 +60,8 @@ def add_parser(subparsers: Any) -> None:
                     'filtered regression); print them with standard errors and warnings, and '
                     'optionally write a parameter file for smnac_controller and pioneer_sim. '
                     'Record the run with reference_publisher trajectory:=excitation.')
-    p.add_argument('bag', metavar='BAG', help='rosbag2 bag directory (MCAP or sqlite3)')
+    p.add_argument('bag', metavar='BAG', nargs='?', default=None,
+                   help='rosbag2 bag directory (MCAP or sqlite3); not needed with --excitation')
     p.add_argument('--namespace', default='', metavar='NS',
                    help='namespace of relative topic names, e.g. /robot1')
     p.add_argument('--odom', default='odom', metavar='TOPIC',
@@ -69,7 +76,22 @@ def add_parser(subparsers: Any) -> None:
     d.add_argument('--delay', type=non_negative, default=0.0, metavar='S',
                    help='transport delay from a command to the servos (default 0 s)')
     d.add_argument('--estimate-delay', action='store_true',
-                   help=f'estimate the delay (grid search over 0..{MAX_DELAY:g} s)')
+                   help='estimate the delay (grid search over 0..--max-delay); an estimate at '
+                        'the upper end of the grid makes the model unusable')
+    p.add_argument('--max-delay', type=positive, default=MAX_DELAY, metavar='S',
+                   help=f'upper end of the delay search (default {MAX_DELAY:g} s)')
+    p.add_argument('--max-linear-accel', type=positive, default=None, metavar='A',
+                   help="the base's linear acceleration limit (m/s^2, e.g. the firmware's "
+                        'TransAccel) if known: the stretches where a ramp of it engages are '
+                        'left out (default: estimated from the run); with --excitation, the '
+                        'limit the excitation reference respects')
+    p.add_argument('--max-angular-accel', type=positive, default=None, metavar='A',
+                   help='the same for the angular acceleration (rad/s^2, e.g. RotAccel)')
+    p.add_argument('--keep-limited', action='store_true',
+                   help='do not look for acceleration-limited stretches: fit the whole run')
+    p.add_argument('--excitation', action='store_true',
+                   help='print the time scale and length of the excitation reference within '
+                        '--max-linear-accel and --max-angular-accel (no bag needed)')
     p.add_argument('--limits', type=_limits, default='0.75,1.75', metavar='U,W',
                    help='speed limits of the robot (m/s, rad/s): commands at them are '
                         'skipped (default 0.75,1.75, as the controllers; none: keep all)')
@@ -145,27 +167,81 @@ def _yaml_list(values: Any) -> str:
     return '[' + ', '.join(repr(float(v)) for v in values) + ']'
 
 
+def verdict_text(res: Identification) -> str:
+    """Return the ``identification_verdict`` of ``res``: ``usable: ...`` or ``unusable: ...``."""
+    return res.summary
+
+
 def write_params(path: str | Path, res: Identification, source: str = '') -> Path:
-    """Write ``res`` as a ROS 2 parameter file (``nominal_theta`` and the sim's ``theta``)."""
+    """
+    Write ``res`` as a ROS 2 parameter file (``nominal_theta`` and the sim's ``theta``).
+
+    The verdict goes with the model: ``identification_verdict`` for smnac_controller (which
+    refuses a model marked ``unusable`` unless ``accept_unusable_model``), and the figures in
+    a ``smnac_identify`` section (no node reads it; for the recipe's next step and scripts).
+    """
     path = Path(path)
     theta = _yaml_list(res.theta.as_tuple())
     se = ', '.join(f'{v:.2g}' for v in res.std_error)
     when = datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
+    fast = [c for c, f in zip(('theta1', 'theta2'), res.follows_within_period) if f]
+    figures = {
+        'usable': res.usable,
+        'dynamic_compensation_needed': res.dynamic_compensation_needed,
+        'reasons': '; '.join(res.reasons) or 'none',
+        'delay_s': res.delay_s,
+        'delay_at_edge': res.delay_at_edge or 'no',
+        'odometry_period_s': res.odometry_period_s,
+        'odometry_noise': list(res.odometry_noise),
+        'output_error_rms': list(res.output_error_rms),
+        'explained_ratio': list(res.explained_ratio),
+        'limited_share': list(res.limited_share),
+        'speed_limited_share': list(res.speed_limited_share),
+        'time_constant_upper_s': [max(v, 0.0) for v in res.time_constant_upper],
+        'well_determined': ', '.join(res.well_determined) or 'none',
+    }
+    for name, value in zip(('linear_acceleration_limit', 'angular_acceleration_limit'),
+                           res.accel_limits):
+        if value is not None:
+            figures[name] = value
+    if res.excitation_time_scale is not None:
+        figures['excitation_time_scale'] = res.excitation_time_scale
+
+    def yaml_value(v: Any) -> str:
+        if isinstance(v, bool):
+            return 'true' if v else 'false'
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list):
+            return _yaml_list(v)
+        return repr(float(v))
+
     text = (
         f'# theta1..theta6 of Eq. 2, identified by smnac identify {source} ({when}):\n'
         f'#   {res.samples} samples, {res.duration_s:g} s in {res.segments} stretch(es), '
         f'delay {res.delay_s:.3f} s\n'
         f'#   standard errors [{se}], residual RMS {res.residual_rms[0]:.3g} m/s, '
         f'{res.residual_rms[1]:.3g} rad/s\n'
+        f'#   verdict: {res.summary}\n'
         + ''.join(f'#   warning: {w}\n' for w in res.warnings)
+        + (f'#   {" and ".join(fast)} = the damping term times one odometry period '
+           f'({res.odometry_period_s:.3g} s): the base follows within it (fit: '
+           + ', '.join(f'{v:.3g}' for v in res.theta_fit[:2]) + ')\n' if fast else '')
+        + ('#   NOT USABLE: smnac_controller refuses it unless accept_unusable_model:=true\n'
+           if not res.usable else '')
         + '# Use: smnac sim --params-file FILE, or any node with --ros-args --params-file FILE\n'
         '# (smnac_controller believes nominal_theta; the baselines of smnac sim read it too).\n'
         'smnac_controller:\n'
         '  ros__parameters:\n'
         f'    nominal_theta: {theta}\n'
+        f'    identification_verdict: {json.dumps(verdict_text(res))}\n'
         'pioneer_sim:\n'
         '  ros__parameters:\n'
-        f'    theta: {theta}\n')
+        f'    theta: {theta}\n'
+        '# what smnac identify found (no node reads this section)\n'
+        'smnac_identify:\n'
+        '  ros__parameters:\n'
+        + ''.join(f'    {k}: {yaml_value(v)}\n' for k, v in figures.items()))
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
@@ -174,8 +250,35 @@ def write_params(path: str | Path, res: Identification, source: str = '') -> Pat
     return path
 
 
+def _excitation(args: argparse.Namespace) -> int:
+    """Print the excitation's time scale within the acceleration limits."""
+    if args.max_linear_accel is None and args.max_angular_accel is None:
+        raise ConfigError('--excitation needs --max-linear-accel or --max-angular-accel')
+    k = excitation_time_scale(args.max_linear_accel, args.max_angular_accel)
+    out = {'excitation_time_scale': k, 'duration_s': EXCITATION_DURATION / k,
+           'max_linear_accel': args.max_linear_accel,
+           'max_angular_accel': args.max_angular_accel}
+    if args.json:
+        json.dump(out, sys.stdout)
+        sys.stdout.write('\n')
+        return 0
+    print(f'smnac identify: the excitation within {args.max_linear_accel} m/s^2, '
+          f'{args.max_angular_accel} rad/s^2 (point h 0.2 m ahead, followed exactly): time '
+          f'scale {k:.3f}, {EXCITATION_DURATION / k:.0f} s')
+    print(f'  reference_publisher --ros-args -p trajectory:=excitation -p time_scale:={k:.3f}')
+    return 0
+
+
+def _pct(v: float) -> str:
+    return f'{100.0 * v:.0f} %'
+
+
 def run(args: argparse.Namespace) -> int:
     """Identify theta from the bag; print it (JSON or text) and write --output."""
+    if args.excitation:
+        return _excitation(args)
+    if args.bag is None:
+        raise ConfigError('give a BAG (or --excitation)')
     odom_topic = _topic(args.odom, args.namespace)
     cmd_topic = _topic(args.cmd, args.namespace)
     odom, cmd, timing = load_identification_data(args.bag, odom_topic, cmd_topic)
@@ -193,27 +296,49 @@ def run(args: argparse.Namespace) -> int:
                                   f'{odom_topic} between --start and --until')
     res = identify(odom[:, 0], odom[:, 1], odom[:, 2], cmd[:, 0], cmd[:, 1], cmd[:, 2],
                    delay=None if args.estimate_delay else args.delay, limits=args.limits,
-                   max_gap=args.max_gap, filter_time_constant=args.filter_time_constant)
+                   max_gap=args.max_gap, filter_time_constant=args.filter_time_constant,
+                   max_delay=args.max_delay,
+                   accel_limits=(args.max_linear_accel, args.max_angular_accel),
+                   detect_limits=not args.keep_limited)
     if args.output:
         write_params(args.output, res, str(args.bag))
+    rc = 0 if res.usable else 1
     out = res.as_dict()
     out.update({'odom': odom_topic, 'cmd': cmd_topic, 'cmd_timing': timing,
                 'output': args.output})
     if args.json:
         json.dump(out, sys.stdout)
         sys.stdout.write('\n')
-        return 0
+        return rc
     print(f'smnac identify: {args.bag}: {res.samples} samples of {odom_topic} and '
           f'{cmd_topic} (by {timing}), {res.duration_s:g} s in {res.segments} stretch(es), '
           f'delay {res.delay_s * 1000:.0f} ms' + (' (estimated)' if args.estimate_delay else ''))
     for i, (v, e) in enumerate(zip(res.theta.as_tuple(), res.std_error)):
         rel = f' ({100 * e / abs(v):.2g} %)' if v != 0.0 else ''
-        print(f'  theta{i + 1} = {v: .5g}  +- {e:.2g}{rel}')
+        note = (f'  (fit {res.theta_fit[i]:.3g}: follows within one odometry period)'
+                if i < 2 and res.follows_within_period[i] else '')
+        print(f'  theta{i + 1} = {v: .5g}  +- {e:.2g}{rel}{note}')
     print(f'  residual RMS {res.residual_rms[0]:.3g} m/s, {res.residual_rms[1]:.3g} rad/s; '
           f'condition {res.condition[0]:.3g}, {res.condition[1]:.3g}')
+    print(f'  Eq. 2 simulated against the odometry: {res.output_error_rms[0]:.3g} m/s, '
+          f'{res.output_error_rms[1]:.3g} rad/s RMS = {res.explained_ratio[0]:.1f}, '
+          f'{res.explained_ratio[1]:.1f} x the odometry noise ({res.odometry_noise[0]:.2g} '
+          f'm/s, {res.odometry_noise[1]:.2g} rad/s)')
+    lims = ', '.join(
+        f'{ch} {_pct(sh)}' + (f' at {a:.3g} {unit}' + (' (given)' if g else '') if a else '')
+        for ch, sh, a, g, unit in zip(('linear', 'angular'), res.limited_share,
+                                      res.accel_limits, res.accel_limits_given,
+                                      ('m/s^2', 'rad/s^2')))
+    print(f'  acceleration-limited (left out): {lims}; command at the speed limits: '
+          f'{_pct(res.speed_limited_share[0])}, {_pct(res.speed_limited_share[1])}')
+    print(f'  time constants theta1/theta4 {res.time_constant[0]:.3g} s, theta2/theta6 '
+          f'{res.time_constant[1]:.3g} s (odometry period {res.odometry_period_s:.3g} s)')
     for w in res.warnings:
         print(f'  warning: {w}')
     print('  theta: ' + ','.join(f'{v:.6g}' for v in res.theta.as_tuple()))
+    print(f'  verdict: {res.summary}')
     if args.output:
-        print(f'  parameter file written to {args.output} (nominal_theta, pioneer_sim theta)')
-    return 0
+        print(f'  parameter file written to {args.output} (nominal_theta, pioneer_sim theta'
+              + ('' if res.usable else '; marked unusable: smnac_controller refuses it unless '
+                 'accept_unusable_model:=true') + ')')
+    return rc

@@ -27,6 +27,8 @@ Parameters: every :class:`~smnac_ros.core.smnac.SmnacConfig` field (``lambda``,
 smnac_controller.yaml), its description, range and read-only taken from the field's
 :class:`~smnac_ros.core.smnac.config.Setting`; ``nominal_theta``, ``switch_blend_time``,
 ``sw1_initially_on``, ``adapt``, ``state_file``, ``initial_state_file``, ``cmd_vel_stamped``,
+``identification_verdict`` with ``accept_unusable_model`` (a model ``smnac identify`` marked
+unusable is refused at start unless accepted),
 ``odom_timeout``, ``reference_timeout``, ``state_period``, ``plausible_*``. A gain changed at
 runtime is validated by SmnacConfig (a refusal names the reason and changes nothing); an
 accepted change rebuilds the SMNAC with the new gains, and
@@ -58,6 +60,7 @@ from rclpy.node import Node
 from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.filters import all_finite
+from smnac_ros.core.identify import verdict_refusal
 from smnac_ros.core.inputs import Match, ReferenceMatcher, VelocityReference, Verdict, Watchdog
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import odometry_to_state, twist_to_pair
@@ -116,6 +119,11 @@ def parameter_table() -> list[Param]:
         Param('state_file', '', 'file that save_state writes the learned state to (JSON)'),
         Param('initial_state_file', '', 'learned state to start from (written by save_state)',
               read_only=True),
+        Param('identification_verdict', '', 'the verdict smnac identify wrote beside '
+              'nominal_theta (usable: ... or unusable: ...); empty: not from smnac identify',
+              read_only=True),
+        Param('accept_unusable_model', False, 'start even with a nominal_theta that smnac '
+              'identify marked unusable (identification_verdict)', read_only=True),
         Param('cmd_vel_stamped', False, 'publish cmd_vel as TwistStamped (as the Jazzy '
               'diff_drive_controller wants) instead of Twist', read_only=True),
         Param('odom_timeout', 0.5, 'odometry older than this (s) gives a zero command',
@@ -152,6 +160,12 @@ class SmnacControllerNode(Node):
         super().__init__('smnac_controller', **kwargs)
         p = declare_params(self, parameter_table())
         nominal = parse_theta(p['nominal_theta'], 'nominal_theta')
+        refusal = verdict_refusal(p['identification_verdict'], p['accept_unusable_model'])
+        if refusal:
+            raise ConfigError(refusal)
+        if p['identification_verdict'].lower().startswith('unusable'):
+            self.get_logger().warning('accept_unusable_model: starting with a nominal_theta '
+                                      'marked ' + p['identification_verdict'])
         ctrl = make_controller('smnac', nominal, smnac_config(p), p['adapt'],
                                p['initial_state_file'] or None, backend=default_backend())
         self._sw1 = Sw1(ctrl, p['switch_blend_time'], on=p['sw1_initially_on'])
