@@ -100,6 +100,7 @@ def test_offline_bags_give_theta_within_5_percent(sim_bags, capsys, name):
           + ' '.join(f'{100 * e:.2f}' for e in err))
     assert err[MAIN].max() < 0.05
     assert res['warnings'] == [] and res['delay_s'] == 0.0
+    assert res['usable'] and res['limited_share'] == [0.0, 0.0], res['reasons']
     assert res['samples'] > 1000 and len(res['std_error']) == 6
     assert res['cmd_timing'].startswith('receive times')
 
@@ -110,8 +111,10 @@ def test_graph_runs_real_profile_with_noise_within_15_percent(graph_bags, capsys
     err = rel_errors(res['theta'], name)
     print(f'\n{name}, ROS graph, pioneer2dx_real + noise {VELOCITY_NOISE}, '
           f'{GRAPH_DURATION:g} s: delay {1000 * res["delay_s"]:.0f} ms, theta errors (%) '
-          + ' '.join(f'{100 * e:.2f}' for e in err) + f'; warnings {res["warnings"]}')
+          + ' '.join(f'{100 * e:.2f}' for e in err) + f'; warnings {res["warnings"]}; '
+          f'{res["summary"]}')
     assert err[MAIN].max() < 0.15
+    assert res['usable'] and res['delay_at_edge'] == '', res['reasons']
     assert res['delay_s'] == pytest.approx(0.03, abs=0.015)
     assert res['cmd_timing'].startswith('header stamps')
     assert res['samples'] >= 150
@@ -237,3 +240,82 @@ def test_missing_bag_topics_and_data_are_one_line_errors(sim_bags, capsys, tmp_p
     assert 'has type nav_msgs/msg/Odometry' in identify_error(capsys, bag, '--cmd', 'odom')
     assert 'no usable stretch' in identify_error(capsys, bag, '--until', '0.5')
     assert 'after --start' in identify_error(capsys, bag, '--start', '5', '--until', '2')
+
+
+def _synthetic_bag(tmp_path, name, **kwargs):
+    """A run of test_identify_limits.simulate (a base that is not Eq. 2) as a foreign bag."""
+    from test_identify_limits import simulate
+
+    (t, u, w, ct, c1, c2), truth = simulate(**kwargs)
+    assert np.array_equal(t, ct)
+    bag = write_foreign_bag(tmp_path / name, t, np.stack([u, w], axis=1),
+                            np.stack([c1, c2], axis=1), storage='mcap', stamped=True)
+    return bag, truth
+
+
+def test_an_acceleration_limited_base_gives_a_usable_model_and_says_why(capsys, tmp_path):
+    bag, truth = _synthetic_bag(tmp_path, 'limited', seed=1)
+    res = identify_json(capsys, bag, '--estimate-delay', '--output', tmp_path / 'r.yaml')
+    assert res['usable'] and res['delay_s'] < 0.03
+    assert res['limited_share'] == pytest.approx(list(truth), abs=0.05)
+    assert res['accel_limits'][0] == pytest.approx(0.3, rel=0.1)
+    capsys.readouterr()
+    assert main(['identify', str(bag), '--estimate-delay']) == 0
+    text = capsys.readouterr().out
+    assert 'acceleration-limited (left out): linear ' in text and 'verdict: usable: ' in text
+
+
+def test_an_unusable_model_is_written_marked_and_the_node_refuses_it(capsys, tmp_path):
+    bag, _ = _synthetic_bag(tmp_path, 'limited', seed=1)
+    path = tmp_path / 'unusable.yaml'
+    capsys.readouterr()
+    rc = main(['identify', str(bag), '--estimate-delay', '--keep-limited', '--output',
+               str(path)])
+    out = capsys.readouterr().out
+    assert rc == 1  # written, marked, and a script can tell
+    assert 'verdict: unusable: ' in out and 'upper end of the searched grid' in out
+    assert load_params('smnac_controller', path)['identification_verdict'].startswith(
+        'unusable')
+    env = graph_env(NODE_DOMAIN)
+    node = [sys.executable, '-m', 'smnac_ros.nodes.smnac_controller', '--ros-args',
+            '--params-file', str(path)]
+    proc = subprocess.run(node, env=env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'smnac_controller: error: nominal_theta comes from a model smnac identify marked ' \
+           'unusable' in proc.stderr and 'accept_unusable_model:=true' in proc.stderr
+    # the override: it starts, with the file's theta, and says so
+    theta = load_params('smnac_controller', path)['nominal_theta']
+    group = ProcessGroup(env, tmp_path / 'logs')
+    with ros_context(NODE_DOMAIN) as ctx:
+        h = TestNode(ctx, 'test_unusable_params', 'smnac_controller')
+        spec = NodeProcess('smnac_controller', 'smnac_controller',
+                           {'accept_unusable_model': True}, path)
+        with running(h, group, spec, h.params.services_are_ready, 'smnac_controller'):
+            assert list(h.get_param('nominal_theta')) == pytest.approx(theta, rel=1e-12)
+            assert h.get_param('accept_unusable_model') is True
+    log = (tmp_path / 'logs' / 'smnac_controller.log').read_text()
+    assert 'accept_unusable_model: starting with a nominal_theta marked unusable' in log
+
+
+def test_a_base_faster_than_its_odometry_is_exit_0_and_no_compensation(capsys, tmp_path):
+    bag, _ = _synthetic_bag(tmp_path, 'fast', accel=None, first_order=(0.01, 0.01), seed=6)
+    path = tmp_path / 'fast.yaml'
+    capsys.readouterr()
+    assert main(['identify', str(bag), '--output', str(path)]) == 0
+    out = capsys.readouterr().out
+    assert 'the base follows its commands within one odometry period' in out
+    assert 'no dynamic compensation needed' in out
+    figures = load_params('smnac_identify', path)
+    assert figures['dynamic_compensation_needed'] is False and figures['usable'] is True
+    assert max(figures['time_constant_upper_s']) < figures['odometry_period_s']
+
+
+def test_the_excitation_within_given_limits_is_printed(capsys):
+    capsys.readouterr()
+    assert main(['identify', '--excitation', '--max-linear-accel', '0.3',
+                 '--max-angular-accel', '1.745', '--json']) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert 0.5 < out['excitation_time_scale'] < 0.7
+    assert out['duration_s'] == pytest.approx(120.0 / out['excitation_time_scale'])
+    assert main(['identify', '--excitation']) == 2
+    assert main(['identify']) == 2
