@@ -243,7 +243,7 @@ def test_missing_bag_topics_and_data_are_one_line_errors(sim_bags, capsys, tmp_p
 
 
 def _synthetic_bag(tmp_path, name, **kwargs):
-    """A run of test_identify_limits.simulate (a base that is not Eq. 2) as a foreign bag."""
+    """Write a run of test_identify_limits.simulate (a base not Eq. 2) as a foreign bag."""
     from test_identify_limits import simulate
 
     (t, u, w, ct, c1, c2), truth = simulate(**kwargs)

@@ -19,7 +19,7 @@ from smnac_ros.core.identify import (
     identify, limited_intervals, odometry_noise, verdict_refusal)
 from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.trajectory import (
-    EXCITATION_DURATION, excitation, excitation_time_scale, ideal_tracking)
+    excitation, EXCITATION_DURATION, excitation_time_scale, ideal_tracking)
 
 pytestmark = pytest.mark.no_ros
 
