@@ -202,6 +202,19 @@ def test_a_base_faster_than_the_odometry_period_is_a_result_not_an_error():
     assert res.theta_fit[0] < 0.05  # the fit itself: a time constant far below the period
 
 
+@pytest.mark.parametrize('seed', [1, 2])
+def test_a_fast_base_behind_the_firmware_ramp_needs_no_compensation(seed):
+    # the base: wheels that follow within the odometry period, the firmware's ramps
+    data, truth = simulate(first_order=(0.01, 0.01), seed=seed)
+    res = identify(*data, delay=None, limits=LIMITS)
+    assert res.limited_share == pytest.approx(tuple(truth), abs=0.05)
+    assert res.accel_limits[0] == pytest.approx(ACCEL[0], rel=0.10)
+    assert res.accel_limits[1] == pytest.approx(ACCEL[1], rel=0.10)
+    assert res.follows_within_period == (True, True) and res.usable
+    assert 'no dynamic compensation needed' in res.summary
+    assert res.delay_at_edge != 'upper'
+
+
 def test_a_slow_base_is_not_called_fast():
     data, _ = simulate(accel=None, seed=7)
     res = identify(*data, limits=LIMITS)

@@ -362,42 +362,59 @@ def _merge(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
 
 
 def _mismatch(X: np.ndarray, a: np.ndarray, velocity_column: int,
-              keep_out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+              keep_out: np.ndarray | None = None, slow: float = 0.0,
+              form: str = 'forward') -> tuple[np.ndarray, np.ndarray]:
     """
     Return the command the base executed, and where it was not the one it got (one channel).
 
-    ``a`` is the measured acceleration (window means), ``X`` the window means of the terms of
-    ``a = b0 u_cmd + b1 x1 + b2 x2`` (Eq. 2 solved for the acceleration; column 0 the command,
-    ``velocity_column`` the velocity). Their least squares on the samples where the base did
-    what it was told (first those with the smallest gap between command and velocity, where no
-    limiter can be engaged; then those that match) gives the executed command
-    ``(a - b1 x1 - b2 x2) / b0``; flagged are the samples where it differs from the command by
-    more than three standard deviations of that difference where they match. ``keep_out``
-    samples (where a rate limiter of the estimated limit engages) never enter the fit.
+    ``a`` is the measured acceleration (window means), ``X`` the window means of the command
+    (column 0) and of the other two terms of Eq. 2 (``velocity_column`` the velocity). Eq. 2 is
+    fitted by least squares on the samples where the base did what it was told (first those
+    with the smallest gap between command and velocity, where no limiter can be engaged; then
+    those that match), solved for the acceleration, ``a = b0 u_cmd + b1 x1 + b2 x2`` (the
+    noisy acceleration on the left: unbiased), which gives the executed command
+    ``(a - b1 x1 - b2 x2) / b0``. Where that fit says the base is faster than ``slow`` (theta1
+    = 1 / b0, s; it is then ill-conditioned), Eq. 2 as it stands, ``u_cmd = k0 a + k1 x1 + k2
+    x2``, gives it instead. Flagged are the samples where the executed command differs from
+    the command by more than three standard deviations of that difference where they match.
+    ``keep_out`` samples (where a rate limiter of the estimated limit engages) never enter.
+    ``form='inverse'`` takes the second form from the start (a fast base behind a limiter: the
+    first can settle on a slow base that explains the ramps; :func:`identify` tries both).
     """
     n = a.size
     out = np.zeros(n, bool) if keep_out is None else keep_out
     gap = np.abs(X[:, 0] - X[:, velocity_column])
-    sel = (gap <= np.quantile(gap[~out], 0.4)) & ~out if (~out).sum() >= 10 else ~out
-    flags = np.zeros(n, bool)
-    executed = X[:, 0].copy()
-    for _ in range(10):
-        if sel.sum() < 10:
-            break
-        b, *_ = np.linalg.lstsq(X[sel], a[sel], rcond=None)
-        if not b[0] > 0.0 and not sel.all():
-            # the smallest gaps are noise alone (a base faster than the samples): all rows
-            sel = ~out
-            b, *_ = np.linalg.lstsq(X[sel], a[sel], rcond=None)
-        if not b[0] > 0.0:
-            break
-        executed = (a - X[:, 1:] @ b[1:]) / b[0]
-        miss = X[:, 0] - executed
-        sig = float(np.sqrt(np.mean(miss[sel] ** 2)))
-        new = np.abs(miss) > 3.0 * sig
-        if np.array_equal(new, flags):
-            break
-        flags, sel = new, ~new & ~out
+    start = (gap <= np.quantile(gap[~out], 0.4)) & ~out if (~out).sum() >= 10 else ~out
+    Z = np.stack([a, X[:, 1], X[:, 2]], axis=1)
+
+    def run(forward: bool) -> tuple[np.ndarray, np.ndarray, bool]:
+        sel, flags, executed = start, np.zeros(n, bool), X[:, 0].copy()
+        tau = 0.0
+        for _ in range(10):
+            if sel.sum() < 10:
+                break
+            if forward:
+                b, *_ = np.linalg.lstsq(X[sel], a[sel], rcond=None)
+                if not b[0] > 0.0:
+                    return executed, flags, False
+                executed = (a - X[:, 1:] @ b[1:]) / b[0]
+                tau = 1.0 / b[0]
+            else:
+                k, *_ = np.linalg.lstsq(Z[sel], X[sel, 0], rcond=None)
+                executed = Z @ k
+            miss = X[:, 0] - executed
+            sig = float(np.sqrt(np.mean(miss[sel] ** 2)))
+            new = np.abs(miss) > 3.0 * sig
+            if np.array_equal(new, flags):
+                break
+            flags, sel = new, ~new & ~out
+        return executed, flags, not forward or tau >= slow
+
+    ok = False
+    if form == 'forward':
+        executed, flags, ok = run(True)
+    if not ok:
+        executed, flags, _ = run(False)
     return executed, flags
 
 
@@ -465,7 +482,8 @@ def limited_intervals(t: Any, u: Any, omega: Any, cmd_t: Any, u1: Any, u2: Any,
                       delay: float = 0.0, limits: tuple[float, float] | None = None,
                       max_gap: float = DEFAULT_MAX_GAP,
                       accel_limits: tuple[float | None, float | None] = (None, None),
-                      window: float | None = None) -> tuple[Limited, Limited]:  # noqa: C901
+                      window: float | None = None,
+                      form: str = 'forward') -> tuple[Limited, Limited]:  # noqa: C901
     """
     Return, per channel (linear, angular), where the base was acceleration-limited.
 
@@ -482,6 +500,7 @@ def limited_intervals(t: Any, u: Any, omega: Any, cmd_t: Any, u1: Any, u2: Any,
     command moves towards the command on most of them (a ramp, not noise), or when its limit
     is given; then a rate limiter of that limit is run on the recorded command, and the
     stretches where it engages, with the windows of the mismatching samples, are returned.
+    ``form`` chooses how the executed command is computed (:func:`_mismatch`).
     """
     t, u, omega = _clean(t, u, omega)
     cmd_t, u1, u2 = _clean(cmd_t, u1, u2)
@@ -530,7 +549,7 @@ def limited_intervals(t: Any, u: Any, omega: Any, cmd_t: Any, u1: Any, u2: Any,
         rows = tk[ok]
         flags = np.zeros(rows.size, bool)
         if rows.size >= 20:
-            executed, flags = _mismatch(X[c][ok], acc[c][ok], 1 + c)
+            executed, flags = _mismatch(X[c][ok], acc[c][ok], 1 + c, None, 2.0 * dt, form)
             rate = (np.interp(rows + hw, rows, executed)
                     - np.interp(rows - hw, rows, executed)) / (2 * hw)
             towards = flags & ((X[c][ok][:, 0] - executed) * rate > 0.0)
@@ -547,7 +566,8 @@ def limited_intervals(t: Any, u: Any, omega: Any, cmd_t: Any, u1: Any, u2: Any,
                     _, on = _rate_limited(tf, C[:, c], start, limit, bad)
                     Fon = np.concatenate([[0.0], np.cumsum(0.5 * (on[1:] + on[:-1]) * h)])
                     near = (np.interp(rows + hw, tf, Fon) - np.interp(rows - hw, tf, Fon)) > 0
-                    executed, flags = _mismatch(X[c][ok], acc[c][ok], 1 + c, near)
+                    executed, flags = _mismatch(X[c][ok], acc[c][ok], 1 + c, near,
+                                                2.0 * dt, form)
         if not (given or flags.any()) or not limit:
             out.append(Limited(empty, 0.0, limit if given else None, speed_share, given))
             continue
@@ -773,10 +793,42 @@ def identify(t: Sequence[float], u: Sequence[float], omega: Sequence[float],
     ------
     IdentificationError
         too little data, or a channel that the run did not excite (standing still, a straight
-        line), or a fit that is not a stable robot (theta4, theta6 <= 0, or theta1, theta2 <= 0
-        where the run cannot tell that the base follows within one odometry period).
+        line), or a fit that is not a stable robot (theta4, theta6 <= 0: commands and odometry
+        that do not belong together). theta1 or theta2 <= 0 is a base that follows within one
+        odometry period, or, where the run cannot tell, an unusable model (its reasons say so).
 
     """
+    kwargs = {'delay': delay, 'filter_time_constant': filter_time_constant, 'limits': limits,
+              'max_gap': max_gap, 'min_segment': min_segment, 'max_delay': max_delay,
+              'delay_step': delay_step, 'accel_limits': accel_limits}
+    if not detect_limits:
+        return _identify(t, u, omega, cmd_t, u1, u2, form=None, **kwargs)
+    # the executed command two ways (:func:`_mismatch`): the second only where it explains
+    # the run clearly better (a fast base behind a limiter, which the first takes for slow)
+    first = error = None
+    try:
+        first = _identify(t, u, omega, cmd_t, u1, u2, form='forward', **kwargs)
+    except IdentificationError as exc:
+        error = exc
+    try:
+        second = _identify(t, u, omega, cmd_t, u1, u2, form='inverse', **kwargs)
+    except IdentificationError:
+        if first is None:
+            raise error from None  # type: ignore[misc]
+        return first
+    if first is None or max(second.explained_ratio) < 0.8 * max(first.explained_ratio):
+        return second
+    return first
+
+
+def _identify(t: Sequence[float], u: Sequence[float], omega: Sequence[float],
+              cmd_t: Sequence[float], u1: Sequence[float], u2: Sequence[float], *,
+              delay: float | None, filter_time_constant: float,
+              limits: tuple[float, float] | None, max_gap: float, min_segment: float,
+              max_delay: float, delay_step: float,
+              accel_limits: tuple[float | None, float | None],
+              form: str | None) -> Identification:
+    """Identify as :func:`identify` with one ``form`` of the limit detection (None: none)."""
     for name, value in (('filter_time_constant', filter_time_constant),
                         ('max_gap', max_gap), ('max_delay', max_delay),
                         ('delay_step', delay_step)):
@@ -796,8 +848,9 @@ def identify(t: Sequence[float], u: Sequence[float], omega: Sequence[float],
     regression(*args, delay=0.0 if delay is None else float(delay), **kwargs)  # the checks
 
     def detect(d: float) -> tuple[Limited, Limited]:
-        if detect_limits:
-            return limited_intervals(tc, uc, wc, ct, c1, c2, d, limits, max_gap, accel_limits)
+        if form is not None:
+            return limited_intervals(tc, uc, wc, ct, c1, c2, d, limits, max_gap, accel_limits,
+                                     form=form)
         empty = np.zeros((0, 2))
         return (Limited(empty, 0.0, accel_limits[0]), Limited(empty, 0.0, accel_limits[1]))
 
@@ -855,24 +908,21 @@ def identify(t: Sequence[float], u: Sequence[float], omega: Sequence[float],
         if bias < MAX_DERIVATIVE_BIAS:
             upper[c] /= 1.0 - bias
             fast[c] = upper[c] <= period
-    bad = [f'theta{im + 1} = {theta_v[im]:.4g} (time constant {tau[c]:.3g} s, upper bound '
-           f'{upper[c]:.3g} s > the odometry period {period:.3g} s)'
-           for c, im in enumerate((0, 1)) if not theta_v[im] > 0.0 and not fast[c]]
-    if bad:
-        raise IdentificationError(
-            f'the fit is not a stable robot ({", ".join(bad)}): the run is too poorly '
-            'excited or the commands and odometry do not belong together (topics, delay, '
-            'units?)')
+    # theta1 or theta2 <= 0 where the run cannot tell that the base follows within a period:
+    # not a stable Eq. 2, an unusable model (its bound as the value), not an error
+    unstable = [c for c, im in enumerate((0, 1)) if not theta_v[im] > 0.0 and not fast[c]]
     use = theta_v.copy()
     for c, (im, idamp) in enumerate(((0, 3), (1, 5))):
         if fast[c]:  # the slowest base consistent with following within one period
             use[im] = theta_v[idamp] * period
+        elif c in unstable:
+            use[im] = theta_v[idamp] * max(upper[c], period)
     vel = np.stack([uc, wc], axis=1)
     eff = ct + float(delay)
     cmd = np.stack([c1, c2], axis=1)
     sim_th = theta_v.copy()
     for c, im in enumerate((0, 1)):
-        if fast[c]:
+        if fast[c] or c in unstable:
             sim_th[im] = max(theta_v[im], 0.0)
     out_rms, ratio = [0.0, 0.0], [0.0, 0.0]
     for c in range(2):
@@ -881,6 +931,13 @@ def identify(t: Sequence[float], u: Sequence[float], omega: Sequence[float],
         floor = max(noise[c], 0.01 * stds[c], 1e-9)
         ratio[c] = out_rms[c] / floor
     warnings, reasons, well = [], [], []
+    for c in unstable:
+        im = c
+        reasons.append(
+            f'theta{im + 1} = {theta_v[im]:.3g} <= 0: Eq. 2 is not a stable robot here, and the '
+            f'run bounds the {_CHANNELS[c]} time constant only below {upper[c]:.2g} s, more '
+            f'than one odometry period ({period:.3g} s): record a richer run (the excitation '
+            'faster, within the limits) or a longer one')
     for c in range(2):
         limited = lim[c].share > 0.10
         y_rms = float(np.sqrt(np.mean(regs[c].y[:, c] ** 2)))
