@@ -48,6 +48,8 @@ smnac_controller:
     adapt: true
     state_file: ''                # where save_state writes the learned state (JSON)
     initial_state_file: ''        # learned state to start from
+    identification_verdict: ''    # written by smnac identify beside nominal_theta
+    accept_unusable_model: false  # start even with a model smnac identify marked unusable
     cmd_vel_stamped: false        # TwistStamped on cmd_vel (Jazzy diff_drive_controller)
     odom_timeout: 0.5             # stale odometry: command zero (s)
     reference_timeout: 0.5        # stale velocity reference: command zero (s)
