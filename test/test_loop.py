@@ -184,6 +184,27 @@ def test_pioneer2dx_real_delays_each_command_by_30_ms():
     assert np.allclose(replay(ideal.cmd, 0.0), ideal.pose, rtol=0.0, atol=1e-12)
 
 
+def test_accel_limits_ramp_the_command_the_robot_gets():
+    # the setpoint the model acts on moves at most A T, ALPHA T per period, and is the command
+    # replayed through the firmware's ramp; without limits the loop is unchanged
+    A, ALPHA = 0.3, np.radians(100.0)
+    setpoints = []
+    start = {'initial_pose': (0.0, -0.5, 1.0)}      # off the path: hard commands
+    scn = Scenario(controller='kinematic', duration=20.0, accel_limits=(A, ALPHA), **start)
+    res = simulate(scn, hook=lambda step: setpoints.append(step.drive.setpoint))
+    sp = np.array(setpoints)
+    steps = np.abs(np.diff(sp, axis=0))
+    assert np.max(steps[:, 0]) <= A * 0.1 + 1e-12
+    assert np.max(steps[:, 1]) <= ALPHA * 0.1 + 1e-12
+    assert np.max(steps[:, 0]) > 0.99 * A * 0.1      # the limits bite at the start
+    assert np.max(steps[:, 1]) > 0.99 * ALPHA * 0.1
+    assert res.cmd[0, 0] > 2.0 * A * 0.1              # the command itself jumps from rest
+    free = simulate(Scenario(controller='kinematic', duration=20.0, **start))
+    assert np.max(np.abs(free.pose - res.pose)) > 1e-3
+    same = simulate(Scenario(controller='kinematic', duration=20.0, accel_limits=None, **start))
+    assert np.array_equal(same.pose, free.pose) and np.array_equal(same.cmd, free.cmd)
+
+
 def test_a_theta_schedule_changes_the_plant_at_its_times():
     from smnac_ros.core.model import PioneerModel
     heavy = PIONEER_2DX.loaded(3.0)
@@ -306,6 +327,8 @@ def test_a_hook_ends_the_run_and_sees_the_loop():
     ({'theta_schedule': [(5.0, PIONEER_3DX)], 'load_change_time': 8.0,
       'loaded_theta': PIONEER_3DX}, 'put the payload change into theta_schedule'),
     ({'load_change_time': 8.0}, 'go together'),
+    ({'accel_limits': (0.0, 1.0)}, 'accel_limits must be positive'),
+    ({'accel_limits': 0.3}, 'accel_limits must be two numbers'),
 ])
 def test_scenario_refuses_bad_fields(fields, message):
     from smnac_ros.core.errors import ConfigError

@@ -43,6 +43,18 @@ def _pair(text: str) -> tuple[float, float]:
     return values  # type: ignore[return-value]
 
 
+def _limits(text: str) -> tuple[float, float]:
+    parts = [p for p in text.replace(' ', ',').split(',') if p]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'needs two numbers A,ALPHA, got {text!r}') from None
+    if len(values) != 2 or not all(v > 0.0 for v in values):
+        raise argparse.ArgumentTypeError(f'needs two positive numbers A,ALPHA (m/s^2, '
+                                         f'rad/s^2; inf: no limit), got {text!r}')
+    return values  # type: ignore[return-value]
+
+
 def add_parser(subparsers: Any) -> None:
     """Register ``smnac sim`` and its options."""
     robots = ', '.join(sorted(ROBOTS))
@@ -75,6 +87,9 @@ def add_parser(subparsers: Any) -> None:
                    help="odometry and command link, as pioneer_sim's profile (default ideal: "
                         'exact, no delay; pioneer2dx_real: odometry in 1 mm, 1/4096 turn, '
                         '1 mm/s, commands 30 ms late)')
+    p.add_argument('--accel-limits', type=_limits, default=None, metavar='A,ALPHA',
+                   help="the firmware's setpoint limiter: the command ramps at most A m/s^2 "
+                        'and ALPHA rad/s^2 (a Pioneer: 0.3,1.745); default none')
     p.add_argument('--switch-at', type=non_negative, default=0.0, metavar='S',
                    help='time Sw1 puts the dynamic controller in the loop (default 0)')
     p.add_argument('--seed', type=int, default=0, help='seed of the noise generator')
@@ -139,7 +154,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         kinematic=kinematic, adapt=not args.no_adapt, initial_state_file=args.initial_state,
         blend_time=float(smnac_params.get('switch_blend_time', 1.0)),
         max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
-        backend=getattr(args, 'backend', 'auto'), profile=args.profile, **load)
+        backend=getattr(args, 'backend', 'auto'), profile=args.profile,
+        accel_limits=getattr(args, 'accel_limits', None), **load)
 
 
 def _fmt(value: Any, scale: float = 1.0, unit: str = '') -> str:
@@ -169,6 +185,8 @@ def run(args: argparse.Namespace) -> int:
               'robot_theta': list(scn.robot_theta.as_tuple()),
               'nominal_theta': list(scn.nominal_theta.as_tuple()),
               'wall_time_s': round(wall, 3)})
+    if scn.accel_limits is not None:
+        m['accel_limits'] = list(scn.accel_limits)
     if scn.controller == 'smnac':
         m['backend'] = res.controller.backend
     if args.output:

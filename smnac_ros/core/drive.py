@@ -10,6 +10,17 @@ serves a real-time simulation (intervals from the wall clock) and a lockstep one
 period per step). Times are integer nanoseconds, so that a lockstep run is exactly repeatable
 and matches the offline loop step for step.
 
+With ``accel_limits = (A, ALPHA)`` the drive is also the firmware's setpoint limiter (a
+Pioneer's TransAccel / RotAccel, about 0.3 m/s^2 and 100 deg/s^2): the command that reaches the
+servos is first saturated by the plant (its ``saturate``: the speed limits) and then the
+setpoint the plant's dynamics act on, :attr:`Drive.setpoint`, ramps towards it at no more than
+``A`` (m/s^2) and ``ALPHA`` (rad/s^2); the watchdog's stop ramps down the same way. The ramp is
+integrated exactly: each interval is cut where a channel reaches its target and into pieces no
+longer than the plant's ``internal_step``; on each piece the plant holds the ramp's mean (the
+exact integral of the setpoint over the piece), and the setpoint at every piece's end is exact,
+so a change of at most ``A dt`` passes unchanged within an interval ``dt``. Without limits
+(``None``, the default) the plant holds the delivered command itself, exactly as before.
+
 :func:`quantize_odometry` rounds a state as a Pioneer's odometry reports it (positions in mm,
 heading in 1/4096 of a turn, velocities in mm/s); :data:`PROFILES` names sensor settings:
 ``ideal`` (the default of ``pioneer_sim``) and ``pioneer2dx_real``;
@@ -21,29 +32,63 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
+from typing import Any, Sequence
 
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import PioneerModel, RobotState
 from smnac_ros.core.stamps import NS, to_ns
 
-__all__ = ['check_control_period', 'Drive', 'Resolution', 'quantize', 'quantize_odometry',
-           'PROFILES']
+__all__ = ['check_accel_limits', 'check_control_period', 'Drive', 'Resolution', 'quantize',
+           'quantize_odometry', 'PROFILES']
+
+
+def check_accel_limits(limits: Sequence[float] | None,
+                       name: str = 'accel_limits') -> tuple[float, float] | None:
+    """
+    Return ``limits`` as ``(A, ALPHA)`` floats, or None for no limit; ConfigError if invalid.
+
+    Each limit is a positive number (m/s^2, rad/s^2); ``math.inf`` leaves that channel
+    unlimited.
+    """
+    if limits is None:
+        return None
+    try:
+        a, alpha = (float(v) for v in limits)
+    except (TypeError, ValueError):
+        raise ConfigError(f'{name} must be two numbers (m/s^2, rad/s^2) or None, '
+                          f'got {limits!r}') from None
+    for v in (a, alpha):
+        if math.isnan(v) or not v > 0.0:
+            raise ConfigError(f'{name} must be positive (inf: no limit), got {limits!r}')
+    return a, alpha
+
+
+#: the shortest piece of a ramp the drive integrates (s): below it the setpoint snaps
+_MIN_PIECE = 1e-12
 
 
 class Drive:
-    """Commands on their way to the servos: transport delay, hold, watchdog stop."""
+    """Commands on their way to the servos: transport delay, hold, watchdog stop, ramp."""
 
-    def __init__(self, transport_delay: float = 0.0, cmd_timeout: float = 0.5) -> None:
+    def __init__(self, transport_delay: float = 0.0, cmd_timeout: float = 0.5,
+                 accel_limits: Sequence[float] | None = None) -> None:
         """
-        Set the delay (s, >= 0) and the watchdog timeout (s, > 0).
+        Set the delay (s, >= 0), the watchdog timeout (s, > 0) and the acceleration limits.
+
+        ``accel_limits``: ``(A, ALPHA)`` in m/s^2 and rad/s^2 (:func:`check_accel_limits`), or
+        None: no setpoint limiter.
 
         Raises
         ------
         ConfigError
-            a value is negative, zero (timeout) or not finite.
+            a value is negative, zero (timeout, limits) or not finite.
 
         """
         self.configure(transport_delay, cmd_timeout)
+        self.accel_limits = check_accel_limits(accel_limits)
+        #: the setpoint the plant's dynamics act on, ramped towards the command (kept only
+        #: with ``accel_limits``)
+        self.setpoint = (0.0, 0.0)
         self._pending: list[tuple[int, tuple[float, float]]] = []
         self.current = (0.0, 0.0)
         self._last_arrival_ns: int | None = None
@@ -81,11 +126,44 @@ class Drive:
                 events.append(self._last_arrival_ns + self.timeout_ns)
             nxt = min([e for e in events if e > t] + [t1_ns])
             if nxt > t:
-                model.step(self.current[0], self.current[1], (nxt - t) / NS)
+                if self.accel_limits is None:
+                    model.step(self.current[0], self.current[1], (nxt - t) / NS)
+                else:
+                    self._ramp(model, (nxt - t) / NS)
                 t = nxt
             if t >= t1_ns:
                 self._apply_due(t)
                 return model.state
+
+    def _ramp(self, model: Any, duration: float) -> None:
+        """Ramp the setpoint to the current command for ``duration`` s, stepping ``model``."""
+        lim_u, lim_w = self.accel_limits  # type: ignore[misc]
+        tgt_u, tgt_w = model.saturate(*self.current)
+        sp_u, sp_w = self.setpoint
+        piece_max = float(getattr(model, 'internal_step', 0.005))
+        left = duration
+        while left > 0.0:
+            du, dw = tgt_u - sp_u, tgt_w - sp_w
+            if du == 0.0 and dw == 0.0:
+                model.step(tgt_u, tgt_w, left)
+                break
+            # the piece ends where a ramping channel reaches its target, or earlier
+            piece = min(left, piece_max)
+            for d, lim in ((du, lim_u), (dw, lim_w)):
+                if d != 0.0:
+                    piece = min(piece, abs(d) / lim)
+            if piece < _MIN_PIECE:
+                # a residue below the ramp's resolution: the channel is at its target
+                sp_u = tgt_u if abs(du) <= lim_u * _MIN_PIECE else sp_u
+                sp_w = tgt_w if abs(dw) <= lim_w * _MIN_PIECE else sp_w
+                continue
+            nu = tgt_u if abs(du) <= lim_u * piece else sp_u + math.copysign(lim_u * piece, du)
+            nw = tgt_w if abs(dw) <= lim_w * piece else sp_w + math.copysign(lim_w * piece, dw)
+            # within the piece each channel is linear in time: its mean is its exact integral
+            model.step(0.5 * (sp_u + nu), 0.5 * (sp_w + nw), piece)
+            sp_u, sp_w = nu, nw
+            left -= piece
+        self.setpoint = (sp_u, sp_w)
 
     def _apply_due(self, t: int) -> None:
         due = [c for c in self._pending if c[0] <= t]

@@ -14,11 +14,13 @@ A :class:`Scenario` also says what lies between the controllers and the robot, a
 quantises the odometry (:func:`~smnac_ros.core.drive.quantize_odometry`) and delays each
 command on its way to the servos (:class:`~smnac_ros.core.drive.Drive`); the odometry comes
 once per control period, as in the lockstep graph (the profile's ``odom_rate`` is the
-real-time sim's). Schedules change the robot (``theta_schedule``, ``disturbance_schedule``: at
-their exact times, within a control period if need be) and switch Sw1 from outside
-(``sw1_schedule``: at the first control instant at or after each time). A ``hook`` of
-:func:`simulate` sees every control instant (:class:`LoopStep`) and may end the run, e.g. to
-record what a bench needs or to inject a fault between two steps.
+real-time sim's). ``accel_limits`` puts the firmware's setpoint limiter into the drive (the
+command ramps towards at most ``A`` m/s^2 and ``ALPHA`` rad/s^2). Schedules change the robot
+(``theta_schedule``, ``disturbance_schedule``: at their exact times, within a control period
+if need be) and switch Sw1 from outside (``sw1_schedule``: at the first control instant at or
+after each time). A ``hook`` of :func:`simulate` sees every control instant
+(:class:`LoopStep`) and may end the run, e.g. to record what a bench needs or to inject a
+fault between two steps.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
-from smnac_ros.core.drive import check_control_period, Drive, PROFILES, quantize_odometry
+from smnac_ros.core.drive import check_accel_limits, check_control_period, Drive, PROFILES
+from smnac_ros.core.drive import quantize_odometry
 from smnac_ros.core.drive import Resolution
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.evaluation import evaluate
@@ -172,6 +175,10 @@ class Scenario:
     #: odometry and command link of core.drive.PROFILES: ``ideal`` (exact, no delay) or
     #: ``pioneer2dx_real`` (odometry in mm, 1/4096 turn, mm/s; commands 30 ms late)
     profile: str = 'ideal'
+    #: the firmware's setpoint limiter: ``(A, ALPHA)``, the command ramps towards at most
+    #: ``A`` m/s^2 and ``ALPHA`` rad/s^2 before the robot's dynamics act on it (a Pioneer:
+    #: about 0.3 m/s^2 and 100 deg/s^2); None: no limiter (the plant gets the command itself)
+    accel_limits: tuple[float, float] | None = None
     #: ``(time, Theta)``: the robot's dynamics from that time on (in time order; the more
     #: general form of ``load_change_time``, not to be combined with it)
     theta_schedule: Sequence[tuple[float, Theta]] = ()
@@ -207,6 +214,7 @@ class Scenario:
             raise ConfigError(f'unknown profile {self.profile!r}; '
                               f'choose one of {", ".join(PROFILES)}')
         check_control_period(self.profile, self.control_period)
+        check_accel_limits(self.accel_limits)
         if (self.load_change_time is None) != (self.loaded_theta is None):
             raise ConfigError('load_change_time and loaded_theta go together: set both or none')
         if self.load_change_time is not None:
@@ -265,7 +273,7 @@ class LoopStep:
     ``reference`` sample, the kinematic controller's ``x_ref``, Sw1's ``out`` (the command
     and the dynamic controller's output); and the loop's parts: the ``model`` (its ``state``
     is the ground truth at ``t``), the dynamic ``controller``, ``sw1`` and the ``drive`` (None
-    without a transport delay).
+    without a transport delay or acceleration limits).
     """
 
     __slots__ = ('k', 't', 'odometry', 'reference', 'x_ref', 'out', 'model', 'controller',
@@ -363,7 +371,9 @@ def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = N
     quantised = res != Resolution()
     delay = PROFILES[scn.profile]['transport_delay']
     # the offline loop sends a command every period: the watchdog never fires
-    drive = Drive(delay, cmd_timeout=max(0.5, 3.0 * T)) if delay > 0.0 else None
+    limits = check_accel_limits(scn.accel_limits)
+    drive = (Drive(delay, cmd_timeout=max(0.5, 3.0 * T), accel_limits=limits)
+             if delay > 0.0 or limits is not None else None)
     # Sw1's switchings (switch_at first at a tie), the plant's changes (stable in time order)
     toggles = [] if kinematic_only else sorted(
         ([(float(scn.switch_at), True)] if scn.switch_at else []) + sw1_sched,
