@@ -9,6 +9,11 @@ noise level) were never used for tuning: they check that the figures carry over.
 Every run lasts :func:`duration` (two laps, or the CSV path's length), the kinematic
 controller alone drives for the first :data:`SWITCH_FRACTION` of it and Sw1 then puts the
 dynamic controller in the loop; steady figures are over the final half.
+
+:data:`PLANT_ROBOTS` are robots that are not Eq. 2 (issue 19): the Pioneer firmware's
+setpoint ramp (:data:`PIONEER_ACCEL`) in front of the 2DX model, and the wheel-level plant of
+:mod:`smnac_ros.core.wheelbase` behind the same ramp, unloaded or picking up 10 kg mid-run
+(``smnac bench tracking --plant wheelbase``). They have no true theta (no oracle, no twin).
 """
 
 from __future__ import annotations
@@ -25,7 +30,8 @@ from smnac_ros.core.model import Disturbance, PIONEER_2DX, PIONEER_3DX, Theta
 from smnac_ros.core.trajectory import (circle, ellipse, figure8, SampledTrajectory,
                                        Trajectory)
 
-__all__ = ['Robot', 'Path_', 'ROBOTS', 'PATHS', 'PERIODS', 'HELD_OUT_ROBOTS', 'HELD_OUT_PATHS',
+__all__ = ['Robot', 'Path_', 'ROBOTS', 'PLANT_ROBOTS', 'PIONEER_ACCEL', 'PATHS', 'PERIODS',
+           'HELD_OUT_ROBOTS', 'HELD_OUT_PATHS',
            'TUNING', 'ORACLE_K', 'ADAPTIVE_GAMMA', 'ADAPTIVE_K', 'SWITCH_FRACTION',
            'tight_turns', 'random_turns', 'write_csv']
 
@@ -42,28 +48,45 @@ ADAPTIVE_K = (1.0, 2.0, 4.0)
 #: odometry velocity noise of the noisy robot (m/s, rad/s) and of the held-out noisy robot
 NOISE = (0.005, 0.01)
 HELD_OUT_NOISE = (0.01, 0.02)
+#: the Pioneer firmware's TransAccel and RotAccel: 0.3 m/s^2, 100 deg/s^2
+PIONEER_ACCEL = (0.3, math.radians(100.0))
 
 
 @dataclass(frozen=True)
 class Robot:
-    """A simulated robot: its true theta, what changes mid-run, its odometry noise."""
+    """
+    A simulated robot: its true theta, what changes mid-run, its odometry noise.
+
+    A robot that is not Eq. 2 names its ``plant`` (core.plants.PLANTS), its firmware's
+    ``accel_limits`` and, for the wheelbase, a payload picked up mid-run; its ``theta`` is
+    None when the plant has none.
+    """
 
     name: str
-    theta: Theta
+    theta: Theta | None
     #: a payload picked up at this fraction of the run (theta1, theta2 times ``load_factor``)
     load_change_fraction: float | None = None
     load_factor: float = 2.0
     noise: tuple[float, float] = (0.0, 0.0)
     note: str = ''
+    plant: str = 'model'
+    #: the firmware's setpoint ramp (m/s^2, rad/s^2), None: none
+    accel_limits: tuple[float, float] | None = None
+    #: wheelbase: ``(fraction of the run, kg)``, the payload it picks up then
+    payload_change: tuple[float, float] | None = None
 
-    def true_theta(self) -> Theta:
+    def true_theta(self) -> Theta | None:
         """Return the theta in force at the end of the run (what the twin and the oracle use)."""
+        if self.theta is None:
+            return None
         if self.load_change_fraction is None:
             return self.theta
         return self.theta.loaded(self.load_factor)
 
     def ends_nominal(self, nominal: Theta) -> bool:
         """Whether the nominal model is exact for this robot at the end of the run."""
+        if self.accel_limits is not None or self.true_theta() is None:
+            return False
         return all(math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12) for a, b in
                    zip(self.true_theta().as_tuple(), nominal.as_tuple()))
 
@@ -106,6 +129,18 @@ HELD_OUT_ROBOTS: dict[str, Robot] = {r.name: r for r in (
           note='3DX with a payload (x3) that it drops at half time (x1.2 after)'),
     Robot('light', _damped(PIONEER_2DX.loaded(0.6), 0.9),
           note='a lighter robot than believed: theta1, theta2 x0.6, damping x0.9'),
+)}
+
+
+PLANT_ROBOTS: dict[str, Robot] = {r.name: r for r in (
+    Robot('ramped2dx', PIONEER_2DX, accel_limits=PIONEER_ACCEL,
+          note='the 2DX model behind the Pioneer firmware ramp, 0.3 m/s^2 and 100 deg/s^2'),
+    Robot('wheelbase', None, plant='wheelbase', accel_limits=PIONEER_ACCEL,
+          note='core.wheelbase: 9 kg chassis, PI wheel loops, 0.4 N m torque limit, behind '
+               'the firmware ramp (not Eq. 2)'),
+    Robot('wheelbase-pickup', None, plant='wheelbase', accel_limits=PIONEER_ACCEL,
+          payload_change=(0.3, 10.0),
+          note='the wheelbase that picks up 10 kg at 30 % of the run'),
 )}
 
 

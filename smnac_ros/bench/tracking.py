@@ -11,6 +11,11 @@ frozen). "Best" is the smallest steady RMS. Nothing here asserts: it prints figu
 ``profile`` (default ``ideal``) is the odometry and command link of every run
 (:data:`~smnac_ros.core.drive.PROFILES`): ``pioneer2dx_real`` quantises the odometry and delays
 the commands by 30 ms, and keeps only the cases whose control period is above that delay.
+
+``plant`` (default ``model``) chooses the robots: ``model`` the matrix above (Eq. 2 robots),
+``wheelbase`` the robots that are not Eq. 2 (:data:`~smnac_ros.bench.scenarios.PLANT_ROBOTS`:
+the firmware ramp, the wheel-level plant, its payload pickup), ``all`` both. A robot with no
+true theta has no oracle and no twin (``-``).
 """
 
 from __future__ import annotations
@@ -25,7 +30,8 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from smnac_ros.bench.scenarios import (ADAPTIVE_GAMMA, ADAPTIVE_K, Case, HELD_OUT_PATHS,
-                                       HELD_OUT_ROBOTS, ORACLE_K, PATHS, PERIODS, ROBOTS)
+                                       HELD_OUT_ROBOTS, ORACLE_K, PATHS, PERIODS,
+                                       PLANT_ROBOTS, ROBOTS)
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.loop import Scenario, simulate
@@ -33,10 +39,13 @@ from smnac_ros.core.metrics import rms
 from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.smnac import SmnacConfig
 
-__all__ = ['CONTROLLERS', 'run_case', 'cases', 'settle_time', 'run_matrix', 'format_table']
+__all__ = ['BENCH_PLANTS', 'CONTROLLERS', 'run_case', 'cases', 'settle_time', 'run_matrix',
+           'format_table']
 
 #: columns of the table, in order
 CONTROLLERS = ('kinematic', 'nominal-id', 'adaptive', 'smnac', 'frozen', 'oracle', 'twin')
+#: what ``plant`` of :func:`cases` selects
+BENCH_PLANTS = ('model', 'wheelbase', 'all')
 
 
 def settle_time(t: np.ndarray, err: np.ndarray, switch_at: float, steady: float,
@@ -61,14 +70,21 @@ def settle_time(t: np.ndarray, err: np.ndarray, switch_at: float, steady: float,
 
 def _scenario(case: Case, cfg: SmnacConfig, profile: str = 'ideal', **kw: Any) -> Scenario:
     r = case.robot
-    load = {}
+    load: dict[str, Any] = {}
     if r.load_change_fraction is not None:
         load = {'load_change_time': r.load_change_fraction * case.duration,
-                'loaded_theta': r.theta.loaded(r.load_factor)}
+                'loaded_theta': r.theta.loaded(r.load_factor)}  # type: ignore[union-attr]
+    if r.plant != 'model':
+        load['plant'] = r.plant
+    if r.payload_change is not None:
+        load['payload_schedule'] = [(r.payload_change[0] * case.duration, r.payload_change[1])]
+    if r.accel_limits is not None:
+        load['accel_limits'] = r.accel_limits
     # the SMNAC is told the odometry noise of the robot, as a user sets velocity_noise from
     # the odometry's spec; nothing else about the scenario
     cfg = replace(cfg, velocity_noise=r.noise)
-    base = dict(trajectory=case.path.make(), robot_theta=r.theta, nominal_theta=PIONEER_2DX,
+    base = dict(trajectory=case.path.make(), robot_theta=r.theta or PIONEER_2DX,
+                nominal_theta=PIONEER_2DX,
                 duration=case.duration, control_period=case.period, switch_at=case.switch_at,
                 disturbance=case.disturbance(), smnac=cfg, seed=1, profile=profile, **load)
     base.update(kw)
@@ -121,6 +137,8 @@ def run_case(case: Case, cfg: SmnacConfig | None = None,
     for name in controllers:
         if name == 'kinematic':
             row[name] = _metrics(case, scenario(controller='kinematic'))
+        elif name in ('oracle', 'twin') and true is None:
+            continue        # a plant without theta: nobody knows its truth
         elif name in ('nominal-id', 'oracle'):
             theta = PIONEER_2DX if name == 'nominal-id' else true
             row[name] = _best(case, (({'K': k}, scenario(
@@ -146,15 +164,34 @@ def run_case(case: Case, cfg: SmnacConfig | None = None,
     return row
 
 
-def cases(held_out: bool = False, quick: bool = False, profile: str = 'ideal') -> list[Case]:
+def cases(held_out: bool = False, quick: bool = False, profile: str = 'ideal',
+          plant: str = 'model') -> list[Case]:
     """
     Return the benchmark matrix (or the held-out one); ``quick``: a subset (half a minute).
 
     ``profile``: only the control periods above its command delay (``pioneer2dx_real``: 0.1 s).
+    ``plant`` (:data:`BENCH_PLANTS`): ``model`` the Eq. 2 robots, ``wheelbase`` the robots that
+    are not Eq. 2 (:data:`~smnac_ros.bench.scenarios.PLANT_ROBOTS`, on the same paths), ``all``
+    the model's rows then the others.
     """
     if profile not in PROFILES:
         raise ValueError(f'unknown profile {profile!r}; choose one of {", ".join(PROFILES)}')
+    if plant not in BENCH_PLANTS:
+        raise ValueError(f'unknown plant {plant!r}; choose one of {", ".join(BENCH_PLANTS)}')
+    if plant == 'all':
+        return (cases(held_out, quick, profile, 'model')
+                + cases(held_out, quick, profile, 'wheelbase'))
     delay = PROFILES[profile]['transport_delay']
+    if plant == 'wheelbase':
+        paths = HELD_OUT_PATHS if held_out else PATHS
+        out = [Case(r, p, T) for r in PLANT_ROBOTS.values() for p in paths.values()
+               for T in PERIODS if T > delay]
+        if quick:
+            keep = {(r, p, 0.1) for r in PLANT_ROBOTS for p in ('figure8', 'figure8x4',
+                                                                'random')}
+            keep |= {('wheelbase-pickup', 'figure8', 0.02)}
+            out = [c for c in out if (c.robot.name, c.path.name, c.period) in keep]
+        return out
     robots = HELD_OUT_ROBOTS if held_out else ROBOTS
     paths = HELD_OUT_PATHS if held_out else PATHS
     out = [Case(r, p, T) for r in robots.values() for p in paths.values() for T in PERIODS
@@ -211,7 +248,8 @@ def _x(v: Any, digits: int = 2) -> str:
 FLOOR = 5e-5
 
 #: robots whose nominal model is wrong and heavier than believed (the "near the limit" targets)
-LOADED = ('loaded2dx', 'heavy', 'pickup', 'noisy', 'drop', 'soft3dx', 'noisy-heavy', 'drop3dx')
+LOADED = ('loaded2dx', 'heavy', 'pickup', 'noisy', 'drop', 'soft3dx', 'noisy-heavy', 'drop3dx',
+          'wheelbase-pickup')
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
@@ -268,7 +306,7 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
             out[key].append(f'{r["case"]}: {_mm(s)} mm vs {ratio} {_mm(p)} mm ({v:.2f}x)')
 
     from smnac_ros.bench import scenarios as sc
-    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS}
+    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS, **sc.PLANT_ROBOTS}
     for r in rows:
         if 'smnac' not in r:
             continue
@@ -299,7 +337,7 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tr
                   wall: float | None = None) -> str:
     """Return the whole report: how it was made, the table, the target misses, the details."""
     from smnac_ros.bench import scenarios as sc
-    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS}
+    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS, **sc.PLANT_ROBOTS}
     paths = {**sc.PATHS, **sc.HELD_OUT_PATHS}
 
     def order(names: Any, known: dict[str, Any]) -> list[str]:

@@ -67,6 +67,10 @@ def add_parser(subparsers: Any) -> None:
                         'instead of the benchmark matrix')
     p.add_argument('--jobs', type=positive_int, default=None, metavar='N',
                    help='tracking: worker processes (default: the CPU count)')
+    p.add_argument('--plant', choices=('model', 'wheelbase', 'all'), default='model',
+                   help='tracking: the robots: model (Eq. 2 robots, default), wheelbase '
+                        '(robots that are not Eq. 2: the firmware ramp, the wheel-level plant, '
+                        'a 10 kg pickup) or all')
     p.add_argument('--profile', choices=('ideal', 'pioneer2dx_real'), default='ideal',
                    help="tracking: odometry and command link, as pioneer_sim's profile "
                         '(default ideal; pioneer2dx_real: quantised odometry, commands 30 ms '
@@ -107,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
                            executors=None if args.executor is None else tuple(args.executor))
     from smnac_ros.bench import tracking
     t0 = time.perf_counter()
-    selected = tracking.cases(held_out=args.held_out, quick=args.quick, profile=args.profile)
+    selected = tracking.cases(held_out=args.held_out, quick=args.quick, profile=args.profile,
+                              plant=getattr(args, 'plant', 'model'))
     done = []
 
     def progress(row: dict[str, Any]) -> None:
@@ -121,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t0
     command = 'smnac bench tracking' + ''.join(
         f' --{k.replace("_", "-")}' for k in ('quick', 'held_out') if getattr(args, k)) + (
-        f' --profile {args.profile}' if args.profile != 'ideal' else '')
+        f' --profile {args.profile}' if args.profile != 'ideal' else '') + (
+        f' --plant {args.plant}' if getattr(args, 'plant', 'model') != 'model' else '')
     text = tracking.format_report(rows, command=command, wall=wall)
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,9 @@ Gains come from the package's ``config/smnac_controller.yaml`` and
 ``config/kinematic_controller.yaml`` (the files the nodes load), or from ``--params-file``.
 ``--profile`` is ``pioneer_sim``'s: ``pioneer2dx_real`` quantises the odometry (1 mm, 1/4096
 of a turn, 1 mm/s) and delays every command by 30 ms, as the ROS graph does under
-``smnac demo --profile pioneer2dx_real``.
+``smnac demo --profile pioneer2dx_real``. ``--plant wheelbase`` simulates a robot that is not
+Eq. 2 (:mod:`smnac_ros.core.wheelbase`: PI wheel loops, torque limits, a payload in kg), and
+``--accel-limits`` puts the firmware's setpoint ramp in front of either plant.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from smnac_ros.core.drive import check_control_period, PROFILES
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.loop import CONTROLLERS, kinematic_from_params, Scenario, simulate
 from smnac_ros.core.model import Disturbance, parse_theta, ROBOTS
+from smnac_ros.core.plants import PLANTS
 from smnac_ros.core.smnac.backend import BACKENDS, select
 from smnac_ros.core.trajectory import load_csv, make_trajectory, TRAJECTORIES
 
@@ -72,8 +75,17 @@ def add_parser(subparsers: Any) -> None:
     src.add_argument('--trajectory-bag', metavar='BAG',
                      help='the reference_trajectory recorded in a rosbag2 bag (re-run a '
                           'recorded run against this controller)')
-    p.add_argument('--robot-theta', default='pioneer2dx', metavar='T1,...,T6',
-                   help=f'the simulated robot: six numbers or one of {robots}')
+    p.add_argument('--plant', choices=tuple(PLANTS), default='model',
+                   help='the simulated robot: model (Eqs. 1-2 with --robot-theta, default) or '
+                        'wheelbase (chassis, PI wheel loops, torque limits: not Eq. 2)')
+    p.add_argument('--robot-theta', default=None, metavar='T1,...,T6',
+                   help=f'the simulated robot of --plant model: six numbers or one of {robots} '
+                        '(default pioneer2dx)')
+    p.add_argument('--payload', type=non_negative, default=None, metavar='KG',
+                   help='--plant wheelbase: payload (kg), from the start or from '
+                        '--payload-change-time')
+    p.add_argument('--payload-change-time', type=non_negative, default=None, metavar='S',
+                   help='--plant wheelbase: the robot picks up --payload at this time')
     p.add_argument('--nominal-theta', default=None, metavar='T1,...,T6',
                    help='what the controller believes (default: nominal_theta of the '
                         'params file, the Pioneer 2DX)')
@@ -123,7 +135,19 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """Build the :class:`Scenario` the options describe (raises ConfigError on bad input)."""
     smnac_params = load_params('smnac_controller', args.params_file)
     kin_params = load_params('kinematic_controller', args.params_file)
-    robot = parse_theta(args.robot_theta, '--robot-theta')
+    plant = getattr(args, 'plant', 'model')
+    robot_src = getattr(args, 'robot_theta', None)
+    payload = getattr(args, 'payload', None)
+    payload_time = getattr(args, 'payload_change_time', None)
+    if plant != 'model' and robot_src is not None:
+        raise ConfigError(f'--robot-theta is the robot of the model plant: plant {plant} has no '
+                          'theta (give it a --payload)')
+    if plant != 'wheelbase' and (payload is not None or payload_time is not None):
+        raise ConfigError('--payload and --payload-change-time need --plant wheelbase (the '
+                          'model plant changes by --load-change-time)')
+    if payload_time is not None and payload is None:
+        raise ConfigError('--payload-change-time needs --payload KG')
+    robot = parse_theta(robot_src or 'pioneer2dx', '--robot-theta')
     nominal_src = args.nominal_theta or smnac_params.get('nominal_theta', 'pioneer2dx')
     nominal = parse_theta(nominal_src, '--nominal-theta')
     if args.trajectory_file:
@@ -155,7 +179,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         blend_time=float(smnac_params.get('switch_blend_time', 1.0)),
         max_linear_speed=cfg.max_linear_speed, max_angular_speed=cfg.max_angular_speed,
         backend=getattr(args, 'backend', 'auto'), profile=args.profile,
-        accel_limits=getattr(args, 'accel_limits', None), **load)
+        accel_limits=getattr(args, 'accel_limits', None), plant=plant,
+        payload_schedule=[] if payload is None else [(payload_time or 0.0, payload)], **load)
 
 
 def _fmt(value: Any, scale: float = 1.0, unit: str = '') -> str:
@@ -182,9 +207,13 @@ def run(args: argparse.Namespace) -> int:
     m.update({'controller': scn.controller, 'control_period_s': scn.control_period,
               'profile': scn.profile,
               'time_scale': scn.trajectory.time_scale,
-              'robot_theta': list(scn.robot_theta.as_tuple()),
+              'robot_theta': (list(scn.robot_theta.as_tuple()) if scn.plant == 'model'
+                              else None),
               'nominal_theta': list(scn.nominal_theta.as_tuple()),
               'wall_time_s': round(wall, 3)})
+    if scn.plant != 'model':
+        m['plant'] = scn.plant
+        m['payload_schedule'] = [list(e) for e in scn.payload_schedule]
     if scn.accel_limits is not None:
         m['accel_limits'] = list(scn.accel_limits)
     if scn.controller == 'smnac':

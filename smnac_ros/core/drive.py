@@ -115,8 +115,13 @@ class Drive:
         """Return True while the watchdog holds the robot (no command within the timeout)."""
         return self._stopped
 
-    def advance(self, model: PioneerModel, t0_ns: int, t1_ns: int) -> RobotState:
-        """Integrate ``model`` from ``t0_ns`` to ``t1_ns``, applying commands at their times."""
+    def advance(self, model: PioneerModel | Any, t0_ns: int, t1_ns: int) -> RobotState:
+        """
+        Integrate ``model`` from ``t0_ns`` to ``t1_ns``, applying commands at their times.
+
+        ``model``: a :class:`~smnac_ros.core.model.PioneerModel` or any plant of
+        :mod:`smnac_ros.core.plants` (``step``, ``state``, and with limits ``saturate``).
+        """
         t = int(t0_ns)
         t1_ns = int(t1_ns)
         while True:

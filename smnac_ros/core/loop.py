@@ -15,12 +15,14 @@ quantises the odometry (:func:`~smnac_ros.core.drive.quantize_odometry`) and del
 command on its way to the servos (:class:`~smnac_ros.core.drive.Drive`); the odometry comes
 once per control period, as in the lockstep graph (the profile's ``odom_rate`` is the
 real-time sim's). ``accel_limits`` puts the firmware's setpoint limiter into the drive (the
-command ramps towards at most ``A`` m/s^2 and ``ALPHA`` rad/s^2). Schedules change the robot
-(``theta_schedule``, ``disturbance_schedule``: at their exact times, within a control period
-if need be) and switch Sw1 from outside (``sw1_schedule``: at the first control instant at or
-after each time). A ``hook`` of :func:`simulate` sees every control instant
-(:class:`LoopStep`) and may end the run, e.g. to record what a bench needs or to inject a
-fault between two steps.
+command ramps towards at most ``A`` m/s^2 and ``ALPHA`` rad/s^2). The robot is the scenario's
+``plant`` (:data:`~smnac_ros.core.plants.PLANTS`: ``model``, Eqs. 1-2 with ``robot_theta``, or
+``wheelbase``, a chassis on PI wheel loops with torque limits, not Eq. 2). Schedules change the
+robot (``theta_schedule``, ``payload_schedule``, ``disturbance_schedule``: at their exact
+times, within a control period if need be) and switch Sw1 from outside (``sw1_schedule``: at
+the first control instant at or after each time). A ``hook`` of :func:`simulate` sees every
+control instant (:class:`LoopStep`) and may end the run, e.g. to record what a bench needs or
+to inject a fault between two steps.
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.filters import all_finite
 from smnac_ros.core.kinematic import KinematicController
-from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, Theta
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, Theta
+from smnac_ros.core.plants import check_plant_fields, make_plant, Plant
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.stamps import to_ns
 from smnac_ros.core.switch import Sw1, Sw1Output
@@ -182,6 +185,14 @@ class Scenario:
     #: ``(time, Theta)``: the robot's dynamics from that time on (in time order; the more
     #: general form of ``load_change_time``, not to be combined with it)
     theta_schedule: Sequence[tuple[float, Theta]] = ()
+    #: the simulated robot (core.plants.PLANTS): ``model`` (PioneerModel, Eqs. 1-2 with
+    #: ``robot_theta``) or ``wheelbase`` (core.wheelbase.WheelBase: not Eq. 2; ``robot_theta``
+    #: is not used)
+    plant: str = 'model'
+    #: the wheelbase's own parameters (WheelBase fields: mass, max_torque, kp, ...)
+    plant_options: dict[str, Any] = field(default_factory=dict)
+    #: ``(time, kg)``: the payload a plant with a mass (``wheelbase``) carries from that time
+    payload_schedule: Sequence[tuple[float, float]] = ()
     #: ``(time, Disturbance)``: the disturbances and odometry noise from that time on
     disturbance_schedule: Sequence[tuple[float, Disturbance]] = ()
     #: ``(time, on)``: Sw1 set on (True) or off at the first control instant at or after the
@@ -228,6 +239,13 @@ class Scenario:
     def schedules(self) -> tuple[list[tuple[float, Theta]], list[tuple[float, Disturbance]],
                                  list[tuple[float, bool]]]:
         """Return the theta, disturbance and Sw1 schedules, checked (ConfigError if not)."""
+        theta, dist, sw1, _ = self.all_schedules()
+        return theta, dist, sw1
+
+    def all_schedules(self) -> tuple[list[tuple[float, Theta]],
+                                     list[tuple[float, Disturbance]],
+                                     list[tuple[float, bool]], list[tuple[float, float]]]:
+        """Return the theta, disturbance, Sw1 and payload schedules, checked."""
         d = self.duration
         theta = _check_schedule('theta_schedule', self.theta_schedule, Theta, 'a Theta', d)
         dist = _check_schedule('disturbance_schedule', self.disturbance_schedule, Disturbance,
@@ -240,7 +258,17 @@ class Scenario:
         if sw1 and self.controller == 'kinematic':
             raise ConfigError('sw1_schedule needs a dynamic controller: with controller '
                               "'kinematic' Sw1 has nothing to switch to")
-        return theta, dist, [(t, bool(on)) for t, on in sw1]
+        payload = _check_schedule('payload_schedule', self.payload_schedule,
+                                  (int, float, np.integer, np.floating), 'a payload in kg', d)
+        for i, (t, kg) in enumerate(payload):
+            if isinstance(kg, (bool, np.bool_)) or not (math.isfinite(kg) and kg >= 0.0):
+                raise ConfigError(f'payload_schedule[{i}] at {t:g} s must be a payload in kg '
+                                  f'>= 0, got {kg!r}')
+        check_plant_fields(self.plant, theta_changes=bool(theta) or self.load_change_time
+                           is not None, payload_changes=bool(payload),
+                           options=bool(self.plant_options))
+        return theta, dist, [(t, bool(on)) for t, on in sw1], [(t, float(kg))
+                                                               for t, kg in payload]
 
 
 @dataclass
@@ -279,7 +307,7 @@ class LoopStep:
     __slots__ = ('k', 't', 'odometry', 'reference', 'x_ref', 'out', 'model', 'controller',
                  'sw1', 'drive')
 
-    def __init__(self, model: PioneerModel, controller: Any, sw1: Sw1,
+    def __init__(self, model: Plant, controller: Any, sw1: Sw1,
                  drive: Drive | None) -> None:
         """Hold the loop's parts; the per-instant fields are filled by :func:`simulate`."""
         self.k = 0
@@ -300,20 +328,22 @@ class LoopStep:
 Hook = Callable[[LoopStep], Any]
 
 
-def _apply(model: PioneerModel, plant: list[tuple[float, str, Any]], i: int,
+def _apply(model: Plant, plant: list[tuple[float, str, Any]], i: int,
            until: float) -> int:
     """Apply the plant changes from ``plant[i]`` due at ``until`` (s); return the next index."""
     while i < len(plant) and plant[i][0] <= until + _EPS:
         _, what, value = plant[i]
         if what == 'theta':
             model.theta = value
+        elif what == 'payload':
+            model.set_payload(value)  # type: ignore[union-attr]
         else:
             model.disturbance = value
         i += 1
     return i
 
 
-def _advance(model: PioneerModel, drive: Drive | None, plant: list[tuple[float, str, Any]],
+def _advance(model: Plant, drive: Drive | None, plant: list[tuple[float, str, Any]],
              i: int, u1: float, u2: float, t: float, T: float, t_ns: int, T_ns: int) -> int:
     """
     Hold ``(u1, u2)`` from ``t`` over one period (through the drive), changing the plant on time.
@@ -351,13 +381,8 @@ def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = N
     controllers raise, propagates.
     """
     scn.validate()
-    theta_sched, dist_sched, sw1_sched = scn.schedules()
-    model = PioneerModel(theta=scn.robot_theta, a=scn.a,
-                         max_linear_speed=scn.max_linear_speed,
-                         max_angular_speed=scn.max_angular_speed,
-                         disturbance=scn.disturbance, load_change_time=scn.load_change_time,
-                         loaded_theta=scn.loaded_theta, seed=scn.seed)
-    model.reset(*scn.initial_pose)
+    theta_sched, dist_sched, sw1_sched, payload_sched = scn.all_schedules()
+    model = make_plant(scn)
     kin = scn.kinematic or KinematicController(a=scn.a)
     dyn = make_controller(scn.controller, scn.nominal_theta, scn.smnac, scn.adapt,
                           scn.initial_state_file, scn.backend, **scn.controller_options)
@@ -379,7 +404,8 @@ def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = N
         ([(float(scn.switch_at), True)] if scn.switch_at else []) + sw1_sched,
         key=lambda e: e[0])
     plant = sorted([(t, 'theta', v) for t, v in theta_sched]
-                   + [(t, 'disturbance', v) for t, v in dist_sched], key=lambda e: e[0])
+                   + [(t, 'disturbance', v) for t, v in dist_sched]
+                   + [(t, 'payload', v) for t, v in payload_sched], key=lambda e: e[0])
     sw_i = pl_i = 0
     sw_next = toggles[0][0] - _EPS if toggles else math.inf
     pl_next = plant[0][0] - _EPS if plant else math.inf

@@ -1,0 +1,102 @@
+"""
+The robots the offline loop and ``pioneer_sim`` can simulate, by name.
+
+:data:`PLANTS`: ``model`` is :class:`~smnac_ros.core.model.PioneerModel` (Eqs. 1-2 with the
+scenario's theta, the package's own model: every result before plants existed), ``wheelbase``
+is :class:`~smnac_ros.core.wheelbase.WheelBase` (a differential-drive chassis on PI
+wheel-velocity loops with torque limits: a robot that is not Eq. 2). :func:`make_plant`
+builds the one a :class:`~smnac_ros.core.loop.Scenario` names; :func:`plant_theta` is the
+theta a plant announces (None: it has none); :func:`check_plant_fields` says which scenario
+fields a plant cannot take.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Union
+
+from smnac_ros.core.errors import ConfigError
+from smnac_ros.core.model import PioneerModel, Theta
+from smnac_ros.core.wheelbase import WheelBase
+
+__all__ = ['Plant', 'PLANTS', 'check_plant_fields', 'make_plant', 'plant_theta']
+
+#: a simulated robot: what the loop, the drive and the simulator step
+Plant = Union[PioneerModel, WheelBase]
+
+#: plant names and what they are
+PLANTS: dict[str, str] = {
+    'model': 'PioneerModel: Eqs. 1-2 with the robot theta (the own model of the package)',
+    'wheelbase': 'WheelBase: chassis, PI wheel-velocity loops, torque limits, payload '
+                 '(not Eq. 2)',
+}
+
+
+def check_plant_fields(plant: str, *, theta_changes: bool = False,
+                       payload_changes: bool = False, options: bool = False) -> None:
+    """
+    Raise ConfigError for an unknown plant or what it cannot take.
+
+    ``theta_changes``: a theta schedule or a load change (only ``model`` has a theta);
+    ``payload_changes``: a payload schedule (only ``wheelbase`` has a mass); ``options``:
+    plant options (only ``wheelbase`` has parameters beyond the scenario's).
+    """
+    if plant not in PLANTS:
+        raise ConfigError(f'unknown plant {plant!r}; choose one of {", ".join(PLANTS)}')
+    if plant == 'wheelbase' and theta_changes:
+        raise ConfigError('the wheelbase plant has no theta (it is not Eq. 2): use '
+                          'payload_schedule to change its mass, not theta_schedule or '
+                          'load_change_time')
+    if plant == 'model' and payload_changes:
+        raise ConfigError('the model plant has no mass, only theta: a payload_schedule needs '
+                          "plant 'wheelbase' (for the model use theta_schedule or "
+                          'load_change_time)')
+    if plant == 'model' and options:
+        raise ConfigError("plant_options are the wheelbase's parameters: plant 'model' takes "
+                          'none (its robot is robot_theta)')
+
+
+def make_plant(scn: Any) -> Plant:
+    """
+    Return the robot of scenario ``scn`` (its ``plant``), at rest at its initial pose.
+
+    ``model``: exactly the :class:`PioneerModel` the loop always built; ``wheelbase``: a
+    :class:`WheelBase` with the scenario's ``a``, speed limits, disturbance and seed and its
+    ``plant_options`` (the WheelBase's own fields: mass, torque limit, gains ...).
+
+    Raises
+    ------
+    ConfigError
+        an unknown plant, or a plant option it does not have or with an invalid value.
+
+    """
+    name = getattr(scn, 'plant', 'model')
+    options = dict(getattr(scn, 'plant_options', None) or {})
+    check_plant_fields(name, options=bool(options))
+    if name == 'model':
+        plant: Plant = PioneerModel(
+            theta=scn.robot_theta, a=scn.a, max_linear_speed=scn.max_linear_speed,
+            max_angular_speed=scn.max_angular_speed, disturbance=scn.disturbance,
+            load_change_time=scn.load_change_time, loaded_theta=scn.loaded_theta,
+            seed=scn.seed)
+    else:
+        fixed = {'a', 'max_linear_speed', 'max_angular_speed', 'disturbance', 'seed', 'state'}
+        known = set(WheelBase.__dataclass_fields__) - fixed
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ConfigError(f'unknown wheelbase option(s) {unknown}; choose from '
+                              f'{", ".join(sorted(known))}')
+        try:
+            plant = WheelBase(a=scn.a, max_linear_speed=scn.max_linear_speed,
+                              max_angular_speed=scn.max_angular_speed,
+                              disturbance=scn.disturbance, seed=scn.seed, **options)
+        except TypeError as err:
+            raise ConfigError(f'wheelbase options: {err}') from None
+    plant.reset(*scn.initial_pose)
+    return plant
+
+
+def plant_theta(plant: Plant) -> Theta | None:
+    """Return the theta ``plant`` is in force with (None: a plant without theta)."""
+    if isinstance(plant, PioneerModel):
+        return plant.active_theta
+    return None
