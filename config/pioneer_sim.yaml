@@ -9,6 +9,8 @@ pioneer_sim:
     #   odom_rate (Hz; ideal 50, pioneer2dx_real 10), transport_delay (s; 0 / 0.03),
     #   position_resolution (m; 0 / 0.001), yaw_resolution (rad; 0 / 2 pi / 4096),
     #   linear_velocity_resolution (m/s; 0 / 0.001), angular_velocity_resolution (rad/s)
+    plant: model                    # model (Eqs. 1-2 with theta) or wheelbase (not Eq. 2:
+                                    # PI wheel loops, torque limits, payload; no theta)
     theta: [0.3037, 0.2768, -0.0004018, 0.9835, 0.003818, 1.0725]
     a: 0.2
     initial_pose: [0.0, 0.0, 0.0]   # x, y, yaw of the axle in odom
@@ -22,6 +24,10 @@ pioneer_sim:
     delta_x: [0.0, 0.0]             # dynamic disturbance of Eq. 2
     load_change_time: -1.0          # < 0: no payload change
     loaded_theta: [0.6074, 0.5536, -0.0004018, 0.9835, 0.003818, 1.0725]
+    payload: 0.0                    # wheelbase: payload (kg), from the start or ...
+    payload_change_time: -1.0       # ... from this time (s); < 0: from the start
+    max_linear_accel: 0.0           # firmware setpoint ramp (m/s^2; 0: none; a Pioneer 0.3)
+    max_angular_accel: 0.0          # firmware setpoint ramp (rad/s^2; 0: none; Pioneer 1.745)
     publish_clock: false            # publish /clock (sim time from 0)
     lockstep: false                 # one control_period per command (needs publish_clock)
     control_period: 0.1             # lockstep step (s)

@@ -15,8 +15,8 @@ def test_the_plant_rows_are_beside_the_model_rows():
     assert not {c.robot.name for c in model} & set(sc.PLANT_ROBOTS)
     assert [c.key for c in tracking.cases(quick=True, plant='all')] == [
         c.key for c in model + wheel]
-    assert len(tracking.cases(plant='wheelbase')) == (len(sc.PLANT_ROBOTS) * len(sc.PATHS)
-                                                       * len(sc.PERIODS))
+    n = len(sc.PLANT_ROBOTS) * len(sc.PATHS) * len(sc.PERIODS)
+    assert len(tracking.cases(plant='wheelbase')) == n
     with pytest.raises(ValueError, match='unknown plant'):
         tracking.cases(plant='mujoco')
 

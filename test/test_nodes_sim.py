@@ -19,15 +19,18 @@ from ros_harness import TestNode
 from rosgraph_msgs.msg import Clock
 
 from smnac_ros.core.config import config_file
+from smnac_ros.core.drive import Drive
 from smnac_ros.core.messages import odometry_to_state
 from smnac_ros.core.model import PioneerModel
+from smnac_ros.core.wheelbase import WheelBase
 from smnac_ros.graph import graph_env, NodeProcess, ProcessGroup, ros_context
 from smnac_ros.nodes.convert import ns_to_time, quaternion_to_yaw, time_to_ns
 from smnac_ros.nodes.diagnostics import steady_clock
-from smnac_ros.nodes.qos import DATA_QOS
+from smnac_ros.nodes.qos import DATA_QOS, LATCHED_QOS
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-REAL_TIME, LOCKSTEP = 63, 64
+REAL_TIME, LOCKSTEP, WHEELBASE = 63, 64, 77
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -313,7 +316,73 @@ def test_lockstep_a_non_finite_command_is_no_command_and_the_model_steps_with_th
     assert 'paused' in h.call(h.pause, True).message
 
 
+#: the wheelbase behind the Pioneer firmware's ramp, picking up 10 kg at 1 s of sim time
+WHEEL_PARAMS = {'plant': 'wheelbase', 'max_linear_accel': 0.3, 'max_angular_accel': 1.745,
+                'payload': 10.0, 'payload_change_time': 1.0}
+
+
+@pytest.fixture(scope='module')
+def wheelbase(tmp_path_factory):
+    group = ProcessGroup(graph_env(WHEELBASE), tmp_path_factory.mktemp('wheelbase_logs'))
+    params = {'publish_clock': True, 'lockstep': True, 'cmd_vel_stamped': True,
+              'lockstep_timeout': 0.3, 'start_paused': True, **WHEEL_PARAMS}
+    with ros_context(WHEELBASE) as ctx:
+        h = Harness(ctx, stamped=True)
+        h.theta = []
+        h.node.create_subscription(Float64MultiArray, 'pioneer_sim/true_theta', h.theta.append,
+                                   LATCHED_QOS)
+        try:
+            group.start(NodeProcess('pioneer_sim', 'pioneer_sim', params,
+                                    config_file('pioneer_sim')))
+            h.spin_until(lambda: h.odom and h.pause.service_is_ready(), 20.0, 'the sim')
+            yield h
+        finally:
+            group.stop()
+            h.executor.shutdown()
+            h.node.destroy_node()
+
+
+def test_lockstep_wheelbase_steps_exactly_the_plant_behind_the_ramp(wheelbase):
+    h = wheelbase
+
+    def answer(msg):
+        stamp = time_to_ns(msg.header.stamp)
+        cmd = TwistStamped()
+        cmd.header.stamp = ns_to_time(stamp)
+        cmd.twist.linear.x, cmd.twist.angular.z = _command(stamp // 100_000_000)
+        h.cmd_pub.publish(cmd)
+
+    h.on_odom = answer
+    assert 'running' in h.call(h.pause, False).message
+    h.spin_until(lambda: time_to_ns(h.truth[-1].header.stamp) >= 2 * 10 ** 9, 10.0,
+                 '20 steps')
+    h.on_odom = None
+    assert 'paused' in h.call(h.pause, True).message
+    plant = WheelBase(payload_change_time=1.0, loaded_payload=10.0)
+    drive = Drive(0.0, 0.5, accel_limits=(0.3, 1.745))
+    free = PioneerModel()
+    truth = {time_to_ns(m.header.stamp): m for m in h.truth}
+    for k in range(21):
+        s = truth[k * 100_000_000]
+        pose = s.pose.pose
+        assert (pose.position.x, pose.position.y) == (plant.state.x, plant.state.y), k
+        assert (s.twist.twist.linear.x, s.twist.twist.angular.z) == (plant.state.u,
+                                                                     plant.state.omega), k
+        assert quaternion_to_yaw(pose.orientation) == pytest.approx(plant.state.psi,
+                                                                    abs=1e-15)
+        drive.command(k * 100_000_000, *_command(k))
+        drive.advance(plant, k * 100_000_000, (k + 1) * 100_000_000)
+        free.step(*_command(k), 0.1)
+    # not the Eq. 2 robot the default sim would have been
+    assert abs(free.state.x - truth[2 * 10 ** 9].pose.pose.position.x) > 1e-3
+    # no theta to announce; the diagnostics say the payload in force
+    h.spin_until(lambda: h.diag.get('payload_kg') == '10', 5.0, 'payload_kg in diagnostics')
+    assert 'theta' not in h.diag and h.theta == []
+
+
 @pytest.mark.parametrize('args,expected', [
+    (['-p', 'plant:=wheelbase', '-p', 'load_change_time:=3.0'], 'plant wheelbase has no theta'),
+    (['-p', 'plant:=tank'], 'parameter plant must be one of model, wheelbase'),
     (['-p', 'lockstep:=true'], 'lockstep needs publish_clock: true'),
     (['-p', 'profile:=gazebo'], 'parameter profile must be one of ideal, pioneer2dx_real'),
     (['-p', 'theta:=[0.3, 0.2, 0.0, 1.0, 0.0]'], 'theta needs six numbers'),

@@ -1,5 +1,5 @@
 """
-The simulated Pioneer's time: a :class:`PioneerModel` behind a :class:`Drive`, stepped.
+The simulated Pioneer's time: a plant (e.g. a :class:`PioneerModel`) behind a :class:`Drive`.
 
 :class:`Simulator` is what ``pioneer_sim`` runs, without ROS: it keeps the sim time (integer
 nanoseconds from 0), advances the model by the wall time between two ticks (real time) or by
@@ -8,9 +8,12 @@ decides what an incoming command is for (the step it belongs to, late, unmatched
 paused). The node publishes what it says and owns the clocks; every decision is here, with
 unit tests that need no DDS.
 
-Also: the parameters of ``pioneer_sim`` as core objects (:func:`model_from`,
-:func:`disturbance_from`, :meth:`Simulator.from_parameters`) and the odometry covariance of a
-quantising, noisy sensor (:func:`odometry_variances`).
+Also: the parameters of ``pioneer_sim`` as core objects (:func:`plant_from`, :func:`model_from`,
+:func:`wheelbase_from`, :func:`accel_limits_from`, :func:`disturbance_from`,
+:meth:`Simulator.from_parameters`) and the odometry covariance of a quantising, noisy sensor
+(:func:`odometry_variances`). ``plant`` chooses the robot (``model``: Eqs. 1-2 with ``theta``;
+``wheelbase``: :class:`~smnac_ros.core.wheelbase.WheelBase`, not Eq. 2, with its ``payload``),
+``max_linear_accel`` / ``max_angular_accel`` the firmware's setpoint ramp (0: none).
 
 References
 ----------
@@ -27,8 +30,10 @@ from typing import Any, Mapping
 
 from smnac_ros.core.drive import Drive, Resolution
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.model import Disturbance, parse_theta, PioneerModel
+from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerModel
+from smnac_ros.core.plants import Plant, plant_theta, PLANTS
 from smnac_ros.core.stamps import NS, to_ns
+from smnac_ros.core.wheelbase import WheelBase
 
 __all__ = [
     'Offer',
@@ -36,8 +41,11 @@ __all__ = [
     'Wait',
     'Tick',
     'Simulator',
+    'accel_limits_from',
     'disturbance_from',
     'model_from',
+    'plant_from',
+    'wheelbase_from',
     'odometry_variances',
     'STARTUP_REPUBLISH',
 ]
@@ -149,6 +157,70 @@ def model_from(values: Mapping[str, Any]) -> PioneerModel:
     return model
 
 
+def wheelbase_from(values: Mapping[str, Any]) -> WheelBase:
+    """
+    Return the validated :class:`WheelBase` of ``pioneer_sim``'s parameters, at its pose.
+
+    ``payload`` (kg) is carried from the start, or from ``payload_change_time`` when that is
+    >= 0; the model's ``theta``, ``loaded_theta``, ``load_change_time`` and ``internal_step``
+    are not the wheelbase's (it steps its PI loops at 1 ms).
+
+    Raises
+    ------
+    ConfigError
+        a payload change of theta (``load_change_time`` >= 0) or a ``theta`` other than the
+        default, an invalid payload, speed limit, disturbance or initial pose.
+
+    """
+    if values['load_change_time'] >= 0.0:
+        raise ConfigError('plant wheelbase has no theta: load_change_time is the model '
+                          "plant's payload change; use payload and payload_change_time")
+    if parse_theta(values['theta'], 'theta') != PIONEER_2DX:
+        raise ConfigError('plant wheelbase has no theta (it is not Eq. 2): leave theta at its '
+                          'default, give the wheelbase a payload')
+    payload = float(values.get('payload', 0.0))
+    change = float(values.get('payload_change_time', -1.0))
+    if not math.isfinite(change):
+        raise ConfigError(f'payload_change_time must be a finite number, got {change}')
+    load: dict[str, Any] = {'payload': payload}
+    if change >= 0.0:
+        load = {'payload': 0.0, 'payload_change_time': change, 'loaded_payload': payload}
+    wb = WheelBase(a=values['a'], max_linear_speed=values['max_linear_speed'],
+                   max_angular_speed=values['max_angular_speed'],
+                   disturbance=disturbance_from(values), seed=values['seed'], **load)
+    wb.reset(*_numbers(values['initial_pose'], 3, 'initial_pose'))
+    return wb
+
+
+def plant_from(values: Mapping[str, Any]) -> Plant:
+    """Return the plant ``plant`` names (default ``model``: :func:`model_from`), validated."""
+    name = values.get('plant', 'model')
+    if name not in PLANTS:
+        raise ConfigError(f'parameter plant must be one of {", ".join(PLANTS)}, got {name!r}')
+    if name == 'model':
+        if float(values.get('payload', 0.0)) != 0.0:
+            raise ConfigError('payload (kg) needs plant wheelbase: plant model changes by '
+                              'load_change_time and loaded_theta')
+        return model_from(values)
+    return wheelbase_from(values)
+
+
+def accel_limits_from(values: Mapping[str, Any]) -> tuple[float, float] | None:
+    """
+    Return the firmware ramp of ``max_linear_accel``, ``max_angular_accel`` (0: no limit).
+
+    None when both are 0 (or absent): no limiter, the plant gets the commands themselves.
+    """
+    lin = float(values.get('max_linear_accel', 0.0))
+    ang = float(values.get('max_angular_accel', 0.0))
+    for name, v in (('max_linear_accel', lin), ('max_angular_accel', ang)):
+        if not (math.isfinite(v) and v >= 0.0):
+            raise ConfigError(f'{name} must be a number >= 0 (0: no limit), got {v}')
+    if lin == 0.0 and ang == 0.0:
+        return None
+    return (lin or math.inf, ang or math.inf)
+
+
 def odometry_variances(res: Resolution, velocity_noise_std: tuple[float, float]
                        ) -> tuple[tuple[float, float, float], tuple[float, float]]:
     """
@@ -180,7 +252,7 @@ def _check_timeout(lockstep_timeout: float) -> float:
 
 class Simulator:
     """
-    Sim time, pause and stepping of a :class:`PioneerModel` behind a :class:`Drive`.
+    Sim time, pause and stepping of a plant (e.g. :class:`PioneerModel`) behind a :class:`Drive`.
 
     Real time: :meth:`tick` advances the model by the wall time since the last tick and
     :meth:`offer` sends a command at the current sim time. Lockstep: the step at
@@ -190,7 +262,7 @@ class Simulator:
     times those of a monotonic clock the caller reads.
     """
 
-    def __init__(self, model: PioneerModel, drive: Drive, *, lockstep: bool = False,
+    def __init__(self, model: Plant, drive: Drive, *, lockstep: bool = False,
                  period_ns: int = NS // 10, lockstep_timeout: float = 1.0,
                  paused: bool = False, pause_at: float = -1.0, wall_ns: int = 0) -> None:
         """
@@ -233,12 +305,13 @@ class Simulator:
         Raises
         ------
         ConfigError
-            an invalid model, drive or timing parameter; lockstep without publish_clock; in
+            an invalid plant, drive or timing parameter; lockstep without publish_clock; in
             lockstep a transport_delay not below control_period.
 
         """
-        model = model_from(values)
-        drive = Drive(values['transport_delay'], values['cmd_timeout'])
+        model = plant_from(values)
+        drive = Drive(values['transport_delay'], values['cmd_timeout'],
+                      accel_limits=accel_limits_from(values))
         lockstep = bool(values['lockstep'])
         if lockstep and not values['publish_clock']:
             raise ConfigError('lockstep needs publish_clock: true (in lockstep the sim drives '
@@ -393,8 +466,15 @@ class Simulator:
     # -- the robot's parameters ----------------------------------------------------------------
 
     def theta_change(self) -> tuple[float, ...] | None:
-        """Return theta1..theta6 in force if they differ from the last returned, else None."""
-        theta = tuple(float(v) for v in self.model.active_theta.as_tuple())
+        """
+        Return theta1..theta6 in force if they differ from the last returned, else None.
+
+        A plant without theta (the wheelbase) never returns one.
+        """
+        active = plant_theta(self.model)
+        if active is None:
+            return None
+        theta = tuple(float(v) for v in active.as_tuple())
         if theta == self._theta_sent:
             return None
         self._theta_sent = theta

@@ -41,6 +41,14 @@ profile only sets the defaults of ``odom_rate``, ``transport_delay`` and the res
 may still be given one by one. Only one lockstep sim may publish ``/clock`` in a ROS domain: a
 second graph must remap it (``-r /clock:=clock`` on each of its nodes).
 
+``plant`` chooses the robot: ``model`` (default, Eqs. 1-2 with ``theta``) or ``wheelbase``
+(:class:`smnac_ros.core.wheelbase.WheelBase`: a 9 kg chassis on PI wheel-velocity loops with
+torque limits, odometry from the wheel speeds, not Eq. 2; it carries ``payload`` kg, from the
+start or from ``payload_change_time``, and has no theta: ``true_theta`` is then never
+published). ``max_linear_accel`` / ``max_angular_accel`` (m/s^2, rad/s^2; 0 = no limit, the
+default) put the firmware's setpoint ramp (a Pioneer's TransAccel / RotAccel, about 0.3 and
+1.745) between the received command and either plant.
+
 Safety: a non-finite command, or one beyond ``plausible_speed`` (|u|, |omega|; the robot
 itself saturates at ``max_linear_speed``, ``max_angular_speed``), is rejected, counted in
 ``/diagnostics`` and logged once per burst: the robot keeps the last good command until
@@ -66,6 +74,7 @@ from smnac_ros.core.drive import PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.messages import twist_to_pair
 from smnac_ros.core.model import PIONEER_2DX
+from smnac_ros.core.plants import plant_theta, PLANTS
 from smnac_ros.core.plausibility import Limits, RejectionLog
 from smnac_ros.core.simulator import (
     odometry_variances,
@@ -101,6 +110,9 @@ def parameter_table(profile: str) -> list[Param]:
     """Return the parameters of pioneer_sim; ``profile`` gives the odometry defaults."""
     pr = PROFILES[profile]
     return [
+        Param('plant', 'model', 'the simulated robot: model (Eqs. 1-2 with theta) or wheelbase '
+              '(chassis on PI wheel loops with torque limits, not Eq. 2; no theta)',
+              read_only=True, constraints=' or '.join(PLANTS)),
         Param('theta', _THETA, 'true dynamic parameters theta1..theta6 of the robot (Eq. 2)',
               read_only=True, constraints='six numbers; theta1, theta2, theta4, theta6 > 0'),
         Param('a', 0.2, 'distance of point h ahead of the axle (m)', (0.01, 2.0), True),
@@ -131,6 +143,14 @@ def parameter_table(profile: str) -> list[Param]:
               'up and theta becomes loaded_theta; < 0: never', (-1.0, 1e9), True),
         Param('loaded_theta', _LOADED, 'theta1..theta6 after the payload change',
               read_only=True, constraints='six numbers'),
+        Param('max_linear_accel', 0.0, "firmware setpoint ramp: the command's u ramps at most "
+              'this fast (m/s^2; 0 = no limit; a Pioneer: 0.3)', (0.0, 100.0), True),
+        Param('max_angular_accel', 0.0, "firmware setpoint ramp: the command's omega ramps at "
+              'most this fast (rad/s^2; 0 = no limit; a Pioneer: 1.745)', (0.0, 1000.0), True),
+        Param('payload', 0.0, 'plant wheelbase: payload on the chassis (kg), from the start or '
+              'from payload_change_time', (0.0, 1000.0), True),
+        Param('payload_change_time', -1.0, 'plant wheelbase: time (s from the start) when the '
+              'payload is picked up; < 0: carried from the start', (-1.0, 1e9), True),
         Param('position_resolution', pr['position_resolution'], 'odometry x, y resolution '
               '(m; 0 = exact)', (0.0, 1.0), True),
         Param('yaw_resolution', pr['yaw_resolution'], 'odometry heading resolution (rad; 0 = '
@@ -369,10 +389,17 @@ class PioneerSim(Node):
     def _report(self) -> tuple[int, str, dict[str, Any]]:
         sim = self._sim
         s = sim.model.state
-        extra = {'sim_time_s': sim.t_ns / NS, 'steps': sim.steps,
-                 'commands': self._commands, 'watchdog_stops': sim.drive.timeouts,
-                 'theta': list(sim.model.active_theta.as_tuple()), 'x': s.x, 'y': s.y,
-                 'u': s.u, 'omega': s.omega}
+        theta = plant_theta(sim.model)
+        extra: dict[str, Any] = {'sim_time_s': sim.t_ns / NS, 'steps': sim.steps,
+                                 'commands': self._commands,
+                                 'watchdog_stops': sim.drive.timeouts}
+        if theta is not None:
+            extra['theta'] = list(theta.as_tuple())
+        else:
+            extra['payload_kg'] = sim.model.payload_in_force  # type: ignore[union-attr]
+        extra.update(x=s.x, y=s.y, u=s.u, omega=s.omega)
+        if sim.drive.accel_limits is not None:
+            extra['setpoint'] = list(sim.drive.setpoint)
         if sim.paused:
             return Diagnostics.OK, f'paused at t={sim.t_ns / NS:.3f} s', extra
         if sim.lockstep and not sim.started:
