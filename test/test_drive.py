@@ -188,3 +188,15 @@ def test_an_infinite_limit_leaves_its_channel_unlimited():
     drive.advance(plant, 0, T)
     assert drive.setpoint == pytest.approx((0.5, ALPHA * 0.1), abs=1e-15)
     assert plant.steps[0][0] == 0.5
+
+
+@pytest.mark.timeout(10)
+def test_a_residue_of_an_interval_below_the_ramp_resolution_ends_the_ramp():
+    # pieces summed in floats leave such residues: the setpoint is held over them (this
+    # once looped for ever)
+    plant, drive = _Recorder(), Drive(0.0, 5.0, accel_limits=(A, ALPHA))
+    drive.command(0, 0.5, 1.0)
+    drive.advance(plant, 0, 1)
+    drive._ramp(plant, 1e-13)
+    assert plant.steps[-1] == (*drive.setpoint, 1e-13)
+    assert drive.setpoint[0] < 0.5

@@ -152,18 +152,23 @@ class Drive:
             if du == 0.0 and dw == 0.0:
                 model.step(tgt_u, tgt_w, left)
                 break
-            # the piece ends where a ramping channel reaches its target, or earlier
-            piece = min(left, piece_max)
-            for d, lim in ((du, lim_u), (dw, lim_w)):
-                if d != 0.0:
-                    piece = min(piece, abs(d) / lim)
-            if piece < _MIN_PIECE:
-                # a residue below the ramp's resolution: the channel is at its target
-                sp_u = tgt_u if abs(du) <= lim_u * _MIN_PIECE else sp_u
-                sp_w = tgt_w if abs(dw) <= lim_w * _MIN_PIECE else sp_w
+            # time each ramping channel needs to reach its target (inf: it is there)
+            tu = abs(du) / lim_u if du != 0.0 else math.inf
+            tw = abs(dw) / lim_w if dw != 0.0 else math.inf
+            if tu < _MIN_PIECE or tw < _MIN_PIECE:
+                # a residue below the ramp's resolution: that channel is at its target
+                sp_u = tgt_u if tu < _MIN_PIECE else sp_u
+                sp_w = tgt_w if tw < _MIN_PIECE else sp_w
                 continue
-            nu = tgt_u if abs(du) <= lim_u * piece else sp_u + math.copysign(lim_u * piece, du)
-            nw = tgt_w if abs(dw) <= lim_w * piece else sp_w + math.copysign(lim_w * piece, dw)
+            if left < _MIN_PIECE:
+                # a residue of the interval below the ramp's resolution: hold the setpoint
+                model.step(sp_u, sp_w, left)
+                break
+            # the piece ends where a ramping channel reaches its target, or earlier
+            piece = min(left, piece_max, tu, tw)
+            # a channel at its target (d = 0, t = inf) stays there
+            nu = tgt_u if du == 0.0 or piece >= tu else sp_u + math.copysign(lim_u * piece, du)
+            nw = tgt_w if dw == 0.0 or piece >= tw else sp_w + math.copysign(lim_w * piece, dw)
             # within the piece each channel is linear in time: its mean is its exact integral
             model.step(0.5 * (sp_u + nu), 0.5 * (sp_w + nw), piece)
             sp_u, sp_w = nu, nw
