@@ -14,11 +14,15 @@ A :class:`Scenario` also says what lies between the controllers and the robot, a
 quantises the odometry (:func:`~smnac_ros.core.drive.quantize_odometry`) and delays each
 command on its way to the servos (:class:`~smnac_ros.core.drive.Drive`); the odometry comes
 once per control period, as in the lockstep graph (the profile's ``odom_rate`` is the
-real-time sim's). Schedules change the robot (``theta_schedule``, ``disturbance_schedule``: at
-their exact times, within a control period if need be) and switch Sw1 from outside
-(``sw1_schedule``: at the first control instant at or after each time). A ``hook`` of
-:func:`simulate` sees every control instant (:class:`LoopStep`) and may end the run, e.g. to
-record what a bench needs or to inject a fault between two steps.
+real-time sim's). ``accel_limits`` puts the firmware's setpoint limiter into the drive (the
+command ramps towards at most ``A`` m/s^2 and ``ALPHA`` rad/s^2). The robot is the scenario's
+``plant`` (:data:`~smnac_ros.core.plants.PLANTS`: ``model``, Eqs. 1-2 with ``robot_theta``, or
+``wheelbase``, a chassis on PI wheel loops with torque limits, not Eq. 2). Schedules change the
+robot (``theta_schedule``, ``payload_schedule``, ``disturbance_schedule``: at their exact
+times, within a control period if need be) and switch Sw1 from outside (``sw1_schedule``: at
+the first control instant at or after each time). A ``hook`` of :func:`simulate` sees every
+control instant (:class:`LoopStep`) and may end the run, e.g. to record what a bench needs or
+to inject a fault between two steps.
 """
 
 from __future__ import annotations
@@ -30,13 +34,15 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from smnac_ros.core.baselines import AdaptiveDynamics, InverseDynamics, KinematicOnly
-from smnac_ros.core.drive import check_control_period, Drive, PROFILES, quantize_odometry
+from smnac_ros.core.drive import check_accel_limits, check_control_period, Drive, PROFILES
+from smnac_ros.core.drive import quantize_odometry
 from smnac_ros.core.drive import Resolution
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.filters import all_finite
 from smnac_ros.core.kinematic import KinematicController
-from smnac_ros.core.model import Disturbance, PIONEER_2DX, PioneerModel, Theta
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, Theta
+from smnac_ros.core.plants import check_plant_fields, make_plant, Plant
 from smnac_ros.core.smnac import Smnac, SmnacConfig
 from smnac_ros.core.stamps import to_ns
 from smnac_ros.core.switch import Sw1, Sw1Output
@@ -172,9 +178,21 @@ class Scenario:
     #: odometry and command link of core.drive.PROFILES: ``ideal`` (exact, no delay) or
     #: ``pioneer2dx_real`` (odometry in mm, 1/4096 turn, mm/s; commands 30 ms late)
     profile: str = 'ideal'
+    #: the firmware's setpoint limiter: ``(A, ALPHA)``, the command ramps towards at most
+    #: ``A`` m/s^2 and ``ALPHA`` rad/s^2 before the robot's dynamics act on it (a Pioneer:
+    #: about 0.3 m/s^2 and 100 deg/s^2); None: no limiter (the plant gets the command itself)
+    accel_limits: tuple[float, float] | None = None
     #: ``(time, Theta)``: the robot's dynamics from that time on (in time order; the more
     #: general form of ``load_change_time``, not to be combined with it)
     theta_schedule: Sequence[tuple[float, Theta]] = ()
+    #: the simulated robot (core.plants.PLANTS): ``model`` (PioneerModel, Eqs. 1-2 with
+    #: ``robot_theta``) or ``wheelbase`` (core.wheelbase.WheelBase: not Eq. 2; ``robot_theta``
+    #: is not used)
+    plant: str = 'model'
+    #: the wheelbase's own parameters (WheelBase fields: mass, max_torque, kp, ...)
+    plant_options: dict[str, Any] = field(default_factory=dict)
+    #: ``(time, kg)``: the payload a plant with a mass (``wheelbase``) carries from that time
+    payload_schedule: Sequence[tuple[float, float]] = ()
     #: ``(time, Disturbance)``: the disturbances and odometry noise from that time on
     disturbance_schedule: Sequence[tuple[float, Disturbance]] = ()
     #: ``(time, on)``: Sw1 set on (True) or off at the first control instant at or after the
@@ -207,6 +225,7 @@ class Scenario:
             raise ConfigError(f'unknown profile {self.profile!r}; '
                               f'choose one of {", ".join(PROFILES)}')
         check_control_period(self.profile, self.control_period)
+        check_accel_limits(self.accel_limits)
         if (self.load_change_time is None) != (self.loaded_theta is None):
             raise ConfigError('load_change_time and loaded_theta go together: set both or none')
         if self.load_change_time is not None:
@@ -220,6 +239,13 @@ class Scenario:
     def schedules(self) -> tuple[list[tuple[float, Theta]], list[tuple[float, Disturbance]],
                                  list[tuple[float, bool]]]:
         """Return the theta, disturbance and Sw1 schedules, checked (ConfigError if not)."""
+        theta, dist, sw1, _ = self.all_schedules()
+        return theta, dist, sw1
+
+    def all_schedules(self) -> tuple[list[tuple[float, Theta]],
+                                     list[tuple[float, Disturbance]],
+                                     list[tuple[float, bool]], list[tuple[float, float]]]:
+        """Return the theta, disturbance, Sw1 and payload schedules, checked."""
         d = self.duration
         theta = _check_schedule('theta_schedule', self.theta_schedule, Theta, 'a Theta', d)
         dist = _check_schedule('disturbance_schedule', self.disturbance_schedule, Disturbance,
@@ -232,7 +258,17 @@ class Scenario:
         if sw1 and self.controller == 'kinematic':
             raise ConfigError('sw1_schedule needs a dynamic controller: with controller '
                               "'kinematic' Sw1 has nothing to switch to")
-        return theta, dist, [(t, bool(on)) for t, on in sw1]
+        payload = _check_schedule('payload_schedule', self.payload_schedule,
+                                  (int, float, np.integer, np.floating), 'a payload in kg', d)
+        for i, (t, kg) in enumerate(payload):
+            if isinstance(kg, (bool, np.bool_)) or not (math.isfinite(kg) and kg >= 0.0):
+                raise ConfigError(f'payload_schedule[{i}] at {t:g} s must be a payload in kg '
+                                  f'>= 0, got {kg!r}')
+        check_plant_fields(self.plant, theta_changes=bool(theta) or self.load_change_time
+                           is not None, payload_changes=bool(payload),
+                           options=bool(self.plant_options))
+        return theta, dist, [(t, bool(on)) for t, on in sw1], [(t, float(kg))
+                                                               for t, kg in payload]
 
 
 @dataclass
@@ -265,13 +301,13 @@ class LoopStep:
     ``reference`` sample, the kinematic controller's ``x_ref``, Sw1's ``out`` (the command
     and the dynamic controller's output); and the loop's parts: the ``model`` (its ``state``
     is the ground truth at ``t``), the dynamic ``controller``, ``sw1`` and the ``drive`` (None
-    without a transport delay).
+    without a transport delay or acceleration limits).
     """
 
     __slots__ = ('k', 't', 'odometry', 'reference', 'x_ref', 'out', 'model', 'controller',
                  'sw1', 'drive')
 
-    def __init__(self, model: PioneerModel, controller: Any, sw1: Sw1,
+    def __init__(self, model: Plant, controller: Any, sw1: Sw1,
                  drive: Drive | None) -> None:
         """Hold the loop's parts; the per-instant fields are filled by :func:`simulate`."""
         self.k = 0
@@ -292,20 +328,22 @@ class LoopStep:
 Hook = Callable[[LoopStep], Any]
 
 
-def _apply(model: PioneerModel, plant: list[tuple[float, str, Any]], i: int,
+def _apply(model: Plant, plant: list[tuple[float, str, Any]], i: int,
            until: float) -> int:
     """Apply the plant changes from ``plant[i]`` due at ``until`` (s); return the next index."""
     while i < len(plant) and plant[i][0] <= until + _EPS:
         _, what, value = plant[i]
         if what == 'theta':
             model.theta = value
+        elif what == 'payload':
+            model.set_payload(value)  # type: ignore[union-attr]
         else:
             model.disturbance = value
         i += 1
     return i
 
 
-def _advance(model: PioneerModel, drive: Drive | None, plant: list[tuple[float, str, Any]],
+def _advance(model: Plant, drive: Drive | None, plant: list[tuple[float, str, Any]],
              i: int, u1: float, u2: float, t: float, T: float, t_ns: int, T_ns: int) -> int:
     """
     Hold ``(u1, u2)`` from ``t`` over one period (through the drive), changing the plant on time.
@@ -343,13 +381,8 @@ def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = N
     controllers raise, propagates.
     """
     scn.validate()
-    theta_sched, dist_sched, sw1_sched = scn.schedules()
-    model = PioneerModel(theta=scn.robot_theta, a=scn.a,
-                         max_linear_speed=scn.max_linear_speed,
-                         max_angular_speed=scn.max_angular_speed,
-                         disturbance=scn.disturbance, load_change_time=scn.load_change_time,
-                         loaded_theta=scn.loaded_theta, seed=scn.seed)
-    model.reset(*scn.initial_pose)
+    theta_sched, dist_sched, sw1_sched, payload_sched = scn.all_schedules()
+    model = make_plant(scn)
     kin = scn.kinematic or KinematicController(a=scn.a)
     dyn = make_controller(scn.controller, scn.nominal_theta, scn.smnac, scn.adapt,
                           scn.initial_state_file, scn.backend, **scn.controller_options)
@@ -363,13 +396,16 @@ def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = N
     quantised = res != Resolution()
     delay = PROFILES[scn.profile]['transport_delay']
     # the offline loop sends a command every period: the watchdog never fires
-    drive = Drive(delay, cmd_timeout=max(0.5, 3.0 * T)) if delay > 0.0 else None
+    limits = check_accel_limits(scn.accel_limits)
+    drive = (Drive(delay, cmd_timeout=max(0.5, 3.0 * T), accel_limits=limits)
+             if delay > 0.0 or limits is not None else None)
     # Sw1's switchings (switch_at first at a tie), the plant's changes (stable in time order)
     toggles = [] if kinematic_only else sorted(
         ([(float(scn.switch_at), True)] if scn.switch_at else []) + sw1_sched,
         key=lambda e: e[0])
     plant = sorted([(t, 'theta', v) for t, v in theta_sched]
-                   + [(t, 'disturbance', v) for t, v in dist_sched], key=lambda e: e[0])
+                   + [(t, 'disturbance', v) for t, v in dist_sched]
+                   + [(t, 'payload', v) for t, v in payload_sched], key=lambda e: e[0])
     sw_i = pl_i = 0
     sw_next = toggles[0][0] - _EPS if toggles else math.inf
     pl_next = plant[0][0] - _EPS if plant else math.inf
