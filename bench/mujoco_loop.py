@@ -21,18 +21,18 @@ Nothing here asserts: it prints figures.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
 from typing import Any
-from unittest import mock
 
 import numpy as np
 from smnac_ros.core import loop
 from smnac_ros.core.model import Disturbance
 from smnac_ros.core.smnac import SmnacConfig
 from smnac_ros.core.trajectory import figure8
-from smnac_ros.plants import MujocoBase, MujocoBaseParams
+from smnac_ros.plants import MujocoBaseParams
 
 NOISE = Disturbance(velocity_noise_std=(0.0045, 0.008))
 CASES = (('kinematic only', 'kinematic', True), ('SMNAC', 'smnac', True),
@@ -44,13 +44,6 @@ def run(controller: str, adapt: bool, seed: int, payload: bool,
         time_scale: float = 1.0, smnac: SmnacConfig | None = None) -> dict[str, Any]:
     """Return the figures of one run."""
     schedule = [(35.0, 10.0)] if payload else []
-
-    def plant(**kw: Any) -> MujocoBase:
-        return MujocoBase(params, a=kw['a'], max_linear_speed=kw['max_linear_speed'],
-                          max_angular_speed=kw['max_angular_speed'],
-                          disturbance=kw['disturbance'], seed=kw['seed'],
-                          payload_schedule=schedule)
-
     odo_err, limited = [], []
     last = [(0.0, 0.0)]
 
@@ -67,10 +60,10 @@ def run(controller: str, adapt: bool, seed: int, payload: bool,
     scn = loop.Scenario(controller=controller, adapt=adapt, duration=80.0,
                         control_period=0.1, switch_at=20.0, seed=seed, disturbance=NOISE,
                         profile=profile, trajectory=figure8(time_scale),
-                        smnac=smnac or SmnacConfig())
+                        smnac=smnac or SmnacConfig(), plant='mujoco',
+                        plant_options=dataclasses.asdict(params), payload_schedule=schedule)
     t0 = time.perf_counter()
-    with mock.patch.object(loop, 'PioneerModel', plant):
-        res = loop.simulate(scn, hook=hook)
+    res = loop.simulate(scn, hook=hook)
     wall = time.perf_counter() - t0
     t, err = res.t, res.error
     dw = np.abs(np.diff(res.cmd[:, 1]))

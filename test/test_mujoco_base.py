@@ -248,20 +248,32 @@ def test_delta_x_pushes_the_chassis():
     assert abs(base.torques[0]) < 0.02    # and released
 
 
-def test_the_offline_loop_runs_on_it(monkeypatch):
+def test_the_offline_loop_runs_on_it_through_the_plants_registry():
     from smnac_ros.core import loop
+    from smnac_ros.core.model import PIONEER_2DX
 
-    def plant(**kw):
-        return MujocoBase(a=kw['a'], max_linear_speed=kw['max_linear_speed'],
-                          max_angular_speed=kw['max_angular_speed'],
-                          disturbance=kw['disturbance'], seed=kw['seed'])
-
-    monkeypatch.setattr(loop, 'PioneerModel', plant)
-    res = loop.simulate(loop.Scenario(controller='kinematic', duration=20.0))
+    res = loop.simulate(loop.Scenario(controller='kinematic', duration=20.0, plant='mujoco'),
+                        keep_controller=True)
     assert res.finite
     # kinematic-only control on this base tracks the figure eight within a few cm
     assert float(np.sqrt(np.mean(res.error[-50:] ** 2))) < 0.05
     assert res.error.max() < 0.3
+    # the scenario's payload schedule reaches the base (the loop calls set_payload), its
+    # options are MujocoBaseParams', and what it has not (theta, an unknown option) is refused
+    seen = []
+
+    def hook(step):
+        seen.append(step.model.payload)
+
+    loop.simulate(loop.Scenario(controller='kinematic', duration=2.0, plant='mujoco',
+                                plant_options={'kp': 0.5}, payload_schedule=[(1.0, 4.0)]),
+                  hook=hook)
+    assert seen[0] == 0.0 and seen[-1] == 4.0
+    with pytest.raises(ConfigError, match='unknown mujoco option'):
+        loop.simulate(loop.Scenario(duration=1.0, plant='mujoco', plant_options={'kq': 1.0}))
+    with pytest.raises(ConfigError, match='no theta'):
+        loop.simulate(loop.Scenario(duration=1.0, plant='mujoco',
+                                    theta_schedule=[(0.5, PIONEER_2DX.loaded(2.0))]))
 
 
 def test_from_scenario_takes_what_applies_and_refuses_theta_changes():

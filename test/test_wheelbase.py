@@ -149,7 +149,7 @@ def test_noise_and_disturbances_act_as_on_the_model():
 
 
 def test_the_registry_builds_each_plant():
-    assert set(PLANTS) == {'model', 'wheelbase'}
+    assert set(PLANTS) == {'model', 'wheelbase', 'mujoco'}  # mujoco: test_mujoco_base
     scn = Scenario(initial_pose=(1.0, 2.0, 0.5), seed=4, a=0.25,
                    kinematic=None, max_linear_speed=0.6)
     model = make_plant(scn)
@@ -165,7 +165,7 @@ def test_the_registry_builds_each_plant():
 
 
 @pytest.mark.parametrize('fields,message', [
-    ({'plant': 'mujoco'}, 'unknown plant'),
+    ({'plant': 'gazebo'}, 'unknown plant'),
     ({'plant': 'wheelbase', 'theta_schedule': [(1.0, PIONEER_3DX)]}, 'has no theta'),
     ({'plant': 'wheelbase', 'load_change_time': 1.0, 'loaded_theta': PIONEER_3DX},
      'has no theta'),

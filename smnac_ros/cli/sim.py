@@ -76,16 +76,17 @@ def add_parser(subparsers: Any) -> None:
                      help='the reference_trajectory recorded in a rosbag2 bag (re-run a '
                           'recorded run against this controller)')
     p.add_argument('--plant', choices=tuple(PLANTS), default='model',
-                   help='the simulated robot: model (Eqs. 1-2 with --robot-theta, default) or '
-                        'wheelbase (chassis, PI wheel loops, torque limits: not Eq. 2)')
+                   help='the simulated robot: model (Eqs. 1-2 with --robot-theta, default), '
+                        'wheelbase (chassis, PI wheel loops, torque limits: not Eq. 2) or '
+                        'mujoco (the same in the MuJoCo physics engine; pip install mujoco)')
     p.add_argument('--robot-theta', default=None, metavar='T1,...,T6',
                    help=f'the simulated robot of --plant model: six numbers or one of {robots} '
                         '(default pioneer2dx)')
     p.add_argument('--payload', type=non_negative, default=None, metavar='KG',
-                   help='--plant wheelbase: payload (kg), from the start or from '
+                   help='--plant wheelbase or mujoco: payload (kg), from the start or from '
                         '--payload-change-time')
     p.add_argument('--payload-change-time', type=non_negative, default=None, metavar='S',
-                   help='--plant wheelbase: the robot picks up --payload at this time')
+                   help='--plant wheelbase or mujoco: the robot picks up --payload at this time')
     p.add_argument('--nominal-theta', default=None, metavar='T1,...,T6',
                    help='what the controller believes (default: nominal_theta of the '
                         'params file, the Pioneer 2DX)')
@@ -142,9 +143,9 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     if plant != 'model' and robot_src is not None:
         raise ConfigError(f'--robot-theta is the robot of the model plant: plant {plant} has no '
                           'theta (give it a --payload)')
-    if plant != 'wheelbase' and (payload is not None or payload_time is not None):
-        raise ConfigError('--payload and --payload-change-time need --plant wheelbase (the '
-                          'model plant changes by --load-change-time)')
+    if plant == 'model' and (payload is not None or payload_time is not None):
+        raise ConfigError('--payload and --payload-change-time need --plant wheelbase or '
+                          'mujoco (the model plant changes by --load-change-time)')
     if payload_time is not None and payload is None:
         raise ConfigError('--payload-change-time needs --payload KG')
     robot = parse_theta(robot_src or 'pioneer2dx', '--robot-theta')

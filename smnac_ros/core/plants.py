@@ -28,7 +28,11 @@ PLANTS: dict[str, str] = {
     'model': 'PioneerModel: Eqs. 1-2 with the robot theta (the own model of the package)',
     'wheelbase': 'WheelBase: chassis, PI wheel-velocity loops, torque limits, payload '
                  '(not Eq. 2)',
+    'mujoco': 'MujocoBase: a differential drive in the MuJoCo physics engine, wheel PI loops, '
+              'torque and firmware acceleration limits, payload (not Eq. 2; pip install mujoco)',
 }
+#: the plants with a mass (a payload) and no theta
+_MASSIVE = ('wheelbase', 'mujoco')
 
 
 def check_plant_fields(plant: str, *, theta_changes: bool = False,
@@ -42,17 +46,17 @@ def check_plant_fields(plant: str, *, theta_changes: bool = False,
     """
     if plant not in PLANTS:
         raise ConfigError(f'unknown plant {plant!r}; choose one of {", ".join(PLANTS)}')
-    if plant == 'wheelbase' and theta_changes:
-        raise ConfigError('the wheelbase plant has no theta (it is not Eq. 2): use '
+    if plant in _MASSIVE and theta_changes:
+        raise ConfigError(f'the {plant} plant has no theta (it is not Eq. 2): use '
                           'payload_schedule to change its mass, not theta_schedule or '
                           'load_change_time')
     if plant == 'model' and payload_changes:
         raise ConfigError('the model plant has no mass, only theta: a payload_schedule needs '
-                          "plant 'wheelbase' (for the model use theta_schedule or "
+                          "plant 'wheelbase' or 'mujoco' (for the model use theta_schedule or "
                           'load_change_time)')
     if plant == 'model' and options:
-        raise ConfigError("plant_options are the wheelbase's parameters: plant 'model' takes "
-                          'none (its robot is robot_theta)')
+        raise ConfigError("plant_options are the wheelbase's or mujoco's parameters: plant "
+                          "'model' takes none (its robot is robot_theta)")
 
 
 def make_plant(scn: Any) -> Plant:
@@ -61,7 +65,9 @@ def make_plant(scn: Any) -> Plant:
 
     ``model``: exactly the :class:`PioneerModel` the loop always built; ``wheelbase``: a
     :class:`WheelBase` with the scenario's ``a``, speed limits, disturbance and seed and its
-    ``plant_options`` (the WheelBase's own fields: mass, torque limit, gains ...).
+    ``plant_options`` (the WheelBase's own fields: mass, torque limit, gains ...); ``mujoco``:
+    a :class:`~smnac_ros.plants.mujoco_base.MujocoBase` alike, its ``plant_options`` the
+    fields of ``MujocoBaseParams`` (mujoco imported only then).
 
     Raises
     ------
@@ -78,6 +84,20 @@ def make_plant(scn: Any) -> Plant:
             max_angular_speed=scn.max_angular_speed, disturbance=scn.disturbance,
             load_change_time=scn.load_change_time, loaded_theta=scn.loaded_theta,
             seed=scn.seed)
+    elif name == 'mujoco':
+        from smnac_ros.plants.mujoco_base import MujocoBase, MujocoBaseParams
+        known = set(MujocoBaseParams.__dataclass_fields__)
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ConfigError(f'unknown mujoco option(s) {unknown}; choose from '
+                              f'{", ".join(sorted(known))}')
+        try:
+            params = MujocoBaseParams(**options)
+        except TypeError as err:
+            raise ConfigError(f'mujoco options: {err}') from None
+        plant = MujocoBase(params, a=scn.a, max_linear_speed=scn.max_linear_speed,
+                           max_angular_speed=scn.max_angular_speed,
+                           disturbance=scn.disturbance, seed=scn.seed)
     else:
         fixed = {'a', 'max_linear_speed', 'max_angular_speed', 'disturbance', 'seed', 'state'}
         known = set(WheelBase.__dataclass_fields__) - fixed

@@ -360,6 +360,10 @@ class MujocoBase:
 
     # -- the interface of PioneerModel ------------------------------------------------------
 
+    def set_payload(self, kg: float) -> None:
+        """Carry ``kg`` from the next servo tick (the loop's ``payload_schedule`` calls this)."""
+        self.payload = kg
+
     def reset(self, x: float = 0.0, y: float = 0.0, psi: float = 0.0, t: float = 0.0) -> None:
         """Place the base at rest at ``(x, y, psi)`` at time ``t``, settled on its contacts."""
         mj, m, d = self._mj, self.model, self.data
