@@ -48,6 +48,7 @@ __all__ = [
     'wheelbase_from',
     'odometry_variances',
     'STARTUP_REPUBLISH',
+    'SIM_PLANTS',
 ]
 
 #: how often (wall s) the lockstep sim repeats a step while it waits (at t = 0, or paused)
@@ -192,11 +193,16 @@ def wheelbase_from(values: Mapping[str, Any]) -> WheelBase:
     return wb
 
 
+#: the plants pioneer_sim hosts (the registry's MuJoCo base runs offline only, for now)
+SIM_PLANTS = tuple(name for name in PLANTS if name != 'mujoco')
+
+
 def plant_from(values: Mapping[str, Any]) -> Plant:
     """Return the plant ``plant`` names (default ``model``: :func:`model_from`), validated."""
     name = values.get('plant', 'model')
-    if name not in PLANTS:
-        raise ConfigError(f'parameter plant must be one of {", ".join(PLANTS)}, got {name!r}')
+    if name not in SIM_PLANTS:
+        raise ConfigError(f'parameter plant must be one of {", ".join(SIM_PLANTS)}, '
+                          f'got {name!r}')
     if name == 'model':
         if float(values.get('payload', 0.0)) != 0.0:
             raise ConfigError('payload (kg) needs plant wheelbase: plant model changes by '

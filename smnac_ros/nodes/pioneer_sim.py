@@ -74,12 +74,13 @@ from smnac_ros.core.drive import PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.messages import twist_to_pair
 from smnac_ros.core.model import PIONEER_2DX
-from smnac_ros.core.plants import plant_theta, PLANTS
+from smnac_ros.core.plants import plant_theta
 from smnac_ros.core.plausibility import Limits, RejectionLog
 from smnac_ros.core.simulator import (
     odometry_variances,
     Offer,
     Resume,
+    SIM_PLANTS,
     Simulator,
     STARTUP_REPUBLISH,
     Wait,
@@ -112,7 +113,7 @@ def parameter_table(profile: str) -> list[Param]:
     return [
         Param('plant', 'model', 'the simulated robot: model (Eqs. 1-2 with theta) or wheelbase '
               '(chassis on PI wheel loops with torque limits, not Eq. 2; no theta)',
-              read_only=True, constraints=' or '.join(PLANTS)),
+              read_only=True, constraints=' or '.join(SIM_PLANTS)),
         Param('theta', _THETA, 'true dynamic parameters theta1..theta6 of the robot (Eq. 2)',
               read_only=True, constraints='six numbers; theta1, theta2, theta4, theta6 > 0'),
         Param('a', 0.2, 'distance of point h ahead of the axle (m)', (0.01, 2.0), True),
