@@ -32,8 +32,7 @@ __all__ = [
     'point_h',
     'Disturbance',
     'RobotState',
-    'PioneerModel',
-]
+    'PioneerModel', 'SimulatedBase']
 
 
 @dataclass(frozen=True)
@@ -177,8 +176,59 @@ class RobotState:
         return RobotState(self.t, self.x, self.y, self.psi, self.u, self.omega)
 
 
+class SimulatedBase:
+    """
+    What every simulated robot gives the loop alike: its command limits, odometry, point h.
+
+    For a class with ``max_linear_speed``, ``max_angular_speed``, ``disturbance``, ``a``,
+    ``internal_step``, a ``state`` (:class:`RobotState`) and a generator ``_rng``:
+    :class:`PioneerModel`, :class:`~smnac_ros.core.wheelbase.WheelBase` and
+    :class:`~smnac_ros.plants.mujoco_base.MujocoBase` (which reads its odometry otherwise and
+    steps its own way).
+    """
+
+    def _substeps(self, u1: float, u2: float,
+                  duration: float) -> tuple[float, float, int, float]:
+        """
+        Return the command saturated and the interval's internal steps ``(n, h)``.
+
+        ``n`` steps of ``h`` no longer than ``internal_step`` (``n`` 0 for a zero duration);
+        ConfigError for a duration that is not a finite number >= 0.
+        """
+        if not (math.isfinite(duration) and duration >= 0.0):
+            raise ConfigError(f'step duration must be a finite number >= 0, got {duration}')
+        u1, u2 = self.saturate(u1, u2)
+        if duration == 0.0:
+            return u1, u2, 0, 0.0
+        n = max(1, math.ceil(duration / self.internal_step - 1e-9))
+        return u1, u2, n, duration / n
+
+    def saturate(self, u1: float, u2: float) -> tuple[float, float]:
+        """Clip a command to the speed limits; a non-finite command becomes a stop."""
+        if not (math.isfinite(u1) and math.isfinite(u2)):
+            return 0.0, 0.0
+        vmax, wmax = self.max_linear_speed, self.max_angular_speed
+        return min(max(u1, -vmax), vmax), min(max(u2, -wmax), wmax)
+
+    def measure(self) -> RobotState:
+        """Return the state as odometry reports it: velocities with ``velocity_noise_std``."""
+        s = self.state.copy()
+        su, sw = self.disturbance.velocity_noise_std
+        if su > 0.0:
+            s.u += su * float(self._rng.standard_normal())
+        if sw > 0.0:
+            s.omega += sw * float(self._rng.standard_normal())
+        return s
+
+    @property
+    def h(self) -> tuple[float, float]:
+        """Point h of the current state."""
+        s = self.state
+        return point_h(s.x, s.y, s.psi, self.a)
+
+
 @dataclass
-class PioneerModel:
+class PioneerModel(SimulatedBase):
     """
     Simulated Pioneer: Eqs. 1-2 integrated by RK4 at ``internal_step``, command held.
 
@@ -223,13 +273,6 @@ class PioneerModel:
         """Place the robot at rest at pose ``(x, y, psi)`` at time ``t``."""
         self.state = RobotState(t=t, x=x, y=y, psi=psi)
 
-    def saturate(self, u1: float, u2: float) -> tuple[float, float]:
-        """Clip a command to the speed limits; a non-finite command becomes a stop."""
-        if not (math.isfinite(u1) and math.isfinite(u2)):
-            return 0.0, 0.0
-        vmax, wmax = self.max_linear_speed, self.max_angular_speed
-        return min(max(u1, -vmax), vmax), min(max(u2, -wmax), wmax)
-
     def step(self, u1: float, u2: float, duration: float) -> RobotState:
         """
         Hold command ``(u1, u2)`` for ``duration`` seconds; return the new state.
@@ -237,13 +280,9 @@ class PioneerModel:
         The interval is split into equal RK4 steps no longer than ``internal_step``; a payload
         change inside the interval takes effect from the next internal step.
         """
-        if not (math.isfinite(duration) and duration >= 0.0):
-            raise ConfigError(f'step duration must be a finite number >= 0, got {duration}')
-        u1, u2 = self.saturate(u1, u2)
-        if duration == 0.0:
+        u1, u2, n, h = self._substeps(u1, u2, duration)
+        if n == 0:
             return self.state
-        n = max(1, math.ceil(duration / self.internal_step - 1e-9))
-        h = duration / n
         dist = self.disturbance
         dr1, dr2 = dist.delta_r
         ps1, ps2 = dist.process_std
@@ -292,19 +331,3 @@ class PioneerModel:
         psi = math.atan2(sin(psi), cos(psi))
         self.state = RobotState(t=t, x=x, y=y, psi=psi, u=u, omega=w)
         return self.state
-
-    def measure(self) -> RobotState:
-        """Return the state as odometry reports it: velocities with ``velocity_noise_std``."""
-        s = self.state.copy()
-        su, sw = self.disturbance.velocity_noise_std
-        if su > 0.0:
-            s.u += su * float(self._rng.standard_normal())
-        if sw > 0.0:
-            s.omega += sw * float(self._rng.standard_normal())
-        return s
-
-    @property
-    def h(self) -> tuple[float, float]:
-        """Point h of the current state."""
-        s = self.state
-        return point_h(s.x, s.y, s.psi, self.a)

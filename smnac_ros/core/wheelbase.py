@@ -56,7 +56,7 @@ import math
 import numpy as np
 
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.model import Disturbance, point_h, RobotState, Theta
+from smnac_ros.core.model import Disturbance, RobotState, SimulatedBase, Theta
 
 __all__ = ['WheelBase']
 
@@ -71,7 +71,7 @@ def _no_theta() -> ConfigError:
 
 
 @dataclass
-class WheelBase:
+class WheelBase(SimulatedBase):
     """A differential-drive base with PI wheel-velocity loops and torque limits (module doc)."""
 
     mass: float = 9.0
@@ -181,13 +181,6 @@ class WheelBase:
         #: internal steps in which a motor's torque was at its limit
         self.saturated_steps = 0
 
-    def saturate(self, u1: float, u2: float) -> tuple[float, float]:
-        """Clip a command to the speed limits; a non-finite command becomes a stop."""
-        if not (math.isfinite(u1) and math.isfinite(u2)):
-            return 0.0, 0.0
-        vmax, wmax = self.max_linear_speed, self.max_angular_speed
-        return min(max(u1, -vmax), vmax), min(max(u2, -wmax), wmax)
-
     def step(self, u1: float, u2: float, duration: float) -> RobotState:
         """
         Hold setpoint ``(u1, u2)`` for ``duration`` seconds; return the new state.
@@ -195,13 +188,9 @@ class WheelBase:
         The interval is split into equal steps no longer than ``internal_step``; a payload
         change (``payload_change_time``) takes effect from the next internal step.
         """
-        if not (math.isfinite(duration) and duration >= 0.0):
-            raise ConfigError(f'step duration must be a finite number >= 0, got {duration}')
-        u1, u2 = self.saturate(u1, u2)
-        if duration == 0.0:
+        u1, u2, n, h = self._substeps(u1, u2, duration)
+        if n == 0:
             return self.state
-        n = max(1, math.ceil(duration / self.internal_step - 1e-9))
-        h = duration / n
         r, half = self.wheel_radius, 0.5 * self.track
         wr_ref, wl_ref = (u1 + half * u2) / r, (u1 - half * u2) / r
         kp, ki, tmax, bw = self.kp, self.ki, self.max_torque, self.viscous_friction
@@ -262,19 +251,3 @@ class WheelBase:
         psi = math.atan2(sin(psi), cos(psi))
         self.state = RobotState(t=t, x=x, y=y, psi=psi, u=u, omega=omega)
         return self.state
-
-    def measure(self) -> RobotState:
-        """Return the state as odometry reports it: velocities with ``velocity_noise_std``."""
-        s = self.state.copy()
-        su, sw = self.disturbance.velocity_noise_std
-        if su > 0.0:
-            s.u += su * float(self._rng.standard_normal())
-        if sw > 0.0:
-            s.omega += sw * float(self._rng.standard_normal())
-        return s
-
-    @property
-    def h(self) -> tuple[float, float]:
-        """Point h of the current state."""
-        s = self.state
-        return point_h(s.x, s.y, s.psi, self.a)

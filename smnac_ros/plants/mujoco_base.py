@@ -61,7 +61,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.model import Disturbance, point_h, RobotState
+from smnac_ros.core.model import Disturbance, RobotState, SimulatedBase
 
 __all__ = ['MujocoBase', 'MujocoBaseParams', 'mjcf', 'mujoco_available', 'MISSING_MUJOCO',
            'ODOMETRY_POSES']
@@ -216,7 +216,7 @@ def _check_payload(kg: Any) -> float:
     return float(kg)
 
 
-class MujocoBase:
+class MujocoBase(SimulatedBase):
     """
     The MuJoCo differential-drive base behind the interface of ``PioneerModel``.
 
@@ -393,13 +393,6 @@ class MujocoBase:
         self._wheel_angle = [float(d.qpos[i]) for i in self._qp]
         self.state = truth
 
-    def saturate(self, u1: float, u2: float) -> tuple[float, float]:
-        """Clip a command to the speed limits; a non-finite command becomes a stop."""
-        if not (math.isfinite(u1) and math.isfinite(u2)):
-            return 0.0, 0.0
-        vmax, wmax = self.max_linear_speed, self.max_angular_speed
-        return min(max(u1, -vmax), vmax), min(max(u2, -wmax), wmax)
-
     def step(self, u1: float, u2: float, duration: float) -> RobotState:
         """Hold command ``(u1, u2)`` for ``duration`` seconds (servo ticks); return the state."""
         if not (math.isfinite(duration) and duration >= 0.0):
@@ -443,12 +436,6 @@ class MujocoBase:
         else:
             x, y, psi = self._odo
         return RobotState(t=self._t, x=x, y=y, psi=psi, u=u, omega=w)
-
-    @property
-    def h(self) -> tuple[float, float]:
-        """Point h of the ground truth."""
-        s = self.state
-        return point_h(s.x, s.y, s.psi, self.a)
 
     # -- inside ------------------------------------------------------------------------------
 
