@@ -263,7 +263,8 @@ def test_lockstep_ignores_a_foreign_stamp_and_advances_after_the_timeout(lockste
     assert time_to_ns(h.odom[-1].header.stamp) >= start + 2 * 10 ** 8
     # and after cmd_timeout of sim time without commands the robot stops
     h.spin_until(lambda: abs(h.truth[-1].twist.twist.linear.x) < 0.05, 10.0, 'a stop')
-    assert 'paused' in h.call(h.pause, True).message
+    message = h.call(h.pause, True).message
+    assert 'paused' in message and 'every subscriber has every message' in message, message
 
 
 def test_lockstep_a_non_finite_command_is_no_command_and_the_model_steps_with_the_last(

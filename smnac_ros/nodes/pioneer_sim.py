@@ -67,6 +67,7 @@ from typing import Any
 
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -96,6 +97,9 @@ from std_srvs.srv import SetBool
 
 __all__ = ['PioneerSim', 'main', 'parameter_table', 'THETA_LABEL', 'STARTUP_REPUBLISH']
 
+#: how long a pause waits for its subscribers to acknowledge what was published (a recorder
+#: that lags the sim takes the last steps then, before anything is stopped)
+ACK_TIMEOUT = Duration(seconds=3.0)
 #: label of the one layout dimension of ``pioneer_sim/true_theta``
 THETA_LABEL = 't,theta1,theta2,theta3,theta4,theta5,theta6'
 
@@ -289,6 +293,11 @@ class PioneerSim(Node):
         self._announce_paused()
         response.message = (f'paused at t={sim.t_ns / NS:.3f} s' if pause
                             else f'running from t={sim.t_ns / NS:.3f} s')
+        if pause:  # answer once every reliable subscriber (a recorder) has what was published
+            acked = all(pub.wait_for_all_acked(ACK_TIMEOUT) for pub in self.publishers)
+            response.message += ('; every subscriber has every message' if acked else
+                                 f'; not every message acknowledged within '
+                                 f'{ACK_TIMEOUT.nanoseconds / NS:g} s')
         if resume is Resume.PUBLISH_STEP:
             self._publish_step()
         elif resume is Resume.STEP_HELD:
