@@ -198,13 +198,17 @@ def test_a_disturbance_can_be_switched_on_and_off_at_runtime(real_time):
         assert h.set_param('delta_r', [0.0, 0.0]).successful
 
 
-@pytest.fixture(scope='module')
-def lockstep(tmp_path_factory):
-    group = ProcessGroup(graph_env(LOCKSTEP), tmp_path_factory.mktemp('lockstep_logs'))
+def _lockstep_sim(domain, logs, params, watch_theta=False):
+    """Yield a harness beside a paused lockstep pioneer_sim of ``params`` in ``domain``."""
+    group = ProcessGroup(graph_env(domain), logs)
     params = {'publish_clock': True, 'lockstep': True, 'cmd_vel_stamped': True,
-              'lockstep_timeout': 0.3, 'start_paused': True, 'cmd_timeout': 0.25}
-    with ros_context(LOCKSTEP) as ctx:
+              'lockstep_timeout': 0.3, 'start_paused': True, **params}
+    with ros_context(domain) as ctx:
         h = Harness(ctx, stamped=True)
+        if watch_theta:
+            h.theta = []
+            h.node.create_subscription(Float64MultiArray, 'pioneer_sim/true_theta',
+                                       h.theta.append, LATCHED_QOS)
         try:
             group.start(NodeProcess('pioneer_sim', 'pioneer_sim', params,
                                     config_file('pioneer_sim')))
@@ -214,6 +218,12 @@ def lockstep(tmp_path_factory):
             group.stop()
             h.executor.shutdown()
             h.node.destroy_node()
+
+
+@pytest.fixture(scope='module')
+def lockstep(tmp_path_factory):
+    yield from _lockstep_sim(LOCKSTEP, tmp_path_factory.mktemp('lockstep_logs'),
+                             {'cmd_timeout': 0.25})
 
 
 def _command(k):
@@ -324,23 +334,8 @@ WHEEL_PARAMS = {'plant': 'wheelbase', 'max_linear_accel': 0.3, 'max_angular_acce
 
 @pytest.fixture(scope='module')
 def wheelbase(tmp_path_factory):
-    group = ProcessGroup(graph_env(WHEELBASE), tmp_path_factory.mktemp('wheelbase_logs'))
-    params = {'publish_clock': True, 'lockstep': True, 'cmd_vel_stamped': True,
-              'lockstep_timeout': 0.3, 'start_paused': True, **WHEEL_PARAMS}
-    with ros_context(WHEELBASE) as ctx:
-        h = Harness(ctx, stamped=True)
-        h.theta = []
-        h.node.create_subscription(Float64MultiArray, 'pioneer_sim/true_theta', h.theta.append,
-                                   LATCHED_QOS)
-        try:
-            group.start(NodeProcess('pioneer_sim', 'pioneer_sim', params,
-                                    config_file('pioneer_sim')))
-            h.spin_until(lambda: h.odom and h.pause.service_is_ready(), 20.0, 'the sim')
-            yield h
-        finally:
-            group.stop()
-            h.executor.shutdown()
-            h.node.destroy_node()
+    yield from _lockstep_sim(WHEELBASE, tmp_path_factory.mktemp('wheelbase_logs'),
+                             WHEEL_PARAMS, watch_theta=True)
 
 
 def test_lockstep_wheelbase_steps_exactly_the_plant_behind_the_ramp(wheelbase):

@@ -320,7 +320,7 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
                                   tol[1], sigmas, beta, dt, memory, memory_min)
     # the same error of the start p0 (the nominal model): the evidence for what was learned
     p0, e2n = o.p0, o.eps2_start
-    for i in range(2):
+    for i in range(2 if g.evidence_authority else 0):
         net = 0.0
         for j in range(m):
             net += p0[i, j] * rxi[j]

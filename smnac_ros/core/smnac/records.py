@@ -28,7 +28,7 @@ import numpy as np
 from smnac_ros.core.model import Theta
 from smnac_ros.core.smnac.config import ADAPTATION_LAWS, settings, SmnacConfig
 
-__all__ = ['DERIVED', 'STATE', 'LEARNED', 'OUTPUT', 'PREDICTION', 'TRACKING', 'COMPOSITE',
+__all__ = ['DERIVED', 'STATE', 'LEARNED', 'PREDICTION', 'TRACKING', 'COMPOSITE',
            'gains_table', 'gains_dtype', 'state_dtype', 'make_gains', 'new_state', 'frozen',
            'Record', 'SmnacOutput']
 
@@ -83,8 +83,6 @@ class SmnacOutput(NamedTuple):
 
 #: what the controller learns (what reset forgets and a state file holds)
 LEARNED = ('theta_f', 'c', 'zeta', 'theta_g', 'kp', 'ki')
-#: what the last sample computed (besides the command u_prev and g^)
-OUTPUT = ('S', 'e', 'S_D', 'f_hat', 'weight_norm', 'saturated', 'adapted')
 
 #: the state: (name, shape, kind, meaning)
 STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
@@ -115,7 +113,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('reg_xi', ('m',), 'f8', 'filtered mean activations'),
     ('reg_u', (2,), 'f8', 'filtered applied command'),
     ('eps2', (2,), 'f8', 'mean square prediction error (the variable forgetting)'),
-    ('eps2_start', (2,), 'f8', "the same error of the start p0: what was learned's evidence"),
+    ('eps2_start', (2,), 'f8', 'the same error of the start p0 (with evidence_authority)'),
     ('has_R', (), '?', 'the least squares has started'),
     ('R', (2, 'n', 'n'), 'f8', 'its information matrices'),
     # the dx_ref/dt filter
