@@ -240,6 +240,13 @@ def test_the_parameter_file_carries_the_verdict(tmp_path, limited_run):
     assert verdict_refusal('', False) is None  # a hand-written nominal_theta
     figures = load_params('smnac_identify', tmp_path / 'good.yaml')
     assert figures['linear_acceleration_limit'] == pytest.approx(ACCEL[0], rel=0.1)
+    # the base's limits and noise go to the nodes: the recipe's step 6 needs no -p for them
+    assert ctrl['max_linear_acceleration'] == figures['linear_acceleration_limit']
+    assert ctrl['max_angular_acceleration'] == figures['angular_acceleration_limit']
+    assert ctrl['velocity_noise'] == pytest.approx(figures['odometry_noise'])
+    sim = load_params('pioneer_sim', tmp_path / 'good.yaml')
+    assert sim['max_linear_accel'] == ctrl['max_linear_acceleration']
+    assert sim['max_angular_accel'] == ctrl['max_angular_acceleration']
     fast = identify(*simulate(accel=None, first_order=(0.01, 0.01), seed=6)[0], limits=LIMITS)
     figures = load_params('smnac_identify', write_params(tmp_path / 'fast.yaml', fast))
     assert figures['usable'] is True and figures['dynamic_compensation_needed'] is False

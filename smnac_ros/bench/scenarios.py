@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from functools import partial
 import math
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -72,8 +72,16 @@ class Robot:
     plant: str = 'model'
     #: the firmware's setpoint ramp (m/s^2, rad/s^2), None: none
     accel_limits: tuple[float, float] | None = None
-    #: wheelbase: ``(fraction of the run, kg)``, the payload it picks up then
+    #: wheelbase, mujoco: ``(fraction of the run, kg)``, the payload it picks up then
     payload_change: tuple[float, float] | None = None
+    #: the plant's own parameters (``(name, value)`` pairs: MujocoBaseParams or WheelBase)
+    plant_options: tuple[tuple[str, float], ...] = ()
+    #: what the SMNAC (adapting and frozen) is told beyond the package defaults, as a user
+    #: sets it from the driver's configuration (``(setting, value)`` pairs)
+    told: tuple[tuple[str, float], ...] = ()
+    #: the pose point h's error is measured on (core.loop.ERROR_FRAMES): ``odometry`` for a
+    #: plant whose dead reckoning drifts (no controller sees the drift)
+    error_frame: str = 'truth'
 
     def true_theta(self) -> Theta | None:
         """Return the theta in force at the end of the run (what the twin and the oracle use)."""
@@ -141,6 +149,38 @@ PLANT_ROBOTS: dict[str, Robot] = {r.name: r for r in (
     Robot('wheelbase-pickup', None, plant='wheelbase', accel_limits=PIONEER_ACCEL,
           payload_change=(0.3, 10.0),
           note='the wheelbase that picks up 10 kg at 30 % of the run'),
+)}
+
+#: the Pioneer firmware's limits as the SMNAC's settings (what the driver's TransAccel and
+#: RotAccel say, or ``smnac identify`` estimates)
+TOLD_LIMITS = (('max_linear_acceleration', PIONEER_ACCEL[0]),
+               ('max_angular_acceleration', PIONEER_ACCEL[1]))
+#: the MuJoCo base's wheel loops: soft PI (63 % in 0.24 s, 29 % overshoot) and P only (the
+#: speed droops with the load, as Eq. 2's theta4, theta6 say of a Pioneer)
+_SOFT = (('kp', 0.15), ('ki', 0.5))
+_P_ONLY = (('kp', 0.08), ('ki', 0.0))
+_MJ: dict[str, Any] = {'plant': 'mujoco', 'noise': (0.0045, 0.008), 'error_frame': 'odometry'}
+
+#: the robots of the MuJoCo physics engine (``--plant mujoco``; plants.mujoco_base: 9 kg
+#: chassis, 0.195 m wheels on a 0.33 m track, a caster, per-wheel velocity loops with a
+#: 0.4 N m torque limit, the firmware's 0.3 m/s^2 and 100 deg/s^2 ramps inside the plant,
+#: odometry noise 0.0045 m/s and 0.008 rad/s): each with the package defaults and told its
+#: firmware limits (``+limits``)
+MUJOCO_ROBOTS: dict[str, Robot] = {r.name: r for r in (
+    Robot('mj-stiff', None, **_MJ, note='stiff PI wheel loops (63 % in 85 ms): faster than '
+          'the 2DX the SMNAC believes'),
+    Robot('mj-soft-pickup', None, **_MJ, plant_options=_SOFT, payload_change=(0.3, 10.0),
+          note='soft PI wheel loops, picks up 10 kg at 30 % of the run'),
+    Robot('mj-soft-pickup+limits', None, **_MJ, plant_options=_SOFT,
+          payload_change=(0.3, 10.0), told=TOLD_LIMITS, note='the same, the SMNAC told the '
+          'firmware limits'),
+    Robot('mj-p', None, **_MJ, plant_options=_P_ONLY, note='P-only wheel loops: the speed '
+          'droops, 2DX-like'),
+    Robot('mj-p-pickup', None, **_MJ, plant_options=_P_ONLY, payload_change=(0.3, 10.0),
+          note='P-only wheel loops, picks up 10 kg at 30 % of the run'),
+    Robot('mj-p-pickup+limits', None, **_MJ, plant_options=_P_ONLY,
+          payload_change=(0.3, 10.0), told=TOLD_LIMITS, note='the same, the SMNAC told the '
+          'firmware limits'),
 )}
 
 

@@ -30,8 +30,8 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from smnac_ros.bench.scenarios import (ADAPTIVE_GAMMA, ADAPTIVE_K, Case, HELD_OUT_PATHS,
-                                       HELD_OUT_ROBOTS, ORACLE_K, PATHS, PERIODS,
-                                       PLANT_ROBOTS, ROBOTS)
+                                       HELD_OUT_ROBOTS, MUJOCO_ROBOTS, ORACLE_K, PATHS,
+                                       PERIODS, PLANT_ROBOTS, ROBOTS)
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.loop import Scenario, simulate
@@ -45,7 +45,7 @@ __all__ = ['BENCH_PLANTS', 'CONTROLLERS', 'run_case', 'cases', 'settle_time', 'r
 #: columns of the table, in order
 CONTROLLERS = ('kinematic', 'nominal-id', 'adaptive', 'smnac', 'frozen', 'oracle', 'twin')
 #: what ``plant`` of :func:`cases` selects
-BENCH_PLANTS = ('model', 'wheelbase', 'all')
+BENCH_PLANTS = ('model', 'wheelbase', 'mujoco', 'all')
 
 
 def settle_time(t: np.ndarray, err: np.ndarray, switch_at: float, steady: float,
@@ -80,13 +80,16 @@ def _scenario(case: Case, cfg: SmnacConfig, profile: str = 'ideal', **kw: Any) -
         load['payload_schedule'] = [(r.payload_change[0] * case.duration, r.payload_change[1])]
     if r.accel_limits is not None:
         load['accel_limits'] = r.accel_limits
+    if r.plant_options:
+        load['plant_options'] = dict(r.plant_options)
     # the SMNAC is told the odometry noise of the robot, as a user sets velocity_noise from
-    # the odometry's spec; nothing else about the scenario
-    cfg = replace(cfg, velocity_noise=r.noise)
+    # the odometry's spec, and what the robot's row says it is told; nothing else
+    cfg = replace(cfg, velocity_noise=r.noise, **dict(r.told))
     base = dict(trajectory=case.path.make(), robot_theta=r.theta or PIONEER_2DX,
                 nominal_theta=PIONEER_2DX,
                 duration=case.duration, control_period=case.period, switch_at=case.switch_at,
-                disturbance=case.disturbance(), smnac=cfg, seed=1, profile=profile, **load)
+                disturbance=case.disturbance(), smnac=cfg, seed=1, profile=profile,
+                error_frame=r.error_frame, **load)
     base.update(kw)
     return Scenario(**base)
 
@@ -158,7 +161,7 @@ def run_case(case: Case, cfg: SmnacConfig | None = None,
         else:
             raise ValueError(f'unknown controller {name!r}')
     s = row.get('smnac', {}).get('steady_rms_error_m')
-    for peer in ('frozen', 'adaptive', 'oracle', 'twin'):
+    for peer in ('frozen', 'adaptive', 'oracle', 'twin', 'kinematic'):
         p = row.get(peer, {}).get('steady_rms_error_m')
         row[f'smnac/{peer}'] = (s / p) if (s is not None and p) else None
     return row
@@ -180,8 +183,18 @@ def cases(held_out: bool = False, quick: bool = False, profile: str = 'ideal',
         raise ValueError(f'unknown plant {plant!r}; choose one of {", ".join(BENCH_PLANTS)}')
     if plant == 'all':
         return (cases(held_out, quick, profile, 'model')
-                + cases(held_out, quick, profile, 'wheelbase'))
+                + cases(held_out, quick, profile, 'wheelbase')
+                + cases(held_out, quick, profile, 'mujoco'))
     delay = PROFILES[profile]['transport_delay']
+    if plant == 'mujoco':
+        paths = HELD_OUT_PATHS if held_out else PATHS
+        names = ('random', 'figure8x2') if held_out else ('figure8', 'figure8x4', 'circle')
+        # 10 Hz (a Pioneer's odometry) on every path, 20 Hz on the first
+        out = [Case(r, paths[p], T) for r in MUJOCO_ROBOTS.values() for p in names
+               for T in (0.1, 0.05) if T > delay and (T == 0.1 or p == names[0])]
+        if quick:
+            out = [c for c in out if c.period == 0.1 and c.path.name == 'figure8']
+        return out
     if plant == 'wheelbase':
         paths = HELD_OUT_PATHS if held_out else PATHS
         out = [Case(r, p, T) for r in PLANT_ROBOTS.values() for p in paths.values()
@@ -290,13 +303,14 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
     - ``adapt<=1.25 frozen``: where the nominal model is exact at the end (the nominal 2DX, a
       robot that dropped its payload): the cost of learning with nothing to learn;
     - ``<=2 oracle``, ``<=adaptive`` (required) and ``<=oracle``, ``<=0.5 adaptive``,
-      ``<=1.2 twin`` (targets): the loaded and heavy robots.
+      ``<=1.2 twin`` (targets): the loaded and heavy robots;
+    - ``<=0.5 kinematic``: the robots that are not Eq. 2 (issue 19: compensation must pay).
 
     A steady RMS below :data:`FLOOR` meets every ratio target.
     """
     out: dict[str, list[str]] = {k: [] for k in (
         'adapt<=frozen', 'adapt<=1.25 frozen', '<=2 oracle', '<=adaptive', '<=oracle',
-        '<=0.5 adaptive', '<=1.2 twin')}
+        '<=0.5 adaptive', '<=1.2 twin', '<=0.5 kinematic')}
 
     def miss(key: str, r: dict[str, Any], ratio: str, bound: float) -> None:
         v = r.get(f'smnac/{ratio}')
@@ -306,7 +320,7 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
             out[key].append(f'{r["case"]}: {_mm(s)} mm vs {ratio} {_mm(p)} mm ({v:.2f}x)')
 
     from smnac_ros.bench import scenarios as sc
-    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS, **sc.PLANT_ROBOTS}
+    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS, **sc.PLANT_ROBOTS, **sc.MUJOCO_ROBOTS}
     for r in rows:
         if 'smnac' not in r:
             continue
@@ -320,6 +334,8 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
             miss('<=oracle', r, 'oracle', 1.0)
             miss('<=0.5 adaptive', r, 'adaptive', 0.5)
             miss('<=1.2 twin', r, 'twin', 1.2)
+        if r['robot'] in sc.PLANT_ROBOTS or r['robot'] in sc.MUJOCO_ROBOTS:
+            miss('<=0.5 kinematic', r, 'kinematic', 0.5)
     return out
 
 
@@ -337,7 +353,7 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tr
                   wall: float | None = None) -> str:
     """Return the whole report: how it was made, the table, the target misses, the details."""
     from smnac_ros.bench import scenarios as sc
-    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS, **sc.PLANT_ROBOTS}
+    robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS, **sc.PLANT_ROBOTS, **sc.MUJOCO_ROBOTS}
     paths = {**sc.PATHS, **sc.HELD_OUT_PATHS}
 
     def order(names: Any, known: dict[str, Any]) -> list[str]:

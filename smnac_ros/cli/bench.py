@@ -67,10 +67,11 @@ def add_parser(subparsers: Any) -> None:
                         'instead of the benchmark matrix')
     p.add_argument('--jobs', type=positive_int, default=None, metavar='N',
                    help='tracking: worker processes (default: the CPU count)')
-    p.add_argument('--plant', choices=('model', 'wheelbase', 'all'), default='model',
+    p.add_argument('--plant', choices=('model', 'wheelbase', 'mujoco', 'all'), default='model',
                    help='tracking: the robots: model (Eq. 2 robots, default), wheelbase '
                         '(robots that are not Eq. 2: the firmware ramp, the wheel-level plant, '
-                        'a 10 kg pickup) or all')
+                        'a 10 kg pickup), mujoco (the MuJoCo base: wheel loops, torque and '
+                        'firmware limits, payload, odometry noise) or all')
     p.add_argument('--profile', choices=('ideal', 'pioneer2dx_real'), default='ideal',
                    help="tracking: odometry and command link, as pioneer_sim's profile "
                         '(default ideal; pioneer2dx_real: quantised odometry, commands 30 ms '

@@ -179,6 +179,10 @@ def write_params(path: str | Path, res: Identification, source: str = '') -> Pat
     The verdict goes with the model: ``identification_verdict`` for smnac_controller (which
     refuses a model marked ``unusable`` unless ``accept_unusable_model``), and the figures in
     a ``smnac_identify`` section (no node reads it; for the recipe's next step and scripts).
+    What the run says about the base beyond Eq. 2 goes to the nodes too: the odometry's noise
+    as smnac_controller's ``velocity_noise``, and the acceleration limits it found (or was
+    given) as its ``max_linear_acceleration`` / ``max_angular_acceleration`` (the command shaped
+    within them, learning from what the base executes) and pioneer_sim's firmware ramp.
     """
     path = Path(path)
     theta = _yaml_list(res.theta.as_tuple())
@@ -235,10 +239,16 @@ def write_params(path: str | Path, res: Identification, source: str = '') -> Pat
         '  ros__parameters:\n'
         f'    nominal_theta: {theta}\n'
         f'    identification_verdict: {json.dumps(verdict_text(res))}\n'
-        'pioneer_sim:\n'
+        f'    velocity_noise: {_yaml_list(res.odometry_noise)}\n'
+        + ''.join(f'    {name}: {float(value)!r}\n' for name, value in zip(
+            ('max_linear_acceleration', 'max_angular_acceleration'), res.accel_limits)
+            if value is not None)
+        + 'pioneer_sim:\n'
         '  ros__parameters:\n'
         f'    theta: {theta}\n'
-        '# what smnac identify found (no node reads this section)\n'
+        + ''.join(f'    {name}: {float(value)!r}\n' for name, value in zip(
+            ('max_linear_accel', 'max_angular_accel'), res.accel_limits) if value is not None)
+        + '# what smnac identify found (no node reads this section)\n'
         'smnac_identify:\n'
         '  ros__parameters:\n'
         + ''.join(f'    {k}: {yaml_value(v)}\n' for k, v in figures.items()))

@@ -48,11 +48,13 @@ from smnac_ros.core.stamps import to_ns
 from smnac_ros.core.switch import Sw1, Sw1Output
 from smnac_ros.core.trajectory import figure8, Trajectory
 
-__all__ = ['CONTROLLERS', 'Hook', 'LoopStep', 'Scenario', 'SimResult', 'kinematic_from_params',
-           'make_controller', 'profile_resolution', 'simulate']
+__all__ = ['CONTROLLERS', 'ERROR_FRAMES', 'Hook', 'LoopStep', 'Scenario', 'SimResult',
+           'kinematic_from_params', 'make_controller', 'profile_resolution', 'simulate']
 
 #: names of the dynamic controllers ``smnac sim --controller`` accepts
 CONTROLLERS = ('kinematic', 'smnac', 'inverse-dynamics', 'adaptive-dynamics')
+#: values of ``Scenario.error_frame``
+ERROR_FRAMES = ('truth', 'odometry')
 
 
 def kinematic_from_params(params: dict[str, Any]) -> KinematicController:
@@ -199,6 +201,10 @@ class Scenario:
     #: time, as the ``smnac_controller/sw1`` service would (in time order; after ``switch_at``
     #: at the same time)
     sw1_schedule: Sequence[tuple[float, bool]] = ()
+    #: the pose the metrics measure point h's error on (:data:`ERROR_FRAMES`): ``truth`` (the
+    #: plant's state) or ``odometry`` (the pose the controllers read: without the dead
+    #: reckoning's drift, which no controller can see, on a plant whose odometry drifts)
+    error_frame: str = 'truth'
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for a field out of range or fields that disagree."""
@@ -221,6 +227,9 @@ class Scenario:
         if self.kinematic is not None and self.kinematic.a != self.a:
             raise ConfigError(f'the kinematic controller has a = {self.kinematic.a:g} m but the '
                               f'scenario a = {self.a:g} m: point h must be the same point')
+        if self.error_frame not in ERROR_FRAMES:
+            raise ConfigError(f'unknown error frame {self.error_frame!r}; choose one of '
+                              f'{", ".join(ERROR_FRAMES)}')
         if self.profile not in PROFILES:
             raise ConfigError(f'unknown profile {self.profile!r}; '
                               f'choose one of {", ".join(PROFILES)}')
@@ -280,7 +289,7 @@ class SimResult:
     x: np.ndarray         # measured u, omega (as the odometry of the profile reports them)
     x_ref: np.ndarray     # kinematic controller's u_ref, omega_ref
     cmd: np.ndarray       # command sent to the robot
-    h: np.ndarray         # point h (ground truth)
+    h: np.ndarray         # point h (ground truth; the odometry's with error_frame odometry)
     h_ref: np.ndarray     # reference of point h
     error: np.ndarray     # |h_ref - h|
     sw1: np.ndarray       # Sw1 state at each instant
@@ -458,7 +467,8 @@ def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = N
             wn = inner.weight_norm if has[2] else math.nan
         u1, u2 = out.u1, out.u2
         append((t, sx, sy, spsi, m.u, m.omega, u_ref, w_ref, u1, u2,
-                hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn))
+                hx, hy, ref.x, ref.y, float(out.on), S[0], S[1], g[0], g[1], wn,
+                m.x, m.y, m.psi))
         if view is not None:
             view.k, view.t, view.odometry, view.reference = k, t, m, ref
             view.x_ref, view.out = (u_ref, w_ref), out
@@ -483,7 +493,8 @@ def simulate(scn: Scenario, keep_controller: bool = False, hook: Hook | None = N
                 plain_until = pl_next - T + 2.0 * _EPS
     rows = np.array(rows, dtype=float)
     switch_time = None if kinematic_only else scn.switch_at
-    ev = evaluate(rows[:, 0], rows[:, 1:4], rows[:, 12:14], scn.a, cmd=rows[:, 8:10],
+    pose = rows[:, 20:23] if scn.error_frame == 'odometry' else rows[:, 1:4]
+    ev = evaluate(rows[:, 0], pose, rows[:, 12:14], scn.a, cmd=rows[:, 8:10],
                   switch_time=switch_time, step_window=scn.blend_time + T)
     metrics = ev.metrics
     metrics['finite'] = bool(finite and metrics['finite'])
