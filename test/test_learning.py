@@ -8,6 +8,7 @@ change the least squares' gain stays bounded and g^ follows, and a state trained
 ellipse carries over to the figure eight (the projection's bounds: test_smnac.py).
 """
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -121,12 +122,14 @@ def test_the_paper_laws_still_adapt_the_right_way():
     # adaptation: tracking (Eqs. 51-55 alone) keeps its sign: on the loaded 2DX at time scale 4
     # the S-driven laws of f^ and g^ (Eqs. 51-52) beat the same controller with only its PI
     # gains adapting (4.6 mm against 8.7 mm; frozen 14.2 mm)
+    # (without the oscillation guard: the S-driven laws swing the command from limit to
+    # limit once after Sw1 here, which backs the guard off, and this is about the laws)
     common = {'robot_theta': LOADED, 'trajectory': figure8(4.0), 'duration': 40.0}
-    paper = _steady(smnac=SmnacConfig(adaptation='tracking'), **common)
-    pi_only = _steady(smnac=SmnacConfig(adaptation='tracking', gamma=(0.0, 0.0, 5.0, 0.5, 0.5)),
-                      **common)
+    laws = SmnacConfig(adaptation='tracking', oscillation_guard=0.0)
+    paper = _steady(smnac=laws, **common)
+    pi_only = _steady(smnac=replace(laws, gamma=(0.0, 0.0, 5.0, 0.5, 0.5)), **common)
     assert paper < 0.7 * pi_only, (paper, pi_only)
-    assert paper < 0.5 * _steady(smnac=SmnacConfig(adaptation='tracking'), adapt=False, **common)
+    assert paper < 0.5 * _steady(smnac=laws, adapt=False, **common)
 
 
 def test_under_noise_and_a_payload_change_the_gain_stays_bounded_and_g_follows():

@@ -138,7 +138,9 @@ def _learned(ctrl, samples=80):
 
 @pytest.fixture
 def old():
-    return _learned(Smnac(SmnacConfig(), PIONEER_2DX))
+    # no oscillation guard: the drive's x ignores the commands, which swing from limit to
+    # limit, and the guard would drop what was learned (what these tests look at)
+    return _learned(Smnac(SmnacConfig(oscillation_guard=0.0), PIONEER_2DX))
 
 
 def _other(name, value):

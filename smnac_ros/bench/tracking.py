@@ -189,9 +189,12 @@ def cases(held_out: bool = False, quick: bool = False, profile: str = 'ideal',
     if plant == 'mujoco':
         paths = HELD_OUT_PATHS if held_out else PATHS
         names = ('random', 'figure8x2') if held_out else ('figure8', 'figure8x4', 'circle')
-        # 10 Hz (a Pioneer's odometry) on every path, 20 Hz on the first
+        # 10 Hz (a Pioneer's odometry) on every path, 20 Hz on the first; the fast paths
+        # not with the payload, which the base's torque cannot carry at that pace (kinematic
+        # control alone is 0.2-0.6 m off there)
         out = [Case(r, paths[p], T) for r in MUJOCO_ROBOTS.values() for p in names
-               for T in (0.1, 0.05) if T > delay and (T == 0.1 or p == names[0])]
+               for T in (0.1, 0.05) if T > delay and (T == 0.1 or p == names[0])
+               and not (r.payload_change and p in ('figure8x4', 'figure8x2'))]
         if quick:
             out = [c for c in out if c.period == 0.1 and c.path.name == 'figure8']
         return out

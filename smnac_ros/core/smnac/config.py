@@ -334,6 +334,16 @@ class SmnacConfig:
     max_angular_acceleration: float = _setting(
         0.0, "the base firmware's acceleration limit on omega (rad/s^2; RotAccel); 0: no "
         'limit', 0.0, 1000.0, resets=Resets.REGRESSION)
+    oscillation_guard: float = _setting(
+        1.0, "reversals of a channel's command from one speed limit to the other (within 90 %, "
+        'the reference not within 80 % of them), counted fading over about 5 s, at which the '
+        'SMNAC backs off: what both channels learned is dropped (back to the nominal start '
+        'p0, the PI gains to kp0, ki0), the reference passes for guard_hold, and they learn '
+        'no more until reset; 0: no guard', 0.0, 100.0, resets=Resets.INTEGRATORS)
+    guard_hold: float = _setting(
+        2.0, 'how long a channel the oscillation guard backed off passes the reference (s); '
+        'the SMNAC blends back in over its last second', 0.0, 600.0,
+        resets=Resets.INTEGRATORS)
 
     def __post_init__(self) -> None:
         """Check every field against its :class:`Setting`, then the fields against each other."""

@@ -47,8 +47,9 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
-           'filtered_derivative', 'cholesky_solve', 'ramp', 'authority', 'clip', 'LAWS', 'OK',
-           'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'filtered_derivative', 'cholesky_solve', 'ramp', 'authority', 'reversals', 'back_off',
+           'clip', 'LAWS', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE',
+           'DERIVATIVE']
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -221,6 +222,48 @@ def authority(e2, e2_start):
     return clip(1.0 - e2 / e2_start, 0.0, 1.0)
 
 
+def reversals(n, last, u, limit, near, dt):
+    """
+    Return ``(n, last)``: the full-scale reversals of a command ``u``, counted over ``dt``.
+
+    ``n`` counts the times the command went from one speed limit ``limit`` to the other
+    (within 90 % of each), fading with a time constant of 5 s, ``last`` the sign of its last
+    time at a limit (0: none yet). A command at a limit counts only where the reference is
+    not ``near`` one (a path that asks for the limit is no oscillation).
+    """
+    n = n * (1.0 - dt / (5.0 + dt))
+    if abs(u) >= 0.9 * limit and not near:
+        s = 1.0 if u > 0.0 else -1.0
+        if last == -s:
+            n += 1.0
+        last = s
+    return n, last
+
+
+def back_off(g, o, i):
+    """
+    Back channel ``i`` off: drop what it learned, pass the reference, learn no more.
+
+    ``theta_f,i`` and ``g_i`` return to the nominal start ``p0``, the PI gains to kp0, ki0,
+    the integrals to zero; for ``guard_hold`` the command is the reference (as kinematic
+    control alone), then the SMNAC blends back in, frozen on that channel until reset.
+    """
+    p0, theta_f = o.p0, o.theta_f
+    m = theta_f.shape[1]
+    for j in range(m):
+        theta_f[i, j] = p0[i, j]
+    o.theta_g[i] = p0[i, m]
+    o.kp[i] = g.kp0[i]
+    o.ki[i] = g.ki0[i]
+    o.int_e[i] = 0.0
+    o.int_S[i] = 0.0
+    o.reversals[i] = 0.0
+    o.last_limit[i] = 0.0
+    o.hold[i] = g.guard_hold
+    o.latched[i] = 1.0
+    o.backoffs[i] += 1.0
+
+
 def derivative(g, o, t, xr0, xr1):
     """
     Advance the dx_ref/dt filter to the reference ``x_ref`` at ``t``; return ``(status, dt)``.
@@ -328,6 +371,10 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
         e2n[i] = e2n[i] + beta * (e * e - e2n[i])
     if not teach:
         return OK
+    if o.latched[0] != 0.0:  # a channel the oscillation guard backed off learns no more
+        eD0 = 0.0
+    if o.latched[1] != 0.0:
+        eD1 = 0.0
     R = o.R
     if not o.has_R:  # the prior R0 = rho I at the start of learning
         for i in range(2):
@@ -402,6 +449,8 @@ def track(g, o, dt, x0, x1, S, S_D, int_S, xi, ua0, ua1, saturated):
         # (inside the boundary layer the PI gains add zero: gain + 0.0 is the gain when > 0)
         g3 = gamma[2]
         for i in range(2):
+            if o.latched[i] != 0.0:  # backed off: the channel learns no more
+                continue
             kp[i] = kp[i] + dt * g3 * S_D[i] * S[i]
             ki[i] = ki[i] + dt * g3 * S_D[i] * int_S[i]
             if not full:
@@ -411,8 +460,8 @@ def track(g, o, dt, x0, x1, S, S_D, int_S, xi, ua0, ua1, saturated):
     m = zeta.shape[0]
     if s_driven:
         dz = g.tracking_dead_zone
-        SL0 = S[0] - clip(S[0], -dz[0], dz[0])
-        SL1 = S[1] - clip(S[1], -dz[1], dz[1])
+        SL0 = 0.0 if o.latched[0] != 0.0 else S[0] - clip(S[0], -dz[0], dz[0])
+        SL1 = 0.0 if o.latched[1] != 0.0 else S[1] - clip(S[1], -dz[1], dz[1])
         dxi_dc = np.empty((m, 2))
         dxi_dzeta = np.empty(m)
         scale = g.scale
@@ -594,6 +643,15 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
             u[i], S[i], e[i], S_D[i], int_e, int_S, free_i = control_law(
                 x[i], xr[i], o.int_e[i], o.int_S[i], dt, lam[i], phi[i], eta[i], il[i],
                 lim[i], f_hat[i], kp[i], ki[i], dx[i], g_i)
+            u_guard = u[i]
+            if o.hold[i] > 0.0:  # backed off: the reference, the SMNAC blending back in
+                r = clip(xr[i], -lim[i], lim[i])
+                blend = min(1.0, g.guard_hold)
+                b = clip((blend - o.hold[i]) / blend, 0.0, 1.0)
+                u[i] = r + b * (u[i] - r)
+                free_i = False  # the integrals start when the hold ends
+                u_guard = 0.0
+                o.hold[i] = max(o.hold[i] - dt, 0.0)
             if accel[i] != 0.0 and dt > 0.0:  # within what the base can reach in a period
                 step = accel[i] * dt
                 shaped = clip(u[i], ue[i] - step, ue[i] + step)
@@ -603,6 +661,14 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
                 o.int_e[i] = int_e
                 o.int_S[i] = int_S
             free = free and free_i
+            # the oscillation guard: the command from one limit to the other, unasked for
+            o.reversals[i], o.last_limit[i] = reversals(
+                o.reversals[i], o.last_limit[i], u_guard, lim[i], abs(xr[i]) >= 0.8 * lim[i],
+                dt)
+        if g.oscillation_guard > 0.0 and (o.reversals[0] >= g.oscillation_guard
+                                          or o.reversals[1] >= g.oscillation_guard):
+            back_off(g, o, 0)
+            back_off(g, o, 1)
         o.saturated = not free
         # the prediction term learns from the applied command even now; the S-driven laws
         # and the PI gains wait while saturated
@@ -650,5 +716,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
-        forgetting, cholesky_solve, ramp, authority, derivative, _engage, predict, track,
-        project, check, _sample, _pair)
+        forgetting, cholesky_solve, ramp, authority, reversals, back_off, derivative, _engage,
+        predict, track, project, check, _sample, _pair)

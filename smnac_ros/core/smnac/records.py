@@ -116,6 +116,12 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('eps2_start', (2,), 'f8', 'the same error of the start p0 (with evidence_authority)'),
     ('has_R', (), '?', 'the least squares has started'),
     ('R', (2, 'n', 'n'), 'f8', 'its information matrices'),
+    # the oscillation guard
+    ('reversals', (2,), 'f8', "the command's full-scale reversals, fading over about 5 s"),
+    ('last_limit', (2,), 'f8', 'the sign of its last time at a speed limit (0: none)'),
+    ('hold', (2,), 'f8', 'a backed-off channel passes the reference this much longer (s)'),
+    ('latched', (2,), 'f8', '1: the channel backed off, it learns no more until reset'),
+    ('backoffs', (2,), 'f8', 'how often each channel backed off'),
     # the dx_ref/dt filter
     ('dx_ref', (2,), 'f8', 'filtered dx_ref/dt'),
     ('x_ref_prev', (2,), 'f8', 'the last reference'),

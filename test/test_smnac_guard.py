@@ -1,0 +1,110 @@
+"""The oscillation guard: a command that swings from limit to limit backs the SMNAC off."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smnac_ros.core.model import PIONEER_2DX
+from smnac_ros.core.smnac import laws
+from smnac_ros.core.smnac import Smnac, SmnacConfig
+
+pytestmark = pytest.mark.no_ros
+
+LIMIT = 0.75
+FADE = 1.0 - 0.1 / 5.1  # one 0.1 s sample of the 5 s fading
+
+
+def test_reversals_count_limit_to_limit_swings_by_hand():
+    n, last = 0.0, 0.0
+    n, last = laws.reversals(n, last, 0.70, LIMIT, False, 0.1)   # 93 %: at the limit
+    assert (n, last) == (0.0, 1.0)                                # a first limit: no reversal
+    n, last = laws.reversals(n, last, 0.0, LIMIT, False, 0.1)
+    assert (n, last) == (0.0, 1.0)                                # inside: it remembers
+    n, last = laws.reversals(n, last, -0.68, LIMIT, False, 0.1)  # 90.7 %: the other limit
+    assert n == pytest.approx(1.0) and last == -1.0
+    n, last = laws.reversals(n, last, -0.75, LIMIT, False, 0.1)  # the same side: no count
+    assert n == pytest.approx(FADE) and last == -1.0
+    n, last = laws.reversals(n, last, 0.66, LIMIT, False, 0.1)   # 88 %: not at the limit
+    assert n == pytest.approx(FADE ** 2) and last == -1.0
+    n, last = laws.reversals(n, last, 0.75, LIMIT, True, 0.1)    # the reference asks for it
+    assert n == pytest.approx(FADE ** 3) and last == -1.0
+    n, last = laws.reversals(n, last, 0.75, LIMIT, False, 0.1)
+    assert n == pytest.approx(FADE ** 4 + 1.0) and last == 1.0
+
+
+def _swing(ctrl, k0, k1, x_ref=(0.1, 0.1)):
+    """Measure x far on alternate sides of the reference: the command swings limit to limit."""
+    outs = []
+    for k in range(k0, k1):
+        s = 1.0 if k % 20 < 10 else -1.0
+        outs.append(ctrl.update(0.1 * k, (x_ref[0] + 0.6 * s, x_ref[1] + 1.5 * s), x_ref))
+    return outs
+
+
+def _calm(ctrl, k0, k1, x_ref=(0.1, 0.1)):
+    outs = []
+    for k in range(k0, k1):
+        x = (x_ref[0] + 0.02 * math.sin(0.7 * k), x_ref[1] + 0.05 * math.cos(0.5 * k))
+        outs.append(ctrl.update(0.1 * k, x, x_ref))
+    return outs
+
+
+def test_a_swinging_command_backs_off_drops_the_model_and_passes_the_reference():
+    cfg = SmnacConfig(guard_hold=2.0)
+    ctrl = Smnac(cfg, PIONEER_2DX)
+    _calm(ctrl, 0, 50)
+    p0 = np.array(ctrl.state.p0)
+    outs = _swing(ctrl, 50, 80)
+    st = ctrl.state
+    assert st.backoffs.tolist() == [1.0, 1.0] and st.latched.tolist() == [1.0, 1.0]
+    # what was learned is the nominal start again, the PI gains their start
+    m = st.theta_f.shape[1]
+    assert np.array_equal(st.theta_f, p0[:, :m]) and np.array_equal(st.theta_g, p0[:, m])
+    assert st.kp.tolist() == list(cfg.kp0) and st.ki.tolist() == list(cfg.ki0)
+    # the sample after the back-off: the reference, unchanged (the blend starts 1 s later)
+    k = next(i for i, o in enumerate(outs) if abs(o.u1 - 0.1) < 1e-12)
+    after = outs[k:k + 10]
+    assert all((o.u1, o.u2) == (0.1, 0.1) for o in after), [(o.u1, o.u2) for o in after]
+    # and it learns no more: the calm samples after the hold move nothing
+    before = (np.array(ctrl.state.theta_f), np.array(ctrl.state.theta_g),
+              np.array(ctrl.state.kp), np.array(ctrl.state.ki))
+    _calm(ctrl, 80, 200)
+    st = ctrl.state
+    assert np.array_equal(st.theta_f, before[0]) and np.array_equal(st.theta_g, before[1])
+    assert np.array_equal(st.kp, before[2]) and np.array_equal(st.ki, before[3])
+    assert st.backoffs.tolist() == [1.0, 1.0]
+    # reset learns again
+    ctrl.reset()
+    assert ctrl.state.latched.tolist() == [0.0, 0.0]
+
+
+def test_the_blend_back_takes_the_last_second_of_the_hold():
+    ctrl = Smnac(SmnacConfig(guard_hold=2.0), PIONEER_2DX)
+    _calm(ctrl, 0, 50)
+    outs = _swing(ctrl, 50, 80)
+    k = next(i for i, o in enumerate(outs) if abs(o.u1 - 0.1) < 1e-12)
+    hold = outs[k:] + _calm(ctrl, 80, 100)
+    # 2 s of hold at 0.1 s: the reference for the first second, then a blend to the SMNAC's
+    # own command, which it reaches when the hold ends
+    assert all(o.u1 == 0.1 for o in hold[:10])
+    assert any(o.u1 != 0.1 for o in hold[11:21])
+    assert ctrl.state.hold.tolist() == [0.0, 0.0]
+
+
+def test_without_the_guard_the_same_swing_keeps_learning():
+    ctrl = Smnac(SmnacConfig(oscillation_guard=0.0), PIONEER_2DX)
+    _calm(ctrl, 0, 50)
+    _swing(ctrl, 50, 80)
+    assert ctrl.state.backoffs.tolist() == [0.0, 0.0]
+    assert ctrl.state.latched.tolist() == [0.0, 0.0]
+
+
+def test_a_reference_at_the_limits_is_no_oscillation():
+    ctrl = Smnac(SmnacConfig(), PIONEER_2DX)
+    for k in range(200):  # the reference itself swings between the limits: commands follow
+        s = 1.0 if k % 20 < 10 else -1.0
+        ctrl.update(0.1 * k, (0.7 * s, 1.6 * s), (0.72 * s, 1.7 * s))
+    assert ctrl.state.backoffs.tolist() == [0.0, 0.0]
