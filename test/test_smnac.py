@@ -52,8 +52,8 @@ def test_eq51_moves_the_weights_by_gamma1_s_xi_toward_the_error():
     # (gamma2..5 and the leakage zero), far inside the weights' bound
     gamma1, dt, dz = 10.0, 0.1, (0.02, 0.01)
     ctrl = Smnac(SmnacConfig(adaptation='tracking', gamma=(gamma1, 0.0, 0.0, 0.0, 0.0),
-                             leakage=0.0, boundary_layer=(0.01, 0.01), tracking_dead_zone=dz,
-                             kp0=(1.0, 1.0), ki0=(0.5, 0.5)))
+                             leakage=0.0, boundary_layer=(0.01, 0.01), eta=(0.002, 0.002),
+                             tracking_dead_zone=dz, kp0=(1.0, 1.0), ki0=(0.5, 0.5)))
     x, x_ref = (0.3, 0.2), (0.1, 0.05)
     ctrl.update(0.0, x, x_ref)   # a first sample: nothing learned
     theta_f, xi = ctrl.learned.theta_f.copy(), ctrl.activations(x)
@@ -99,7 +99,7 @@ def test_saturation_freezes_the_pi_gains_not_the_prediction_term():
 def test_projection_keeps_bounds_under_forced_adaptation():
     # composite: the prediction term and the S-driven laws (Eqs. 51-55) both push, so that
     # every bound is reached (counted below: a bound never reached would prove nothing)
-    cfg = SmnacConfig(gamma=(1e4, 1e4, 1e4, 1e4, 1e4), weight_max=2.0, g_min=1.0, g_max=4.0,
+    cfg = SmnacConfig(gamma=(100.0,) * 5, weight_max=2.0, g_min=1.0, g_max=4.0,
                       zeta_min=0.5, zeta_max=2.0, kp_max=1.5, ki_max=1.0, leakage=0.0,
                       max_linear_speed=10.0, max_angular_speed=20.0,  # the largest allowed
                       adaptation='composite')

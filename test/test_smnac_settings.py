@@ -120,7 +120,7 @@ def test_the_cross_field_checks_and_the_other_kinds_are_kept():
         with pytest.raises(ConfigError, match=match):
             SmnacConfig(**values)
     # one number stands for both channels of a pair; lists become tuples of floats
-    assert SmnacConfig(eta=0.05).eta == (0.05, 0.05)
+    assert SmnacConfig(eta=0.01).eta == (0.01, 0.01)
     assert SmnacConfig.from_dict({'lambda': [2, 3]}).lambda_ == (2.0, 3.0)
 
 
@@ -167,9 +167,9 @@ def test_a_regression_field_drops_the_information_and_keeps_what_was_learned(old
 
 def test_a_gain_that_is_not_the_regression_keeps_the_information(old):
     before = old.state_dict()
-    new = reconfigure(old, replace(old.config, eta=(0.05, 0.2)), PIONEER_2DX, True)
+    new = reconfigure(old, replace(old.config, eta=(0.01, 0.05)), PIONEER_2DX, True)
     after = new.state_dict()
-    assert new.config.eta == (0.05, 0.2)
+    assert new.config.eta == (0.01, 0.05)
     for key in LEARNED + INFORMATION:
         assert np.array_equal(after[key], before[key]), key
 

@@ -21,7 +21,8 @@ import numpy as np
 from smnac_ros.core.errors import ConfigError
 
 __all__ = ['SmnacConfig', 'Setting', 'Resets', 'settings', 'settings_table', 'default_centres',
-           'grid_centres', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'SETTING', 'Pair']
+           'grid_centres', 'loop_gain', 'ADAPTATION_LAWS', 'CENTRE_LAYOUTS', 'SETTING', 'Pair',
+           'SLOWEST_PERIOD', 'LOOP_GAIN_MAX', 'DAMPING']
 
 #: values of ``SmnacConfig.adaptation``
 ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
@@ -29,6 +30,31 @@ ADAPTATION_LAWS = ('composite', 'tracking', 'prediction')
 CENTRE_LAYOUTS = ('grid', 'axes')
 
 Pair = tuple[float, float]
+
+#: the slowest control period the ranges are sized for (s): a real Pioneer's. The bounds
+#: that depend on the period (lambda T, the loop gain, gamma T^2, leakage T) hold at every
+#: period up to this one (docs/equations.md, "Stability bounds")
+SLOWEST_PERIOD = 0.1
+#: the largest loop gain per period, :func:`loop_gain`, a channel may have at SLOWEST_PERIOD
+LOOP_GAIN_MAX = 1.0
+#: ki_max <= DAMPING (kp0 + eta / Phi)^2 on each channel: the PI pair stays damped
+DAMPING = 4.0
+#: where a refusal of a stability bound sends a user
+_WHY = "docs/equations.md, 'Stability bounds'"
+
+
+def loop_gain(lam: float, kp: float, eta: float, phi: float,
+              period: float = SLOWEST_PERIOD) -> float:
+    """
+    Return ``T (lambda + (kP + eta / Phi)(1 + lambda T))``: e's gain per period in Eq. 28.
+
+    Inside the boundary layer, with ``S = (1 + lambda T) e + lambda int(e)`` of the last
+    sample, the command feeds back ``lambda + K (1 + lambda T)`` of ``e``, ``K = kP + eta /
+    Phi``; one period later ``e`` has moved by ``T`` times that (the model's g^ exact). Below
+    1 the step never overshoots; the discrete loop stays stable while the robot's g is within
+    0.45-1.8 times g^ (docs/equations.md, "Stability bounds").
+    """
+    return period * (lam + (kp + eta / phi) * (1.0 + lam * period))
 
 
 def default_centres(m: int, max_linear_speed: float = 0.75,
@@ -110,7 +136,8 @@ class Setting:
     is the range of a number (of each element), inclusive unless ``low_open``; ``choices``
     the values of a string; ``read_only``: a running node takes it only at start;
     ``resets``: what a change makes the controller forget; ``constraints``: the checks
-    against other fields, in words; ``name``: the ROS parameter's name (and the YAML key).
+    against other fields, in words; ``name``: the ROS parameter's name (and the YAML key);
+    ``why``: where the range comes from (a stability bound), added to a refusal.
     """
 
     description: str
@@ -124,6 +151,7 @@ class Setting:
     resets: Resets = Resets.INTEGRATORS
     constraints: str = ''
     name: str = ''
+    why: str = ''
 
     @property
     def limits(self) -> tuple[float, float] | None:
@@ -183,13 +211,17 @@ class Setting:
         if self.kind is int:
             if isinstance(value, bool) or not isinstance(value, int) or not self._in_range(value):
                 raise ConfigError(f'{name} must be an integer {self.range_text()}, '
-                                  f'got {value!r}')
+                                  f'got {value!r}{self._why()}')
             return value
         if self.size == 1:
             if not self._in_range(value):
-                raise ConfigError(f'{name} must be a number {self.range_text()}, got {value!r}')
+                raise ConfigError(f'{name} must be a number {self.range_text()}, got '
+                                  f'{value!r}{self._why()}')
             return float(value)
         return self._check_elements(name, value)
+
+    def _why(self) -> str:
+        return f': {self.why} ({_WHY})' if self.why else ''
 
     def _check_elements(self, name: str, value: Any) -> tuple[float, ...]:
         count = _COUNT.get(self.size, str(self.size))
@@ -205,12 +237,20 @@ class Setting:
             raise ConfigError(f'{name} needs {what}, got {value!r}')
         if not all(self._in_range(v) for v in items):
             raise ConfigError(f'{name} must be {self.range_text()} (each of its {count} '
-                              f'numbers), got {value!r}')
+                              f'numbers), got {value!r}{self._why()}')
         return tuple(float(v) for v in items)
 
 
 #: the key of a field's :class:`Setting` in its ``dataclasses.field`` metadata
 SETTING = 'smnac_setting'
+
+
+#: the cross-field bound of lambda, kp_max, eta and Phi (:func:`loop_gain`), in words
+_LOOP = 'loop gain <= 1 (with lambda, kp_max, eta, boundary_layer)'
+#: why the memories, kP and kI have the ranges they have
+_MEMORY = 'at least 5 samples of the slowest control period, 0.1 s'
+_KP = 'kP T must stay <= 1 at the slowest control period, 0.1 s'
+_KI = 'kI T^2 must stay <= 0.2 at the slowest control period, 0.1 s'
 
 
 def _setting(default: Any, description: str, low: float | None = None,
@@ -237,25 +277,27 @@ class SmnacConfig:
 
     lambda_: Pair = _setting(
         (4.0, 4.0), 'Lambda of the sliding surface S = e + Lambda int(e), Eq. 13 (1/s; u, '
-        'omega)', 0.0, 1e3, low_open=True, name='lambda')
+        'omega)', 0.0, 10.0, low_open=True, name='lambda', constraints=_LOOP,
+        why='lambda T must stay <= 1 at the slowest control period, 0.1 s')
     boundary_layer: Pair = _setting(
         (0.02, 0.1), 'boundary-layer thickness Phi of Eq. 44 (u, omega)', 0.0, 10.0,
-        low_open=True)
+        low_open=True, constraints=_LOOP)
     eta: Pair = _setting((0.02, 0.1), 'robust gain eta of u_s = -eta sat(S / Phi), Eq. 28',
-                         0.0, 100.0)
+                         0.0, 100.0, constraints=_LOOP)
     gamma: tuple[float, float, float, float, float] = _setting(
         (10.0, 5.0, 5.0, 0.5, 0.5), 'gamma1..gamma5: adaptation rates of Eqs. 51-55 '
-        '(weights, g^, PI gains, centres, spreads)', 0.0, 1e6)
+        '(weights, g^, PI gains, centres, spreads)', 0.0, 100.0,
+        why='gamma T^2 must stay <= 1 at the slowest control period, 0.1 s')
     adaptation: str = _setting(
         'prediction', 'what adapts f^ and g^: prediction (the prediction-error least '
         'squares), tracking (the S-driven laws of Eqs. 51-55, the paper) or composite (both)',
         choices=ADAPTATION_LAWS)
     prediction_memory: float = _setting(
         60.0, 'memory of the prediction-error least squares while the model predicts within '
-        'prediction_tolerance: data older than this fades (s)', 0.01, 1e5)
+        'prediction_tolerance: data older than this fades (s)', 0.5, 1e5, why=_MEMORY)
     prediction_memory_min: float = _setting(
         1.0, 'shortest memory of that least squares, when the prediction error is large (a '
-        'payload change; s)', 0.01, 1e5, constraints='<= prediction_memory')
+        'payload change; s)', 0.5, 1e5, constraints='<= prediction_memory', why=_MEMORY)
     prediction_tolerance: Pair = _setting(
         (0.002, 0.004), 'prediction error taken as a good fit, on top of the noise (m/s^2, '
         'rad/s^2)', 0.0, 100.0, low_open=True)
@@ -279,7 +321,8 @@ class SmnacConfig:
         'apart from Phi', 0.0, 10.0)
     leakage: float = _setting(
         0.0, 'leakage sigma of the weights and g^ towards their start (1/s; '
-        'sigma-modification)', 0.0, 100.0)
+        'sigma-modification)', 0.0, 10.0,
+        why='leakage T must stay <= 1 at the slowest control period, 0.1 s')
 
     neurons: int = _setting(
         9, 'number m of RBF neurons, Eq. 26 (the shape of what is learned)', 1, 100,
@@ -295,10 +338,10 @@ class SmnacConfig:
     spread: float = _setting(
         1.0, 'initial spread zeta of every neuron, on velocities scaled by the speed limits',
         1e-3, 100.0, constraints='within [zeta_min, zeta_max]')
-    kp0: Pair = _setting((1.0, 1.0), 'initial PI gains kP of Eq. 31 (u, omega)', 0.0, 1e6,
-                         constraints='<= kp_max')
-    ki0: Pair = _setting((0.5, 0.5), 'initial PI gains kI of Eq. 31 (u, omega)', 0.0, 1e6,
-                         constraints='<= ki_max')
+    kp0: Pair = _setting((1.0, 1.0), 'initial PI gains kP of Eq. 31 (u, omega)', 0.0, 10.0,
+                         constraints='<= kp_max', why=_KP)
+    ki0: Pair = _setting((0.5, 0.5), 'initial PI gains kI of Eq. 31 (u, omega)', 0.0, 20.0,
+                         constraints='<= ki_max', why=_KI)
     g_min: float = _setting(0.5, 'lower projection bound of g^ (Eq. 30 is inverted)',
                             1e-6, 1e6, constraints='below g_max')
     g_max: float = _setting(20.0, 'upper projection bound of g^', 1e-6, 1e6)
@@ -307,8 +350,10 @@ class SmnacConfig:
     zeta_min: float = _setting(0.1, 'lower projection bound of the spreads', 1e-6, 1e6,
                                constraints='below zeta_max')
     zeta_max: float = _setting(10.0, 'upper projection bound of the spreads', 1e-6, 1e6)
-    kp_max: float = _setting(3.0, 'projection bound of the PI gains kP', 0.0, 1e6)
-    ki_max: float = _setting(3.0, 'projection bound of the PI gains kI', 0.0, 1e6)
+    kp_max: float = _setting(3.0, 'projection bound of the PI gains kP', 0.0, 10.0,
+                             constraints=_LOOP, why=_KP)
+    ki_max: float = _setting(3.0, 'projection bound of the PI gains kI', 0.0, 20.0,
+                             constraints='<= 4 (kp0 + eta / boundary_layer)^2', why=_KI)
     integral_limit: Pair = _setting(
         (0.5, 1.0), 'anti-windup clamps of int(e) and int(S)', 0.0, 1e3, low_open=True)
 
@@ -353,6 +398,28 @@ class SmnacConfig:
             raise ConfigError(f'spread {self.spread} must lie in [zeta_min, zeta_max]')
         if max(self.kp0) > self.kp_max or max(self.ki0) > self.ki_max:
             raise ConfigError('kp0 / ki0 must not exceed kp_max / ki_max')
+        self._check_stability()
+
+    def _check_stability(self) -> None:
+        """Check the cross-field stability bounds of each channel (docs/equations.md)."""
+        for i, channel in enumerate(('u', 'omega')):
+            lam, eta, phi = self.lambda_[i], self.eta[i], self.boundary_layer[i]
+            gain = loop_gain(lam, self.kp_max, eta, phi)
+            if not gain <= LOOP_GAIN_MAX:
+                raise ConfigError(
+                    f'the loop gain T (lambda + (kp_max + eta / boundary_layer)(1 + lambda T)) '
+                    f'on {channel} at the slowest control period T = {SLOWEST_PERIOD:g} s is '
+                    f'{gain:.4g} with lambda {lam:g}, kp_max {self.kp_max:g}, eta {eta:g}, '
+                    f'boundary_layer {phi:g}; it must not exceed {LOOP_GAIN_MAX:g}: lower '
+                    f'lambda, kp_max or eta, or widen boundary_layer ({_WHY})')
+            k_min = self.kp0[i] + eta / phi
+            if not self.ki_max <= DAMPING * k_min ** 2:
+                raise ConfigError(
+                    f'ki_max ({self.ki_max:g}) must not exceed {DAMPING:g} (kp0 + eta / '
+                    f'boundary_layer)^2 = {DAMPING * k_min ** 2:.3g} on {channel} (kp0 '
+                    f'{self.kp0[i]:g}, eta {eta:g}, boundary_layer {phi:g}), or the PI term '
+                    f'of Eq. 31 is too little damped: lower ki_max, or raise kp0 or eta '
+                    f'({_WHY})')
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> SmnacConfig:
