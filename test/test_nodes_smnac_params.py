@@ -64,8 +64,8 @@ def test_every_smnacconfig_field_is_declared_with_the_descriptor_of_its_setting(
     # e.g. the one range of prediction_memory, which the node and the core once disagreed on
     d = node.describe_parameter('prediction_memory')
     assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (
-        0.01, 1e5)
-    assert 'each > 0 and <= 1000' in node.describe_parameter('lambda').additional_constraints
+        0.5, 1e5)
+    assert 'each > 0 and <= 10;' in node.describe_parameter('lambda').additional_constraints
 
 
 def test_the_yaml_names_exactly_the_nodes_parameters(node):
@@ -90,7 +90,7 @@ def test_a_value_outside_its_range_is_refused_at_run_time_with_the_reason(
 
 
 def test_a_start_value_outside_its_range_is_a_config_error(context):
-    with pytest.raises(ConfigError, match=r'lambda must be > 0 and <= 1000 \(each of its two '):
+    with pytest.raises(ConfigError, match=r'lambda must be > 0 and <= 10 \(each of its two '):
         SmnacControllerNode(context=context,
                             parameter_overrides=[Parameter('lambda', value=[0.0, 4.0])])
     with pytest.raises(ConfigError, match='parameter spread .*expected a decimal number such '
@@ -105,8 +105,8 @@ def test_a_node_started_with_centres_axes_takes_gain_updates(context):
                             parameter_overrides=[Parameter('centres', value='axes'),
                                                  Parameter('neurons', value=5)])
     try:
-        res = n.set_parameters([Parameter('eta', value=[0.05, 0.05])])[0]
+        res = n.set_parameters([Parameter('eta', value=[0.01, 0.05])])[0]
         assert res.successful, res.reason
-        assert n.controller.config.centres == 'axes' and n.controller.config.eta == (0.05, 0.05)
+        assert n.controller.config.centres == 'axes' and n.controller.config.eta == (0.01, 0.05)
     finally:
         n.destroy_node()

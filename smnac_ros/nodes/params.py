@@ -5,7 +5,9 @@ Each table is declared with descriptors and updated at runtime through the same 
 
 - :func:`declare_params` declares every row with a ``ParameterDescriptor`` (description,
   range, read-only); a bad start value is a ConfigError naming the parameter and what is
-  allowed.
+  allowed. Every number has a range: a scalar's is the descriptor's (ROS enforces it), an
+  array's applies to each element (or one range per element), checked here at start and on
+  every update, since ROS has no ranges for arrays (:func:`check_elements`).
 - :func:`validate_updates`, the pattern every node uses for runtime updates: the candidate
   values are checked by the same core constructors that check the start-up values; a
   refusal names the reason and changes nothing, an accepted update is applied in a post-set
@@ -40,10 +42,17 @@ __all__ = [
     'setting_param',
     'setting_params',
     'current_params',
+    'check_elements',
+    'element_limits',
     'validate_updates',
     'PLAUSIBILITY_PARAMS',
     'plausibility_limits',
+    'THETA_LIMITS',
 ]
+
+#: the range of each of theta1..theta6 (Eq. 2) of a ``theta`` parameter: theta1, theta2,
+#: theta4, theta6 > 0 (a mass, an inertia, two dampings), theta3 and theta5 of either sign
+THETA_LIMITS = ((1e-6, 1e3), (1e-6, 1e3), (-1e3, 1e3), (1e-6, 1e3), (-1e3, 1e3), (1e-6, 1e3))
 
 
 class Param(NamedTuple):
@@ -52,17 +61,21 @@ class Param(NamedTuple):
 
     ``default`` is the value, or a ``rclpy.parameter.Parameter.Type`` for a parameter of that
     type without a default (its value is None unless given). ``limits`` is ``(low, high)``
-    (inclusive) for a scalar number; ``read_only`` parameters can only be given at start
-    (``--ros-args -p`` or ``--params-file``); ``constraints`` is shown to a user as the
-    descriptor's ``additional_constraints``.
+    (inclusive) of a scalar number or of each element of an array of numbers, or, for an
+    array of a fixed length, a tuple of one ``(low, high)`` per element; ``read_only``
+    parameters can only be given at start (``--ros-args -p`` or ``--params-file``);
+    ``constraints`` is shown to a user as the descriptor's ``additional_constraints``;
+    ``setting``: the SmnacConfig field's Setting, whose check (and its reason) an array's
+    elements go through.
     """
 
     name: str
     default: Any
     description: str
-    limits: tuple[float, float] | None = None
+    limits: tuple[float, float] | tuple[tuple[float, float], ...] | None = None
     read_only: bool = False
     constraints: str = ''
+    setting: Setting | None = None
 
 
 def setting_param(meta: Setting, value: Any) -> Param:
@@ -83,8 +96,9 @@ def setting_param(meta: Setting, value: Any) -> Param:
         raise ValueError(f'{meta.name}: a ROS parameter range is closed, this one is open '
                          f'({meta.range_text()})')
     default = [float(x) for x in value] if isinstance(value, tuple) else value
-    return Param(meta.name, default, meta.description, meta.limits if scalar else None,
-                 read_only=meta.read_only, constraints=meta.allowed())
+    return Param(meta.name, default, meta.description, meta.limits,
+                 read_only=meta.read_only, constraints=meta.allowed(),
+                 setting=None if scalar else meta)
 
 
 def setting_params(config: SmnacConfig) -> list[Param]:
@@ -92,10 +106,78 @@ def setting_params(config: SmnacConfig) -> list[Param]:
     return [setting_param(meta, getattr(config, name)) for name, meta in settings().items()]
 
 
+def _is_array(p: Param) -> bool:
+    """Return whether ``p`` is an array of numbers (a list default or an array type)."""
+    if isinstance(p.default, Parameter.Type):
+        return p.default in (Parameter.Type.DOUBLE_ARRAY, Parameter.Type.INTEGER_ARRAY)
+    return isinstance(p.default, (list, tuple)) and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in p.default)
+
+
+def element_limits(p: Param, count: int) -> list[tuple[float, float]] | None:
+    """Return the range of each of ``count`` elements of the array ``p`` (None: no range)."""
+    if p.limits is None:
+        return None
+    if isinstance(p.limits[0], (tuple, list)):
+        return [tuple(lim) for lim in p.limits]  # type: ignore[misc]
+    return [p.limits] * count  # type: ignore[list-item]
+
+
+#: how a message counts the elements of an array
+_COUNT = {2: 'two', 3: 'three', 5: 'five', 6: 'six'}
+
+
+def _range_words(lo: float, hi: float) -> str:
+    return f'>= {lo:g} and <= {hi:g}'
+
+
+def check_elements(p: Param, value: Any) -> None:
+    """
+    Check each element of the array ``value`` of the parameter ``p`` against its range.
+
+    The SmnacConfig fields go through their Setting's check (the same reason as offline). An
+    array of a fixed length given with another length is left to the node's own check, which
+    names what the elements are.
+
+    Raises
+    ------
+    ConfigError
+        naming the parameter, the element, its value and the range.
+
+    """
+    if p.setting is not None:
+        p.setting.check(p.name, value)
+        return
+    items = list(value)
+    limits = element_limits(p, len(items))
+    if limits is None:
+        return
+    if len(limits) != len(items):
+        return  # the node's own parser says how many it needs (parse_theta, ...)
+    uniform = all(lim == limits[0] for lim in limits)
+    count = _COUNT.get(len(items), str(len(items)))
+    for i, (v, (lo, hi)) in enumerate(zip(items, limits)):
+        if not (isinstance(v, (int, float)) and not isinstance(v, bool) and lo <= v <= hi):
+            where = f'each of its {count} numbers' if uniform else f'element {i + 1} of {count}'
+            raise ConfigError(f'{p.name} ({where}) must be {_range_words(lo, hi)}, got '
+                              f'{v!r} in {items}')
+
+
+def _allowed(p: Param) -> str:
+    """Return the descriptor's ``additional_constraints``: the constraints and an array's range."""
+    if p.setting is not None or not _is_array(p) or p.limits is None:
+        return p.constraints
+    if isinstance(p.limits[0], (tuple, list)):
+        words = 'elements in ' + ', '.join(f'[{lo:g}, {hi:g}]' for lo, hi in p.limits)
+    else:
+        words = f'each {_range_words(*p.limits)}'  # type: ignore[misc]
+    return '; '.join(t for t in (p.constraints, words) if t)
+
+
 def _descriptor(p: Param) -> ParameterDescriptor:
     desc = ParameterDescriptor(name=p.name, description=p.description, read_only=p.read_only,
-                               additional_constraints=p.constraints)
-    if p.limits is not None:
+                               additional_constraints=_allowed(p))
+    if p.limits is not None and not _is_array(p):
         lo, hi = p.limits
         if isinstance(p.default, bool):
             pass
@@ -151,11 +233,37 @@ def declare_params(node: Node, table: Sequence[Param]) -> dict[str, Any]:
             values[p.name] = node.declare_parameter(p.name, p.default, _descriptor(p)).value
         except ParameterException as exc:
             allowed = _type_hint(p.default)
-            if p.limits is not None:
+            if p.limits is not None and not _is_array(p):
                 allowed += f' in [{p.limits[0]}, {p.limits[1]}]'
             raise ConfigError(f'parameter {p.name} ({p.description}): {exc}; expected '
                               f'{allowed}') from None
+    arrays = {p.name: p for p in table if _is_array(p) and p.limits is not None}
+    for name, p in arrays.items():
+        if values[name] is not None:
+            try:
+                check_elements(p, values[name])
+            except ConfigError as exc:
+                raise ConfigError(f'parameter {name} ({p.description}): {exc}') from None
+    if arrays:
+        node.add_on_set_parameters_callback(lambda params: _check_arrays(node, arrays, params))
     return values
+
+
+def _check_arrays(node: Node, arrays: dict[str, Param],
+                  params: list[Parameter]) -> SetParametersResult:
+    """Refuse an update that puts an element of an array outside its range (the reason)."""
+    for q in params:
+        p = arrays.get(q.name)
+        if p is None or q.value is None:
+            continue
+        try:
+            check_elements(p, q.value)
+        except ConfigError as exc:
+            node.get_logger().warning(f'refused parameter update of {q.name}: {exc}')
+            return SetParametersResult(successful=False, reason=str(exc))
+        except TypeError as exc:
+            return SetParametersResult(successful=False, reason=f'invalid value: {exc}')
+    return SetParametersResult(successful=True)
 
 
 def current_params(node: Node, names: Iterable[str]) -> dict[str, Any]:
@@ -208,13 +316,13 @@ def validate_updates(node: Node, names: Iterable[str],
 PLAUSIBILITY_PARAMS = [
     Param('plausible_speed', list(Limits().speed), 'largest plausible |u| (m/s) and |omega| '
           '(rad/s) of an input (odometry, velocity reference, command); beyond: rejected',
-          constraints='two numbers > 0'),
+          (1e-3, 1e3), constraints='two numbers'),
     Param('plausible_acceleration', list(Limits().acceleration), 'largest plausible '
           'acceleration (m/s^2, rad/s^2) between two consecutive odometry messages',
-          constraints='two numbers > 0'),
+          (1e-3, 1e6), constraints='two numbers'),
     Param('plausible_velocity_step', list(Limits().step), 'change of the odometry velocities '
           'allowed between two messages on top of that acceleration (noise, quantisation; '
-          'm/s, rad/s)', constraints='two numbers > 0'),
+          'm/s, rad/s)', (1e-6, 1e3), constraints='two numbers'),
     Param('plausible_position', Limits().position, 'largest plausible |x|, |y| of a pose or '
           'a reference point in the odom frame (m)', (1e-3, 1e12)),
 ]

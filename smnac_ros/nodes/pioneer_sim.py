@@ -89,7 +89,13 @@ from smnac_ros.core.simulator import (
 from smnac_ros.core.stamps import NS
 from smnac_ros.nodes.convert import ns_to_time, state_to_odometry, time_to_ns
 from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
-from smnac_ros.nodes.params import declare_params, Param, PLAUSIBILITY_PARAMS, validate_updates
+from smnac_ros.nodes.params import (
+    declare_params,
+    Param,
+    PLAUSIBILITY_PARAMS,
+    THETA_LIMITS,
+    validate_updates,
+)
 from smnac_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DATA_QOS, LATCHED_QOS
 from smnac_ros.nodes.runner import run_node
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
@@ -119,12 +125,13 @@ def parameter_table(profile: str) -> list[Param]:
               '(chassis on PI wheel loops with torque limits, not Eq. 2; no theta)',
               read_only=True, constraints=' or '.join(SIM_PLANTS)),
         Param('theta', _THETA, 'true dynamic parameters theta1..theta6 of the robot (Eq. 2)',
-              read_only=True, constraints='six numbers; theta1, theta2, theta4, theta6 > 0'),
+              THETA_LIMITS, read_only=True, constraints='six numbers'),
         Param('a', 0.2, 'distance of point h ahead of the axle (m)', (0.01, 2.0), True),
         Param('initial_pose', [0.0, 0.0, 0.0], 'initial x (m), y (m), yaw (rad) of the axle '
-              'in odom', read_only=True, constraints='three numbers'),
+              'in odom', ((-1e4, 1e4), (-1e4, 1e4), (-1e3, 1e3)), read_only=True,
+              constraints='three numbers'),
         Param('odom_rate', pr['odom_rate'], 'odometry rate in real time (Hz); in lockstep the '
-              'odometry comes once per control_period', (0.5, 1000.0), True),
+              'odometry comes once per control_period', (10.0, 1000.0), True),
         Param('internal_step', 0.005, 'RK4 integration step of the model (s)', (1e-4, 0.05),
               True),
         Param('max_linear_speed', 0.75, 'the robot saturates u commands here (m/s)',
@@ -137,17 +144,18 @@ def parameter_table(profile: str) -> list[Param]:
               'after it is received (s); in lockstep it must be below control_period',
               (0.0, 1.0)),
         Param('velocity_noise_std', [0.0, 0.0], 'standard deviation of the odometry noise on '
-              'u (m/s) and omega (rad/s)', constraints='two numbers >= 0'),
+              'u (m/s) and omega (rad/s)', (0.0, 10.0), constraints='two numbers'),
         Param('process_noise_std', [0.0, 0.0], 'standard deviation of a white acceleration '
-              'disturbance on u and omega (m/s^2, rad/s^2)', constraints='two numbers >= 0'),
+              'disturbance on u and omega (m/s^2, rad/s^2)', (0.0, 100.0),
+              constraints='two numbers'),
         Param('delta_r', [0.0, 0.0], 'slip disturbance added to dh/dt, Eq. 1 (m/s)',
-              constraints='two numbers'),
+              (-10.0, 10.0), constraints='two numbers'),
         Param('delta_x', [0.0, 0.0], 'disturbance added to du/dt, domega/dt, Eq. 2',
-              constraints='two numbers'),
+              (-100.0, 100.0), constraints='two numbers'),
         Param('load_change_time', -1.0, 'time (s from the start) when a payload is picked '
               'up and theta becomes loaded_theta; < 0: never', (-1.0, 1e9), True),
         Param('loaded_theta', _LOADED, 'theta1..theta6 after the payload change',
-              read_only=True, constraints='six numbers'),
+              THETA_LIMITS, read_only=True, constraints='six numbers'),
         Param('max_linear_accel', 0.0, "firmware setpoint ramp: the command's u ramps at most "
               'this fast (m/s^2; 0 = no limit; a Pioneer: 0.3)', (0.0, 100.0), True),
         Param('max_angular_accel', 0.0, "firmware setpoint ramp: the command's omega ramps at "
@@ -169,7 +177,7 @@ def parameter_table(profile: str) -> list[Param]:
         Param('lockstep', False, 'advance one control_period per command (needs '
               'publish_clock): as fast as the graph answers, repeatable', read_only=True),
         Param('control_period', 0.1, 'lockstep step (s); a real Pioneer takes a command every '
-              '0.1 s', (0.001, 1.0), True),
+              '0.1 s', (0.001, 0.1), True),
         Param('lockstep_timeout', 1.0, 'lockstep: advance with the last command when none '
               'comes for this long (wall s)', (0.01, 60.0)),
         Param('start_paused', False, 'start paused (time stands still) until the service '

@@ -79,6 +79,7 @@ from smnac_ros.nodes.params import (
     plausibility_limits,
     PLAUSIBILITY_PARAMS,
     setting_params,
+    THETA_LIMITS,
     validate_updates,
 )
 from smnac_ros.nodes.qos import CONTROL_QOS, DATA_QOS, LATCHED_QOS
@@ -113,7 +114,7 @@ def parameter_table() -> list[Param]:
     """Return the parameters of smnac_controller (SMNAC gains with SmnacConfig's defaults)."""
     table = [Param('nominal_theta', list(PIONEER_2DX.as_tuple()),
                    'theta1..theta6 the controller believes (the nominal model of f^, g^)',
-                   constraints='six numbers; theta1, theta2, theta4, theta6 > 0')]
+                   THETA_LIMITS, constraints='six numbers')]
     table += setting_params(SmnacConfig())
     table += [
         Param('switch_blend_time', 1.0, 'Sw1 blends the command from the last one over this '

@@ -236,8 +236,9 @@ class Setting:
             what = 'one number or two numbers' if self.size == 2 else f'{count} numbers'
             raise ConfigError(f'{name} needs {what}, got {value!r}')
         if not all(self._in_range(v) for v in items):
+            shown = value if isinstance(value, (tuple, list)) else list(items)  # array('d', ..)
             raise ConfigError(f'{name} must be {self.range_text()} (each of its {count} '
-                              f'numbers), got {value!r}{self._why()}')
+                              f'numbers), got {shown!r}{self._why()}')
         return tuple(float(v) for v in items)
 
 
