@@ -7,7 +7,7 @@ through their Setting). Here: every table has a range on every number (a new par
 one fails), the descriptors of the running nodes carry them, and a real smnac_controller (in
 process, a private rclpy Context) refuses the issue's ``lambda=[1e308, 4.0]`` with the reason
 SmnacConfig gives offline, as it arrives from ``ros2 param set`` too; a loop gain beyond its
-bound and array elements of other nodes are refused by name.
+bound and array elements of other nodes are refused by name; every config/*.yaml value lies inside.
 """
 
 import pytest
@@ -15,6 +15,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 
+from smnac_ros.core.config import load_params
 from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.smnac import SmnacConfig
@@ -214,3 +215,25 @@ def test_array_elements_of_the_sim_and_a_kinematic_gain_are_refused_by_name(cont
     with pytest.raises(ConfigError, match='parameter control_period'):
         pioneer_sim.PioneerSim(context=context, parameter_overrides=[
             Parameter('control_period', value=0.2)])
+
+
+@pytest.mark.parametrize('node, table', [
+    ('smnac_controller', 'smnac_controller'), ('kinematic_controller', 'kinematic_controller'),
+    ('reference_publisher', 'reference_publisher'), ('bag_recorder', 'bag_recorder'),
+    ('bag_player', 'bag_player'), ('pioneer_sim', 'pioneer_sim (ideal)')])
+def test_the_yaml_values_lie_inside_the_ranges(node, table):
+    params = load_params(node)
+    rows = {p.name: p for p in TABLES[table]}
+    checked = 0
+    for name, value in params.items():
+        if name == 'profile':   # pioneer_sim's first, string parameter: the table's key
+            assert value in PROFILES
+            continue
+        p = rows[name]
+        if _numeric(p) == 'scalar' and _number(value):
+            assert p.limits[0] <= value <= p.limits[1], (node, name, value)
+            checked += 1
+        elif _numeric(p) == 'array':
+            check_elements(p, value)
+            checked += 1
+    assert checked, node
