@@ -110,7 +110,7 @@ def _is_array(p: Param) -> bool:
     """Return whether ``p`` is an array of numbers (a list default or an array type)."""
     if isinstance(p.default, Parameter.Type):
         return p.default in (Parameter.Type.DOUBLE_ARRAY, Parameter.Type.INTEGER_ARRAY)
-    return isinstance(p.default, (list, tuple)) and all(
+    return isinstance(p.default, (list, tuple)) and bool(p.default) and all(
         isinstance(v, (int, float)) and not isinstance(v, bool) for v in p.default)
 
 
