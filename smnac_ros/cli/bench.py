@@ -1,8 +1,9 @@
 """
-``smnac bench cost|tracking|soak|compute``: benchmarks that print their figures.
+``smnac bench cost|tracking|soak|compute|chaos``: benchmarks that print their figures.
 
 cost, tracking and compute assert nothing; soak judges its run by the criteria of
-:mod:`smnac_ros.bench.soak` and exits 1 when one fails.
+:mod:`smnac_ros.bench.soak` and exits 1 when one fails; chaos (:mod:`smnac_ros.bench.chaos`)
+exits 1 when a fault did not recover or a process died on its own.
 """
 
 from __future__ import annotations
@@ -55,8 +56,14 @@ def add_parser(subparsers: Any) -> None:
                     'offline real-time factor per controller, the odom -> cmd_vel latency '
                     'through the two controller processes against a bare rclpy relay chain at '
                     '100 Hz and 1 kHz, and the lockstep step rate against the bare round '
-                    'trips (ROS domains --domain-id .. +2; about 2 minutes).')
-    p.add_argument('what', nargs='?', choices=('cost', 'tracking', 'soak', 'compute'),
+                    'trips (ROS domains --domain-id .. +2; about 2 minutes). chaos: the real '
+                    'processes (a 2DX with theta1, theta2 x2 and odometry noise, Sw1 on, a state '
+                    'file) in real time through random faults one at a time for --duration s '
+                    '(SIGKILL and restart, SIGSTOP, bad odometry / velocity references / '
+                    'references, Sw1 toggles, reset, save_state, valid and invalid parameter '
+                    'changes): per kind tried, recovered, worst recovery, largest command step, '
+                    'limits held, full-scale answers, learned state kept, learning jumps.')
+    p.add_argument('what', nargs='?', choices=('cost', 'tracking', 'soak', 'compute', 'chaos'),
                    default='cost',
                    help='which benchmark (default: cost)')
     p.add_argument('--quick', action='store_true',
@@ -79,17 +86,22 @@ def add_parser(subparsers: Any) -> None:
                    help='soak: hours of sim time, >= 0.1 (default: 1; 0.1 is the span of '
                         'test/test_soak.py)')
     p.add_argument('--seed', type=_seed, default=0, metavar='N',
-                   help='soak: seed of the noise and of the toggle times (default: 0)')
+                   help='soak: seed of the noise and of the toggle times; chaos: seed of the '
+                        'fault schedule and the noise (default: 0)')
+    p.add_argument('--duration', type=positive, default=300.0, metavar='S',
+                   help='chaos: wall seconds of faults (default: 300; the last fault is '
+                        'watched to its end, and the start takes about 30 s more)')
     p.add_argument('--domain-id', type=_domain, default=None, metavar='N',
-                   help='compute: the first of its three ROS domains (default 91: 91, 92, 93)')
+                   help='compute: the first of its three ROS domains (default 91: 91, 92, 93); '
+                        'chaos: its ROS domain (default 79)')
     p.add_argument('--executor', action='append', default=None, metavar='NAME',
                    help='compute: run the project chain again with SMNAC_EXECUTOR=NAME '
                         '(repeatable; default: each executor the nodes offer, none with '
                         '--quick)')
     p.add_argument('--output', default=None, metavar='FILE.md',
-                   help='tracking, soak, compute: also write the report as Markdown (e.g. '
-                        'bench/results/tracking.md, bench/results/soak.md, '
-                        'bench/results/compute.md)')
+                   help='tracking, soak, compute, chaos: also write the report as Markdown '
+                        '(e.g. bench/results/tracking.md, bench/results/soak.md, '
+                        'bench/results/compute.md, bench/results/chaos.md)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.set_defaults(func=run)
 
@@ -101,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         return cost.run(as_json=args.json)
     if args.what == 'soak':
         return _soak(args)
+    if args.what == 'chaos':
+        return _chaos(args)
     if args.what == 'compute':
         from smnac_ros.bench import compute
         command = 'smnac bench compute' + (' --quick' if args.quick else '') + (
@@ -168,3 +182,34 @@ def _soak(args: argparse.Namespace) -> int:
     else:
         print(text)
     return 0 if result.passed and toggles.passed else 1
+
+
+def _chaos(args: argparse.Namespace) -> int:
+    """Run ``smnac bench chaos``; 1 when a fault did not recover or a process died."""
+    from smnac_ros.bench.chaos.judge import format_report
+    from smnac_ros.bench.chaos.run import DEFAULT_DOMAIN, run_chaos
+
+    domain = DEFAULT_DOMAIN if args.domain_id is None else args.domain_id
+
+    def log(line: str) -> None:
+        if not args.json:
+            print(line, file=sys.stderr, flush=True)
+
+    log(f'  chaos: {args.duration:g} s of faults, seed {args.seed}, ROS domain {domain} ...')
+    result = run_chaos(duration=args.duration, seed=args.seed, domain_id=domain, log=log)
+    command = f'smnac bench chaos --duration {args.duration:g}' + (
+        f' --seed {args.seed}' if args.seed else '') + (
+        f' --domain-id {args.domain_id}' if args.domain_id is not None else '')
+    text = format_report(result, command=command)
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(text)
+    tot = result['totals']
+    ok = tot['recovered'] == tot['faults'] and not tot['exits']
+    if args.json:
+        import json
+        json.dump({**result, 'passed': ok}, sys.stdout, allow_nan=False, default=str)
+        sys.stdout.write('\n')
+    else:
+        print(text)
+    return 0 if ok else 1
