@@ -132,8 +132,12 @@ def test_a_command_beyond_the_limits_or_a_silence_is_not_recovered():
     assert v.max_step == pytest.approx((0.0, 1.9))
     rec = _recording(lambda t: 0.01, lambda t: (0.2, 0.1))
     rec.cmds = [c for c in rec.cmds if not 5.0 < c[0] < 12.0]   # a controller that died
-    fr = J.FaultRecord(Fault('kill', 1.0, target='smnac_controller'), 5.0, 5.1, 20.0)
-    assert J.judge_fault(rec, fr).recovery_s == pytest.approx(6.9, abs=0.05)
+    fr = J.FaultRecord(Fault('kill', 1.0, target='kinematic_controller'), 5.0, 5.1, 20.0)
+    assert not J.judge_fault(rec, fr).recovered   # the restarted process never seen
+    fr.t_back = 12.0
+    v = J.judge_fault(rec, fr)
+    assert v.recovery_s == pytest.approx(6.9, abs=0.05)
+    assert v.restart_s == pytest.approx(6.9)
 
 
 @pytest.mark.no_ros
@@ -172,13 +176,15 @@ def test_learned_state_kept_and_learning_jumps():
     rec = _recording(lambda t: 0.01, lambda t: (0.0, 0.0) if 5.0 < t < 7.0 else (0.2, 0.1),
                      states)
     fr = J.FaultRecord(Fault('kill', 1.0, target='smnac_controller'), 5.0, 5.5, 20.0,
-                       saved=(2.0005, 3.0, 8.0))
+                       saved=(2.0005, 3.0, 8.0), t_back=7.0, t_learn=7.0)
     v = J.judge_fault(rec, fr)
+    assert v.recovered and v.restart_s == pytest.approx(1.5)
     assert v.kept == pytest.approx((0.0005, 0.0))
     assert v.jump == pytest.approx((0.3, 1.0), abs=0.01)
     summary = J.summarise([v])['kill']
     assert summary['kept_g'] == pytest.approx(0.0005) and summary['restarts_from_state'] == 1
     assert summary['jump_g'] == pytest.approx(0.3, abs=0.01)
+    assert summary['worst_restart_s'] == pytest.approx(1.5)
 
 
 @pytest.mark.no_ros

@@ -102,6 +102,9 @@ def add_parser(subparsers: Any) -> None:
                    help='tracking, soak, compute, chaos: also write the report as Markdown '
                         '(e.g. bench/results/tracking.md, bench/results/soak.md, '
                         'bench/results/compute.md, bench/results/chaos.md)')
+    p.add_argument('--log-dir', default=None, metavar='DIR',
+                   help="chaos: keep the nodes' logs, the state file and the raw samples "
+                        '(recording.json) in DIR (default: a temporary directory)')
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.set_defaults(func=run)
 
@@ -196,7 +199,8 @@ def _chaos(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr, flush=True)
 
     log(f'  chaos: {args.duration:g} s of faults, seed {args.seed}, ROS domain {domain} ...')
-    result = run_chaos(duration=args.duration, seed=args.seed, domain_id=domain, log=log)
+    result = run_chaos(duration=args.duration, seed=args.seed, domain_id=domain, log=log,
+                       out=Path(args.log_dir) if args.log_dir else None)
     command = f'smnac bench chaos --duration {args.duration:g}' + (
         f' --seed {args.seed}' if args.seed else '') + (
         f' --domain-id {args.domain_id}' if args.domain_id is not None else '')

@@ -11,7 +11,9 @@ launched, SIGCONT sent, the last bad message sent, the parameter put back, the s
 answered) the distance of point h from its reference is below ``bound`` for ``hold`` s in a
 row, commands keep coming over that span and every one of them is within max_linear_speed /
 max_angular_speed. The recovery time is from the end of the fault to the start of that span
-(0 when the fault never pushed the error out of the bound).
+(0 when the fault never pushed the error out of the bound). After a kill the span counts only
+from when the restarted process is seen working (its first state row, velocity reference or
+reference: the restart time), since the error takes a moment to grow after a kill.
 
 **Full-scale answer**: a command at a limit (``|u| >= max_linear_speed`` or ``|omega| >=
 max_angular_speed``, to a relative ``at_limit`` tolerance) within ``answer_window`` s after
@@ -24,7 +26,9 @@ clipped (and counts for "limits held").
 
 **Learned state kept** (a kill of smnac_controller): ``|delta g^|`` (largest of the two
 channels) and ``|delta |W||`` between the state file saved just before the kill and the first
-state row of the restarted process. **Learning jump** (a stall or a kill): the largest
+state row of the restarted process (restarted with ``adapt: false``, set true as soon as
+that row has come: a row is published after its sample's update, so an adapting first update
+would hide what was loaded). **Learning jump** (a stall or a kill): the largest
 ``|delta g^|`` and ``|delta |W||`` over the first second of driving after it (from the first
 non-zero command after the end of the fault), against the first state row of that second.
 """
@@ -94,6 +98,11 @@ class FaultRecord:
     #: bad messages: the rejected_* counters of each subscribing node before and after
     rejected_before: dict[str, int] = field(default_factory=dict)
     rejected_after: dict[str, int] = field(default_factory=dict)
+    #: a kill: when the restarted process was seen working (its first state row, velocity
+    #: reference or reference); its learning on from ``t_learn`` (restarted frozen until its
+    #: first state row shows what it loaded)
+    t_back: float | None = None
+    t_learn: float | None = None
     #: processes that exited on their own while it was watched
     died: list[str] = field(default_factory=list)
     #: anything the runner could not do (a service that did not answer, ...)
@@ -139,6 +148,7 @@ class FaultVerdict:
     accepted: bool | None = None
     as_expected: bool | None = None
     kept: tuple[float, float] | None = None
+    restart_s: float | None = None
     jump: tuple[float, float] | None = None
     died: list[str] = field(default_factory=list)
     error: str = ''
@@ -169,14 +179,16 @@ def recovered_at(rec: Recording, t_from: float, t_until: float, rules: Rules,
     err_t = [e[0] for e in rec.errors] if err_t is None else err_t
     i0, i1 = _between(err_t, t_from, t_until)
     start: float | None = None
-    last_cmd_check = -math.inf
+    last_cmd_check = t_from
     for i in range(i0, i1):
         t, e = rec.errors[i]
         ok = e < rules.bound
         if ok:
-            # the commands since the previous sample: within the limits, and not a silence
-            j0, j1 = _between(cmd_t, max(last_cmd_check, t - 0.5), t)
-            if j1 == j0:
+            # a command within the last 0.5 s (not a silence), and every command since the
+            # previous sample within the limits
+            k0, k1 = _between(cmd_t, t - 0.5, t)
+            j0, j1 = _between(cmd_t, last_cmd_check, t)
+            if k1 == k0:
                 ok = False
             elif any(_beyond(u, w, rec.limits) for _, u, w in rec.cmds[j0:j1]):
                 ok = False
@@ -199,8 +211,11 @@ def judge_fault(rec: Recording, fr: FaultRecord, rules: Rules | None = None) -> 
     err_t = [e[0] for e in rec.errors]
     within = rules.within.get(f.kind, 15.0)
     t_until = min(fr.t_watch_end, fr.t_end + within)
-    at = recovered_at(rec, fr.t_end, t_until, rules, cmd_t, err_t)
-    if at is None:
+    t_from = fr.t_end
+    if f.kind == 'kill':  # tracking counts once the restarted process works
+        t_from = fr.t_back if fr.t_back is not None else math.inf
+    at = recovered_at(rec, t_from, t_until, rules, cmd_t, err_t)
+    if at is None and f.kind != 'kill':
         # the error never left the bound: a span that began before the end counts from there
         start = recovered_at(rec, fr.t_start, t_until, rules, cmd_t, err_t)
         if start is not None and start <= fr.t_end:
@@ -215,7 +230,8 @@ def judge_fault(rec: Recording, fr: FaultRecord, rules: Rules | None = None) -> 
     v = FaultVerdict(index=f.index, kind=f.kind, what=f.describe(), recovered=at is not None,
                      recovery_s=None if at is None else max(0.0, at - fr.t_end),
                      max_step=(steps[0], steps[1]), beyond_limits=beyond, commands=len(window),
-                     died=list(fr.died), error=fr.error, accepted=fr.accepted)
+                     died=list(fr.died), error=fr.error, accepted=fr.accepted,
+                     restart_s=None if fr.t_back is None else fr.t_back - fr.t_end)
     if f.kind in BAD_INPUTS:
         v.bad_messages = len(fr.sent)
         v.far_stamps = any(m in FAR_STAMPS for m in f.messages)
@@ -246,13 +262,13 @@ def judge_fault(rec: Recording, fr: FaultRecord, rules: Rules | None = None) -> 
         v.as_expected = fr.accepted is True
     state_t = [s[0] for s in rec.states]
     if f.kind == 'kill' and f.target == 'smnac_controller' and fr.saved is not None:
-        k = bisect_left(state_t, fr.t_end)
+        k = bisect_left(state_t, fr.t_end if fr.t_back is None else fr.t_back)
         if k < len(rec.states):
             _, g1, g2, wn = rec.states[k]
             v.kept = (max(abs(g1 - fr.saved[0]), abs(g2 - fr.saved[1])),
                       abs(wn - fr.saved[2]))
     if f.kind in ('kill', 'stall'):
-        j = bisect_left(cmd_t, fr.t_end)
+        j = bisect_left(cmd_t, max(fr.t_end, fr.t_back or 0.0, fr.t_learn or 0.0))
         drive = next((t for t, u, w in rec.cmds[j:bisect_right(cmd_t, t_until)]
                       if abs(u) > rules.driving[0] or abs(w) > rules.driving[1]), None)
         if drive is not None:
@@ -295,6 +311,10 @@ def summarise(verdicts: Sequence[FaultVerdict]) -> dict[str, dict[str, Any]]:
             row['plain_refused'] = sum(bool(v.refused_plain) for v in vs)
         if any(v.as_expected is not None for v in vs):
             row['as_expected'] = sum(bool(v.as_expected) for v in vs)
+        restarts = [v.restart_s for v in vs if v.restart_s is not None]
+        if kind == 'kill':
+            row['worst_restart_s'] = max(restarts) if restarts else None
+            row['restarts_seen'] = len(restarts)
         kept = [v.kept for v in vs if v.kept is not None]
         if kept:
             row['kept_g'] = max(k[0] for k in kept)
@@ -366,12 +386,15 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench chaos') ->
         '(rejected_* on /diagnostics) as many rejections as bad messages in the burst '
         '(all: every one; no far stamp: those without a far stamp). **Kept**: |delta '
         'g^| (and |delta |W||) from the state file saved before a kill of smnac_controller to '
-        'the first state row after its restart. **Jump**: the largest |delta g^| (|delta '
+        'the first state row after its restart (restarted frozen until that row, then '
+        'adapting). **Restart**: from the restart to the new process\'s first output. '
+        '**Jump**: the largest |delta g^| (|delta '
         '|W||) in the first second of driving after a stall or kill.', '',
-        '| kind | tried | recovered | worst recovery (s) | largest step u, omega | beyond '
+        '| kind | tried | recovered | worst recovery (s) | worst restart (s) | largest step '
+        'u, omega | beyond '
         'limits | full-scale answers | bursts refused: all; no far stamp | expected answer | kept '
         '\\|dg^\\|, \\|d\\|W\\|\\| | jump \\|dg^\\|, \\|d\\|W\\|\\| |',
-        '|---|---|---|---|---|---|---|---|---|---|---|']
+        '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for kind, k in result['kinds'].items():
         fs = (f'{k["full_scale"]} of {k["bad_messages"]} msgs' if 'full_scale' in k else '-')
         ref = (f'{k["refused"]}/{k["tried"]}; {k["plain_refused"]}/{k["plain_bursts"]}'
@@ -380,8 +403,13 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench chaos') ->
         kept = (f'{k["kept_g"]:.2g}, {k["kept_w"]:.2g} ({k["restarts_from_state"]})'
                 if 'kept_g' in k else '-')
         jump = f'{k["jump_g"]:.3g}, {k["jump_w"]:.3g}' if 'jump_g' in k else '-'
+        if k.get('worst_restart_s') is not None:
+            restart = f'{k["worst_restart_s"]:.2f}'
+        else:
+            restart = '-'
         lines.append(
             f'| {kind} | {k["tried"]} | {k["recovered"]} | {_f(k["worst_recovery_s"])} | '
+            f'{restart} | '
             f'{k["max_step"][0]:.3f}, {k["max_step"][1]:.3f} | {k["beyond_limits"]} of '
             f'{k["commands"]} | {fs} | {ref} | {exp} | {kept} | {jump} |')
     ex = tot['exits']

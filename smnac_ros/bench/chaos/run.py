@@ -88,6 +88,10 @@ class ChaosMonitor(Node):
         self._traj = make_trajectory('figure8', TIME_SCALE)
         self.odom: Odometry | None = None
         self.velref: TwistStamped | None = None
+        #: receive times of the latest real velocity reference, reference, state row
+        self.velref_at = 0.0
+        self.reference_at = 0.0
+        self.state_at = 0.0
         #: node name -> (receive time, sum of its rejected_* counters)
         self.rejected: dict[str, tuple[float, int]] = {}
         sub = self.create_subscription
@@ -95,6 +99,7 @@ class ChaosMonitor(Node):
         sub(Odometry, 'odom', self._on_odom, _DEEP)
         sub(Odometry, 'pioneer_sim/ground_truth', self._on_truth, _DEEP)
         sub(TwistStamped, 'velocity_reference', self._on_velref, _DEEP)
+        sub(MultiDOFJointTrajectory, 'reference_trajectory', self._on_reference, _DEEP)
         sub(Float64MultiArray, 'smnac_controller/state', self._on_state, _DEEP)
         from diagnostic_msgs.msg import DiagnosticArray
         sub(DiagnosticArray, '/diagnostics', self._on_diag, _DEEP)
@@ -136,6 +141,11 @@ class ChaosMonitor(Node):
         vals = (msg.twist.linear.x, msg.twist.angular.z)
         if abs(t - time.time()) < 2.0 and all(math.isfinite(x) and abs(x) < 5.0 for x in vals):
             self.velref = msg
+            self.velref_at = time.time()
+
+    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        if msg.points and abs(time_to_ns(msg.header.stamp) / NS - time.time()) < 2.0:
+            self.reference_at = time.time()
 
     def _on_truth(self, msg: Odometry) -> None:
         t0 = self._start_time()
@@ -154,6 +164,7 @@ class ChaosMonitor(Node):
             return
         f = self._fields
         d = msg.data
+        self.state_at = time.time()
         self.rec.states.append((time.time(), float(d[f.index('g_hat1')]),
                                 float(d[f.index('g_hat2')]), float(d[f.index('weight_norm')])))
 
@@ -364,6 +375,7 @@ class _Runner:
 
     def do(self, f: Fault) -> FaultRecord:
         fr = FaultRecord(f, time.time(), 0.0, 0.0)
+        t_launch = 0.0
         died_before = len(self.died)
         if f.kind == 'kill':
             if f.target == 'smnac_controller':
@@ -380,7 +392,20 @@ class _Runner:
             proc.send_signal(signal.SIGKILL)
             proc.wait(5.0)
             self.group.procs = [(s, p) for s, p in self.group.procs if p is not proc]
-            self.launch(f.target, **self.restart_kwargs(f.target))
+            t_launch = time.time()
+            smnac = f.target == 'smnac_controller'
+            self.launch(f.target, **self.restart_kwargs(f.target), **(
+                {'adapt': False} if smnac else {}))
+            seen = {'smnac_controller': lambda: self.mon.state_at,
+                    'kinematic_controller': lambda: self.mon.velref_at,
+                    'reference_publisher': lambda: self.mon.reference_at}[f.target]
+            if self.spin_until(lambda: seen() > t_launch, self.rules.within['kill']):
+                fr.t_back = seen()
+            if smnac:
+                ok, why = self.set_param('smnac_controller', 'adapt', True)
+                fr.t_learn = time.time()
+                if not ok:
+                    fr.error = f'could not set adapt back to true: {why}'
         elif f.kind == 'stall':
             proc = self.proc[f.target]
             proc.send_signal(signal.SIGSTOP)
@@ -419,12 +444,12 @@ class _Runner:
                     fr.error = f'could not put {f.parameter} back: {why}'
         if fr.accepted is None and f.kind not in ('kill', 'stall', *BAD_INPUTS):
             fr.error = fr.error or fr.answer or 'no answer'
-        fr.t_end = time.time()
+        fr.t_end = t_launch if f.kind == 'kill' else time.time()
         within = self.rules.within.get(f.kind, 15.0)
         deadline = fr.t_end + within
         from smnac_ros.bench.chaos.judge import recovered_at
         self.spin_until(lambda: time.time() > deadline or recovered_at(
-            self.rec, fr.t_end, math.inf, self.rules) is not None
+            self.rec, fr.t_back or fr.t_end, math.inf, self.rules) is not None
             and time.time() > fr.t_end + 1.2, within + 5.0)
         if f.kind in BAD_INPUTS:
             fr.rejected_after = self.rejected(SUBSCRIBERS[f.kind], fr.sent[-1] + 0.2)
@@ -441,7 +466,8 @@ def run_chaos(duration: float = 300.0, seed: int = 0, domain_id: int = DEFAULT_D
 
     The result is :func:`~smnac_ros.bench.chaos.judge.judge_run`'s dict plus ``config``
     (seed, domain, duration, robot, noise) and ``schedule`` (every fault tried, in order).
-    ``out``: where the nodes' logs and the state file go (default: a temporary directory).
+    ``out``: where the nodes' logs, the state file and the raw samples (``recording.json``)
+    are kept (default: a temporary directory, removed).
     """
     rules = rules or Rules()
     tmp = None
@@ -479,6 +505,13 @@ def run_chaos(duration: float = 300.0, seed: int = 0, domain_id: int = DEFAULT_D
                             'robot_theta': list(ROBOT.as_tuple()), 'noise': list(NOISE),
                             'time_scale': TIME_SCALE, 'trajectory': 'figure8'}
         result['schedule'] = [fr.fault.to_dict() for fr in r.rec.faults]
+        if tmp is None:  # the raw samples, to look again at what was judged
+            raw = {'cmds': r.rec.cmds, 'errors': r.rec.errors, 'states': r.rec.states,
+                   'faults': [{'index': fr.fault.index, 't_start': fr.t_start,
+                               't_end': fr.t_end, 't_watch_end': fr.t_watch_end,
+                               't_back': fr.t_back, 't_learn': fr.t_learn,
+                               'sent': fr.sent} for fr in r.rec.faults]}
+            (out / 'recording.json').write_text(json.dumps(raw))
         return result
     finally:
         if tmp is not None:
