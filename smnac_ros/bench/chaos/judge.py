@@ -387,7 +387,7 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench chaos') ->
         '(all: every one; no far stamp: those without a far stamp). **Kept**: |delta '
         'g^| (and |delta |W||) from the state file saved before a kill of smnac_controller to '
         'the first state row after its restart (restarted frozen until that row, then '
-        'adapting). **Restart**: from the restart to the new process\'s first output. '
+        "adapting). **Restart**: from the restart to the new process's first output. "
         '**Jump**: the largest |delta g^| (|delta '
         '|W||) in the first second of driving after a stall or kill.', '',
         '| kind | tried | recovered | worst recovery (s) | worst restart (s) | largest step '

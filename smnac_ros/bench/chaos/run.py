@@ -88,7 +88,9 @@ class ChaosMonitor(Node):
         self._traj = make_trajectory('figure8', TIME_SCALE)
         self.odom: Odometry | None = None
         self.velref: TwistStamped | None = None
-        #: receive times of the latest real velocity reference, reference, state row
+        #: stamps (s) of the latest real velocity reference, reference, state row: a message
+        #: of a restarted process is stamped after its start (unlike one of the killed process
+        #: still queued here)
         self.velref_at = 0.0
         self.reference_at = 0.0
         self.state_at = 0.0
@@ -141,11 +143,12 @@ class ChaosMonitor(Node):
         vals = (msg.twist.linear.x, msg.twist.angular.z)
         if abs(t - time.time()) < 2.0 and all(math.isfinite(x) and abs(x) < 5.0 for x in vals):
             self.velref = msg
-            self.velref_at = time.time()
+            self.velref_at = t
 
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        if msg.points and abs(time_to_ns(msg.header.stamp) / NS - time.time()) < 2.0:
-            self.reference_at = time.time()
+        t = time_to_ns(msg.header.stamp) / NS
+        if msg.points and abs(t - time.time()) < 2.0:
+            self.reference_at = t
 
     def _on_truth(self, msg: Odometry) -> None:
         t0 = self._start_time()
@@ -164,7 +167,7 @@ class ChaosMonitor(Node):
             return
         f = self._fields
         d = msg.data
-        self.state_at = time.time()
+        self.state_at = float(d[0])
         self.rec.states.append((time.time(), float(d[f.index('g_hat1')]),
                                 float(d[f.index('g_hat2')]), float(d[f.index('weight_norm')])))
 
@@ -400,7 +403,7 @@ class _Runner:
                     'kinematic_controller': lambda: self.mon.velref_at,
                     'reference_publisher': lambda: self.mon.reference_at}[f.target]
             if self.spin_until(lambda: seen() > t_launch, self.rules.within['kill']):
-                fr.t_back = seen()
+                fr.t_back = time.time()
             if smnac:
                 ok, why = self.set_param('smnac_controller', 'adapt', True)
                 fr.t_learn = time.time()
