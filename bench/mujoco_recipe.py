@@ -13,8 +13,9 @@ seed, as a user would:
    --max-angular-accel 1.745``; the parameter file then carries them to smnac_controller).
 3. **Track** the figure eight (160 s, Sw1 on at 16 s, +10 kg picked up at 48 s): kinematic
    only; the SMNAC with the package defaults (the 2DX model, told the odometry noise); the
-   same told the identified acceleration limits; the SMNAC with the recipe's parameter file
-   (the identified theta, the odometry noise and limits it found), adapting and frozen.
+   same told the firmware limits; the SMNAC with the recipe's parameter file (the identified
+   theta, the odometry noise and the limits), adapting and frozen ("-" where identify marked
+   the model unusable: the recipe does not use it).
 
 Prints a Markdown table: steady RMS of point h's error in the odometry frame (the final half;
 no controller sees the dead reckoning's drift), per seed "a / b / c", the largest omega-command
@@ -105,6 +106,11 @@ def main() -> None:
             what = 'adapting' if adapt else 'frozen'
             rows.append((f'SMNAC, 2DX default, {what}',
                          [track(params, s, adapt=adapt) for s in args.seeds]))
+        known = dict(zip(('max_linear_acceleration', 'max_angular_acceleration'), ACCEL))
+        for adapt in (True, False):
+            what = 'adapting' if adapt else 'frozen'
+            rows.append((f'SMNAC, 2DX default + the firmware limits, {what}',
+                         [track(params, s, adapt=adapt, **known) for s in args.seeds]))
         for adapt in (True, False):
             what = 'adapting' if adapt else 'frozen'
             out = []
@@ -115,18 +121,8 @@ def main() -> None:
                 told = {k: v for k, v in zip(('max_linear_acceleration',
                                               'max_angular_acceleration'), r.accel_limits)
                         if v is not None}
-                out.append(track(params, s, adapt=adapt, **told))
-            rows.append((f'SMNAC, 2DX default + identified limits, {what}', out))
-            out = []
-            for s, r in zip(args.seeds, ids):
-                if isinstance(r, Exception) or not r.usable:
-                    out.append((math.nan, math.nan))
-                    continue
-                told = {k: v for k, v in zip(('max_linear_acceleration',
-                                              'max_angular_acceleration'), r.accel_limits)
-                        if v is not None}
                 out.append(track(params, s, adapt=adapt, nominal=r.theta, **told))
-            rows.append((f'recipe: identified theta + limits, {what}', out))
+            rows.append((f'recipe: the identified file (theta, limits, noise), {what}', out))
         for label, vals in rows:
             err = ' / '.join('-' if math.isnan(e) else f'{e:.2f}' for e, _ in vals)
             dw = ' / '.join('-' if math.isnan(d) else f'{d:.2f}' for _, d in vals)

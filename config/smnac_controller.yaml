@@ -41,6 +41,7 @@ smnac_controller:
     evidence_authority: false     # the learned f^, g^ act only as far as they predict better
     max_linear_acceleration: 0.0  # the base firmware's limit on du/dt (m/s^2); 0: none
     max_angular_acceleration: 0.0  # ... on domega/dt (rad/s^2); 0: none
+    learn_holdoff: 1.0            # nothing learned this long after a gap or restart; PI gains after Sw1 on (s)
     oscillation_guard: 1.0        # command reversals limit to limit (fading over ~5 s) that back off
     guard_hold: 2.0               # ... passing the reference this long (s), then frozen there
     max_linear_speed: 0.75        # command saturation (m/s)

@@ -53,9 +53,10 @@ def test_eq51_moves_the_weights_by_gamma1_s_xi_toward_the_error():
     gamma1, dt, dz = 10.0, 0.1, (0.02, 0.01)
     ctrl = Smnac(SmnacConfig(adaptation='tracking', gamma=(gamma1, 0.0, 0.0, 0.0, 0.0),
                              leakage=0.0, boundary_layer=(0.01, 0.01), eta=(0.002, 0.002),
-                             tracking_dead_zone=dz, kp0=(1.0, 1.0), ki0=(0.5, 0.5)))
+                             tracking_dead_zone=dz, kp0=(1.0, 1.0), ki0=(0.5, 0.5),
+                             learn_holdoff=0.0))
     x, x_ref = (0.3, 0.2), (0.1, 0.05)
-    ctrl.update(0.0, x, x_ref)   # a first sample: nothing learned
+    ctrl.update(0.0, x, x_ref)   # a first sample: nothing learned (no hold-off beyond it)
     theta_f, xi = ctrl.learned.theta_f.copy(), ctrl.activations(x)
     f_hat = ctrl.f_hat(x)
     out = ctrl.update(dt, x, x_ref)
@@ -84,7 +85,7 @@ def test_saturation_freezes_adaptation_and_integrals():
 def test_saturation_freezes_the_pi_gains_not_the_prediction_term():
     # the prediction term learns from what was applied over the last interval, saturated or
     # not; the PI gains (Eq. 53) and the integrals hold
-    ctrl = Smnac(SmnacConfig(max_linear_speed=0.1))
+    ctrl = Smnac(SmnacConfig(max_linear_speed=0.1, learn_holdoff=0.0))
     ctrl.update(0.0, (0.0, 0.0), (0.5, 0.0))
     ctrl.update(0.1, (0.05, 0.0), (0.5, 0.0), applied=(0.1, 0.0))
     kp, ki, int_e = ctrl.learned.kp.copy(), ctrl.learned.ki.copy(), ctrl.state.int_e.copy()

@@ -1,4 +1,4 @@
-"""The oscillation guard: a command that swings from limit to limit backs the SMNAC off."""
+"""The oscillation guard (a limit-to-limit swing backs the SMNAC off) and the hold-offs."""
 
 from __future__ import annotations
 
@@ -108,3 +108,55 @@ def test_a_reference_at_the_limits_is_no_oscillation():
         s = 1.0 if k % 20 < 10 else -1.0
         ctrl.update(0.1 * k, (0.7 * s, 1.6 * s), (0.72 * s, 1.7 * s))
     assert ctrl.state.backoffs.tolist() == [0.0, 0.0]
+
+
+# -- the hold-offs after an outage and on a switch back (issue 20) ---------------------------
+
+def _drive(ctrl, k0, k1, gap=0.0):
+    outs = []
+    for k in range(k0, k1):
+        x = (0.2 + 0.05 * math.sin(0.3 * k), 0.1 * math.cos(0.2 * k))
+        outs.append(ctrl.update(gap + 0.1 * k, x, (0.22, 0.12)))
+    return outs
+
+
+def test_nothing_is_learned_for_the_holdoff_after_a_gap():
+    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0), PIONEER_2DX)
+    outs = _drive(ctrl, 0, 30)
+    # a first sample, then nine more (0.9 s) learn nothing; the eleventh (1.0 s) does
+    assert [o.adapted for o in outs[:11]] == [False] * 10 + [True]
+    before = ctrl.state_dict()
+    outs = _drive(ctrl, 30, 60, gap=2.0)  # a 2 s gap (a stall): the same again
+    assert [o.adapted for o in outs[:11]] == [False] * 10 + [True]
+    assert list(outs[9].g_hat) == before['theta_g'] and ctrl.state_dict() != before
+    # no hold-off: the second sample after the gap learns
+    ctrl = Smnac(SmnacConfig(learn_holdoff=0.0), PIONEER_2DX)
+    assert [o.adapted for o in _drive(ctrl, 0, 3)] == [False, True, True]
+
+
+def _kp_track(ctrl, k0, k1):
+    """Drive Sw1-on samples with a steady velocity error; return kP after each."""
+    kps = []
+    for k in range(k0, k1):
+        ctrl.update(0.1 * k, (0.1, 0.0), (0.3, 0.2))
+        kps.append(ctrl.learned.kp.copy())
+    return kps
+
+
+def test_the_pi_gains_wait_after_a_switch_back_not_after_the_first():
+    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0), PIONEER_2DX)
+    for k in range(20):  # Sw1 off, past the start's hold-off
+        ctrl.observe(0.1 * k, (0.3, 0.2), (0.1, 0.0), applied=(0.3, 0.2))
+    ctrl.engage(2.0, (0.3, 0.2))
+    kp0 = ctrl.learned.kp.copy()
+    kps = _kp_track(ctrl, 20, 23)
+    assert not np.array_equal(kps[0], kp0)  # the first engagement: Eq. 53 at once
+    for k in range(23, 30):
+        ctrl.observe(0.1 * k, (0.3, 0.2), (0.1, 0.0), applied=(0.3, 0.2))
+    ctrl.engage(3.0, (0.3, 0.2))
+    kp1 = ctrl.learned.kp.copy()
+    kps = _kp_track(ctrl, 30, 45)
+    # switched back on: for a second (the first sample and the nine after it) the PI gains
+    # hold, then they adapt again
+    assert all(np.array_equal(kp, kp1) for kp in kps[:10])
+    assert not np.array_equal(kps[10], kp1)

@@ -138,7 +138,9 @@ def test_both_backends_give_the_reference_answers(name, fixture):
     for backend in ('compiled', 'python'):
         if backend == 'compiled':
             select('auto')  # numba's import before the run
-        ctrl = Smnac(SmnacConfig(**cfg), PIONEER_2DX, adapt=adapt, backend=backend)
+        # the reference predates the learning hold-off and the oscillation guard: both off
+        ctrl = Smnac(SmnacConfig(**{'learn_holdoff': 0.0, 'oscillation_guard': 0.0, **cfg}),
+                     PIONEER_2DX, adapt=adapt, backend=backend)
         runs[backend] = replay(ctrl, calls, meta['checkpoints'], fixture[f'{name}/states'],
                                meta['state_keys'])
     (compiled, worst_c), (python, worst_p) = runs['compiled'], runs['python']

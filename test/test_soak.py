@@ -224,14 +224,11 @@ def test_sw1_toggled_1000_times(toggled):
     assert r.passed
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'known limit (issue 8, docs/design.md): switched every 0.1-2 s, the PI gains of Eq. 53 '
-    '(which only grow) wind up to kp_max on the transients of the switches, and later in a '
-    'blend or just after it the command steps by up to about 1.4 rad/s against the 0.63 of '
-    'the bound; a hand-over that removes it costs up to 12 % of steady tracking with the '
-    'shipped kp0, ki0. '
-    'Remove this mark when Sw1 hands over without it.'))
 def test_every_step_in_and_after_a_blend_is_within_the_bound(toggled):
+    # switched every 0.1-2 s, the PI gains of Eq. 53 (which only grow) used to wind up to
+    # kp_max on the transients of the switches, and the command stepped by up to about 1.4
+    # rad/s against the 0.63 of the bound; from the second engagement on they now wait
+    # learn_holdoff (1 s) before they adapt (issue 20)
     assert toggled.blends_within_bound, (toggled.max_step_in_blend,
                                          toggled.max_step_after_blend, toggled.bound)
 
@@ -253,7 +250,7 @@ def test_cli_bench_soak(monkeypatch, capsys, tmp_path, short_soak, toggled):
     assert calls[1].seed == 3 and calls[1].toggles == 1000
     d = json.loads(capsys.readouterr().out)
     assert d['passed'] and d['soak']['passed'] and d['toggles']['toggles'] == 1000
-    assert not d['toggles']['blends_within_bound']
+    assert d['toggles']['blends_within_bound']
     text = out.read_text()
     assert text.startswith('# Soak and Sw1 toggles (`smnac bench soak --hours 0.1 --seed 3`)')
     assert '| bounds | yes |' in text and 'largest step at a switch' in text

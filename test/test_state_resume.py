@@ -111,7 +111,7 @@ def test_the_state_holds_the_least_squares_once_it_has_started():
     ctrl = Smnac()
     d = ctrl.state_dict()
     assert not set(LS_KEYS) & set(d) and d['format'] == STATE_FORMAT
-    for k in range(5):
+    for k in range(15):  # past the hold-off (learn_holdoff, 1 s) at the start
         ctrl.update(0.1 * k, (0.1, 0.02 * k), (0.12, 0.0))
     d = ctrl.state_dict()
     m = ctrl.config.neurons
@@ -140,18 +140,20 @@ def test_a_file_without_the_least_squares_still_loads_as_before():
 
 def test_the_jump_of_g_after_a_reload_is_gone():
     # the noisy loaded 2DX on the slow figure eight, reloaded after 120 s of learning: from a
-    # file without the least squares, the first adapting samples weigh as much as everything
-    # learned before, and g^ omega jumps by 0.62 within 10 samples; with it, g^ moves exactly
-    # as the uninterrupted controller's (0.013)
-    cmd, g, _, g_new, _, _ = _run(1200, 10, _loaded)
-    _, _, _, g_old, _, _ = _run(1200, 10, lambda s: _loaded(_old_format(s)))
+    # file without the least squares, the first adapting samples (after the 1 s hold-off)
+    # weigh as much as everything learned before, and g^ omega jumps by 0.29 within 10
+    # samples; with it, g^ moves exactly as the uninterrupted controller's (0.022)
+    cmd, g, _, g_new, _, _ = _run(1200, 20, _loaded)
+    _, _, _, g_old, _, _ = _run(1200, 20, lambda s: _loaded(_old_format(s)))
     jump = {name: np.abs(a - a[0]).max(axis=0) for name, a in
             (('uninterrupted', g), ('with R', g_new), ('without R', g_old))}
-    print('largest |delta g^| (u, omega) in the 10 samples after the reload: '
+    # nothing moves in the hold-off
+    assert np.array_equal(g_old[:10], np.repeat(g_old[:1], 10, axis=0))
+    print('largest |delta g^| (u, omega) in the 20 samples after the reload: '
           + '; '.join(f'{k} {v[0]:.4f}, {v[1]:.4f}' for k, v in jump.items()))
     assert np.array_equal(jump['with R'], jump['uninterrupted'])
-    assert jump['with R'].max() < 0.02
-    assert jump['without R'][1] > 0.3
+    assert jump['with R'].max() < 0.03
+    assert jump['without R'][1] > 0.2  # ten times what it is with R
 
 
 def _good_state():

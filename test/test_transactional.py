@@ -423,12 +423,15 @@ def test_restart_keeps_the_learning_and_the_least_squares():
     assert not np.any(ctrl.state.int_e) and not np.any(ctrl.state.int_S)
     assert not np.any(ctrl.state.dx_ref) and not ctrl.state.has_x_prev
     # the time went back (a bag replayed again): the controller goes on from the new time,
-    # the first sample like a first one (not learned from), then learning resumes from R
+    # the first sample like a first one (not learned from), nothing learned for the hold-off
+    # (learn_holdoff, 1 s) while the regression fills, then learning resumes from R
     out = ctrl.update(0.0, (0.1, 0.0), (0.12, 0.0))
     assert not out.adapted and t_end > 0.0
     assert json.dumps(ctrl.state_dict()) == learned
-    for k in range(1, 6):
+    for k in range(1, 16):
         out = ctrl.update(k * T, (0.1, 0.01 * k), (0.12, 0.0), applied=(out.u1, out.u2))
+        if k * T < ctrl.config.learn_holdoff - 1e-9:
+            assert not out.adapted and np.array_equal(ctrl.state.R, R), k
     assert out.adapted and json.dumps(ctrl.state_dict()) != learned
     # R went on from what it held: a controller loaded from the state (which carries R, eps2
     # and p0) goes on identically; one loaded from a file without them (the least squares
@@ -439,7 +442,7 @@ def test_restart_keeps_the_learning_and_the_least_squares():
         other = Smnac(ctrl.config, PIONEER_2DX)
         other.load_state_dict(state)
         out2 = other.update(0.0, (0.1, 0.0), (0.12, 0.0))
-        for k in range(1, 6):
+        for k in range(1, 16):
             out2 = other.update(k * T, (0.1, 0.01 * k), (0.12, 0.0), applied=(out2.u1, out2.u2))
         assert np.array_equal(other.state.R, ctrl.state.R) == same
         assert (json.dumps(other.state_dict()) == json.dumps(ctrl.state_dict())) == same

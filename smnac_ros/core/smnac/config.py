@@ -386,6 +386,12 @@ class SmnacConfig:
         'SMNAC backs off: what both channels learned is dropped (back to the nominal start '
         'p0, the PI gains to kp0, ki0), the reference passes for guard_hold, and they learn '
         'no more until reset; 0: no guard', 0.0, 100.0, resets=Resets.INTEGRATORS)
+    learn_holdoff: float = _setting(
+        1.0, 'after a first sample, a gap (max_sample_gap), a restart or a reset nothing is '
+        'learned for this long while the regression fills with fresh samples (the first '
+        "intervals after an outage say nothing of the robot's dynamics); when Sw1 goes on "
+        'again, the PI gains (Eq. 53) wait as long, past the switch transient (s)', 0.0, 60.0,
+        resets=Resets.INTEGRATORS)
     guard_hold: float = _setting(
         2.0, 'how long a channel the oscillation guard backed off passes the reference (s); '
         'the SMNAC blends back in over its last second', 0.0, 600.0,

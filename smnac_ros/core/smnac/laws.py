@@ -291,9 +291,18 @@ def derivative(g, o, t, xr0, xr1):
     return OK, dt
 
 
-def _engage(o):
-    """Apply a pending engagement (Sw1 on): the integrals restart, the last command is given."""
+def _engage(g, o):
+    """
+    Apply a pending engagement (Sw1 on): the integrals restart, the last command is given.
+
+    From the second engagement on, the PI gains (Eq. 53) then wait ``learn_holdoff`` before
+    they adapt: the transient of a switch back is no evidence for larger gains (they only
+    grow), and repeated switching would wind them up to their bounds.
+    """
     if o.engaging:
+        if o.engaged != 0.0:
+            o.pi_holdoff = g.learn_holdoff
+        o.engaged = 1.0
         o.u_prev[0] = o.engage_u[0]
         o.u_prev[1] = o.engage_u[1]
         for i in range(2):
@@ -449,7 +458,7 @@ def track(g, o, dt, x0, x1, S, S_D, int_S, xi, ua0, ua1, saturated):
         # (inside the boundary layer the PI gains add zero: gain + 0.0 is the gain when > 0)
         g3 = gamma[2]
         for i in range(2):
-            if o.latched[i] != 0.0:  # backed off: the channel learns no more
+            if o.latched[i] != 0.0 or o.pi_holdoff > 1e-9:  # backed off, or just switched on
                 continue
             kp[i] = kp[i] + dt * g3 * S_D[i] * S[i]
             ki[i] = ki[i] + dt * g3 * S_D[i] * int_S[i]
@@ -588,7 +597,8 @@ def _pair(a):
 
 def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     """Do :func:`sample`'s work on ``o``, the new state, in place; answer the status."""
-    _engage(o)
+    switched_on = o.engaging
+    _engage(g, o)
     status, dt = derivative(g, o, t, xr0, xr1)
     if status != OK:
         return status
@@ -597,7 +607,14 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     xi = np.empty(m)
     activations(x0, x1, c, zeta, g.scale, xi)
     fn0, fn1 = f_nominal(g, x0, x1)
-    learn = learn and dt > 0.0
+    # after a first sample or a gap the regression fills with fresh samples before it teaches
+    if dt > 0.0:
+        o.holdoff = max(o.holdoff - dt, 0.0)
+        if not switched_on:  # the hold-off of a switch back counts from its first sample
+            o.pi_holdoff = max(o.pi_holdoff - dt, 0.0)
+    else:
+        o.holdoff = g.learn_holdoff
+    learn = learn and dt > 0.0 and o.holdoff <= 1e-9
     mode = g.mode
     # what the base executed over the interval: the applied command through its acceleration
     # limits (the setpoint ramp); an interval the limit held back teaches nothing
@@ -708,7 +725,7 @@ def reference_sample(gains, state, t, xr0, xr1):
     """
     new = state.copy()
     o = new[0]
-    _engage(o)
+    _engage(gains[0], o)
     status, _ = derivative(gains[0], o, t, xr0, xr1)
     o.t_prev = t
     return status, new

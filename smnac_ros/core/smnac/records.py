@@ -116,6 +116,10 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('eps2_start', (2,), 'f8', 'the same error of the start p0 (with evidence_authority)'),
     ('has_R', (), '?', 'the least squares has started'),
     ('R', (2, 'n', 'n'), 'f8', 'its information matrices'),
+    # the hold-offs after an outage and after Sw1 goes on
+    ('holdoff', (), 'f8', 'nothing is learned for this much longer (s): a gap, a restart'),
+    ('pi_holdoff', (), 'f8', 'the PI gains wait this much longer after Sw1 went on again (s)'),
+    ('engaged', (), 'f8', '1: Sw1 has been on before'),
     # the oscillation guard
     ('reversals', (2,), 'f8', "the command's full-scale reversals, fading over about 5 s"),
     ('last_limit', (2,), 'f8', 'the sign of its last time at a speed limit (0: none)'),
