@@ -1,12 +1,31 @@
 """
 Running a node.
 
-The executor choice (``SMNAC_EXECUTOR``), the Jazzy spin-and-shutdown idiom, and a run that
-finishes its work on SIGINT or SIGTERM.
+The executor choice (``SMNAC_EXECUTOR``), the spin loop, and the one way every node of the
+package stops on SIGINT or SIGTERM.
+
+**How a node stops.** rclpy's own signal handlers are never installed
+(``SignalHandlerOptions.NO``). rclpy 7.1's handler shuts the context down from a thread of its
+own (``rclpy::shutdown_contexts`` in its deferred signal thread) and chains Python's SIGINT
+handler, which raises KeyboardInterrupt wherever the main thread is: a timer or subscription
+callback that was running at that moment then failed inside ``publish`` (``publisher's
+context is invalid``, or a bare KeyboardInterrupt), and the executor logged ``[FATAL] ...
+Exception in 'timers' callback:``; no check before ``publish`` can close that window, since
+the other thread may shut down between the check and the call. Here the handler
+(:class:`StopRequest`, a Python handler, so it runs in the main thread between two bytecodes)
+only records the signal; the spin loop sees it after the callback in progress has returned
+(within :data:`SPIN_TIMEOUT` when idle), and the main thread then tears down in order
+(:func:`close`): no more callbacks (the executor shut down, a MultiThreadedExecutor's workers
+joined), the nodes destroyed (their timers, subscriptions and publishers with them), and only
+then the context. So no callback can run, let alone publish, after the context is gone, and
+a stop by either signal exits 0 with no FATAL or ERROR line (``test/test_clean_stop.py``).
+Repeated signals (a launch's SIGINT followed by the terminal's) change nothing; SIGKILL is the
+way out of a node that hangs.
 """
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 import os
 import signal
 import sys
@@ -25,6 +44,8 @@ from smnac_ros.core.errors import ConfigError, SmnacError
 __all__ = [
     'EXECUTORS',
     'SPIN_TIMEOUT',
+    'StopRequest',
+    'close',
     'make_executor',
     'spin',
     'run_node',
@@ -34,7 +55,8 @@ __all__ = [
 ]
 
 
-#: seconds an executor waits in one ``spin_once``: how soon an idle node sees a shutdown
+#: seconds an executor waits in one ``spin_once``: how soon an idle node sees a shutdown or a
+#: stop request
 SPIN_TIMEOUT = 0.1
 
 #: values of the environment variable ``SMNAC_EXECUTOR``: the rclpy executor the nodes spin in
@@ -67,24 +89,85 @@ def make_executor(context: Any = None) -> Any:
     return EventsExecutor(context=context)
 
 
-def spin(executor: Any, context: Any) -> None:
+def spin(executor: Any, context: Any, stopped: Callable[[], bool] | None = None) -> None:
     """
-    Spin ``executor`` until ``context`` is shut down (rclpy's signal handler does that).
+    Spin ``executor`` until ``context`` is shut down or ``stopped()`` returns True.
 
     ``spin_once`` with a timeout of :data:`SPIN_TIMEOUT`, for every executor alike: an idle
-    node wakes that often to look, and costs nothing measurable while it waits.
+    node wakes that often to look, and costs nothing measurable while it waits. A callback in
+    progress always completes first: ``stopped`` is read between two ``spin_once``.
     """
-    while context.ok():
+    while context.ok() and not (stopped is not None and stopped()):
         executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+
+
+class StopRequest:
+    """
+    The SIGINT or SIGTERM a process was sent, recorded by its Python signal handler.
+
+    Calling the object is the handler: it records the first signal (and calls ``on_stop``
+    with it, if given) and returns, raising nothing, so the callback the signal interrupted
+    completes as if no signal had come. Later signals are ignored.
+    """
+
+    def __init__(self, on_stop: Callable[[int], None] | None = None) -> None:
+        """Create the request, not yet made; ``on_stop(signum)`` is told of the first signal."""
+        self.signum: int | None = None
+        self._on_stop = on_stop
+
+    @property
+    def requested(self) -> bool:
+        """Return True once a signal came."""
+        return self.signum is not None
+
+    def __call__(self, signum: int, _frame: Any = None) -> None:
+        """Record ``signum`` (the first one only) and tell ``on_stop``."""
+        if self.signum is not None:
+            return
+        self.signum = signum
+        if self._on_stop is not None:
+            self._on_stop(signum)
+
+
+def install_stop_handlers(callback: Callable[[int], None]) -> None:
+    """Make SIGINT and SIGTERM call ``callback(signum)`` instead of stopping the process."""
+    def handler(signum: int, _frame: Any) -> None:
+        callback(signum)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def close(executor: Any, nodes: Sequence[Node]) -> None:
+    """
+    Tear down in the order that leaves no callback running without its context.
+
+    The executor first: no callback starts after it (a MultiThreadedExecutor's worker threads
+    are joined, since rclpy 7.1's ``Executor.shutdown`` does not wait for the callbacks it
+    handed them); then the nodes, with their timers, subscriptions and publishers; then the
+    context (``rclpy.try_shutdown``). ``executor`` may be None (it was never made).
+    """
+    try:
+        if executor is not None:
+            pool = getattr(executor, '_executor', None)
+            if isinstance(pool, ThreadPoolExecutor):
+                pool.shutdown(wait=True)
+            executor.shutdown()
+    finally:
+        try:
+            for node in nodes:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
 
 
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """
-    Run a node the Jazzy way until Ctrl-C or shutdown; return the process exit code.
+    Run a node until SIGINT, SIGTERM or shutdown; return the process exit code.
 
     ``factory`` builds the node; an invalid parameter (a :class:`SmnacError` from it) prints
-    one line ``NAME: error: ...`` and returns 2. Otherwise spin, and on KeyboardInterrupt or
-    ExternalShutdownException destroy the node and shut down, returning 0.
+    one line ``NAME: error: ...`` and returns 2. Otherwise spin until a signal (see the module
+    docstring) or an external shutdown, tear down with :func:`close` and return 0.
     """
     return run_nodes(name, (factory,), args)
 
@@ -96,45 +179,34 @@ def run_nodes(name: str, factories: Sequence[Callable[[], Node]],
 
     The nodes share the process's context (one DDS participant) and are spun by one
     executor; their parameters come from the same ``--ros-args`` (a params file keyed by node
-    name gives each its own). If building one fails, the ones already built are destroyed.
+    name gives each its own). If building one fails, the ones already built are destroyed. A
+    signal while they are being built stops the process once they are.
     """
-    rclpy.init(args=args)
+    stop = StopRequest()
+    install_stop_handlers(stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Node] = []
+    executor = None
     try:
         executor = make_executor()
         for factory in factories:
             nodes.append(factory())
     except SmnacError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, nodes)
         return 2
+    except BaseException:
+        close(executor, nodes)
+        raise
     try:
         for node in nodes:
             executor.add_node(node)
-        spin(executor, nodes[0].context)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # a signal can interrupt rclpy inside take_message; after shutdown that is not an error
-        if rclpy.ok(context=nodes[0].context):
-            raise
+        spin(executor, nodes[0].context, lambda: stop.requested)
+    except ExternalShutdownException:
+        pass  # the context was shut down by someone else (rclpy.shutdown in the process)
     finally:
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, nodes)
     return 0
-
-
-def install_stop_handlers(callback: Callable[[int], None]) -> None:
-    """Make SIGINT and SIGTERM call ``callback(signum)`` instead of killing the process."""
-    def handler(signum: int, _frame: Any) -> None:
-        callback(signum)
-
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
 
 
 def run_until_stopped(name: str, factory: Callable[[], Any],
@@ -143,37 +215,36 @@ def run_until_stopped(name: str, factory: Callable[[], Any],
     """
     Run a node that must finish its work on SIGINT or SIGTERM (close a bag, say).
 
-    rclpy's own signal handlers are off: a signal calls the node's ``request_stop(signum)``
-    (also when it arrives while the node is being built), and ``run(node, executor)`` (the
-    executor :func:`make_executor` chooses; ``run`` spins it with ``spin_once``) returns when
-    the node has finished. An invalid parameter (:class:`SmnacError`) prints one line
-    ``NAME: error: ...`` and returns 2; a clean stop returns 0.
+    As :func:`run_nodes`, a signal is only recorded (:class:`StopRequest`): it calls the
+    node's ``request_stop(signum)`` (also when it arrives while the node is being built),
+    and ``run(node, executor)`` (the executor :func:`make_executor` chooses; ``run`` spins it
+    with ``spin_once``) returns when the node has finished; then :func:`close`. An invalid
+    parameter (:class:`SmnacError`) prints one line ``NAME: error: ...`` and returns 2; a
+    clean stop returns 0.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    executor = None
     code = 0
-    stop = {'requested': False}
 
     def on_signal(signum: int) -> None:
-        stop['requested'] = True
         if node is not None:
             node.request_stop(signum)
 
-    install_stop_handlers(on_signal)
+    stop = StopRequest(on_signal)
+    install_stop_handlers(stop)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = factory()
-        if stop['requested']:
-            node.request_stop()
+        if stop.requested:
+            node.request_stop(stop.signum)
         executor = make_executor()
         executor.add_node(node)
         run(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     except SmnacError as exc:
         print(f'{name}: error: {exc}', file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        close(executor, [node] if node is not None else [])
     return code
