@@ -78,10 +78,17 @@ ROBOT = PIONEER_2DX.loaded(2.0)
 A = 0.2                  # point h ahead of the axle (m), config/pioneer_sim.yaml
 CMD_TIMEOUT = 0.5        # pioneer_sim's watchdog (s), config/pioneer_sim.yaml
 REFERENCE_TIMEOUT = 0.5  # smnac_controller's (s), config/smnac_controller.yaml
-#: how much later than cmd_timeout after the kill the command may be seen to drop: the drop
-#: falls between two odometry samples (20 ms at 50 Hz, the ideal profile), plus DDS delivery
-#: and the scheduling of the sim's tick on two busy cores
+#: how much later than cmd_timeout after the kill the robot may still execute a non-zero
+#: command, read off the odometry as the start of the last interval in which it did: the
+#: commands in flight at the kill, DDS delivery. The start, not the end: the drop falls inside
+#: that interval, whose end is the sim's next tick, and on a loaded machine a tick can come
+#: late (the test failed once beside a busy CPU with the end 1.84 s after the kill, while the
+#: sim's watchdog stops the command exactly cmd_timeout after the last one it received)
 STOP_MARGIN = 0.1
+#: which watchdog fired first is compared only beyond this (s) plus the spread of the test's
+#: own delivery delay of odometry around the kill: the two receive the same commands, each
+#: with its own delay
+FIRST_MARGIN = 0.02
 #: the command the robot executes counts as zero below this (m/s, rad/s); before a kill it is
 #: about 0.2
 ZERO_CMD = 0.01
@@ -110,6 +117,7 @@ class Watch:
         self.executor.add_node(self.node)
         deep = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
         self.odom = []     # (stamp ns, u, omega)
+        self.odom_rx = []  # (stamp ns, receive ns)
         self.errors = []   # (stamp ns, |h_ref - h| m)
         self.cmds = []     # (receive ns, u, omega)
         self.states = []   # (receive ns, {field: value})
@@ -126,7 +134,14 @@ class Watch:
 
     def _on_odom(self, msg):
         v = msg.twist.twist
-        self.odom.append((time_to_ns(msg.header.stamp), v.linear.x, v.angular.z))
+        stamp = time_to_ns(msg.header.stamp)
+        self.odom.append((stamp, v.linear.x, v.angular.z))
+        self.odom_rx.append((stamp, time.time_ns()))
+
+    def delivery_spread(self, t0_ns, t1_ns):
+        """Return the spread (s) of the odometry's delay from stamp to receipt in a window."""
+        delays = [rx - t for t, rx in self.odom_rx if t0_ns <= t <= t1_ns]
+        return (max(delays) - min(delays)) / NS if delays else 0.0
 
     def _on_reference(self, msg):
         try:
@@ -216,17 +231,18 @@ def executed_commands(odom, theta=ROBOT):
     return out
 
 
-def command_dropped_at(odom, after_ns, until_ns):
+def command_dropped_in(odom, after_ns, until_ns):
     """
-    Return the stamp by which the executed command had dropped to zero for good.
+    Return the odometry interval ``(ta, tb)`` in which the executed command dropped for good.
 
-    That is the end of the last interval between ``after_ns`` and ``until_ns`` in which the
-    robot still executed a non-zero command; None if there is none.
+    That is the last interval between ``after_ns`` and ``until_ns`` in which the robot still
+    executed a non-zero command: the drop came after ``ta`` and by ``tb``. None if there is
+    none.
     """
     last = None
     for ta, tb, u1, u2 in executed_commands([o for o in odom if after_ns <= o[0] <= until_ns]):
         if abs(u1) > ZERO_CMD or abs(u2) > ZERO_CMD:
-            last = tb
+            last = (ta, tb)
     return last
 
 
@@ -295,18 +311,24 @@ class Graph:
         return t_kill
 
     def stop_figures(self, t_kill):
-        """Wait for the robot to stand still after a kill; return when its command dropped."""
+        """
+        Wait for the robot to stand still after a kill; return seconds after the kill.
+
+        ``(drop_after, drop_by, still)``: the command dropped after ``drop_after`` and by
+        ``drop_by`` (the odometry interval it dropped in), the robot stood still at ``still``.
+        """
         w = self.w
         self.spin_until(lambda: w.still_from(t_kill) is not None, 10.0,
                         'the robot to stand still')
         still = w.still_from(t_kill)
-        dropped = command_dropped_at(w.odom, t_kill - int(0.2 * NS), still)
+        dropped = command_dropped_in(w.odom, t_kill - int(0.2 * NS), still)
         assert dropped is not None, 'no non-zero command seen around the kill'
         # it stays still: no command reaches it until the restart (0.3 s more)
         self.spin_for(0.3)
         after = [o for o in w.odom if o[0] > still]
         assert after and all(abs(u) < STILL[0] and abs(om) < STILL[1] for _, u, om in after)
-        return (dropped - t_kill) / NS, (still - t_kill) / NS
+        return ((dropped[0] - t_kill) / NS, (dropped[1] - t_kill) / NS,
+                (still - t_kill) / NS)
 
     def restart(self, name, **params):
         """Start node ``name`` again (``params`` added); return the wall time (ns) of the start."""
@@ -529,15 +551,17 @@ def test_killed_smnac_controller_stops_the_robot_and_resumes_from_its_saved_stat
     watchdog_before = int(w.latest_diag('pioneer_sim')[4]['watchdog_stops'])
 
     t_kill = graph.kill('smnac_controller')
-    dropped, still = graph.stop_figures(t_kill)
+    dropped, dropped_by, still = graph.stop_figures(t_kill)
     # nothing but the sim's own watchdog can have stopped it: no cmd_vel came after the kill
-    assert not [c for c in w.cmds if c[0] > t_kill + int(0.05 * NS)]
+    # (but those in flight, which the test may receive late on a loaded machine)
+    spread = w.delivery_spread(t_kill - NS, t_kill + NS)
+    assert not [c for c in w.cmds if c[0] > t_kill + int((0.05 + spread) * NS)]
     graph.spin_until(lambda: w.latest_diag('pioneer_sim', t_kill + int(0.7 * NS)) is not None,
                      5.0, 'a pioneer_sim status after the stop')
     diag = w.latest_diag('pioneer_sim', t_kill + int(0.7 * NS))
     assert diag[3] == 'no cmd_vel within cmd_timeout: the robot is stopped', diag
     assert int(diag[4]['watchdog_stops']) == watchdog_before + 1
-    assert dropped <= CMD_TIMEOUT + STOP_MARGIN, dropped
+    assert dropped <= CMD_TIMEOUT + STOP_MARGIN, (dropped, dropped_by)
 
     # Restarted frozen (adapt: false): the state rows published before the test's subscription
     # matches the new process are lost, and with adapt on the first samples already move g^
@@ -568,7 +592,8 @@ def test_killed_smnac_controller_stops_the_robot_and_resumes_from_its_saved_stat
     drift = max(max(abs(row['g_hat1'] - g_saved[0]), abs(row['g_hat2'] - g_saved[1]))
                 for row in learning)
     print(f'\nSIGKILL smnac_controller: the command the robot executes dropped to zero '
-          f'{dropped:.3f} s after the kill (cmd_timeout {CMD_TIMEOUT} s: the sim watchdog), it '
+          f'{dropped:.3f}-{dropped_by:.3f} s after the kill (cmd_timeout {CMD_TIMEOUT} s: the '
+          f"sim watchdog; the test's odometry delay spread {spread:.3f} s), it "
           f'stood still {still:.2f} s after the kill; restarted with initial_state_file (g^ '
           f'{g_saved.round(3).tolist()}, |W| {norm_saved:.3f}; nominal g '
           f'{nominal_g.round(3).tolist()}): first command {first_cmd:.2f} s after the start, '
@@ -582,7 +607,7 @@ def test_killed_kinematic_controller_stops_the_robot_and_resumes(graph):
     graph.wait_tracking()
     watchdog_before = int(w.latest_diag('pioneer_sim')[4]['watchdog_stops'])
     t_kill = graph.kill('kinematic_controller')
-    dropped, still = graph.stop_figures(t_kill)
+    dropped, dropped_by, still = graph.stop_figures(t_kill)
     # smnac_controller's watchdog sends zero commands once no velocity reference came for
     # reference_timeout; the sim's watchdog fires cmd_timeout after the last command before
     last_cmd = max(rx for rx, u, om in w.cmds if rx < t_kill + int(0.1 * NS)
@@ -598,16 +623,21 @@ def test_killed_kinematic_controller_stops_the_robot_and_resumes(graph):
     sim = w.latest_diag('pioneer_sim', t_kill + int(0.7 * NS))
     sim_fired = int(sim[4]['watchdog_stops']) - watchdog_before
     assert sim_fired in (0, 1)
-    if abs(first_zero - CMD_TIMEOUT) > 0.02:  # clearly one or the other was first
-        assert sim_fired == (first_zero > CMD_TIMEOUT), (sim_fired, first_zero)
+    # first_zero is the gap between two commands as the test received them; the sim got the
+    # same two with delays of its own: clearly one or the other was first only beyond the
+    # spread of the delivery delays (measured on the test's odometry)
+    spread = w.delivery_spread(t_kill - NS, t_kill + NS)
+    if abs(first_zero - CMD_TIMEOUT) > FIRST_MARGIN + spread:
+        assert sim_fired == (first_zero > CMD_TIMEOUT), (sim_fired, first_zero, spread)
     first_stop = ('the sim watchdog (cmd_timeout) fired first' if sim_fired
                   else 'the sim watchdog did not fire')
-    assert dropped <= CMD_TIMEOUT + STOP_MARGIN, dropped
+    assert dropped <= CMD_TIMEOUT + STOP_MARGIN, (dropped, dropped_by)
 
     t0 = graph.restart('kinematic_controller')
     first_cmd, moving, tracking, worst = graph.resume_figures(t0)
     print(f'\nSIGKILL kinematic_controller: the command the robot executes dropped to zero '
-          f'{dropped:.3f} s after the kill, it stood still {still:.2f} s after the kill; the '
+          f'{dropped:.3f}-{dropped_by:.3f} s after the kill, it stood still {still:.2f} s after '
+          f"the kill (the test's odometry delay spread {spread:.3f} s); the "
           f'last command came {(last_cmd - t_kill) / NS:+.3f} s from the kill, the first zero '
           f'command of smnac_controller {first_zero:.3f} s after that (reference_timeout '
           f'{REFERENCE_TIMEOUT} s, cmd_timeout {CMD_TIMEOUT} s): {first_stop}; restarted: '
