@@ -17,7 +17,7 @@ The rounds run under the default executor (events) but one each under single_thr
 multi_threaded (``SMNAC_EXECUTOR``). Before the fix in ``smnac_ros/nodes/runner.py`` (rclpy's
 own signal handlers, which shut the context down from another thread while a callback
 publishes), these rounds found the FATAL ``publisher's context is invalid`` or a bare
-KeyboardInterrupt in a callback in about one stop in eight, 4 of the first 32 stops (see
+KeyboardInterrupt in a callback in 11 of the 44 stops, the first at stop 1 (see
 docs/safety.md, "A clean stop").
 """
 
@@ -59,7 +59,7 @@ COMPOSED_ROUNDS = (2, 5, 8)
 BAG_ROUNDS = (0, 4, 7, 9)
 #: pioneer_sim's odometry rate (Hz): every controller publishes on each sample, so a signal
 #: finds a callback publishing more often than at the 50 Hz of the ideal profile (before the
-#: fix: 3-4 of 56 stops not clean at 200 Hz, 8 of 52 at 1 kHz)
+#: fix: 1-4 of 52-56 stops not clean at 200 Hz, 8 of 52 and 11 of 44 at 1 kHz)
 ODOM_RATE = 1000.0
 #: reference_publisher's rate (Hz; 20 in its config file), for the same reason
 REFERENCE_RATE = 100.0
