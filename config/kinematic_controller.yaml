@@ -10,6 +10,8 @@ kinematic_controller:
     odom_timeout: 0.5       # no odometry for this long: publish zero velocity references (s)
     reference_timeout: 1.0  # odometry stamp this far past the reference's last point: zero (s)
     horizon_wait: 0.2       # wall s to wait for a horizon that does not reach the stamp yet
+    max_stamp_lead: 0.5     # an input stamped further ahead of the node's clock: rejected (s)
+    max_stamp_lag: 5.0      # ... further behind it (s); sim time under use_sim_time
     # plausibility: a finite input beyond these is rejected, counted in /diagnostics, logged
     plausible_speed: [3.75, 8.75]           # |u| (m/s), |omega| (rad/s): 5 x the 2DX's limits
     plausible_acceleration: [10.0, 40.0]    # between two odometry messages (m/s^2, rad/s^2)

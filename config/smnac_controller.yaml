@@ -54,6 +54,8 @@ smnac_controller:
     odom_timeout: 0.5             # stale odometry: command zero (s)
     reference_timeout: 0.5        # stale velocity reference: command zero (s)
     state_period: 0.01            # smnac_controller/state at most every 10 ms of stamps (0: all)
+    max_stamp_lead: 0.5           # input stamped further ahead of the node clock: rejected (s)
+    max_stamp_lag: 5.0            # ... further behind it (s); sim time under use_sim_time
     # plausibility: a finite input beyond these is rejected, counted in /diagnostics, logged
     plausible_speed: [3.75, 8.75]           # |u| (m/s), |omega| (rad/s): 5 x the 2DX's limits
     plausible_acceleration: [10.0, 40.0]    # between two odometry messages (m/s^2, rad/s^2)

@@ -17,6 +17,7 @@ with ros_imports():  # in-process nodes: rclpy, the messages and the nodes' modu
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
+    from rclpy.time import Time
     from ros_harness import Recorder
     from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
     from smnac_ros.nodes.params import declare_params, Param
@@ -38,8 +39,11 @@ LEARNED = ('theta_f', 'theta_g', 'c', 'zeta', 'kp', 'ki')
 def node():
     ctx = Context()
     rclpy.init(context=ctx, domain_id=230)  # no traffic: the callbacks are called directly
+    # sim time, its clock set to each sample's stamp by _drive (the node rejects stamps far
+    # from its clock)
     n = SmnacControllerNode(context=ctx,
-                            parameter_overrides=[Parameter('sw1_initially_on', value=True)])
+                            parameter_overrides=[Parameter('sw1_initially_on', value=True),
+                                                 Parameter('use_sim_time', value=True)])
     try:
         yield n
     finally:
@@ -50,6 +54,7 @@ def node():
 def _drive(node, samples=60, t0=0):
     for k in range(samples):
         stamp = 10 ** 9 + (t0 + k) * 20_000_000
+        node.get_clock().set_ros_time_override(Time(nanoseconds=stamp))
         u = 0.2 + 0.05 * np.sin(0.3 * k)
         node._on_odom(state_to_odometry(RobotState(u=u, omega=0.1 * np.cos(0.2 * k)), stamp))
         ref = TwistStamped()

@@ -21,6 +21,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.time import Time
 
 from ros_harness import Recorder, TestNode
 from smnac_ros.core.config import config_file
@@ -256,8 +257,10 @@ WAIT = 0.05   # horizon_wait of the in-process node (s)
 def kin():
     ctx = Context()
     rclpy.init(context=ctx, domain_id=IN_PROCESS_DOMAIN)
+    # sim time, its clock at each odometry's stamp (_odom): the node rejects stamps far from it
     node = KinematicControllerNode(context=ctx, parameter_overrides=[
-        Parameter('horizon_wait', value=WAIT)])
+        Parameter('horizon_wait', value=WAIT), Parameter('use_sim_time', value=True)])
+    node.get_clock().set_ros_time_override(Time(nanoseconds=NS))
     node._pub = out = Recorder()
     try:
         yield node, out.messages
@@ -280,6 +283,7 @@ def _law(msg, t):
 
 
 def _odom(node, t):
+    node.get_clock().set_ros_time_override(Time(nanoseconds=int(round(t * NS))))
     node._on_odom(state_to_odometry(POSE, int(round(t * NS))))
 
 

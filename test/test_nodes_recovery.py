@@ -255,8 +255,10 @@ def test_every_bad_input_is_survived_and_good_input_drives_again_within_odom_tim
     assert 0.0 < row['g_hat1'] < 100.0 and 0.0 < row['g_hat2'] < 100.0
     assert h_err < 0.05
     # every rejected message is counted; a burst is logged once, with the field and the value
-    bursts = {'odom': 6 * len(VALUES), 'traj': len(TRAJ_FIELDS) * len(VALUES) + 2,
-              'vref': len(VREF_FIELDS) * len(VALUES)}
+    # (6 of the 7 odometry fields: linear.y is not used; the two stamp cases of each input,
+    # far ahead and at 0, are rejected too: docs/safety.md, Stamps)
+    bursts = {'odom': 6 * len(VALUES) + 2, 'traj': len(TRAJ_FIELDS) * len(VALUES) + 2 + 2,
+              'vref': len(VREF_FIELDS) * len(VALUES) + 2}
     kin, smnac = robot.diag['kinematic_controller'], robot.diag['smnac_controller']
     # the control subscriptions keep only the newest unread message (CONTROL_QOS): a bad one
     # that a newer one replaced before the node took it was never seen, which is what a

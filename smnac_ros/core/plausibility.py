@@ -12,6 +12,9 @@ overflowing state. The nodes check every sample here before it reaches a control
   quantisation) allows; after a gap (no accepted sample for ``reset_gap`` seconds, or a time
   that went back) the next plausible sample starts afresh, so a rejected burst never leaves
   the stream blocked for longer than that gap;
+- :class:`StampGuard`: the stamp of a stream of messages near the node's clock (sim time
+  included), and not before the last accepted stamp unless the clock went back too (a sim or a
+  bag started again); :class:`StampTolerance` holds its bounds;
 - :func:`check_position`, :func:`check_speed`: single-sample checks;
 - :class:`RejectionLog`: one log line per burst of rejections (the first, with the field and
   the value) and one when the stream is accepted again, with the count.
@@ -27,9 +30,10 @@ import math
 from typing import Sequence
 
 from smnac_ros.core.errors import ConfigError, SampleError
+from smnac_ros.core.stamps import NS
 
-__all__ = ['Limits', 'VelocityGuard', 'RejectionLog', 'check_position', 'check_speed',
-           'check_finite']
+__all__ = ['Limits', 'VelocityGuard', 'RejectionLog', 'StampGuard', 'StampTolerance',
+           'check_position', 'check_speed', 'check_finite']
 
 Pair = tuple[float, float]
 
@@ -145,6 +149,106 @@ class VelocityGuard:
     def accept(self, t: float, v: Pair) -> None:
         """Make ``v`` at ``t`` the last accepted sample (call after :meth:`check`)."""
         self._last = (float(t), (float(v[0]), float(v[1])))
+
+
+@dataclass(frozen=True)
+class StampTolerance:
+    """
+    How far a message's stamp may lie from the node's clock (s), ahead and behind.
+
+    ``lead``: ahead of the clock (what clock skew between machines, and a data message
+    overtaking the ``/clock`` tick of its own step, allow: a fraction of a second). ``lag``:
+    behind it (transport and processing delay; older data is stale anyway). Both finite > 0.
+    """
+
+    lead: float = 0.5
+    lag: float = 5.0
+
+    def __post_init__(self) -> None:
+        """Both bounds must be finite numbers > 0."""
+        for name in ('lead', 'lag'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
+                raise ConfigError(f'max_stamp_{name} must be a finite number > 0 (s), got '
+                                  f'{v!r}')
+            object.__setattr__(self, name, float(v))
+
+
+def _s(t_ns: int) -> str:
+    return f'{t_ns / NS:.9g} s'
+
+
+class StampGuard:
+    """
+    Plausibility of the stamps of one stream of messages (odometry, references).
+
+    The node's clock ``now_ns`` (ROS time: sim time under ``use_sim_time``) judges a stamp
+    ``t``; the caller passes ``now_ns <= 0`` while that clock has not started (sim time before
+    the first ``/clock``). :meth:`check` raises SampleError, and changes nothing, when
+
+    1. the clock runs and ``t`` lies more than ``tolerance.lead`` ahead of it or more than
+       ``tolerance.lag`` behind it;
+    2. (``monotonic`` streams) ``t`` lies before the last accepted stamp ``L`` while the clock
+       has not gone back since ``L`` was accepted (a stamp that goes back is a sim or a bag
+       started again only when the node's clock says so; a clock that had not started when
+       ``L`` was accepted cannot say, and the clock check alone applies);
+    3. the clock has not started and ``t`` lies more than ``tolerance.lag`` after ``L``
+       (or, ``monotonic``, before it): nothing else can judge it.
+
+    An equal stamp (a lockstep step repeated) passes. The first stamp with the clock not
+    started passes rule 3 (there is no ``L``). :meth:`accept` makes a checked stamp ``L``.
+    """
+
+    def __init__(self, tolerance: StampTolerance, what: str, monotonic: bool) -> None:
+        """Check the stamps of ``what`` (``header.stamp`` in the messages) within ``tolerance``."""
+        self.tolerance = tolerance
+        self.what = what
+        self.monotonic = bool(monotonic)
+        self._last: int | None = None
+        self._last_clock: int | None = None
+
+    @property
+    def last_ns(self) -> int | None:
+        """Return the last accepted stamp (None: none yet)."""
+        return self._last
+
+    def reset(self) -> None:
+        """Forget the last accepted stamp."""
+        self._last = self._last_clock = None
+
+    def check(self, t_ns: int, now_ns: int) -> None:
+        """Raise SampleError if stamp ``t_ns`` is implausible at clock ``now_ns``."""
+        tol, last = self.tolerance, self._last
+        what = f'{self.what} rejected: header.stamp = {_s(t_ns)}'
+        if now_ns > 0:
+            ahead = (t_ns - now_ns) / NS
+            if ahead > tol.lead:
+                raise SampleError(f"{what} lies {ahead:.6g} s ahead of the node's clock "
+                                  f'({_s(now_ns)}), more than max_stamp_lead {tol.lead:g} s')
+            if -ahead > tol.lag:
+                raise SampleError(f"{what} lies {-ahead:.6g} s behind the node's clock "
+                                  f'({_s(now_ns)}), more than max_stamp_lag {tol.lag:g} s')
+            if (self.monotonic and last is not None and t_ns < last
+                    and self._last_clock is not None and now_ns >= self._last_clock):
+                raise SampleError(f'{what} lies {(last - t_ns) / NS:.6g} s before the last '
+                                  f"accepted one ({_s(last)}) while the node's clock did not "
+                                  'go back')
+            return
+        if last is None:
+            return
+        if t_ns - last > tol.lag * NS:
+            raise SampleError(f'{what} lies {(t_ns - last) / NS:.6g} s after the last accepted '
+                              f'one ({_s(last)}), more than max_stamp_lag {tol.lag:g} s, and '
+                              "the node's clock has not started to judge it")
+        if self.monotonic and t_ns < last:
+            raise SampleError(f'{what} lies {(last - t_ns) / NS:.6g} s before the last '
+                              f"accepted one ({_s(last)}), and the node's clock has not "
+                              'started to say that time went back')
+
+    def accept(self, t_ns: int, now_ns: int) -> None:
+        """Make ``t_ns`` (checked at clock ``now_ns``) the last accepted stamp."""
+        self._last = int(t_ns)
+        self._last_clock = int(now_ns) if now_ns > 0 else None
 
 
 class RejectionLog:

@@ -1,11 +1,17 @@
 """
 Sw1 of Fig. 2: kinematic-only control or the dynamic controller, switched without a kick.
 
-With Sw1 off the robot gets the kinematic velocity references unchanged (``cmd = x_ref``);
-with Sw1 on it gets the dynamic controller's command. Either way, the command blends linearly
-from what the robot last received to the new source over ``blend_time`` seconds, so a switch
-never steps the servos' set-point. The offline loop and the ``smnac_controller`` node both use
-this class, so they switch identically.
+With Sw1 off the robot gets the kinematic velocity references (``cmd = x_ref``); with Sw1 on
+it gets the dynamic controller's command. Either way, the command blends linearly from what the
+robot last received to the new source over ``blend_time`` seconds, so a switch never steps the
+servos' set-point. The offline loop and the ``smnac_controller`` node both use this class, so
+they switch identically.
+
+The speed limits hold in every mode: each source (``x_ref`` with Sw1 off, the controller's
+command with Sw1 on) is clipped to :attr:`Sw1.limits` channel by channel, and so is the start
+of a blend (a blend of two values within the limits stays within them), so the command never
+leaves ``|u| <= max_linear_speed``, ``|omega| <= max_angular_speed``, also right after the
+limits were lowered.
 
 A sample that the switch or the controller rejects raises
 :class:`~smnac_ros.core.errors.SampleError` and changes nothing: neither the controller
@@ -31,12 +37,27 @@ class Sw1Output(NamedTuple):
     on: bool
     blending: bool
     inner: Any
+    #: the source (x_ref with Sw1 off, the controller's command with Sw1 on) or the start of
+    #: the blend lay beyond :attr:`Sw1.limits` and was clipped
+    clipped: bool = False
+
+
+def _clip(v: tuple[float, float], limits: tuple[float, float] | None
+          ) -> tuple[tuple[float, float], bool]:
+    """Return ``v`` clipped channel by channel to ``[-limits, limits]``, and whether it was."""
+    if limits is None:
+        return v, False
+    a, b = v
+    la, lb = limits
+    ca, cb = min(max(a, -la), la), min(max(b, -lb), lb)
+    return (ca, cb), (ca != a or cb != b)
 
 
 class Sw1:
     """Select kinematic-only control or ``controller``; blend at every switch."""
 
-    def __init__(self, controller: Any, blend_time: float = 1.0, on: bool = False) -> None:
+    def __init__(self, controller: Any, blend_time: float = 1.0, on: bool = False,
+                 limits: tuple[float, float] | None = None) -> None:
         """
         Wrap ``controller``: ``update(t, x, x_ref, applied)``, optional ``observe``, ``engage``.
 
@@ -44,10 +65,15 @@ class Sw1:
         from the command the robot actually got, a blend included). While Sw1 is off, a
         controller without ``observe`` but with ``check(t, x, x_ref)`` checks the sample.
         ``engage(t, command)`` is called when Sw1 goes on; it must take effect with the
-        controller's next accepted sample (the SMNAC's does).
+        controller's next accepted sample (the SMNAC's does). ``limits``: ``(max_linear_speed,
+        max_angular_speed)`` every command is clipped to; None: the controller's own
+        (:attr:`limits`).
         """
         if not (math.isfinite(blend_time) and blend_time >= 0.0):
             raise ConfigError(f'switch blend time must be a number >= 0, got {blend_time}')
+        if limits is not None:
+            limits = _check_limits(limits)
+        self._limits = limits
         self.controller = controller
         self.blend_time = float(blend_time)
         self.on = bool(on)
@@ -56,6 +82,27 @@ class Sw1:
         self._blend_start = 0.0
         if self.on:
             self._engage(0.0)
+
+    @property
+    def limits(self) -> tuple[float, float] | None:
+        """
+        Return ``(max_linear_speed, max_angular_speed)`` every command is clipped to.
+
+        The ones given to the constructor; else the controller's own, read at every step (so
+        they follow a controller rebuilt with new limits): ``config.max_linear_speed`` and
+        ``config.max_angular_speed`` (the SMNAC), or ``limit`` (the baselines); None (no
+        clipping) for a controller that has neither.
+        """
+        if self._limits is not None:
+            return self._limits
+        ctrl = self.controller
+        cfg = getattr(ctrl, 'config', None)
+        if cfg is not None and hasattr(cfg, 'max_linear_speed'):
+            return float(cfg.max_linear_speed), float(cfg.max_angular_speed)
+        limit = getattr(ctrl, 'limit', None)
+        if limit is not None:
+            return float(limit[0]), float(limit[1])
+        return None
 
     def _engage(self, t: float) -> None:
         if hasattr(self.controller, 'engage'):
@@ -111,6 +158,8 @@ class Sw1:
             elif hasattr(self.controller, 'check'):
                 self.controller.check(t, x, x_ref)
             target = x_ref
+        limits = self.limits
+        target, clipped = _clip(target, limits)
         blending = False
         blend_from = self._blend_from
         if blend_from is not None:
@@ -119,8 +168,22 @@ class Sw1:
                 blend_from = None
             else:
                 blending = True
-                b = blend_from
+                # the start too: it may lie beyond limits lowered since
+                b, start_clipped = _clip(blend_from, limits)
+                clipped = clipped or start_clipped
                 target = (b[0] + r * (target[0] - b[0]), b[1] + r * (target[1] - b[1]))
+                target = _clip(target, limits)[0]  # within them already, to the last bit
         self._blend_from = blend_from
         self.last = target
-        return Sw1Output(target[0], target[1], self.on, blending, inner)
+        return Sw1Output(target[0], target[1], self.on, blending, inner, clipped)
+
+
+def _check_limits(limits: Any) -> tuple[float, float]:
+    """Return ``limits`` as two finite numbers > 0, or raise ConfigError."""
+    try:
+        la, lb = (float(v) for v in limits)
+    except (TypeError, ValueError):
+        raise ConfigError(f'Sw1 limits must be two numbers, got {limits!r}') from None
+    if not (math.isfinite(la) and math.isfinite(lb) and la > 0.0 and lb > 0.0):
+        raise ConfigError(f'Sw1 limits must be two finite numbers > 0, got {limits!r}')
+    return la, lb

@@ -11,11 +11,15 @@ omega_ref) carries the odometry's stamp. Odometry beyond a received horizon wait
 
 Safety: a malformed, non-finite or implausible message (a pose, speed, velocity change or
 reference point beyond the ``plausible_*`` parameters, see
-:mod:`smnac_ros.core.plausibility`) is rejected and counted (``/diagnostics``), logged once per
-burst with the field and its value, and never used. Until a first reference has come
-nothing is published. A reference older than ``reference_timeout`` (by its receipt or by the
-distance of the odometry stamp from its points) gives zero velocity references; so does, on a
-watchdog (:class:`smnac_ros.core.inputs.Watchdog`), odometry older than ``odom_timeout``.
+:mod:`smnac_ros.core.plausibility`), or one stamped more than ``max_stamp_lead`` ahead of the
+node's clock (sim time under ``use_sim_time``) or ``max_stamp_lag`` behind it, or odometry
+stamped before the last accepted one while the clock did not go back
+(:class:`smnac_ros.core.plausibility.StampGuard`), is rejected and counted
+(``/diagnostics``), logged once per burst with the field and its value, and never used.
+Until a first reference has come nothing is published. A reference older than
+``reference_timeout`` (by its receipt or by the distance of the odometry stamp from its
+points) gives zero velocity references; so does, on a watchdog
+(:class:`smnac_ros.core.inputs.Watchdog`), odometry older than ``odom_timeout``.
 
 Run::
 
@@ -39,9 +43,10 @@ from smnac_ros.core.inputs import HeldOdometry, HorizonWait, Watchdog
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference
 from smnac_ros.core.model import RobotState
-from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
+from smnac_ros.core.plausibility import RejectionLog, StampGuard, StampTolerance, VelocityGuard
 from smnac_ros.core.reference import Reference
 from smnac_ros.core.stamps import NS, split_ns
+from smnac_ros.nodes.convert import time_to_ns
 from smnac_ros.nodes.diagnostics import Diagnostics, steady_clock
 from smnac_ros.nodes.params import (
     declare_params,
@@ -78,6 +83,11 @@ PARAMETERS = [
     Param('horizon_wait', 0.2, 'when an odometry stamp lies beyond the received horizon, wait '
           'this long (wall s) for the next one before extrapolating; 0: never wait',
           (0.0, 5.0)),
+    Param('max_stamp_lead', StampTolerance().lead, 'an odometry or reference_trajectory '
+          "stamped more than this ahead of the node's clock (s; sim time under use_sim_time) "
+          'is rejected', (0.001, 60.0)),
+    Param('max_stamp_lag', StampTolerance().lag, 'an odometry or reference_trajectory stamped '
+          "more than this behind the node's clock (s) is rejected", (0.001, 3600.0)),
     *PLAUSIBILITY_PARAMS,
 ]
 
@@ -98,6 +108,11 @@ class KinematicControllerNode(Node):
                                     p['odom_timeout'])
         self._odom_log = RejectionLog('odometry')
         self._ref_log = RejectionLog('reference_trajectory')
+        tolerance = StampTolerance(p['max_stamp_lead'], p['max_stamp_lag'])
+        self._odom_stamps = StampGuard(tolerance, 'odometry', monotonic=True)
+        # a trajectory's header stamp is its first point, which a horizon may put before the
+        # stamp of the set-point received before it: only the clock judges it
+        self._ref_stamps = StampGuard(tolerance, 'reference', monotonic=False)
         self._watch = Watchdog({'odometry': int(p['odom_timeout'] * NS)}, armed_by='odometry')
         self._ref_timeout = p['reference_timeout']
         self._wait = HorizonWait(p['horizon_wait'])  # odometry held for a horizon
@@ -123,6 +138,7 @@ class KinematicControllerNode(Node):
     def _check_update(self, values: dict[str, Any], changed: set[str]) -> None:
         KinematicController(**{k: values[k] for k in _GAINS})
         plausibility_limits(values)
+        StampTolerance(values['max_stamp_lead'], values['max_stamp_lag'])
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
         self._kin = KinematicController(**{k: values[k] for k in _GAINS})
@@ -132,16 +148,26 @@ class KinematicControllerNode(Node):
         self._watch.timeouts_ns['odometry'] = int(values['odom_timeout'] * NS)
         self._ref_timeout = values['reference_timeout']
         self._wait.wait = values['horizon_wait']
+        tolerance = StampTolerance(values['max_stamp_lead'], values['max_stamp_lag'])
+        self._odom_stamps.tolerance = self._ref_stamps.tolerance = tolerance
         self.get_logger().info(f'updated {", ".join(sorted(changed))}')
 
     # -- inputs --------------------------------------------------------------------------------
 
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        now = self._now_ns()
+        t_ns = time_to_ns(msg.header.stamp)
         try:
-            self._reference = trajectory_to_reference(msg, self._limits)
+            self._ref_stamps.check(t_ns, now)
+            reference = trajectory_to_reference(msg, self._limits)
         except SampleError as exc:
             self._diag.reject('rejected_references', self._ref_log, exc)
             return
+        self._ref_stamps.accept(t_ns, now)
+        self._reference = reference
         self._diag.accepted(self._ref_log)
         self._release(self._wait.reached(self._reference))
 
@@ -159,14 +185,17 @@ class KinematicControllerNode(Node):
             self._compute(held.t_ns, held.state, held.frame)
 
     def _on_odom(self, msg: Odometry) -> None:
+        now = self._now_ns()
         try:
+            self._odom_stamps.check(time_to_ns(msg.header.stamp), now)
             t_ns, s = odometry_to_state(msg, self._limits, self._guard)
         except SampleError as exc:
             self._diag.reject('rejected_odometry', self._odom_log, exc)
             return
+        self._odom_stamps.accept(t_ns, now)
         self._guard.accept(t_ns / NS, (s.u, s.omega))
         self._diag.accepted(self._odom_log)
-        self._watch.received('odometry', self.get_clock().now().nanoseconds)
+        self._watch.received('odometry', now)
         frame = msg.child_frame_id or 'base_link'
         self._release(self._wait.release())  # a newer odometry: do not wait any longer
         if self._wait.needed(self._reference, t_ns / NS):
@@ -189,9 +218,10 @@ class KinematicControllerNode(Node):
         gap = ref.age(t)
         if gap > self._ref_timeout:
             n = self._diag.count('stale_reference')
-            self._state, self._level = (
-                f'reference stale (its points end {gap:.3g} s before the odometry stamp): '
-                'zero velocity references', Diagnostics.WARN)
+            where = (f'its points end {gap:.3g} s before the odometry stamp' if t > ref.end
+                     else f'its points start {gap:.3g} s after the odometry stamp')
+            self._state, self._level = (f'reference stale ({where}): zero velocity references',
+                                        Diagnostics.WARN)
             self.get_logger().warning(f'{self._state} ({n} so far)', throttle_duration_sec=5.0)
             self._publish(t_ns, 0.0, 0.0)
             return
@@ -221,7 +251,7 @@ class KinematicControllerNode(Node):
         self._published += 1
 
     def _watchdog(self) -> None:
-        now = self.get_clock().now().nanoseconds
+        now = self._now_ns()
         stop = self._watch.check(now)
         if stop is None:
             return

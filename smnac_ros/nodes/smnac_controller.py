@@ -9,10 +9,11 @@ stamp, the newest not newer than it (it waits for that odometry when the referen
 first; a reference older than every odometry held is dropped and counted), and publishes
 ``cmd_vel`` stamped with that stamp; :class:`smnac_ros.core.inputs.ReferenceMatcher` pairs
 them and :class:`smnac_ros.core.inputs.Watchdog` judges the inputs' age. Sw1 off:
-``cmd_vel`` is the velocity reference unchanged. Sw1 on: the SMNAC command. At each switch
-the command blends from what the robot last got over ``switch_blend_time`` (core.switch does
-the blend); a switch requested through the service takes effect at the next control step, so
-the first command after it equals the last one.
+``cmd_vel`` is the velocity reference clipped to ``max_linear_speed``, ``max_angular_speed``
+(counted in ``clipped_commands``). Sw1 on: the SMNAC command. At each switch the command
+blends from what the robot last got (within the limits too) over ``switch_blend_time``
+(core.switch does the blend and the clipping); a switch requested through the service takes
+effect at the next control step, so the first command after it equals the last one.
 
 Topics: ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stamped``),
 ``smnac_controller/sw1_state`` (std_msgs/Bool, reliable, transient-local, depth 1: published
@@ -29,7 +30,8 @@ smnac_controller.yaml), its description, range and read-only taken from the fiel
 ``sw1_initially_on``, ``adapt``, ``state_file``, ``initial_state_file``, ``cmd_vel_stamped``,
 ``identification_verdict`` with ``accept_unusable_model`` (a model ``smnac identify`` marked
 unusable is refused at start unless accepted),
-``odom_timeout``, ``reference_timeout``, ``state_period``, ``plausible_*``. A gain changed at
+``odom_timeout``, ``reference_timeout``, ``state_period``, ``max_stamp_lead``,
+``max_stamp_lag``, ``plausible_*``. A gain changed at
 runtime is validated by SmnacConfig (a refusal names the reason and changes nothing); an
 accepted change rebuilds the SMNAC with the new gains, and
 :func:`smnac_ros.core.smnac.reconfigure.reconfigure` decides from the Settings what it keeps:
@@ -39,12 +41,16 @@ changed, which make a new regression; its integrators and derivative filter rest
 ``neurons`` and ``centres`` (the shape of what is learned) are read-only.
 
 Safety: a non-finite, malformed or implausible message (a speed, velocity change or pose
-beyond the ``plausible_*`` parameters, see :mod:`smnac_ros.core.plausibility`) is rejected,
-counted and logged once per burst with the field and its value; a sample the core rejects
+beyond the ``plausible_*`` parameters, see :mod:`smnac_ros.core.plausibility`), or one
+stamped more than ``max_stamp_lead`` ahead of the node's clock or ``max_stamp_lag`` behind
+it (odometry also: before the last accepted one while the clock did not go back;
+:class:`smnac_ros.core.plausibility.StampGuard`) is rejected, counted and logged once per
+burst with the field and its value; a sample the core rejects
 (SampleError) is counted and never learned, and leaves the core as it was; stale odometry or
 references give a zero command (on the sample, and on a watchdog while no input comes); a
-non-finite command is never sent. When the odometry's time goes back (a sim or a bag started
-again), the controller restarts its time base and integrators and keeps what it has learned.
+non-finite command is never sent, nor one beyond the speed limits. When the odometry's time
+goes back with the node's clock (a sim or a bag started again), the controller restarts its
+time base and integrators and keeps what it has learned.
 """
 
 from __future__ import annotations
@@ -65,7 +71,7 @@ from smnac_ros.core.inputs import Match, ReferenceMatcher, VelocityReference, Ve
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
-from smnac_ros.core.plausibility import RejectionLog, VelocityGuard
+from smnac_ros.core.plausibility import RejectionLog, StampGuard, StampTolerance, VelocityGuard
 from smnac_ros.core.smnac import default_backend, Smnac, SmnacConfig
 from smnac_ros.core.smnac.config import Resets, settings
 from smnac_ros.core.smnac.reconfigure import reconfigure, what_resets
@@ -136,6 +142,12 @@ def parameter_table() -> list[Param]:
               'command', (0.01, 60.0)),
         Param('state_period', 0.01, 'publish smnac_controller/state at most once per this '
               'much of the sample stamps (s); 0: every sample', (0.0, 60.0)),
+        Param('max_stamp_lead', StampTolerance().lead, 'an odometry or velocity reference '
+              "stamped more than this ahead of the node's clock (s; sim time under "
+              'use_sim_time) is rejected', (0.001, 60.0)),
+        Param('max_stamp_lag', StampTolerance().lag, 'an odometry or velocity reference '
+              "stamped more than this behind the node's clock (s) is rejected",
+              (0.001, 3600.0)),
         *PLAUSIBILITY_PARAMS,
     ]
     return table
@@ -152,7 +164,8 @@ _KEPT = {
 #: is learned
 _GAIN_NAMES = ['nominal_theta'] + [m.name for m in _SETTINGS.values() if not m.read_only]
 _RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
-                           'reference_timeout', 'state_period']
+                           'reference_timeout', 'state_period', 'max_stamp_lead',
+                           'max_stamp_lag']
             + [q.name for q in PLAUSIBILITY_PARAMS])
 
 
@@ -188,6 +201,11 @@ class SmnacControllerNode(Node):
                                     p['odom_timeout'])
         self._odom_log = RejectionLog('odometry')
         self._ref_log = RejectionLog('velocity_reference')
+        tolerance = StampTolerance(p['max_stamp_lead'], p['max_stamp_lag'])
+        # odometry goes forward unless the clock goes back; the order of the velocity
+        # references is the matcher's (a repeat, out of order)
+        self._odom_stamps = StampGuard(tolerance, 'odometry', monotonic=True)
+        self._ref_stamps = StampGuard(tolerance, 'velocity_reference', monotonic=False)
 
         self._cmd_msg = TwistStamped() if self._stamped else Twist()
         self._cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist,
@@ -239,6 +257,7 @@ class SmnacControllerNode(Node):
         if not isinstance(values['state_file'], str):
             raise ConfigError('state_file must be a path (string)')
         plausibility_limits(values)
+        StampTolerance(values['max_stamp_lead'], values['max_stamp_lag'])
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
         kept = ''
@@ -257,6 +276,8 @@ class SmnacControllerNode(Node):
         self._limits = plausibility_limits(values)
         self._guard.limits = self._limits
         self._guard.reset_gap = float(values['odom_timeout'])
+        tolerance = StampTolerance(values['max_stamp_lead'], values['max_stamp_lag'])
+        self._odom_stamps.tolerance = self._ref_stamps.tolerance = tolerance
         what = ', '.join(sorted(changed))
         if kept:
             what += f' (SMNAC rebuilt, {kept})'
@@ -268,13 +289,16 @@ class SmnacControllerNode(Node):
         return self.get_clock().now().nanoseconds
 
     def _on_odom(self, msg: Odometry) -> None:
+        now = self._now_ns()
         try:
+            self._odom_stamps.check(time_to_ns(msg.header.stamp), now)
             t_ns, s = odometry_to_state(msg, self._limits, self._guard)
         except SampleError as exc:
             self._diag.reject('rejected_odometry', self._odom_log, exc)
             return
+        self._odom_stamps.accept(t_ns, now)
         self._diag.accepted(self._odom_log)
-        self._watch.received('odometry', self._now_ns())
+        self._watch.received('odometry', now)
         arrival = self._inputs.odometry(t_ns, (s.u, s.omega))
         if arrival.repeated:
             return  # the same step again (a lockstep sim waiting for its command)
@@ -285,13 +309,16 @@ class SmnacControllerNode(Node):
             self._act(arrival.released)
 
     def _on_reference(self, msg: TwistStamped) -> None:
+        now = self._now_ns()
+        t_ns = time_to_ns(msg.header.stamp)
         try:
+            self._ref_stamps.check(t_ns, now)
             xref = twist_to_pair(msg.twist, self._limits, 'velocity_reference')
         except SampleError as exc:
             self._diag.reject('rejected_velocity_references', self._ref_log, exc)
             return
+        self._ref_stamps.accept(t_ns, now)
         self._diag.accepted(self._ref_log)
-        t_ns = time_to_ns(msg.header.stamp)
         match = self._inputs.reference(
             VelocityReference(t_ns, xref, msg.header.frame_id or 'base_link'))
         if match.verdict is Verdict.REPEAT:  # the same step again: answer it again
@@ -305,7 +332,7 @@ class SmnacControllerNode(Node):
                 f'({self._inputs.last_sample_ns / NS:.3f} s): ignored',
                 throttle_duration_sec=5.0)
             return
-        self._watch.received('velocity_reference', self._now_ns())
+        self._watch.received('velocity_reference', now)
         if match.replaced is not None:
             self._diag.count('unmatched_velocity_references')
         self._act(match)
@@ -357,6 +384,8 @@ class SmnacControllerNode(Node):
             self._send(t_ns, (0.0, 0.0))
             return
         cmd = (out.u1, out.u2)
+        if out.clipped:  # x_ref (Sw1 off) or a blend's start beyond the speed limits
+            self._diag.count('clipped_commands')
         if not all_finite(*cmd):
             self._diag.count('non_finite_commands')
             cmd = (0.0, 0.0)
