@@ -63,6 +63,7 @@ class Harness(TestNode):
         self.save_client = n.create_client(Trigger, 'smnac_controller/save_state')
         self.send_odom = True
         self.send_ref = True
+        self.swing = 0.0
         self.nan_odom = 0
         self.nan_ref = 0
         n.create_timer(0.05, self._publish, clock=steady_clock())
@@ -76,7 +77,8 @@ class Harness(TestNode):
     def _publish(self):
         stamp = self.node.get_clock().now().nanoseconds
         if self.send_odom:
-            odom = state_to_odometry(RobotState(u=0.2, omega=0.1), stamp)
+            s = self.swing * (1.0 if (stamp // 500_000_000) % 2 else -1.0)  # 0.5 s a side
+            odom = state_to_odometry(RobotState(u=0.2 + s, omega=0.1 + 2.0 * s), stamp)
             if self.nan_odom:
                 self.nan_odom -= 1
                 odom.twist.twist.linear.x = math.nan
@@ -313,6 +315,29 @@ def test_save_state_and_reset(ros, tmp_path):
     after = json.loads(path.read_text())
     for key in LEARNED:
         assert np.array_equal(after[key], start[key]), key
+
+
+def test_a_swinging_command_backs_the_smnac_off_and_says_so(ros):
+    # odometry that swings 0.5 s to either side of the reference: the command goes from one
+    # speed limit to the other, the oscillation guard backs the SMNAC off (state row
+    # backed_off, /diagnostics backoffs); reset lets it learn again
+    ros.sw1_on(True)
+    try:
+        ros.states.clear()
+        ros.swing = 0.3
+        ros.spin_until(lambda: any(r['backed_off'] == 1.0 for r in ros.rows()), 15.0,
+                       'a state row with backed_off')
+        ros.swing = 0.0
+        ros.spin_until(lambda: int(ros.diag.get('backoffs', '0')) >= 1, 5.0,
+                       'backoffs on /diagnostics')
+        res = ros.call(ros.reset_client, Trigger.Request())
+        assert res.success, res.message
+        ros.states.clear()
+        ros.spin_until(lambda: len(ros.states) > 3, 5.0, 'state rows after the reset')
+        assert ros.rows()[-1]['backed_off'] == 0.0
+    finally:
+        ros.swing = 0.0
+        ros.sw1_on(False)
 
 
 @pytest.mark.parametrize('args,expected', [

@@ -102,11 +102,12 @@ __all__ = ['SmnacControllerNode', 'main', 'parameter_table', 'STATE_FIELDS']
 #: ``g_hat`` and ``weight_norm``: what the SMNAC has learned; ``eps2_1, eps2_2``: the mean
 #: square prediction error of its least squares (what its variable forgetting sees);
 #: ``limited``: 1 when the base's acceleration limits held its setpoint back over the last
-#: interval (that interval was not learned from).
+#: interval (that interval was not learned from); ``backed_off``: 1 once the oscillation
+#: guard has backed the SMNAC off (it learns no more until reset).
 STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_cmd',
                 'omega_cmd', 'e1', 'e2', 'S1', 'S2', 'S_D1', 'S_D2', 'f_hat1', 'f_hat2',
                 'g_hat1', 'g_hat2', 'weight_norm', 'saturated', 'adapted', 'eps2_1', 'eps2_2',
-                'limited')
+                'limited', 'backed_off')
 
 #: rate of the stale-input watchdog on the node clock (Hz)
 WATCHDOG_RATE = 20.0
@@ -225,6 +226,7 @@ class SmnacControllerNode(Node):
         self._stale = ''
         self._samples = 0
         self._saturated = 0
+        self._backoffs = 0.0  # the guard's back-offs seen (logged once each)
         self._last_inner: Any = None
         self._layout = Float64MultiArray().layout
         self._layout.dim = [MultiArrayDimension(label=','.join(STATE_FIELDS),
@@ -393,6 +395,21 @@ class SmnacControllerNode(Node):
         self._samples += 1
         inner = out.inner
         self._last_inner = inner
+        backoffs = float(max(self.controller.learned.backoffs))
+        if backoffs > self._backoffs:
+            self._backoffs = backoffs
+            self._diag.count('backoffs')
+            cfg = self.controller.config
+            self.get_logger().warning(
+                f'the command swung from one speed limit to the other (t={t:.3f} s): the SMNAC '
+                f'backed off, dropping what it learned, passing the reference for '
+                f'{cfg.guard_hold:g} s, and learns no more until reset. A base whose firmware '
+                'limits its acceleration (a Pioneer: 0.3 m/s^2, 100 deg/s^2) needs them as '
+                'max_linear_acceleration and max_angular_acceleration (now '
+                f'{cfg.max_linear_acceleration:g}, {cfg.max_angular_acceleration:g}; '
+                "smnac identify's parameter file carries them)")
+        elif backoffs < self._backoffs:  # a reset
+            self._backoffs = backoffs
         if inner is not None and inner.saturated:
             self._saturated += 1
         self._send(t_ns, cmd)
@@ -433,7 +450,8 @@ class SmnacControllerNode(Node):
                   self.controller.weight_norm,
                   float(bool(inner is not None and inner.saturated)),
                   float(bool(inner is not None and inner.adapted)),
-                  float(learned.eps2[0]), float(learned.eps2[1]), float(learned.limited))
+                  float(learned.eps2[0]), float(learned.eps2[1]), float(learned.limited),
+                  float(max(learned.latched)))
         self._state_pub.publish(Float64MultiArray(layout=self._layout,
                                                   data=[float(v) for v in values]))
 
