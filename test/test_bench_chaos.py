@@ -8,15 +8,11 @@ died, the learned state kept across a restart from the state file, invalid param
 refused and valid ones accepted, the services answering, bad messages without a far stamp
 refused. Seed 1492 puts, within its first eleven faults (which hold every kind), a velocity
 reference beyond the limits while Sw1 is off, far-stamped odometry, velocity references and
-references (the references while Sw1 is on) and a kill of smnac_controller. What must hold once
-the fixes of issue 20 are in, and does not yet, is asserted as it must be under a strict xfail:
-
-- every cmd_vel within max_linear_speed / max_angular_speed (Sw1 off passes the reference
-  unclipped);
-- every far-stamped message refused (counted as a rejection) and no full-scale answer to one
-  bad message (a far-stamped reference makes the SMNAC reverse at the limits);
-- no learning jump after an outage (g^ moves by more than 0.05 in the first second of driving
-  after a stall or a kill).
+references (the references while Sw1 is on) and a kill of smnac_controller. And the fixes of
+issue 20: every cmd_vel within max_linear_speed / max_angular_speed (Sw1 off included), every
+far-stamped message refused (counted as a rejection) and no full-scale answer to one bad
+message. Still under a strict xfail: no learning jump after an outage (g^ moves by at most
+0.05 in the first second of driving after a stall or a kill).
 
 The figures are printed (``pytest -s``).
 """
@@ -266,16 +262,12 @@ def test_bad_messages_without_a_far_stamp_are_refused(span):
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.xfail(strict=True, reason='issue 20: with Sw1 off smnac_controller passes the '
-                   'velocity reference unclipped (a reference beyond the limits reaches cmd_vel)')
 def test_every_command_is_within_the_limits(span):
     tot = span['totals']
     assert tot['beyond_limits'] == 0, tot['max_abs_command']
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.xfail(strict=True, reason='issue 20: far stamps (0, +1e6 s) are not yet refused; '
-                   'a reference stamped far away makes the SMNAC answer at the limits')
 def test_far_stamps_are_refused_and_never_answered_at_full_scale(span):
     bursts = [v for k in ('bad_odometry', 'bad_velocity_reference', 'bad_reference')
               for v in _faults(span, k)]
@@ -285,8 +277,9 @@ def test_far_stamps_are_refused_and_never_answered_at_full_scale(span):
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.xfail(strict=True, reason='issue 20: learning resumes at once after an outage '
-                   '(g^ moves by more than 0.05 in the first second of driving)')
+@pytest.mark.xfail(strict=True, reason='issue 20: learning waits learn_holdoff (1 s) after an '
+                   'outage, yet in the first second of driving after a kill or a stall of the '
+                   'kinematic controller g^ still moves by more than 0.05 (0.27-1.35)')
 def test_no_learning_jump_after_an_outage(span):
     jumps = [(v['what'], v['jump']) for k in ('kill', 'stall') for v in _faults(span, k)
              if v['jump'] is not None]
