@@ -59,7 +59,7 @@ def test_a_payload_from_the_start():
 
 
 @pytest.mark.parametrize('over,message', [
-    ({'plant': 'mujoco'}, 'parameter plant must be one of model, wheelbase'),
+    ({'plant': 'mujoco_base'}, 'parameter plant must be one of model, wheelbase, mujoco'),
     ({'plant': 'wheelbase', 'load_change_time': 3.0}, 'plant wheelbase has no theta'),
     ({'plant': 'wheelbase', 'theta': list(PIONEER_3DX.as_tuple())},
      'plant wheelbase has no theta'),

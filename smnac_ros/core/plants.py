@@ -6,8 +6,10 @@ scenario's theta, the package's own model: every result before plants existed), 
 is :class:`~smnac_ros.core.wheelbase.WheelBase` (a differential-drive chassis on PI
 wheel-velocity loops with torque limits: a robot that is not Eq. 2). :func:`make_plant`
 builds the one a :class:`~smnac_ros.core.loop.Scenario` names; :func:`plant_theta` is the
-theta a plant announces (None: it has none); :func:`check_plant_fields` says which scenario
-fields a plant cannot take.
+theta a plant announces (None: it has none), :func:`plant_payload` the payload it carries
+(None: it has no mass), :func:`plant_setpoint` the setpoint of a firmware ramp inside it
+(None: it has none); :func:`check_plant_fields` says which scenario fields a plant cannot take,
+:func:`check_plant_disturbance` which disturbance.
 """
 
 from __future__ import annotations
@@ -15,13 +17,16 @@ from __future__ import annotations
 from typing import Any, Union
 
 from smnac_ros.core.errors import ConfigError
-from smnac_ros.core.model import PioneerModel, Theta
+from smnac_ros.core.model import Disturbance, PioneerModel, Theta
 from smnac_ros.core.wheelbase import WheelBase
+from smnac_ros.plants.mujoco_base import check_disturbance, MujocoBase
 
-__all__ = ['Plant', 'PLANTS', 'check_plant_fields', 'make_plant', 'plant_theta']
+__all__ = ['Plant', 'PLANTS', 'check_plant_disturbance', 'check_plant_fields', 'make_plant',
+           'plant_payload', 'plant_setpoint', 'plant_theta']
 
-#: a simulated robot: what the loop, the drive and the simulator step
-Plant = Union[PioneerModel, WheelBase]
+#: a simulated robot: what the loop, the drive and the simulator step (MujocoBase's module
+#: imports without mujoco; only building one needs it)
+Plant = Union[PioneerModel, WheelBase, MujocoBase]
 
 #: plant names and what they are
 PLANTS: dict[str, str] = {
@@ -120,3 +125,25 @@ def plant_theta(plant: Plant) -> Theta | None:
     if isinstance(plant, PioneerModel):
         return plant.active_theta
     return None
+
+
+def plant_payload(plant: Plant) -> float | None:
+    """Return the payload (kg) ``plant`` carries now (None: a plant without a mass, the model)."""
+    if isinstance(plant, WheelBase):
+        return plant.payload_in_force
+    if isinstance(plant, MujocoBase):
+        return plant.payload
+    return None
+
+
+def plant_setpoint(plant: Plant) -> tuple[float, float] | None:
+    """Return the ``(u, omega)`` setpoint of the firmware ramp inside ``plant`` (None: none)."""
+    if isinstance(plant, MujocoBase):
+        return plant.setpoint
+    return None
+
+
+def check_plant_disturbance(plant: Plant, disturbance: Disturbance) -> None:
+    """Raise ConfigError if ``plant`` cannot take ``disturbance`` (mujoco: no slip delta_r)."""
+    if isinstance(plant, MujocoBase):
+        check_disturbance(disturbance)

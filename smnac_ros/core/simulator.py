@@ -9,11 +9,16 @@ paused). The node publishes what it says and owns the clocks; every decision is 
 unit tests that need no DDS.
 
 Also: the parameters of ``pioneer_sim`` as core objects (:func:`plant_from`, :func:`model_from`,
-:func:`wheelbase_from`, :func:`accel_limits_from`, :func:`disturbance_from`,
-:meth:`Simulator.from_parameters`) and the odometry covariance of a quantising, noisy sensor
-(:func:`odometry_variances`). ``plant`` chooses the robot (``model``: Eqs. 1-2 with ``theta``;
-``wheelbase``: :class:`~smnac_ros.core.wheelbase.WheelBase`, not Eq. 2, with its ``payload``),
-``max_linear_accel`` / ``max_angular_accel`` the firmware's setpoint ramp (0: none).
+:func:`wheelbase_from`, :func:`mujoco_from`, :func:`accel_limits_from`,
+:func:`disturbance_from`, :meth:`Simulator.from_parameters`) and the odometry covariance of a
+quantising, noisy sensor (:func:`odometry_variances`). ``plant`` chooses the robot
+(:data:`SIM_PLANTS`: ``model``: Eqs. 1-2 with ``theta``; ``wheelbase``:
+:class:`~smnac_ros.core.wheelbase.WheelBase`, not Eq. 2, with its ``payload``; ``mujoco``:
+:class:`~smnac_ros.plants.mujoco_base.MujocoBase`, the same kind of base in the MuJoCo physics
+engine, with its ``payload`` and the options ``mujoco.<name>`` of :data:`MUJOCO_OPTIONS`),
+``max_linear_accel`` / ``max_angular_accel`` the firmware's setpoint ramp in front of the model
+or the wheelbase (0: none; the MuJoCo base ramps in its own firmware, ``mujoco.trans_accel``,
+``mujoco.rot_accel``).
 
 References
 ----------
@@ -31,24 +36,28 @@ from typing import Any, Mapping
 from smnac_ros.core.drive import Drive, Resolution
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import Disturbance, parse_theta, PIONEER_2DX, PioneerModel
-from smnac_ros.core.plants import Plant, plant_theta, PLANTS
+from smnac_ros.core.plants import check_plant_disturbance, Plant, plant_theta, PLANTS
 from smnac_ros.core.stamps import NS, to_ns
 from smnac_ros.core.wheelbase import WheelBase
+from smnac_ros.plants.mujoco_base import MujocoBase, MujocoBaseParams
 
 __all__ = [
     'Offer',
     'Resume',
     'Wait',
     'Tick',
+    'StepCost',
     'Simulator',
     'accel_limits_from',
     'disturbance_from',
     'model_from',
     'plant_from',
     'wheelbase_from',
+    'mujoco_from',
     'odometry_variances',
     'STARTUP_REPUBLISH',
     'SIM_PLANTS',
+    'MUJOCO_OPTIONS',
 ]
 
 #: how often (wall s) the lockstep sim repeats a step while it waits (at t = 0, or paused)
@@ -101,6 +110,45 @@ class Tick:
 
     paused: bool = False
     overrun: bool = False
+
+
+class StepCost:
+    """
+    What advancing the plant costs: wall time per step against the sim time it covered.
+
+    The node reads a monotonic clock around each :meth:`Simulator.tick` or
+    :meth:`Simulator.step` and calls :meth:`add`; :meth:`figures` is what its diagnostics
+    report. A ``load`` below 1 keeps real time (the plant alone; DDS and the node's own work
+    come on top).
+    """
+
+    def __init__(self) -> None:
+        """Start with no step."""
+        self.steps = 0
+        self.wall_ns = 0
+        self.sim_ns = 0
+        self.max_wall_ns = 0
+
+    def add(self, wall_ns: int, sim_ns: int) -> None:
+        """Count one step that took ``wall_ns`` and advanced the sim time by ``sim_ns``."""
+        self.steps += 1
+        self.wall_ns += int(wall_ns)
+        self.sim_ns += max(int(sim_ns), 0)
+        self.max_wall_ns = max(self.max_wall_ns, int(wall_ns))
+
+    def figures(self) -> dict[str, float]:
+        """
+        Return ``step_wall_ms_mean``, ``step_wall_ms_max`` and ``load`` (wall / sim time).
+
+        Empty before the first step; ``load`` only once the sim time advanced.
+        """
+        if not self.steps:
+            return {}
+        out = {'step_wall_ms_mean': self.wall_ns / self.steps / 1e6,
+               'step_wall_ms_max': self.max_wall_ns / 1e6}
+        if self.sim_ns:
+            out['load'] = self.wall_ns / self.sim_ns
+        return out
 
 
 def _numbers(values: Any, n: int, name: str) -> tuple[float, ...]:
@@ -193,8 +241,63 @@ def wheelbase_from(values: Mapping[str, Any]) -> WheelBase:
     return wb
 
 
-#: the plants pioneer_sim hosts (the registry's MuJoCo base runs offline only, for now)
-SIM_PLANTS = tuple(name for name in PLANTS if name != 'mujoco')
+#: the plants pioneer_sim hosts: every plant of the registry
+SIM_PLANTS = tuple(PLANTS)
+
+#: the fields of :class:`~smnac_ros.plants.mujoco_base.MujocoBaseParams` that pioneer_sim
+#: takes, as the parameters ``mujoco.<field>`` (the same names as the offline loop's
+#: ``plant_options``); the other fields keep their defaults
+MUJOCO_OPTIONS = ('kp', 'ki', 'torque_limit', 'trans_accel', 'rot_accel')
+
+
+def mujoco_from(values: Mapping[str, Any]) -> MujocoBase:
+    """
+    Return the validated :class:`MujocoBase` of ``pioneer_sim``'s parameters, at its pose.
+
+    ``payload`` (kg) is carried from the start, or from ``payload_change_time`` when that is
+    >= 0 (the base's ``payload_schedule``); ``mujoco.<field>`` (:data:`MUJOCO_OPTIONS`) are
+    the fields of :class:`MujocoBaseParams`, absent ones its defaults. The base ramps the
+    command in its own firmware (``mujoco.trans_accel``, ``mujoco.rot_accel``), so the
+    drive's ramp ``max_linear_accel`` / ``max_angular_accel`` must stay 0; the model's
+    ``theta``, ``loaded_theta``, ``load_change_time`` and ``internal_step`` are not the base's
+    (MuJoCo steps at 1 ms, the firmware at 5 ms).
+
+    Raises
+    ------
+    ConfigError
+        mujoco is not installed (one line: ``pip install mujoco``), a payload change of theta
+        or a ``theta`` other than the default, a drive ramp, an invalid option, payload,
+        disturbance (a slip ``delta_r``) or initial pose.
+
+    """
+    if values['load_change_time'] >= 0.0:
+        raise ConfigError('plant mujoco has no theta: load_change_time is the model '
+                          "plant's payload change; use payload and payload_change_time")
+    if parse_theta(values['theta'], 'theta') != PIONEER_2DX:
+        raise ConfigError('plant mujoco has no theta (it is not Eq. 2): leave theta at its '
+                          'default, give the base a payload')
+    if accel_limits_from(values) is not None:
+        raise ConfigError('plant mujoco ramps the command in its own firmware '
+                          '(mujoco.trans_accel, mujoco.rot_accel): leave max_linear_accel '
+                          'and max_angular_accel at 0')
+    options = {}
+    for name in MUJOCO_OPTIONS:
+        key = f'mujoco.{name}'
+        if key in values:
+            options[name] = float(values[key])
+    params = MujocoBaseParams(**options)
+    payload = float(values.get('payload', 0.0))
+    change = float(values.get('payload_change_time', -1.0))
+    if not math.isfinite(change):
+        raise ConfigError(f'payload_change_time must be a finite number, got {change}')
+    load: dict[str, Any] = {'payload': payload}
+    if change >= 0.0:
+        load = {'payload': 0.0, 'payload_schedule': [(change, payload)]}
+    base = MujocoBase(params, a=values['a'], max_linear_speed=values['max_linear_speed'],
+                      max_angular_speed=values['max_angular_speed'],
+                      disturbance=disturbance_from(values), seed=values['seed'], **load)
+    base.reset(*_numbers(values['initial_pose'], 3, 'initial_pose'))
+    return base
 
 
 def plant_from(values: Mapping[str, Any]) -> Plant:
@@ -205,9 +308,11 @@ def plant_from(values: Mapping[str, Any]) -> Plant:
                           f'got {name!r}')
     if name == 'model':
         if float(values.get('payload', 0.0)) != 0.0:
-            raise ConfigError('payload (kg) needs plant wheelbase: plant model changes by '
-                              'load_change_time and loaded_theta')
+            raise ConfigError('payload (kg) needs plant wheelbase or mujoco: plant model '
+                              'changes by load_change_time and loaded_theta')
         return model_from(values)
+    if name == 'mujoco':
+        return mujoco_from(values)
     return wheelbase_from(values)
 
 
@@ -340,7 +445,7 @@ class Simulator:
 
     def check_update(self, values: Mapping[str, Any]) -> None:
         """Raise ConfigError unless the runtime parameters ``values`` are valid together."""
-        disturbance_from(values)
+        check_plant_disturbance(self.model, disturbance_from(values))
         Drive(values['transport_delay'], values['cmd_timeout'])
         self.check_delay(values['transport_delay'])
         _check_timeout(values['lockstep_timeout'])

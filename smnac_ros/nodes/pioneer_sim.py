@@ -41,13 +41,24 @@ profile only sets the defaults of ``odom_rate``, ``transport_delay`` and the res
 may still be given one by one. Only one lockstep sim may publish ``/clock`` in a ROS domain: a
 second graph must remap it (``-r /clock:=clock`` on each of its nodes).
 
-``plant`` chooses the robot: ``model`` (default, Eqs. 1-2 with ``theta``) or ``wheelbase``
+``plant`` chooses the robot: ``model`` (default, Eqs. 1-2 with ``theta``), ``wheelbase``
 (:class:`smnac_ros.core.wheelbase.WheelBase`: a 9 kg chassis on PI wheel-velocity loops with
-torque limits, odometry from the wheel speeds, not Eq. 2; it carries ``payload`` kg, from the
-start or from ``payload_change_time``, and has no theta: ``true_theta`` is then never
-published). ``max_linear_accel`` / ``max_angular_accel`` (m/s^2, rad/s^2; 0 = no limit, the
-default) put the firmware's setpoint ramp (a Pioneer's TransAccel / RotAccel, about 0.3 and
-1.745) between the received command and either plant.
+torque limits, odometry from the wheel speeds, not Eq. 2) or ``mujoco``
+(:class:`smnac_ros.plants.mujoco_base.MujocoBase`: such a base in the MuJoCo physics engine,
+with the Pioneer firmware's acceleration limits inside; needs ``pip install mujoco``, without
+it the node stops at start with one line saying so). The wheelbase and the MuJoCo base carry
+``payload`` kg, from the start or from ``payload_change_time``, and have no theta:
+``true_theta`` is then never published. ``max_linear_accel`` / ``max_angular_accel`` (m/s^2,
+rad/s^2; 0 = no limit, the default) put the firmware's setpoint ramp (a Pioneer's TransAccel /
+RotAccel, about 0.3 and 1.745) between the received command and the model or the wheelbase;
+the MuJoCo base ramps in its own firmware at ``mujoco.trans_accel`` / ``mujoco.rot_accel``
+(0.3 m/s^2 and 100 deg/s^2 by default; the drive's ramp must then stay 0), and
+``mujoco.kp``, ``mujoco.ki``, ``mujoco.torque_limit`` set its wheel loops: the fields of
+:class:`~smnac_ros.plants.mujoco_base.MujocoBaseParams` of those names
+(:data:`~smnac_ros.core.simulator.MUJOCO_OPTIONS`). Every plant is stepped by
+:class:`~smnac_ros.core.simulator.Simulator` as the model is (real time or lockstep); the
+wall time that costs is in ``/diagnostics`` (``step_wall_ms_mean``, ``step_wall_ms_max``,
+``load`` = wall time / sim time of the plant's steps).
 
 Safety: a non-finite command, or one beyond ``plausible_speed`` (|u|, |omega|; the robot
 itself saturates at ``max_linear_speed``, ``max_angular_speed``), is rejected, counted in
@@ -75,15 +86,17 @@ from smnac_ros.core.drive import PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.messages import twist_to_pair
 from smnac_ros.core.model import PIONEER_2DX
-from smnac_ros.core.plants import plant_theta
+from smnac_ros.core.plants import plant_payload, plant_setpoint, plant_theta
 from smnac_ros.core.plausibility import Limits, RejectionLog
 from smnac_ros.core.simulator import (
+    MUJOCO_OPTIONS,
     odometry_variances,
     Offer,
     Resume,
     SIM_PLANTS,
     Simulator,
     STARTUP_REPUBLISH,
+    StepCost,
     Wait,
 )
 from smnac_ros.core.stamps import NS
@@ -98,6 +111,7 @@ from smnac_ros.nodes.params import (
 )
 from smnac_ros.nodes.qos import CLOCK_QOS, COMMAND_QOS, DATA_QOS, LATCHED_QOS
 from smnac_ros.nodes.runner import run_node
+from smnac_ros.plants.mujoco_base import MujocoBaseParams
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import SetBool
 
@@ -115,15 +129,31 @@ RUNTIME = ['cmd_timeout', 'transport_delay', 'velocity_noise_std', 'process_nois
 
 _THETA = list(PIONEER_2DX.as_tuple())
 _LOADED = list(PIONEER_2DX.loaded(2.0).as_tuple())
+_MUJOCO = MujocoBaseParams()
+
+#: the rows ``mujoco.<field>`` of :data:`MUJOCO_OPTIONS`: description and range (read-only,
+#: default the field's)
+_MUJOCO_ROWS = {
+    'kp': ("proportional gain of each wheel's PI velocity loop (N m s/rad)", (0.001, 1000.0)),
+    'ki': ("integral gain of each wheel's PI velocity loop (N m/rad; 0: P only)",
+           (0.0, 100000.0)),
+    'torque_limit': ('motor torque limit per wheel (N m)', (0.001, 100.0)),
+    'trans_accel': ('firmware TransAccel: the linear velocity setpoint ramps at most this '
+                    'fast (m/s^2)', (0.001, 100.0)),
+    'rot_accel': ('firmware RotAccel: the angular velocity setpoint ramps at most this fast '
+                  '(rad/s^2; 100 deg/s^2 = 1.745)', (0.001, 1000.0)),
+}
 
 
 def parameter_table(profile: str) -> list[Param]:
     """Return the parameters of pioneer_sim; ``profile`` gives the odometry defaults."""
     pr = PROFILES[profile]
     return [
-        Param('plant', 'model', 'the simulated robot: model (Eqs. 1-2 with theta) or wheelbase '
-              '(chassis on PI wheel loops with torque limits, not Eq. 2; no theta)',
-              read_only=True, constraints=' or '.join(SIM_PLANTS)),
+        Param('plant', 'model', 'the simulated robot: model (Eqs. 1-2 with theta), wheelbase '
+              '(chassis on PI wheel loops with torque limits, not Eq. 2; no theta) or mujoco '
+              '(the same kind of base in the MuJoCo physics engine, firmware acceleration '
+              'limits inside; pip install mujoco)',
+              read_only=True, constraints=', '.join(SIM_PLANTS)),
         Param('theta', _THETA, 'true dynamic parameters theta1..theta6 of the robot (Eq. 2)',
               THETA_LIMITS, read_only=True, constraints='six numbers'),
         Param('a', 0.2, 'distance of point h ahead of the axle (m)', (0.01, 2.0), True),
@@ -160,10 +190,13 @@ def parameter_table(profile: str) -> list[Param]:
               'this fast (m/s^2; 0 = no limit; a Pioneer: 0.3)', (0.0, 100.0), True),
         Param('max_angular_accel', 0.0, "firmware setpoint ramp: the command's omega ramps at "
               'most this fast (rad/s^2; 0 = no limit; a Pioneer: 1.745)', (0.0, 1000.0), True),
-        Param('payload', 0.0, 'plant wheelbase: payload on the chassis (kg), from the start or '
-              'from payload_change_time', (0.0, 1000.0), True),
-        Param('payload_change_time', -1.0, 'plant wheelbase: time (s from the start) when the '
-              'payload is picked up; < 0: carried from the start', (-1.0, 1e9), True),
+        Param('payload', 0.0, 'plant wheelbase or mujoco: payload on the chassis (kg), from '
+              'the start or from payload_change_time', (0.0, 1000.0), True),
+        Param('payload_change_time', -1.0, 'plant wheelbase or mujoco: time (s from the start) '
+              'when the payload is picked up; < 0: carried from the start', (-1.0, 1e9), True),
+        *(Param(f'mujoco.{name}', float(getattr(_MUJOCO, name)),
+                f'plant mujoco: {_MUJOCO_ROWS[name][0]}', _MUJOCO_ROWS[name][1], True)
+          for name in MUJOCO_OPTIONS),
         Param('position_resolution', pr['position_resolution'], 'odometry x, y resolution '
               '(m; 0 = exact)', (0.0, 1.0), True),
         Param('yaw_resolution', pr['yaw_resolution'], 'odometry heading resolution (rad; 0 = '
@@ -237,18 +270,19 @@ class PioneerSim(Node):
         self._published_wall = 0.0
         self._cached: tuple[Odometry, Odometry] | None = None
         self._commands = 0
+        self._cost = StepCost()
         self._diag = Diagnostics(self, self._report)
         validate_updates(self, RUNTIME, self._check_update, self._apply_update)
         if self._sim.lockstep:
             self.create_timer(0.01, self._on_lockstep_timer, clock=steady_clock())
             self._publish_step()
             self.get_logger().info(
-                f'lockstep sim time, {p["control_period"]} s a step, profile {profile}: '
-                'waiting for the first cmd_vel')
+                f'lockstep sim time, {p["control_period"]} s a step, profile {profile}, '
+                f'plant {p["plant"]}: waiting for the first cmd_vel')
         else:
             self.create_timer(1.0 / p['odom_rate'], self._on_tick, clock=steady_clock())
             self.get_logger().info(f'real time, odometry at {p["odom_rate"]} Hz, profile '
-                                   f'{profile}')
+                                   f'{profile}, plant {p["plant"]}')
 
     # -- parameters ----------------------------------------------------------------------------
 
@@ -322,7 +356,10 @@ class PioneerSim(Node):
 
     def _step(self, cmd: tuple[float, float] | None) -> None:
         """Lockstep: advance one step with ``cmd`` (None: the last), then publish it."""
-        if self._sim.step(cmd):
+        t0, wall = self._sim.t_ns, time.perf_counter_ns()
+        paused = self._sim.step(cmd)
+        self._cost.add(time.perf_counter_ns() - wall, self._sim.t_ns - t0)
+        if paused:
             # pause_at: the clock shows the new time, the odometry of this step comes on resume
             t = self._sim.t_ns
             if self._clock_pub is not None:
@@ -391,7 +428,10 @@ class PioneerSim(Node):
             self._step(None)
 
     def _on_tick(self) -> None:
+        t0, wall = self._sim.t_ns, time.perf_counter_ns()
         tick = self._sim.tick(time.monotonic_ns())
+        if self._sim.t_ns > t0:
+            self._cost.add(time.perf_counter_ns() - wall, self._sim.t_ns - t0)
         if tick.paused:
             self._announce_paused()
         if tick.overrun:
@@ -414,10 +454,14 @@ class PioneerSim(Node):
         if theta is not None:
             extra['theta'] = list(theta.as_tuple())
         else:
-            extra['payload_kg'] = sim.model.payload_in_force  # type: ignore[union-attr]
+            extra['payload_kg'] = plant_payload(sim.model)
         extra.update(x=s.x, y=s.y, u=s.u, omega=s.omega)
+        setpoint = plant_setpoint(sim.model)
         if sim.drive.accel_limits is not None:
-            extra['setpoint'] = list(sim.drive.setpoint)
+            setpoint = sim.drive.setpoint
+        if setpoint is not None:
+            extra['setpoint'] = list(setpoint)
+        extra.update(self._cost.figures())
         if sim.paused:
             return Diagnostics.OK, f'paused at t={sim.t_ns / NS:.3f} s', extra
         if sim.lockstep and not sim.started:

@@ -63,8 +63,8 @@ import numpy as np
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import Disturbance, RobotState, SimulatedBase
 
-__all__ = ['MujocoBase', 'MujocoBaseParams', 'mjcf', 'mujoco_available', 'MISSING_MUJOCO',
-           'ODOMETRY_POSES']
+__all__ = ['MujocoBase', 'MujocoBaseParams', 'check_disturbance', 'mjcf', 'mujoco_available',
+           'MISSING_MUJOCO', 'ODOMETRY_POSES']
 
 #: the message of the ConfigError raised when mujoco cannot be imported
 MISSING_MUJOCO = ('the mujoco plant needs `pip install mujoco` (or the smnac_ros[mujoco] '
@@ -200,7 +200,8 @@ def mjcf(p: MujocoBaseParams) -> str:
 """
 
 
-def _check_disturbance(value: Any) -> Disturbance:
+def check_disturbance(value: Any) -> Disturbance:
+    """Return ``value`` if the base can take it (a Disturbance, no delta_r); else ConfigError."""
     if not isinstance(value, Disturbance):
         raise ConfigError(f'disturbance must be a Disturbance, got {value!r}')
     if value.delta_r != (0.0, 0.0):
@@ -252,7 +253,7 @@ class MujocoBase(SimulatedBase):
         self.a = float(a)
         self.max_linear_speed = float(max_linear_speed)
         self.max_angular_speed = float(max_angular_speed)
-        self._disturbance = _check_disturbance(disturbance or Disturbance())
+        self._disturbance = check_disturbance(disturbance or Disturbance())
         self.seed = seed
         sched = []
         for i, entry in enumerate(payload_schedule):
@@ -334,7 +335,7 @@ class MujocoBase(SimulatedBase):
 
     @disturbance.setter
     def disturbance(self, value: Disturbance) -> None:
-        self._disturbance = _check_disturbance(value)
+        self._disturbance = check_disturbance(value)
 
     @property
     def payload(self) -> float:
