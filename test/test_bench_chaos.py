@@ -278,8 +278,8 @@ def test_far_stamps_are_refused_and_never_answered_at_full_scale(span):
 
 @pytest.mark.timeout(300)
 @pytest.mark.xfail(strict=True, reason='issue 20: learning waits learn_holdoff (1 s) after an '
-                   'outage, yet in the first second of driving after a kill or a stall of the '
-                   'kinematic controller g^ still moves by more than 0.05 (0.27-1.35)')
+                   'outage (a stall now moves g^ by 0-0.055), yet in the first second of '
+                   'driving after a kill and restart of smnac_controller g^ moves 0.46-1.73')
 def test_no_learning_jump_after_an_outage(span):
     jumps = [(v['what'], v['jump']) for k in ('kill', 'stall') for v in _faults(span, k)
              if v['jump'] is not None]

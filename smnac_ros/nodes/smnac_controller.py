@@ -368,6 +368,7 @@ class SmnacControllerNode(Node):
                            'reference: zero command')
             self.get_logger().warning(f'{self._stale} ({n} so far)', throttle_duration_sec=5.0)
             self._send(t_ns, (0.0, 0.0))
+            self._outage()
             return
         self._stale = ''
         self._compute(t_ns, odom.x, ref.xref)
@@ -385,6 +386,7 @@ class SmnacControllerNode(Node):
             self._diag.count('rejected_samples')
             self.get_logger().warning(f'{exc}: zero command', throttle_duration_sec=5.0)
             self._send(t_ns, (0.0, 0.0))
+            self._outage()
             return
         cmd = (out.u1, out.u2)
         if out.clipped:  # x_ref (Sw1 off) or a blend's start beyond the speed limits
@@ -458,6 +460,16 @@ class SmnacControllerNode(Node):
     def _publish_sw1(self) -> None:
         self._sw1_pub.publish(Bool(data=self._sw1_requested))
 
+    def _outage(self) -> None:
+        """
+        The node sent a zero command the SMNAC did not compute: restart its time base.
+
+        The intervals after it would pair the SMNAC's last command with a robot that got zero;
+        like a gap, the next sample starts the regression afresh and nothing is learned for
+        ``learn_holdoff`` (what was learned and the least squares' information stay).
+        """
+        self.controller.restart()
+
     def _watchdog(self) -> None:
         now = self._now_ns()
         stop = self._watch.check(now)
@@ -468,6 +480,7 @@ class SmnacControllerNode(Node):
         if stop.new:
             self._diag.count('stale_input_stops')
             self.get_logger().warning(f'{reason} within the timeout: zero command')
+            self._outage()
         self._stale = f'{reason} within the timeout: zero command'
         self._send(now, (0.0, 0.0))
 
