@@ -462,7 +462,7 @@ class SmnacControllerNode(Node):
 
     def _outage(self) -> None:
         """
-        The node sent a zero command the SMNAC did not compute: restart its time base.
+        Restart the SMNAC's time base after a zero command the node sent by itself.
 
         The intervals after it would pair the SMNAC's last command with a robot that got zero;
         like a gap, the next sample starts the regression afresh and nothing is learned for
