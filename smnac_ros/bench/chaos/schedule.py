@@ -55,7 +55,7 @@ STALL_RANGE = (0.5, 3.0)
 #: the configured value after a few seconds
 VALID_PARAMETERS = (
     ('smnac_controller', 'lambda', [3.0, 3.0]),
-    ('smnac_controller', 'eta', [0.03, 0.15]),
+    ('smnac_controller', 'eta', [0.015, 0.08]),
     ('smnac_controller', 'boundary_layer', [0.03, 0.12]),
     ('kinematic_controller', 'kx', 0.8),
 )
