@@ -206,6 +206,26 @@ def model_from(values: Mapping[str, Any]) -> PioneerModel:
     return model
 
 
+def _payload_of(values: Mapping[str, Any], plant: str, base: str) -> tuple[float, float]:
+    """
+    Return ``(payload, payload_change_time)`` of a plant with a mass and no theta.
+
+    Refuses what only the model plant has: a ``load_change_time`` or a ``theta`` other than
+    the default (``plant`` and ``base`` name the plant in the message), and a change time that
+    is not finite.
+    """
+    if values['load_change_time'] >= 0.0:
+        raise ConfigError(f'plant {plant} has no theta: load_change_time is the model '
+                          "plant's payload change; use payload and payload_change_time")
+    if parse_theta(values['theta'], 'theta') != PIONEER_2DX:
+        raise ConfigError(f'plant {plant} has no theta (it is not Eq. 2): leave theta at its '
+                          f'default, give {base} a payload')
+    change = float(values.get('payload_change_time', -1.0))
+    if not math.isfinite(change):
+        raise ConfigError(f'payload_change_time must be a finite number, got {change}')
+    return float(values.get('payload', 0.0)), change
+
+
 def wheelbase_from(values: Mapping[str, Any]) -> WheelBase:
     """
     Return the validated :class:`WheelBase` of ``pioneer_sim``'s parameters, at its pose.
@@ -221,16 +241,7 @@ def wheelbase_from(values: Mapping[str, Any]) -> WheelBase:
         default, an invalid payload, speed limit, disturbance or initial pose.
 
     """
-    if values['load_change_time'] >= 0.0:
-        raise ConfigError('plant wheelbase has no theta: load_change_time is the model '
-                          "plant's payload change; use payload and payload_change_time")
-    if parse_theta(values['theta'], 'theta') != PIONEER_2DX:
-        raise ConfigError('plant wheelbase has no theta (it is not Eq. 2): leave theta at its '
-                          'default, give the wheelbase a payload')
-    payload = float(values.get('payload', 0.0))
-    change = float(values.get('payload_change_time', -1.0))
-    if not math.isfinite(change):
-        raise ConfigError(f'payload_change_time must be a finite number, got {change}')
+    payload, change = _payload_of(values, 'wheelbase', 'the wheelbase')
     load: dict[str, Any] = {'payload': payload}
     if change >= 0.0:
         load = {'payload': 0.0, 'payload_change_time': change, 'loaded_payload': payload}
@@ -270,12 +281,7 @@ def mujoco_from(values: Mapping[str, Any]) -> MujocoBase:
         disturbance (a slip ``delta_r``) or initial pose.
 
     """
-    if values['load_change_time'] >= 0.0:
-        raise ConfigError('plant mujoco has no theta: load_change_time is the model '
-                          "plant's payload change; use payload and payload_change_time")
-    if parse_theta(values['theta'], 'theta') != PIONEER_2DX:
-        raise ConfigError('plant mujoco has no theta (it is not Eq. 2): leave theta at its '
-                          'default, give the base a payload')
+    payload, change = _payload_of(values, 'mujoco', 'the base')
     if accel_limits_from(values) is not None:
         raise ConfigError('plant mujoco ramps the command in its own firmware '
                           '(mujoco.trans_accel, mujoco.rot_accel): leave max_linear_accel '
@@ -286,10 +292,6 @@ def mujoco_from(values: Mapping[str, Any]) -> MujocoBase:
         if key in values:
             options[name] = float(values[key])
     params = MujocoBaseParams(**options)
-    payload = float(values.get('payload', 0.0))
-    change = float(values.get('payload_change_time', -1.0))
-    if not math.isfinite(change):
-        raise ConfigError(f'payload_change_time must be a finite number, got {change}')
     load: dict[str, Any] = {'payload': payload}
     if change >= 0.0:
         load = {'payload': 0.0, 'payload_schedule': [(change, payload)]}
