@@ -33,12 +33,13 @@ from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.stamps import NS
 
 __all__ = ['Limits', 'VelocityGuard', 'RejectionLog', 'StampGuard', 'StampTolerance',
-           'check_position', 'check_speed', 'check_finite']
+           'check_position', 'check_speed', 'check_finite', 'positive_pair']
 
 Pair = tuple[float, float]
 
 
-def _positive_pair(value: Sequence[float], name: str) -> Pair:
+def positive_pair(value: Sequence[float], name: str) -> Pair:
+    """Return ``value`` as two finite numbers > 0, or raise ConfigError naming ``name``."""
     try:
         a, b = (float(v) for v in value)
     except (TypeError, ValueError):
@@ -68,10 +69,10 @@ class Limits:
 
     def __post_init__(self) -> None:
         """Every bound must be finite and > 0."""
-        object.__setattr__(self, 'speed', _positive_pair(self.speed, 'plausible_speed'))
+        object.__setattr__(self, 'speed', positive_pair(self.speed, 'plausible_speed'))
         object.__setattr__(self, 'acceleration',
-                           _positive_pair(self.acceleration, 'plausible_acceleration'))
-        object.__setattr__(self, 'step', _positive_pair(self.step, 'plausible_velocity_step'))
+                           positive_pair(self.acceleration, 'plausible_acceleration'))
+        object.__setattr__(self, 'step', positive_pair(self.step, 'plausible_velocity_step'))
         p = self.position
         if not (isinstance(p, (int, float)) and math.isfinite(p) and p > 0.0):
             raise ConfigError(f'plausible_position must be a finite number > 0, got {p!r}')

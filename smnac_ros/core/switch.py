@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 
 from smnac_ros.core.errors import ConfigError, SampleError
 from smnac_ros.core.filters import all_finite
+from smnac_ros.core.plausibility import positive_pair
 
 __all__ = ['Sw1', 'Sw1Output']
 
@@ -72,7 +73,7 @@ class Sw1:
         if not (math.isfinite(blend_time) and blend_time >= 0.0):
             raise ConfigError(f'switch blend time must be a number >= 0, got {blend_time}')
         if limits is not None:
-            limits = _check_limits(limits)
+            limits = positive_pair(limits, 'Sw1 limits')
         self._limits = limits
         self.controller = controller
         self.blend_time = float(blend_time)
@@ -176,14 +177,3 @@ class Sw1:
         self._blend_from = blend_from
         self.last = target
         return Sw1Output(target[0], target[1], self.on, blending, inner, clipped)
-
-
-def _check_limits(limits: Any) -> tuple[float, float]:
-    """Return ``limits`` as two finite numbers > 0, or raise ConfigError."""
-    try:
-        la, lb = (float(v) for v in limits)
-    except (TypeError, ValueError):
-        raise ConfigError(f'Sw1 limits must be two numbers, got {limits!r}') from None
-    if not (math.isfinite(la) and math.isfinite(lb) and la > 0.0 and lb > 0.0):
-        raise ConfigError(f'Sw1 limits must be two finite numbers > 0, got {limits!r}')
-    return la, lb
