@@ -11,7 +11,8 @@ reference beyond the limits while Sw1 is off, far-stamped odometry, velocity ref
 references (the references while Sw1 is on) and a kill of smnac_controller. And the fixes of
 issue 20: every cmd_vel within max_linear_speed / max_angular_speed (Sw1 off included), every
 far-stamped message refused (counted as a rejection) and no full-scale answer to one bad
-message. Still under a strict xfail: no learning jump after an outage (g^ moves by at most
+message. Still under a non-strict xfail (it fails in most spans, not all): no learning jump
+after an outage (g^ moves by at most
 0.05 in the first second of driving after a stall or a kill).
 
 The figures are printed (``pytest -s``).
@@ -277,9 +278,11 @@ def test_far_stamps_are_refused_and_never_answered_at_full_scale(span):
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.xfail(strict=True, reason='issue 20: learning waits learn_holdoff (1 s) after an '
-                   'outage (a stall now moves g^ by 0-0.055), yet in the first second of '
-                   'driving after a kill and restart of smnac_controller g^ moves 0.46-1.73')
+@pytest.mark.xfail(strict=False, reason='issue 20, open and intermittent: learning waits '
+                   'learn_holdoff (1 s) after an outage, yet in the first second of driving '
+                   'after a kill and restart of smnac_controller g^ moved 0.46-1.73 in three '
+                   'spans of 70 s and by at most 0.05 in a fourth (a strict mark would fail '
+                   'that one)')
 def test_no_learning_jump_after_an_outage(span):
     jumps = [(v['what'], v['jump']) for k in ('kill', 'stall') for v in _faults(span, k)
              if v['jump'] is not None]
