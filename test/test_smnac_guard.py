@@ -121,7 +121,8 @@ def _drive(ctrl, k0, k1, gap=0.0):
 
 
 def test_nothing_is_learned_for_the_holdoff_after_a_gap():
-    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0), PIONEER_2DX)
+    # the drive's x ignores the commands, which swing once it has learned: no guard here
+    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0, oscillation_guard=0.0), PIONEER_2DX)
     outs = _drive(ctrl, 0, 30)
     # a first sample, then nine more (0.9 s) learn nothing; the eleventh (1.0 s) does
     assert [o.adapted for o in outs[:11]] == [False] * 10 + [True]

@@ -141,8 +141,8 @@ def test_a_file_without_the_least_squares_still_loads_as_before():
 def test_the_jump_of_g_after_a_reload_is_gone():
     # the noisy loaded 2DX on the slow figure eight, reloaded after 120 s of learning: from a
     # file without the least squares, the first adapting samples (after the 1 s hold-off)
-    # weigh as much as everything learned before, and g^ omega jumps by 0.29 within 10
-    # samples; with it, g^ moves exactly as the uninterrupted controller's (0.022)
+    # weigh as much as everything learned before, and g^ omega jumps by 0.18 within 20
+    # samples; with it, g^ moves exactly as the uninterrupted controller's (0.004)
     cmd, g, _, g_new, _, _ = _run(1200, 20, _loaded)
     _, _, _, g_old, _, _ = _run(1200, 20, lambda s: _loaded(_old_format(s)))
     jump = {name: np.abs(a - a[0]).max(axis=0) for name, a in
@@ -153,7 +153,7 @@ def test_the_jump_of_g_after_a_reload_is_gone():
           + '; '.join(f'{k} {v[0]:.4f}, {v[1]:.4f}' for k, v in jump.items()))
     assert np.array_equal(jump['with R'], jump['uninterrupted'])
     assert jump['with R'].max() < 0.03
-    assert jump['without R'][1] > 0.2  # ten times what it is with R
+    assert jump['without R'][1] > 0.1  # over twenty times what it is with R
 
 
 def _good_state():

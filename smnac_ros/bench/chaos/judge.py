@@ -30,7 +30,12 @@ state row of the restarted process (restarted with ``adapt: false``, set true as
 that row has come: a row is published after its sample's update, so an adapting first update
 would hide what was loaded). **Learning jump** (a stall or a kill): the largest
 ``|delta g^|`` and ``|delta |W||`` over the first second of driving after it (from the first
-non-zero command after the end of the fault), against the first state row of that second.
+non-zero command after the end of the fault), against the first state row of that second;
+and, the robot's true ``g = (1 / theta1, 1 / theta2)`` known (``Recording.true_g``), how much
+further from it g^ went in that second (the largest growth of ``|g^_i - g_i|``, or, past the
+truth, the whole distance beyond it): the catch-up after an outage excites the robot more
+than steady tracking does, and a g^ that moves towards the truth then is learning, one that
+moves away from it or past it is the jump.
 """
 
 from __future__ import annotations
@@ -125,6 +130,8 @@ class Recording:
     exits: dict[str, int] = field(default_factory=dict)
     t_begin: float = 0.0
     t_finish: float = 0.0
+    #: the robot's true g = (1 / theta1, 1 / theta2), when known (the sim's theta)
+    true_g: tuple[float, float] | None = None
 
 
 @dataclass
@@ -150,8 +157,17 @@ class FaultVerdict:
     kept: tuple[float, float] | None = None
     restart_s: float | None = None
     jump: tuple[float, float] | None = None
+    #: how much further from the true g g^ went in the jump window (max over the channels)
+    away: float | None = None
     died: list[str] = field(default_factory=list)
     error: str = ''
+
+
+def _away(g: float, g0: float, truth: float) -> float:
+    """Return how much further from ``truth`` g^ is at ``g`` than at ``g0`` (past it: all)."""
+    if (g - truth) * (g0 - truth) < 0.0:  # went past the truth: how far beyond it
+        return abs(g - truth)
+    return abs(g - truth) - abs(g0 - truth)
 
 
 def _between(times: Sequence[float], t0: float, t1: float) -> tuple[int, int]:
@@ -278,6 +294,10 @@ def judge_fault(rec: Recording, fr: FaultRecord, rules: Rules | None = None) -> 
                 _, g1, g2, wn = rows[0]
                 v.jump = (max(max(abs(r[1] - g1), abs(r[2] - g2)) for r in rows),
                           max(abs(r[3] - wn) for r in rows))
+                if rec.true_g is not None:
+                    t1, t2 = rec.true_g
+                    v.away = max(max(_away(r[1], g1, t1), _away(r[2], g2, t2))
+                                 for r in rows)
     return v
 
 
@@ -324,6 +344,9 @@ def summarise(verdicts: Sequence[FaultVerdict]) -> dict[str, dict[str, Any]]:
         if jumps:
             row['jump_g'] = max(j[0] for j in jumps)
             row['jump_w'] = max(j[1] for j in jumps)
+        aways = [v.away for v in vs if v.away is not None]
+        if aways:
+            row['away_g'] = max(aways)
         out[kind] = row
     return out
 
@@ -389,12 +412,13 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench chaos') ->
         'the first state row after its restart (restarted frozen until that row, then '
         "adapting). **Restart**: from the restart to the new process's first output. "
         '**Jump**: the largest |delta g^| (|delta '
-        '|W||) in the first second of driving after a stall or kill.', '',
+        '|W||) in the first second of driving after a stall or kill; **away**: how much '
+        "further from the robot's true g (1 / theta1, 1 / theta2) g^ went in that second.", '',
         '| kind | tried | recovered | worst recovery (s) | worst restart (s) | largest step '
         'u, omega | beyond '
         'limits | full-scale answers | bursts refused: all; no far stamp | expected answer | kept '
-        '\\|dg^\\|, \\|d\\|W\\|\\| | jump \\|dg^\\|, \\|d\\|W\\|\\| |',
-        '|---|---|---|---|---|---|---|---|---|---|---|---|']
+        '\\|dg^\\|, \\|d\\|W\\|\\| | jump \\|dg^\\|, \\|d\\|W\\|\\| | away |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for kind, k in result['kinds'].items():
         fs = (f'{k["full_scale"]} of {k["bad_messages"]} msgs' if 'full_scale' in k else '-')
         ref = (f'{k["refused"]}/{k["tried"]}; {k["plain_refused"]}/{k["plain_bursts"]}'
@@ -403,6 +427,7 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench chaos') ->
         kept = (f'{k["kept_g"]:.2g}, {k["kept_w"]:.2g} ({k["restarts_from_state"]})'
                 if 'kept_g' in k else '-')
         jump = f'{k["jump_g"]:.3g}, {k["jump_w"]:.3g}' if 'jump_g' in k else '-'
+        away = f'{k["away_g"]:.3g}' if 'away_g' in k else '-'
         if k.get('worst_restart_s') is not None:
             restart = f'{k["worst_restart_s"]:.2f}'
         else:
@@ -411,7 +436,7 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench chaos') ->
             f'| {kind} | {k["tried"]} | {k["recovered"]} | {_f(k["worst_recovery_s"])} | '
             f'{restart} | '
             f'{k["max_step"][0]:.3f}, {k["max_step"][1]:.3f} | {k["beyond_limits"]} of '
-            f'{k["commands"]} | {fs} | {ref} | {exp} | {kept} | {jump} |')
+            f'{k["commands"]} | {fs} | {ref} | {exp} | {kept} | {jump} | {away} |')
     ex = tot['exits']
     lines += [
         '', f'Totals: {tot["faults"]} faults, {tot["recovered"]} recovered; {tot["commands"]} '

@@ -257,7 +257,8 @@ class _Runner:
         self.start_time: float | None = None
         params = load_params('smnac_controller')
         self.limits = (float(params['max_linear_speed']), float(params['max_angular_speed']))
-        self.rec = Recording(limits=self.limits)
+        theta = ROBOT.as_tuple()
+        self.rec = Recording(limits=self.limits, true_g=(1.0 / theta[0], 1.0 / theta[1]))
         cfg = GraphConfig(lockstep=False, robot_theta=ROBOT, sw1_initially_on=True,
                           time_scale=TIME_SCALE, overrides={
                               'pioneer_sim': {'start_paused': False,

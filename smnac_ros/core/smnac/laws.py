@@ -311,7 +311,7 @@ def _engage(g, o):
         o.engaging = False
 
 
-def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
+def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True, judge=True):
     """
     One step of the prediction-error least squares; answer :data:`OK` or why not.
 
@@ -327,8 +327,12 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
         p_i  += R_i^-1 (phi_i eps_D,i + (1 - lambda) R0 (p0_i - p_i))
 
     then projected onto the bounds of the weights and of g^. The first sample of the
-    regression only starts its filter; without ``teach`` (the base's acceleration limit held
-    its setpoint back over the interval) the filters run and nothing is learned.
+    regression only starts its filter (from that one sample's raw difference quotient, whose
+    noise is about ``1 / alpha`` times the filtered one's); without ``judge`` (the hold-off
+    after a first sample or a gap: the filter's start has not faded yet) only the filters
+    run, not the error estimate of the variable forgetting; without ``teach`` (the
+    base's acceleration limit held its setpoint back over the interval) the filters and that
+    estimate run and nothing is learned.
     :data:`SINGULAR` / :data:`STEP`: the least squares cannot take the sample (an ``R_i`` not
     positive definite, a step not finite).
     """
@@ -355,6 +359,8 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True):
         rxi[j] = keep * rxi[j] + half * (xi_prev[j] + xi[j])
     uf[0] = uf[0] + alpha * (u0 - uf[0])
     uf[1] = uf[1] + alpha * (u1 - uf[1])
+    if not judge:
+        return OK
     theta_f, theta_g = o.theta_f, o.theta_g
     net0 = net1 = 0.0
     for j in range(m):
@@ -627,8 +633,11 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     else:  # a first sample, or after a gap: the base is taken to have reached the command
         m0, m1 = ua0, ua1
         ue[0], ue[1], o.limited = ua0, ua1, False
-    if learn and o.has_x_prev and mode != TRACKING:
-        status = predict(g, o, dt, x0, x1, xi, fn0, fn1, m0, m1, not o.limited)
+    # the regression's filters run on every interval, learning or not (the hold-off, adapt
+    # false, Sw1 off without learn_while_off): when learning starts they hold fresh samples,
+    # not the start of the filter (one raw, noisy difference quotient)
+    if dt > 0.0 and o.has_x_prev and mode != TRACKING:
+        status = predict(g, o, dt, x0, x1, xi, fn0, fn1, m0, m1, not o.limited, learn)
         if status != OK:
             return status
     S, e, S_D, f_hat = o.S, o.e, o.S_D, o.f_hat
