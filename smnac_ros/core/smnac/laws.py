@@ -222,22 +222,26 @@ def authority(e2, e2_start):
     return clip(1.0 - e2 / e2_start, 0.0, 1.0)
 
 
-def reversals(n, last, u, limit, near, dt):
+def reversals(n, last, last_ref, u, xr, limit, near, dt):
     """
-    Return ``(n, last)``: the full-scale reversals of a command ``u``, counted over ``dt``.
+    Return ``(n, last, last_ref)``: the full-scale reversals of a command ``u``, over ``dt``.
 
     ``n`` counts the times the command went from one speed limit ``limit`` to the other
     (within 90 % of each), fading with a time constant of 5 s, ``last`` the sign of its last
-    time at a limit (0: none yet). A command at a limit counts only where the reference is
-    not ``near`` one (a path that asks for the limit is no oscillation).
+    time at a limit (0: none yet) and ``last_ref`` the reference ``xr`` then. A command at a
+    limit counts only where the reference is not ``near`` one (a path that asks for the limit
+    is no oscillation), and a reversal only where the reference has not itself moved that way
+    by a fifth of the limit since (a teleop key that reverses, a turn in place to the other
+    side: asked for).
     """
     n = n * (1.0 - dt / (5.0 + dt))
     if abs(u) >= 0.9 * limit and not near:
         s = 1.0 if u > 0.0 else -1.0
-        if last == -s:
+        if last == -s and (xr - last_ref) * s < 0.2 * limit:
             n += 1.0
         last = s
-    return n, last
+        last_ref = xr
+    return n, last, last_ref
 
 
 def back_off(g, o, i):
@@ -688,9 +692,9 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
                 o.int_S[i] = int_S
             free = free and free_i
             # the oscillation guard: the command from one limit to the other, unasked for
-            o.reversals[i], o.last_limit[i] = reversals(
-                o.reversals[i], o.last_limit[i], u_guard, lim[i], abs(xr[i]) >= 0.8 * lim[i],
-                dt)
+            o.reversals[i], o.last_limit[i], o.limit_ref[i] = reversals(
+                o.reversals[i], o.last_limit[i], o.limit_ref[i], u_guard, xr[i], lim[i],
+                abs(xr[i]) >= 0.8 * lim[i], dt)
         if g.oscillation_guard > 0.0 and (o.reversals[0] >= g.oscillation_guard
                                           or o.reversals[1] >= g.oscillation_guard):
             back_off(g, o, 0)

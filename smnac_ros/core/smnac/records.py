@@ -123,6 +123,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     # the oscillation guard
     ('reversals', (2,), 'f8', "the command's full-scale reversals, fading over about 5 s"),
     ('last_limit', (2,), 'f8', 'the sign of its last time at a speed limit (0: none)'),
+    ('limit_ref', (2,), 'f8', 'the reference at that time'),
     ('hold', (2,), 'f8', 'a backed-off channel passes the reference this much longer (s)'),
     ('latched', (2,), 'f8', '1: the channel backed off, it learns no more until reset'),
     ('backoffs', (2,), 'f8', 'how often each channel backed off'),
