@@ -35,6 +35,7 @@ setup(
         'console_scripts': [
             'pioneer_sim = smnac_ros.nodes.pioneer_sim:main',
             'reference_publisher = smnac_ros.nodes.reference_publisher:main',
+            'path_reference = smnac_ros.nodes.path_reference:main',
             'kinematic_controller = smnac_ros.nodes.kinematic_controller:main',
             'smnac_controller = smnac_ros.nodes.smnac_controller:main',
             'controllers = smnac_ros.nodes.controllers:main',

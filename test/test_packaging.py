@@ -41,8 +41,8 @@ SCRIPTS = console_scripts()
 
 def test_console_scripts_are_the_interface():
     assert set(SCRIPTS) == {
-        'pioneer_sim', 'reference_publisher', 'kinematic_controller', 'smnac_controller',
-        'controllers', 'bag_recorder', 'bag_player', 'smnac'}
+        'pioneer_sim', 'reference_publisher', 'path_reference', 'kinematic_controller',
+        'smnac_controller', 'controllers', 'bag_recorder', 'bag_player', 'smnac'}
 
 
 # --------------------------------------------------------------------------- pip layout

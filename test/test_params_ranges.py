@@ -19,8 +19,8 @@ from smnac_ros.core.config import load_params
 from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.smnac import SmnacConfig
-from smnac_ros.nodes import bag_player, bag_recorder, kinematic_controller, pioneer_sim, \
-    reference_publisher, smnac_controller
+from smnac_ros.nodes import bag_player, bag_recorder, kinematic_controller, path_reference, \
+    pioneer_sim, reference_publisher, smnac_controller
 from smnac_ros.nodes.params import check_elements, element_limits, Param
 
 DOMAIN = 232  # no traffic: the nodes are only asked about their parameters
@@ -33,6 +33,7 @@ TABLES = {
     'smnac_controller': smnac_controller.parameter_table(),
     'kinematic_controller': kinematic_controller.PARAMETERS,
     'reference_publisher': reference_publisher.PARAMETERS,
+    'path_reference': path_reference.PARAMETERS,
     'bag_recorder': bag_recorder.PARAMETERS,
     'bag_player': bag_player.PARAMETERS,
     **{f'pioneer_sim ({profile})': pioneer_sim.parameter_table(profile)
@@ -220,7 +221,8 @@ def test_array_elements_of_the_sim_and_a_kinematic_gain_are_refused_by_name(cont
 @pytest.mark.parametrize('node, table', [
     ('smnac_controller', 'smnac_controller'), ('kinematic_controller', 'kinematic_controller'),
     ('reference_publisher', 'reference_publisher'), ('bag_recorder', 'bag_recorder'),
-    ('bag_player', 'bag_player'), ('pioneer_sim', 'pioneer_sim (ideal)')])
+    ('bag_player', 'bag_player'), ('pioneer_sim', 'pioneer_sim (ideal)'),
+    ('path_reference', 'path_reference')])
 def test_the_yaml_values_lie_inside_the_ranges(node, table):
     params = load_params(node)
     rows = {p.name: p for p in TABLES[table]}
