@@ -158,8 +158,8 @@ def test_a_replan_mid_way_is_continuous_in_position_and_speed():
     # end + a, i.e. (x + 1, 2.2)
     p = f.current
     assert np.all(np.abs(p.accel) <= 0.25 + 1e-12)
-    assert tuple(f.sample(p.end_time + 1.0))[:2] == pytest.approx((before.x + 1.0, 2.2),
-                                                                 abs=1e-12)
+    end = f.sample(p.end_time + 1.0)
+    assert (end.x, end.y) == pytest.approx((before.x + 1.0, 2.2), abs=1e-12)
 
 
 def test_a_replan_far_from_the_reference_starts_at_point_h():

@@ -189,7 +189,7 @@ def densify(p: np.ndarray, resolution: float, max_points: int = MAX_POINTS) -> n
 
 def curvature(p: np.ndarray) -> np.ndarray:
     """
-    Return the signed discrete curvature (1/m, > 0 turning left) at each point of ``p``.
+    Return the signed discrete curvature at each point of ``p`` (1/m, > 0 turning left).
 
     ``kappa_i = atan2(d1 x d2, d1 . d2) / ((|d1| + |d2|) / 2)`` with ``d1``, ``d2`` the pieces
     before and after point i; 0 at both ends. ``p`` has no repeated points (:func:`dedupe`).
@@ -374,7 +374,7 @@ class PathProfile(Trajectory):
         return min(max(i, 0), len(self.accel) - 1), t - float(self.t[max(i, 0)])
 
     def speed(self, t: float) -> float:
-        """Return the reference speed (m/s) at time ``t``."""
+        """Return the reference speed at time ``t`` (m/s)."""
         if len(self.xy) < 2 or t >= self.t[-1]:
             return 0.0
         if t <= self.t[0]:

@@ -18,7 +18,7 @@ positions, velocities and accelerations of point h, joint ``h``, frame ``frame_i
 - Speed within ``max_speed``, ``max_acceleration`` (speeding up and braking),
   ``max_lateral_acceleration`` and ``max_angular_speed`` (``v^2 |kappa|``, ``v |kappa|``): it
   slows for corners and comes to rest at the end, then holds the end. A change of a limit at
-  runtime replans the current path from the current reference.
+  runtime replans the current path from the current reference point and speed.
 - Rejected (counted on ``/diagnostics`` as ``rejected_paths``, logged once per burst with
   the reason, the current reference kept): an empty path, a non-finite or implausible
   (``plausible_position``) pose, a path (or pose) whose ``frame_id`` is neither empty nor
@@ -86,7 +86,7 @@ _LIMITS = ('max_speed', 'max_acceleration', 'max_lateral_acceleration', 'max_ang
            'resolution')
 
 PARAMETERS = [
-    Param('a', 0.2, 'distance of point h ahead of the axle (m), the kinematic controller\'s: '
+    Param('a', 0.2, "distance of point h ahead of the axle (m), the kinematic controller's: "
           'the path (for base_link) is extended by it beyond its last pose; 0: the path is '
           "point h's", (0.0, 2.0)),
     Param('max_speed', 0.3, 'largest reference speed of point h (m/s)', (0.01, 5.0),
@@ -192,7 +192,9 @@ class PathReference(Node):
         self._guard.reset_gap = float(values['odom_timeout'])
         self._watch.timeouts_ns['odometry'] = int(values['odom_timeout'] * NS)
         if f.current is not None and not self._stale:
-            self._replan(lambda t: f.replan(t, self._h, self._h_velocity))
+            # new limits: the same path from the current reference (continuous, whatever
+            # point h does; a new path from the planner decides where point h is)
+            self._replan(f.replan)
         self.get_logger().info(f'updated {", ".join(sorted(changed))}')
 
     # -- inputs --------------------------------------------------------------------------------
