@@ -71,12 +71,18 @@ END_BOUND = 0.02
 #: standing still: |u| and |omega| below these (m/s, rad/s), for STILL_FOR seconds
 STILL, STILL_FOR = (0.003, 0.01), 1.0
 #: point h's distance (ground truth) from the path in force, and from the route the reference
-#: took (the chord to the new path included). Measured 7.5-8.7 mm on five runs, the same for
-#: both: the largest where point h, slowed to ~0.1 m/s, turns through a 90 degree corner that
-#: the reference turns within one 0.05 m piece (the kinematic controller reads the horizon
-#: through a cubic Hermite interpolation, which rounds the vertex, and Eq. 4's feedback lags
-#: it). About 2.3 times the largest measured: a loaded CPU's late commands.
-H_BOUND = 0.02
+#: took (the chord to the new path included). Measured 6.4-10.6 mm on eleven runs (8.9 mm but
+#: once), the same for both: the largest where point h, slowed to 0.032 m/s, turns through a
+#: 90 degree corner that the reference turns within one 0.05 m piece (the kinematic controller
+#: reads the horizon through a cubic Hermite interpolation, which rounds the vertex, and Eq. 4's
+#: feedback lags it). 1.5 times the largest measured, for a loaded CPU's late commands; without
+#: the corner slow-down (break-check, three runs) 17.7 and 21.7 mm, and saturated commands.
+H_BOUND = 0.016
+#: the profile keeps the commands off the robot's limits (measured peaks 0.42-0.46 m/s, once
+#: 0.62, and 1.43-1.45 rad/s, the latter the robot turning about point h in the right-hand
+#: corner); a corner taken at full speed, or a speed jump at the replan, saturated both at
+#: 0.75 m/s and 1.75 rad/s (break-checks)
+UNSATURATED = 0.95
 #: between two instants dt apart the reference moves at most MAX_SPEED dt; plus this (m) for
 #: the Hermite interpolation between the 50 ms horizon points (it cuts a corner's vertex)
 STEP_SLACK = 1e-3
@@ -232,6 +238,7 @@ def test_a_path_with_corners_and_a_replan_is_tracked_to_a_stop(tmp_path):
     assert w.cmds
     peak = (max(abs(c[0]) for c in w.cmds), max(abs(c[1]) for c in w.cmds))
     assert peak[0] <= CMD_LIMITS[0] + 1e-9 and peak[1] <= CMD_LIMITS[1] + 1e-9, peak
+    assert peak[0] < UNSATURATED * CMD_LIMITS[0] and peak[1] < UNSATURATED * CMD_LIMITS[1], peak
     # 3. the reference the controller holds (the newest message, every 10 ms): continuous,
     # at the replan too
     t_first = refs[0][0]
