@@ -168,3 +168,22 @@ def test_a_runtime_limit_is_refused_with_a_reason_or_applied_without_a_jump(node
     assert p.t[3] - 3.0 == pytest.approx(0.78868, abs=1e-5)
     assert p.speed(3.0 + 0.79) == pytest.approx(0.1, abs=1e-9)
     assert max(abs(a) for a in p.accel) <= 0.3 + 1e-12
+
+
+def test_a_clock_that_goes_back_starts_the_path_again_from_point_h(node):
+    odom(node, T0 + 10 * NS)
+    node._on_path(path_msg([(0.0, 0.0), (4.0, 0.0)]))
+    at(node, T0 + 13 * NS)
+    node.publish()
+    # under way: 1 s up to 0.3 m/s (0.15 m), 2 s at it (0.6 m), from point h at 0.2
+    assert published(node)[-1].evaluate(18.0).x == pytest.approx(0.95, abs=1e-9)
+    at(node, T0)                                  # the sim restarted its clock
+    node.publish()
+    assert node._diag.counters['clock_jumps_back'] == 1
+    assert len(node._pub.messages) == 1           # nothing until point h is known again
+    odom(node, T0 + NS // 10, RobotState(x=0.5))
+    node.publish()
+    ref = published(node)[-1]
+    # from point h, (0.7, 0), at rest, on the new clock
+    assert ref.evaluate((T0 + NS // 10) / NS)[:4] == pytest.approx((0.7, 0.0, 0.0, 0.0),
+                                                                  abs=1e-9)

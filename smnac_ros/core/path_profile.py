@@ -513,6 +513,11 @@ class PathFollower(Trajectory):
             return None
         return self.follow(self.path, t, h, h_velocity)
 
+    def forget(self) -> None:
+        """Forget the reference (a clock that went back), keep the path: the next start is h."""
+        self.current = self.previous = None
+        self.switch_time = -math.inf
+
     def stop(self, t: float) -> PathProfile | None:
         """Brake along the current reference from ``t`` to rest; None without a reference."""
         if self.current is None:

@@ -30,7 +30,8 @@ positions, velocities and accelerations of point h, joint ``h``, frame ``frame_i
   ``max_acceleration``; a path received meanwhile waits; fresh odometry resumes the path
   (from the reference if point h is near it, else from point h).
 - Nothing is published before a first path; a non-finite sample is never published
-  (``non_finite_samples``).
+  (``non_finite_samples``). A clock that goes back (a restarted sim time) starts the path
+  again from point h at the next odometry (``clock_jumps_back``).
 
 Run::
 
@@ -303,6 +304,16 @@ class PathReference(Node):
         if self._follower.current is None:
             return
         points = self._grid.points(self._now_ns())
+        if points.clock_went_back:
+            # the profile's times lie ahead of the new clock: start the path again from point h
+            self._diag.count('clock_jumps_back')
+            self.get_logger().warning('the clock went back: the path starts again from point h',
+                                      throttle_duration_sec=5.0)
+            f = self._follower
+            f.forget()
+            self._pending = f.path
+            self._grid.t0_ns = None  # time zero again: the next start
+            return
         try:
             samples = self._grid.samples(self._follower, points.times_ns)
         except SmnacError:
