@@ -185,5 +185,5 @@ def test_a_clock_that_goes_back_starts_the_path_again_from_point_h(node):
     node.publish()
     ref = published(node)[-1]
     # from point h, (0.7, 0), at rest, on the new clock
-    assert ref.evaluate((T0 + NS // 10) / NS)[:4] == pytest.approx((0.7, 0.0, 0.0, 0.0),
-                                                                  abs=1e-9)
+    start = ref.evaluate((T0 + NS // 10) / NS)
+    assert (start.x, start.y, start.vx, start.vy) == pytest.approx((0.7, 0.0, 0.0, 0.0), abs=1e-9)
