@@ -76,7 +76,7 @@ STILL, STILL_FOR = (0.003, 0.01), 1.0
 #: 90 degree corner that the reference turns within one 0.05 m piece (the kinematic controller
 #: reads the horizon through a cubic Hermite interpolation, which rounds the vertex, and Eq. 4's
 #: feedback lags it). 1.5 times the largest measured, for a loaded CPU's late commands; without
-#: the corner slow-down (break-check, three runs) 17.7 and 21.7 mm, and saturated commands.
+#: the corner slow-down (break-check, three runs) 17.7 and 21.7 mm and saturated commands.
 H_BOUND = 0.016
 #: the profile keeps the commands off the robot's limits (measured peaks 0.42-0.46 m/s, once
 #: 0.62, and 1.43-1.45 rad/s, the latter the robot turning about point h in the right-hand

@@ -24,6 +24,7 @@ with ros_imports():  # in-process nodes: rclpy, the messages and the node's modu
     from smnac_ros.nodes.convert import state_to_odometry
     from smnac_ros.nodes.path_reference import PathReference
 
+from smnac_ros.core.errors import ConfigError
 from smnac_ros.core.model import RobotState
 from smnac_ros.core.stamps import NS
 
@@ -187,3 +188,15 @@ def test_a_clock_that_goes_back_starts_the_path_again_from_point_h(node):
     # from point h, (0.7, 0), at rest, on the new clock
     start = ref.evaluate((T0 + NS // 10) / NS)
     assert (start.x, start.y, start.vx, start.vy) == pytest.approx((0.7, 0.0, 0.0, 0.0), abs=1e-9)
+
+
+def test_a_bad_start_value_is_refused_with_the_reason():
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=230)
+    try:
+        with pytest.raises(ConfigError, match=r'max_speed 4.0 is above plausible_speed\[0\] 3.75'):
+            PathReference(context=ctx, parameter_overrides=[Parameter('max_speed', value=4.0)])
+        with pytest.raises(ConfigError, match='parameter resolution'):
+            PathReference(context=ctx, parameter_overrides=[Parameter('resolution', value=0.0)])
+    finally:
+        rclpy.try_shutdown(context=ctx)
