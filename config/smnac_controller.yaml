@@ -54,6 +54,8 @@ smnac_controller:
     identification_verdict: ''    # written by smnac identify beside nominal_theta
     accept_unusable_model: false  # start even with a model smnac identify marked unusable
     cmd_vel_stamped: false        # TwistStamped on cmd_vel (Jazzy diff_drive_controller)
+    velocity_source: kinematic    # kinematic (paired by stamp); twist, twist_stamped: held
+    reference_time_constant: 0.1  # held modes: tau_m of the reference the SMNAC tracks (s)
     odom_timeout: 0.5             # stale odometry: command zero (s)
     reference_timeout: 0.5        # stale velocity reference: command zero (s)
     state_period: 0.01            # smnac_controller/state at most every 10 ms of stamps (0: all)

@@ -15,6 +15,22 @@ blends from what the robot last got (within the limits too) over ``switch_blend_
 (core.switch does the blend and the clipping); a switch requested through the service takes
 effect at the next control step, so the first command after it equals the last one.
 
+``velocity_source`` (read-only) says what ``velocity_reference`` is: ``kinematic`` (the
+default, above: TwistStamped stamped with its odometry, kinematic_controller's), ``twist``
+(geometry_msgs/Twist from any source: Nav2's velocity smoother, teleop, twist_mux) or
+``twist_stamped`` (TwistStamped stamped by any clock: its stamp is read for its order only,
+an older one than the last accepted is dropped and counted). In ``twist`` and
+``twist_stamped`` the node computes on each accepted odometry sample with the newest
+reference held (:mod:`smnac_ros.core.held_source`), stamps ``cmd_vel`` and the state with the
+odometry's stamp, judges the reference's age by its arrival on the node's clock
+(``reference_timeout``) and, on a stale-reference stop, forgets it (the source must speak
+again before the robot moves). Sw1 off and no blend running: ``cmd_vel`` is the source's
+reference (within the speed limits); else the SMNAC tracks (and the blend runs towards) the
+shaped reference of :class:`smnac_ros.core.held_reference.HeldReference`, a first-order model
+of time constant ``reference_time_constant`` within ``max_linear_acceleration``,
+``max_angular_acceleration`` (when > 0); the state's ``u_ref``, ``omega_ref`` are the
+reference Sw1 stepped.
+
 Topics: ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stamped``),
 ``smnac_controller/sw1_state`` (std_msgs/Bool, reliable, transient-local, depth 1: published
 at start and on every change), ``smnac_controller/state`` (std_msgs/Float64MultiArray, one
@@ -28,8 +44,9 @@ Parameters: every :class:`~smnac_ros.core.smnac.SmnacConfig` field (``lambda``,
 smnac_controller.yaml), its description, range and read-only taken from the field's
 :class:`~smnac_ros.core.smnac.config.Setting`; ``nominal_theta``, ``switch_blend_time``,
 ``sw1_initially_on``, ``adapt``, ``state_file``, ``initial_state_file``, ``cmd_vel_stamped``,
-``identification_verdict`` with ``accept_unusable_model`` (a model ``smnac identify`` marked
-unusable is refused at start unless accepted),
+``velocity_source``, ``reference_time_constant``, ``identification_verdict`` with
+``accept_unusable_model`` (a model ``smnac identify`` marked unusable is refused at start
+unless accepted),
 ``odom_timeout``, ``reference_timeout``, ``state_period``, ``max_stamp_lead``,
 ``max_stamp_lag``, ``plausible_*``. A gain changed at
 runtime is validated by SmnacConfig (a refusal names the reason and changes nothing); an
@@ -66,8 +83,17 @@ from rclpy.node import Node
 from smnac_ros.core.config import smnac_config
 from smnac_ros.core.errors import ConfigError, SampleError, StateFileError
 from smnac_ros.core.filters import all_finite
+from smnac_ros.core.held_reference import Shaping, VELOCITY_SOURCES
+from smnac_ros.core.held_source import held_source
 from smnac_ros.core.identify import verdict_refusal
-from smnac_ros.core.inputs import Match, ReferenceMatcher, VelocityReference, Verdict, Watchdog
+from smnac_ros.core.inputs import (
+    Match,
+    ReferenceMatcher,
+    Stop,
+    VelocityReference,
+    Verdict,
+    Watchdog,
+)
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import odometry_to_state, twist_to_pair
 from smnac_ros.core.model import parse_theta, PIONEER_2DX
@@ -138,6 +164,16 @@ def parameter_table() -> list[Param]:
               'identify marked unusable (identification_verdict)', read_only=True),
         Param('cmd_vel_stamped', False, 'publish cmd_vel as TwistStamped (as the Jazzy '
               'diff_drive_controller wants) instead of Twist', read_only=True),
+        Param('velocity_source', 'kinematic', 'what velocity_reference is: kinematic '
+              '(TwistStamped stamped with the odometry it was computed from, kinematic_'
+              "controller's), twist (geometry_msgs/Twist from any source: Nav2, teleop, "
+              'twist_mux) or twist_stamped (TwistStamped stamped by any clock); twist and '
+              'twist_stamped are held and computed on each odometry sample', read_only=True,
+              constraints='one of ' + ', '.join(VELOCITY_SOURCES)),
+        Param('reference_time_constant', 0.1, 'velocity_source twist or twist_stamped: time '
+              'constant of the reference model the SMNAC tracks (s; a step of the source '
+              'becomes a first-order ramp, within max_linear_acceleration and '
+              'max_angular_acceleration when > 0); 0: the source unfiltered', (0.0, 5.0)),
         Param('odom_timeout', 0.5, 'odometry older than this (s) gives a zero command',
               (0.01, 60.0)),
         Param('reference_timeout', 0.5, 'no velocity reference for this long (s): zero '
@@ -167,8 +203,15 @@ _KEPT = {
 _GAIN_NAMES = ['nominal_theta'] + [m.name for m in _SETTINGS.values() if not m.read_only]
 _RUNTIME = (_GAIN_NAMES + ['switch_blend_time', 'adapt', 'state_file', 'odom_timeout',
                            'reference_timeout', 'state_period', 'max_stamp_lead',
-                           'max_stamp_lag']
+                           'max_stamp_lag', 'reference_time_constant']
             + [q.name for q in PLAUSIBILITY_PARAMS])
+
+
+def _shaping(time_constant: float, config: SmnacConfig) -> Shaping:
+    """Return the held reference's model: ``time_constant``, the SMNAC's acceleration limits."""
+    return Shaping(float(time_constant),
+                   (config.max_linear_acceleration, config.max_angular_acceleration),
+                   config.max_sample_gap)
 
 
 class SmnacControllerNode(Node):
@@ -188,6 +231,12 @@ class SmnacControllerNode(Node):
         ctrl = make_controller('smnac', nominal, smnac_config(p), p['adapt'],
                                p['initial_state_file'] or None, backend=default_backend())
         self._sw1 = Sw1(ctrl, p['switch_blend_time'], on=p['sw1_initially_on'])
+        # velocity_source twist, twist_stamped: the newest reference held (core.held_source);
+        # None: kinematic, each reference paired with the odometry of its stamp
+        self._source = held_source(p['velocity_source'],
+                                   _shaping(p['reference_time_constant'], ctrl.config))
+        self._source_name = p['velocity_source']
+        self._blend_until = -math.inf  # Sw1's blend runs until this sample time (s)
         self._sw1_requested = bool(p['sw1_initially_on'])
         self._switch_request: bool | None = None
         self._inputs = ReferenceMatcher(int(p['odom_timeout'] * NS))
@@ -215,8 +264,13 @@ class SmnacControllerNode(Node):
         self._sw1_pub = self.create_publisher(Bool, '~/sw1_state', LATCHED_QOS)
         self._state_pub = self.create_publisher(Float64MultiArray, '~/state', DATA_QOS)
         self.create_subscription(Odometry, 'odom', self._on_odom, CONTROL_QOS)
-        self.create_subscription(TwistStamped, 'velocity_reference', self._on_reference,
-                                 CONTROL_QOS)
+        if self._source is None:
+            self.create_subscription(TwistStamped, 'velocity_reference', self._on_reference,
+                                     CONTROL_QOS)
+        else:
+            stamped = self._source.ordered
+            self.create_subscription(TwistStamped if stamped else Twist, 'velocity_reference',
+                                     self._on_held_reference, CONTROL_QOS)
         self.create_service(SetBool, '~/sw1', self._on_sw1)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/save_state', self._on_save_state)
@@ -238,7 +292,8 @@ class SmnacControllerNode(Node):
         self._publish_sw1()
         src = p['initial_state_file'] or 'the nominal model'
         self.get_logger().info(f'Sw1 {"on" if self._sw1_requested else "off"}, learning from '
-                               f'{src}, adapt={p["adapt"]}; {self.controller.describe_backend()}')
+                               f'{src}, adapt={p["adapt"]}, velocity_source '
+                               f'{self._source_name}; {self.controller.describe_backend()}')
 
     @property
     def controller(self) -> Smnac:
@@ -261,6 +316,7 @@ class SmnacControllerNode(Node):
             raise ConfigError('state_file must be a path (string)')
         plausibility_limits(values)
         StampTolerance(values['max_stamp_lead'], values['max_stamp_lag'])
+        _shaping(values['reference_time_constant'], self.controller.config)
 
     def _apply_update(self, values: dict[str, Any], changed: set[str]) -> None:
         kept = ''
@@ -281,6 +337,9 @@ class SmnacControllerNode(Node):
         self._guard.reset_gap = float(values['odom_timeout'])
         tolerance = StampTolerance(values['max_stamp_lead'], values['max_stamp_lag'])
         self._odom_stamps.tolerance = self._ref_stamps.tolerance = tolerance
+        if self._source is not None:  # the time constant, or acceleration limits rebuilt
+            self._source.shaping = _shaping(values['reference_time_constant'],
+                                            self.controller.config)
         what = ', '.join(sorted(changed))
         if kept:
             what += f' (SMNAC rebuilt, {kept})'
@@ -304,12 +363,56 @@ class SmnacControllerNode(Node):
         self._watch.received('odometry', now)
         arrival = self._inputs.odometry(t_ns, (s.u, s.omega))
         if arrival.repeated:
-            return  # the same step again (a lockstep sim waiting for its command)
+            # the same step again (a lockstep sim waiting for its command): in a held mode the
+            # odometry is the step, so it is answered again
+            if self._source is not None and self._watch.fresh('velocity_reference', now):
+                self._diag.count('repeated_steps')
+                self._publish_cmd(t_ns, self._last_cmd)
+            return
         if arrival.restarted_from is not None:
             self._restart_time(t_ns, arrival.restarted_from)
         self._guard.accept(t_ns / NS, (s.u, s.omega))
-        if arrival.released is not None:
+        if self._source is not None:
+            self._held_sample(t_ns, (s.u, s.omega), now)
+        elif arrival.released is not None:
             self._act(arrival.released)
+
+    def _on_held_reference(self, msg: Twist | TwistStamped) -> None:
+        """Hold a source's reference (velocity_source twist, twist_stamped; core.held_source)."""
+        now = self._now_ns()
+        stamped = self._source.ordered
+        try:
+            xref = twist_to_pair(msg.twist if stamped else msg, self._limits,
+                                 'velocity_reference')
+        except SampleError as exc:
+            self._diag.reject('rejected_velocity_references', self._ref_log, exc)
+            return
+        self._diag.accepted(self._ref_log)
+        stamp = time_to_ns(msg.header.stamp) if stamped else None
+        if not self._source.receive(xref, stamp):
+            self._diag.count('out_of_order_velocity_references')
+            self.get_logger().warning(
+                f'velocity reference stamped {stamp / NS:.3f} s, before the last one '
+                f'({self._source.last_stamp_ns / NS:.3f} s): ignored',
+                throttle_duration_sec=5.0)
+            return
+        if stamped:
+            self._frame = msg.header.frame_id or 'base_link'
+        self._watch.received('velocity_reference', now)
+
+    def _held_sample(self, t_ns: int, x: tuple[float, float], now: int) -> None:
+        """Compute on an odometry sample with the held reference (a stale one: zero)."""
+        stop = self._watch.check(now)
+        if stop is not None:
+            self._stop(stop, t_ns)
+            return
+        t = t_ns / NS
+        self._apply_switch(t)
+        step = self._source.step(t_ns, x, not self._sw1.on and t >= self._blend_until)
+        if step is None:
+            return  # never commanded: cmd_vel is left to others
+        self._stale = ''
+        self._compute(t_ns, x, step[0])
 
     def _on_reference(self, msg: TwistStamped) -> None:
         now = self._now_ns()
@@ -349,6 +452,8 @@ class SmnacControllerNode(Node):
             f'restarting the time base and integrators, keeping what was learned ({n} so far)')
         self._guard.reset()
         self.controller.restart()
+        if self._source is not None:
+            self._source.restart()
 
     def _act(self, match: Match) -> None:
         """Carry out the matcher's decision on a velocity reference."""
@@ -373,13 +478,25 @@ class SmnacControllerNode(Node):
         self._stale = ''
         self._compute(t_ns, odom.x, ref.xref)
 
+    def _apply_switch(self, t: float) -> None:
+        """Carry out a switch the service asked for, at the sample time ``t`` (s)."""
+        if self._switch_request is not None:
+            message = self._switch(self._switch_request, t)
+            self._switch_request = None
+            self.get_logger().info(f'{message} (at t={t:.3f} s)')
+
+    def _switch(self, on: bool, t: float) -> str:
+        """Switch Sw1 at ``t``; note until when its blend runs (the held modes need it)."""
+        was = self._sw1.on
+        message = self._sw1.set(on, t)
+        if self._sw1.on != was:
+            self._blend_until = t + self._sw1.blend_time
+        return message
+
     def _compute(self, t_ns: int, x: tuple[float, float], xref: tuple[float, float]) -> None:
         """Step Sw1 on the sample at ``t_ns`` and send its command."""
         t = t_ns / NS
-        if self._switch_request is not None:
-            message = self._sw1.set(self._switch_request, t)
-            self._switch_request = None
-            self.get_logger().info(f'{message} (at t={t:.3f} s)')
+        self._apply_switch(t)
         try:
             out = self._sw1.step(t, x, xref)
         except SampleError as exc:
@@ -475,14 +592,20 @@ class SmnacControllerNode(Node):
         stop = self._watch.check(now)
         if stop is None:
             return  # inputs fresh, or never commanded: leave cmd_vel to others
+        self._stop(stop, now)
+
+    def _stop(self, stop: Stop, t_ns: int) -> None:
+        """Send a zero command stamped ``t_ns`` for the watchdog's ``stop``."""
         reason = f'no {stop.stale}'
         # count and warn once per outage (the sample path may rewrite self._stale meanwhile)
         if stop.new:
             self._diag.count('stale_input_stops')
             self.get_logger().warning(f'{reason} within the timeout: zero command')
             self._outage()
+        if self._source is not None and stop.stale == 'velocity_reference':
+            self._source.clear()  # an old command never comes back: the source must speak
         self._stale = f'{reason} within the timeout: zero command'
-        self._send(now, (0.0, 0.0))
+        self._send(t_ns, (0.0, 0.0))
 
     # -- services ------------------------------------------------------------------------------
 
@@ -504,8 +627,12 @@ class SmnacControllerNode(Node):
                                 f'step, blending from the last command over {blend:g} s')
         else:
             self._switch_request = None
-            t = (self._inputs.last_sample_ns or 0) / NS
-            self._sw1.set(on, t)
+            latest = self._inputs.history.latest
+            if self._source is None or latest is None:
+                t = (self._inputs.last_sample_ns or 0) / NS
+            else:  # a held mode: the time base is the odometry's
+                t = latest.t_ns / NS
+            self._switch(on, t)
             response.message = (f'Sw1 {"on" if on else "off"}: {what} (no control step is '
                                 'running: it takes over at the first one)')
         self.get_logger().info(response.message)
@@ -549,6 +676,7 @@ class SmnacControllerNode(Node):
         ctrl = self.controller
         g = ctrl.learned.theta_g
         extra = {'sw1': self._sw1_requested, 'adapt': ctrl.adapt, 'samples': self._samples,
+                 'velocity_source': self._source_name,
                  'saturated_samples': self._saturated, 'g_hat': [float(g[0]), float(g[1])],
                  'weight_norm': ctrl.weight_norm}
         if self._stale:
