@@ -23,6 +23,15 @@ run_graph`, :func:`~smnac_ros.graph.run.run_metrics`); the default scenario is
 offline with the core (:func:`~smnac_ros.graph.run.frozen_metrics`) with the adaptation
 frozen, and puts ``frozen_rms_error_after_switch_m`` and ``frozen_steady_rms_error_m`` next to
 the graph's own numbers: what the learning bought.
+
+``--source teleop`` runs smnac_controller as a dynamic layer under a teleop-like source
+instead (:mod:`smnac_ros.graph.teleop`): pioneer_sim in real time at 10 Hz odometry with a
+payload (theta1, theta2 x ``--load-factor``, default 2) and smnac_controller with
+``velocity_source:=twist``; this process publishes key presses at 10 Hz, a ramp at 20 Hz and
+presses at 5 Hz (:data:`~smnac_ros.core.source_profiles.TELEOP`) as Twist on
+``velocity_reference``, switches Sw1 on at ``--switch-at`` (default 24 s of 48 s), prints the
+velocity error (RMS of u - u_ref, omega - omega_ref against the source) of the base alone and
+with the SMNAC, and writes DIR/summary.json and DIR/report/velocity_tracking.png (no bag).
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ from smnac_ros.core.config import load_params
 from smnac_ros.core.drive import check_control_period
 from smnac_ros.core.errors import ConfigError, SmnacError
 from smnac_ros.core.model import parse_theta, ROBOTS
+from smnac_ros.core.source_profiles import TELEOP
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import TRAJECTORIES
 from smnac_ros.graph import (
@@ -64,6 +74,14 @@ from smnac_ros.graph import (
 )
 
 __all__ = ['add_parser', 'run', 'report_step']
+
+#: the period of the teleop profile (s)
+TELEOP_PERIOD = TELEOP.period
+#: ``--source teleop``: four cycles of the teleop profile, Sw1 on after two (s)
+TELEOP_DURATION = 4 * TELEOP_PERIOD
+TELEOP_SWITCH_AT = 2 * TELEOP_PERIOD
+#: ``--source teleop``: the payload's default factor on theta1, theta2 (from the start)
+TELEOP_LOAD_FACTOR = 2.0
 
 
 def _control_period_limits() -> tuple[float, float]:
@@ -94,9 +112,16 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--duration', type=finite, default=None, metavar='S',
                    help=f'sim-time seconds to run (default {DEFAULT_DURATION:g}: two laps of '
                         'the figure eight; with --trajectory-bag: the recorded reference)')
-    p.add_argument('--switch-at', type=finite, default=DEFAULT_SWITCH_AT, metavar='S',
-                   help=f'sim time at which Sw1 goes on (default {DEFAULT_SWITCH_AT:g}; 0: on '
-                        'from the start)')
+    p.add_argument('--switch-at', type=finite, default=None, metavar='S',
+                   help=f'sim time at which Sw1 goes on (default {DEFAULT_SWITCH_AT:g}; '
+                        f'--source teleop: {TELEOP_SWITCH_AT:g}; 0: on from the start)')
+    p.add_argument('--source', choices=('kinematic', 'teleop'), default='kinematic',
+                   help='kinematic (default: the graph of Fig. 2 in lockstep) or teleop: '
+                        'smnac_controller (velocity_source twist) under teleop-like key '
+                        'presses and a ramp published as Twist, in real time, on a loaded '
+                        'robot; it uses --duration (default '
+                        f'{TELEOP_DURATION:g}), --switch-at, --output, --robot-theta, '
+                        '--load-factor (default 2), --domain-id (0..232), --timeout')
     p.add_argument('--output', default='out/demo', metavar='DIR',
                    help='directory for summary.json, bag/, report/ and the logs of the nodes '
                         '(default out/demo)')
@@ -128,7 +153,7 @@ def add_parser(subparsers: Any) -> None:
                                         f'{DEFAULT_LOAD_CHANGE_TIME:g}; < 0: never)')
     load.add_argument('--no-load-change', action='store_true',
                       help='no payload change: the robot keeps --robot-theta all the way')
-    p.add_argument('--load-factor', type=finite, default=DEFAULT_LOAD_FACTOR, metavar='K',
+    p.add_argument('--load-factor', type=finite, default=None, metavar='K',
                    help='the payload multiplies theta1 and theta2 by K (default '
                         f'{DEFAULT_LOAD_FACTOR:g})')
     p.add_argument('--profile', choices=('ideal', 'pioneer2dx_real'), default='ideal',
@@ -153,6 +178,10 @@ class _Options:
 
 def _options(args: argparse.Namespace) -> _Options:
     """Validate the options; ConfigError (BagError for --trajectory-bag) names the bad one."""
+    if args.switch_at is None:
+        args.switch_at = DEFAULT_SWITCH_AT
+    if args.load_factor is None:
+        args.load_factor = DEFAULT_LOAD_FACTOR
     if args.time_scale is None:  # a recording and the excitation run as they are
         args.time_scale = (1.0 if args.trajectory_bag or args.trajectory == 'excitation'
                            else DEFAULT_TIME_SCALE)
@@ -237,6 +266,91 @@ def _request_stop(signum: int, frame: Any) -> None:
     STOP.set()
 
 
+def _run_teleop(args: argparse.Namespace) -> int:
+    """``smnac demo --source teleop``: run, print and write what the module doc says."""
+    from smnac_ros.graph.teleop import run_teleop, teleop_summary
+
+    if args.trajectory_bag or args.profile != 'ideal':
+        raise ConfigError('--source teleop takes no --trajectory-bag or --profile (its robot '
+                          'gives ideal odometry at 10 Hz)')
+    duration = TELEOP_DURATION if args.duration is None else float(args.duration)
+    switch_at = TELEOP_SWITCH_AT if args.switch_at is None else float(args.switch_at)
+    factor = TELEOP_LOAD_FACTOR if args.load_factor is None else float(args.load_factor)
+    if not duration > 0.0:
+        raise ConfigError(f'--duration must be > 0 s, got {duration:g}')
+    if not 0.0 <= switch_at < duration:
+        raise ConfigError(f'--switch-at must be in [0, --duration), got {switch_at:g}')
+    if not 0.0 < factor <= 100.0:
+        raise ConfigError(f'--load-factor must be > 0 (and <= 100), got {factor:g}')
+    domain = default_domain_id() if args.domain_id is None else args.domain_id
+    if not 0 <= domain <= 232:  # as smnac switch: 102..232 work, ports may meet ephemeral ones
+        raise ConfigError(f'--domain-id must be in 0..232, got {domain}')
+    robot = parse_theta(args.robot_theta, '--robot-theta').loaded(factor)
+    timeout = args.timeout if args.timeout is not None else 60.0 + duration
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f'smnac demo --source teleop: ROS domain {domain} (localhost only), real time; '
+          f'pioneer_sim at 10 Hz odometry carrying a payload (theta1, theta2 x{factor:g}); '
+          'teleop-like key presses at 10 Hz, a ramp at 20 Hz, presses at 5 Hz as Twist on '
+          'velocity_reference; smnac_controller velocity_source twist; Sw1 on at '
+          f'{switch_at:g} s, {duration:g} s in all; logs in {out / "logs"}', flush=True)
+    STOP.clear()
+    previous = {sig: signal.signal(sig, _request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    progress = _Progress(duration)
+    try:
+        res = run_teleop(robot, domain, duration, switch_at,
+                         log_dir=out / 'logs', timeout=timeout, progress=progress)
+    finally:
+        progress.done()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    summary = teleop_summary(res, duration, TELEOP_PERIOD)
+    summary.update({'source': 'teleop', 'robot_theta': list(robot.as_tuple()),
+                    'load_factor': factor, 'domain_id': domain})
+    figure = out / 'report' / 'velocity_tracking.png'
+    _teleop_figure(res, summary, figure)
+    summary['report_figures'] = [str(figure)]
+    (out / 'summary.json').write_text(json.dumps(summary, indent=1) + '\n')
+    _print_teleop(summary, out)
+    return 0
+
+
+def _teleop_figure(res: Any, summary: dict[str, Any], path: Path) -> None:
+    """Draw the teleop run's velocities in the summary's windows (report.plots)."""
+    import numpy as np
+
+    from smnac_ros.report.plots import write_velocity_figure
+
+    windows = {}
+    if 'smnac_window_s' in summary:
+        windows['base alone (Sw1 off)'] = tuple(summary['base_alone_window_s'])
+        windows['with the SMNAC (Sw1 on)'] = tuple(summary['smnac_window_s'])
+    else:
+        windows['base alone (Sw1 off)'] = tuple(summary['base_alone_window_s'])
+    write_velocity_figure(np.array(res.odom).reshape(-1, 3), np.array(res.sent).reshape(-1, 3),
+                          np.array(res.cmds).reshape(-1, 3), windows, path,
+                          summary.get('switch_time_s'))
+
+
+def _print_teleop(s: dict[str, Any], out: Path) -> None:
+    def window(name: str) -> str:
+        a, b = s[f'{name}_window_s']
+        return (f'{s[f"{name}_rms_u_error_m_s"]:.4f} m/s, '
+                f'{s[f"{name}_rms_omega_error_rad_s"]:.4f} rad/s ({a:g}-{b:g} s)')
+
+    if s.get('switch_time_s') is not None:
+        print(f'  Sw1 on at t = {s["switch_time_s"]:.2f} s: {s["switch_response"]}')
+    line = f'  velocity error RMS (u, omega) against the source: base alone {window("base_alone")}'
+    if 'smnac_window_s' in s:
+        line += (f'; with the SMNAC {window("smnac")}: {s["ratio_u"]:.2f}x, '
+                 f'{s["ratio_omega"]:.2f}x')
+    print(line)
+    print(f'  {s["commands"]} commands, every one within the speed limits and finite: '
+          f'{"yes" if s["commands_within_limits"] else "NO"}; oscillation guard back-offs '
+          f'{s["backoffs"]}, rejected references {s["rejected_velocity_references"]}')
+    print(f'  wrote {out / "summary.json"}, {", ".join(s["report_figures"])}')
+
+
 #: what the report (from the bag) and the demo (from what the monitor received) must agree on
 REPORT_KEYS = ('rms_error_before_switch_m', 'rms_error_after_switch_m', 'rms_error_m',
                'max_error_m', 'iae_m_s', 'control_effort', 'switch_time_s')
@@ -277,6 +391,8 @@ def _check_bag(out: Path, res: GraphRun, log_dir: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo; return 0 when the run completed (and its bag and report were written)."""
+    if args.source == 'teleop':
+        return _run_teleop(args)
     opt = _options(args)
     out = opt.output
     if args.record and (out / 'bag').exists():

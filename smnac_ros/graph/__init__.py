@@ -15,6 +15,8 @@ The ROS graph of Fig. 2 as processes: its table, their supervision, readiness an
 - :mod:`~smnac_ros.graph.run`: :func:`run_graph` (all of it, with the Sw1 switch at an exact
   step) -> :class:`GraphRun`, :func:`run_metrics`, and the offline twin
   :func:`offline_scenario` / :func:`frozen_metrics`.
+- :mod:`~smnac_ros.graph.teleop`: :func:`run_teleop`, smnac_controller under a teleop-like
+  source (``smnac demo --source teleop``) -> :class:`TeleopRun`, :func:`teleop_summary`.
 - :mod:`~smnac_ros.graph.defaults`: the demo's default scenario.
 
 Every name is importable from here; a module is imported on first use, so that importing the
@@ -44,6 +46,8 @@ _WHERE = {
                      'subscribed'), 'readiness'),
     **dict.fromkeys(('GraphRun', 'frozen_metrics', 'offline_scenario', 'run_graph',
                      'run_metrics'), 'run'),
+    **dict.fromkeys(('TeleopRun', 'run_teleop', 'teleop_processes', 'teleop_summary',
+                     'TELEOP_ODOM_RATE'), 'teleop'),
 }
 
 __all__ = sorted(_WHERE, key=str.lower)

@@ -13,7 +13,7 @@ import numpy as np
 
 from smnac_ros.report.data import Learning, learning, RunData
 
-__all__ = ['write_figures']
+__all__ = ['write_figures', 'write_velocity_figure']
 
 
 def _pyplot():
@@ -243,6 +243,45 @@ def _learning_figure(plt: Any, d: Learning, ts: float | None, lo: float, hi: flo
                       + ("against the simulated robot's true values" if truth else
                          '(no pioneer_sim/true_theta in the bag: estimates only)'),
                       fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_velocity_figure(odom: np.ndarray, sent: np.ndarray, cmds: np.ndarray,
+                          windows: dict[str, tuple[float, float]], path: Path,
+                          switch_time: float | None = None) -> Path:
+    """
+    Write the velocity tracking figure of ``smnac demo --source teleop`` to ``path``.
+
+    ``odom``, ``sent``, ``cmds``: rows ``(t, u, omega)`` of the measured velocities, the
+    source's references and the commands; ``windows``: ``{title: (start, end)}``, one column
+    each (the base alone, with the SMNAC), u above omega.
+    """
+    plt = _pyplot()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cols = list(windows.items())
+    fig, axes = plt.subplots(2, len(cols), figsize=(6 * len(cols), 6), squeeze=False,
+                             sharey='row')
+    for j, (title, (lo, hi)) in enumerate(cols):
+        for i, (name, unit) in enumerate((('u', 'm/s'), ('omega', 'rad/s'))):
+            ax = axes[i][j]
+            so, ss, sc = (_span(a[:, 0], lo, hi) for a in (odom, sent, cmds))
+            ax.step(sent[ss, 0], sent[ss, 1 + i], where='post', label=f'{name}_ref (source)',
+                    linewidth=1.2, color='black')
+            ax.plot(odom[so, 0], odom[so, 1 + i], label=f'{name} (odom)', linewidth=1.4)
+            ax.step(cmds[sc, 0], cmds[sc, 1 + i], where='post', label='cmd_vel',
+                    linewidth=0.8, alpha=0.7)
+            if switch_time is not None and lo <= switch_time <= hi:
+                _mark_switch(ax, switch_time)
+            ax.set_ylabel(f'{name} ({unit})')
+            ax.grid(True, alpha=0.3)
+            if i == 0:
+                ax.set_title(title)
+            else:
+                ax.set_xlabel('t (s from the first reference)')
+        axes[0][j].legend(loc='best', fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
