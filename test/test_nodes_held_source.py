@@ -17,9 +17,17 @@ with ros_imports():  # in-process nodes: rclpy, the messages and the nodes' modu
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
+    from rclpy.qos import (
+        DurabilityPolicy,
+        qos_check_compatible,
+        QoSCompatibility,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
     from rclpy.time import Time
     from ros_harness import Recorder
     from smnac_ros.nodes.convert import ns_to_time, state_to_odometry
+    from smnac_ros.nodes.qos import CONTROL_QOS
     from smnac_ros.nodes.smnac_controller import SmnacControllerNode, STATE_FIELDS
     from std_srvs.srv import SetBool
 
@@ -280,3 +288,38 @@ def test_the_kinematic_default_still_subscribes_twist_stamped(make):
     types = {t for name, t in ((s.topic_name, s.msg_type) for s in node.subscriptions)
              if name.endswith('velocity_reference')}
     assert types == {TwistStamped}
+
+
+def test_a_repeated_odometry_is_answered_again_in_a_held_mode(make):
+    # a lockstep sim waiting for its command sends the same step again: the odometry is the
+    # step in a held mode, so the node answers it with the same command, counted
+    node = make(velocity_source='twist', sw1_initially_on=True)
+    run = Run(node, lambda t: (0.3, 0.2))
+    run.run(2.0)
+    n = len(_cmds(node))
+    node._on_odom(state_to_odometry(RobotState(u=run.x[0], omega=run.x[1]), run.t_ns))
+    assert len(_cmds(node)) == n + 1 and _cmds(node)[-1] == _cmds(node)[-2]
+    assert node._diag.counters['repeated_steps'] == 1
+
+
+#: what the sources of docs/graph.md publish cmd_vel with: Nav2 Jazzy's
+#: nav2_util::TwistPublisher(node, topic, 1) and twist_mux's QoS(KeepLast(1)) (reliable,
+#: volatile, keep last 1), teleop_twist_keyboard's and teleop_twist_joy's depth 10
+SOURCE_QOS = {
+    'nav2': QoSProfile(depth=1),
+    'twist_mux': QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE),
+    'teleop': QoSProfile(depth=10),
+    'transient local': QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+}
+
+
+@pytest.mark.parametrize('source', SOURCE_QOS)
+def test_the_velocity_reference_subscription_matches_the_sources(source):
+    compatible, why = qos_check_compatible(SOURCE_QOS[source], CONTROL_QOS)
+    assert compatible != QoSCompatibility.ERROR, why
+
+
+def test_a_best_effort_source_does_not_match_as_docs_graph_md_says():
+    best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    assert qos_check_compatible(best_effort, CONTROL_QOS)[0] == QoSCompatibility.ERROR
