@@ -1,7 +1,8 @@
 """
-``smnac bench cost|tracking|soak|compute|chaos``: benchmarks that print their figures.
+``smnac bench cost|tracking|soak|compute|chaos|velocity``: benchmarks that print figures.
 
-cost, tracking and compute assert nothing; soak judges its run by the criteria of
+cost, tracking, compute and velocity assert nothing (velocity names the targets it misses);
+soak judges its run by the criteria of
 :mod:`smnac_ros.bench.soak` and exits 1 when one fails; chaos (:mod:`smnac_ros.bench.chaos`)
 exits 1 when a fault did not recover or a process died on its own.
 """
@@ -62,23 +63,38 @@ def add_parser(subparsers: Any) -> None:
                     '(SIGKILL and restart, SIGSTOP, bad odometry / velocity references / '
                     'references, Sw1 toggles, reset, save_state, valid and invalid parameter '
                     'changes): per kind tried, recovered, worst recovery, largest command step, '
-                    'limits held, full-scale answers, learned state kept, learning jumps.')
-    p.add_argument('what', nargs='?', choices=('cost', 'tracking', 'soak', 'compute', 'chaos'),
+                    'limits held, full-scale answers, learned state kept, learning jumps. '
+                    'velocity: the SMNAC as a dynamic layer under a velocity source '
+                    '(velocity_source twist): a pure-pursuit follower, teleop steps and '
+                    'smoothed ramps on the nominal, loaded, heavy, real-profile and '
+                    'wheelbase robots, base alone against Sw1 on and frozen (RMS of u - u_ref '
+                    'and omega - omega_ref, lag, overshoot, limits), and the tuning of '
+                    'reference_time_constant.')
+    p.add_argument('what', nargs='?',
+                   choices=('cost', 'tracking', 'soak', 'compute', 'chaos', 'velocity'),
                    default='cost',
                    help='which benchmark (default: cost)')
     p.add_argument('--quick', action='store_true',
                    help='tracking: a subset of the matrix (18 cases, half a minute); '
-                        'compute: short runs (about 40 s)')
+                        'compute: short runs (about 40 s); velocity: 4 cases, one measured '
+                        'cycle, no tuning')
     p.add_argument('--held-out', action='store_true',
                    help='tracking: the held-out robots and paths (never used for tuning) '
                         'instead of the benchmark matrix')
     p.add_argument('--jobs', type=positive_int, default=None, metavar='N',
-                   help='tracking: worker processes (default: the CPU count)')
-    p.add_argument('--plant', choices=('model', 'wheelbase', 'mujoco', 'all'), default='model',
+                   help='tracking, velocity: worker processes (default: the CPU count)')
+    p.add_argument('--plant', choices=('model', 'wheelbase', 'mujoco', 'all'), default=None,
                    help='tracking: the robots: model (Eq. 2 robots, default), wheelbase '
                         '(robots that are not Eq. 2: the firmware ramp, the wheel-level plant, '
                         'a 10 kg pickup), mujoco (the MuJoCo base: wheel loops, torque and '
-                        'firmware limits, payload, odometry noise) or all')
+                        'firmware limits, payload, odometry noise) or all; velocity: default '
+                        '(the Eq. 2 robots, the real-robot profile and the wheelbase), mujoco '
+                        '(the MuJoCo bases) or all')
+    p.add_argument('--tau', type=float, default=None, metavar='S',
+                   help='velocity: the shaping time constant reference_time_constant of every '
+                        'Sw1-on run (default: the recommended one)')
+    p.add_argument('--no-tuning', action='store_true',
+                   help='velocity: skip the tuning grid of reference_time_constant')
     p.add_argument('--profile', choices=('ideal', 'pioneer2dx_real'), default='ideal',
                    help="tracking: odometry and command link, as pioneer_sim's profile "
                         '(default ideal; pioneer2dx_real: quantised odometry, commands 30 ms '
@@ -100,9 +116,10 @@ def add_parser(subparsers: Any) -> None:
                         '(repeatable; default: each executor the nodes offer, none with '
                         '--quick)')
     p.add_argument('--output', default=None, metavar='FILE.md',
-                   help='tracking, soak, compute, chaos: also write the report as Markdown '
-                        '(e.g. bench/results/tracking.md, bench/results/soak.md, '
-                        'bench/results/compute.md, bench/results/chaos.md)')
+                   help='tracking, soak, compute, chaos, velocity: also write the report as '
+                        'Markdown (e.g. bench/results/tracking.md, bench/results/soak.md, '
+                        'bench/results/compute.md, bench/results/chaos.md, '
+                        'bench/results/velocity.md)')
     p.add_argument('--log-dir', default=None, metavar='DIR',
                    help="chaos: keep the nodes' logs, the state file and the raw samples "
                         '(recording.json) in DIR (default: a temporary directory)')
@@ -119,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
         return _soak(args)
     if args.what == 'chaos':
         return _chaos(args)
+    if args.what == 'velocity':
+        return _velocity(args)
     if args.what == 'compute':
         from smnac_ros.bench import compute
         command = 'smnac bench compute' + (' --quick' if args.quick else '') + (
@@ -129,8 +148,9 @@ def run(args: argparse.Namespace) -> int:
                            executors=None if args.executor is None else tuple(args.executor))
     from smnac_ros.bench import tracking
     t0 = time.perf_counter()
+    plant = getattr(args, 'plant', None) or 'model'
     selected = tracking.cases(held_out=args.held_out, quick=args.quick, profile=args.profile,
-                              plant=getattr(args, 'plant', 'model'))
+                              plant=plant)
     done = []
 
     def progress(row: dict[str, Any]) -> None:
@@ -145,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     command = 'smnac bench tracking' + ''.join(
         f' --{k.replace("_", "-")}' for k in ('quick', 'held_out') if getattr(args, k)) + (
         f' --profile {args.profile}' if args.profile != 'ideal' else '') + (
-        f' --plant {args.plant}' if getattr(args, 'plant', 'model') != 'model' else '')
+        f' --plant {plant}' if plant != 'model' else '')
     text = tracking.format_report(rows, command=command, wall=wall)
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)
@@ -153,6 +173,59 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         import json
         json.dump({'rows': rows, 'wall_time_s': wall}, sys.stdout)
+        sys.stdout.write('\n')
+    else:
+        print(text)
+    return 0
+
+
+def _velocity(args: argparse.Namespace) -> int:
+    """Run ``smnac bench velocity``: the SMNAC under velocity sources, and the tau_m tuning."""
+    from smnac_ros.bench import velocity
+    plant = args.plant or 'default'
+    if plant not in ('default', 'mujoco', 'all'):
+        print(f'smnac bench: error: velocity --plant takes default, mujoco or all, got {plant}',
+              file=sys.stderr)
+        return 2
+    tau = velocity.DEFAULT_TAU if args.tau is None else args.tau
+    t0 = time.perf_counter()
+    selected = velocity.cases(quick=args.quick, plant=plant)
+    done = []
+
+    def progress(row: dict[str, Any]) -> None:
+        done.append(row)
+        if not args.json:
+            print(f'  [{len(done):3d}/{len(selected)}] {row["case"]}', file=sys.stderr,
+                  flush=True)
+
+    rows = velocity.run_matrix(selected, tau=tau, jobs=args.jobs, quick=args.quick,
+                               progress=progress)
+    tunings, variant = [], []
+    if not args.quick:
+        if not args.json:
+            print('  the same without the oscillation guard ...', file=sys.stderr, flush=True)
+        variant = velocity.run_matrix(selected, tau=tau, jobs=args.jobs,
+                                      overrides=velocity.GUARD_OFF)
+    if not (args.no_tuning or args.quick):
+        if not args.json:
+            print('  tuning reference_time_constant ...', file=sys.stderr, flush=True)
+        tunings = [velocity.tune(jobs=args.jobs),
+                   velocity.tune(jobs=args.jobs, overrides=velocity.GUARD_OFF)]
+    wall = time.perf_counter() - t0
+    command = 'smnac bench velocity' + (' --quick' if args.quick else '') + (
+        f' --plant {plant}' if plant != 'default' else '') + (
+        f' --tau {args.tau:g}' if args.tau is not None else '') + (
+        ' --no-tuning' if args.no_tuning else '')
+    text = velocity.format_report(rows, command=command, wall=wall, tunings=tunings, tau=tau,
+                                  variant_rows=variant)
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(text)
+    if args.json:
+        import json
+        json.dump({'rows': rows, 'tunings': tunings, 'tau': tau, 'wall_time_s': wall,
+                   'misses': velocity.target_misses(rows), 'guard_off_rows': variant},
+                  sys.stdout)
         sys.stdout.write('\n')
     else:
         print(text)
