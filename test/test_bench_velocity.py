@@ -122,6 +122,13 @@ def test_quick_bench_figures(capsys):
     # the adapting SMNAC beats its frozen nominal start where the model is wrong
     heavy = rows['heavy/follower']
     assert heavy['smnac']['w']['rms'] < 0.5 * heavy['frozen']['w']['rms']
+    # the deadbeat bound (true theta, 10 Hz, within the limits): teleop steps cannot be halved
+    # by any layer on these samples (measured 0.67x, 0.78x), the follower can (0.29x, 0.16x)
+    assert rows['loaded/teleop']['bound/alone_u'] > 0.55
+    assert rows['loaded/teleop']['bound/alone_w'] > 0.65
+    assert rows['heavy/follower']['bound/alone_u'] < 0.35
+    assert rows['heavy/follower']['bound/alone_w'] < 0.25
+    assert rows['heavy/follower']['bound']['beyond_limits'] == 0
 
 
 def test_velocity_bench_refuses_a_tracking_plant(capsys):

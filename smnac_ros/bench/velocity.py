@@ -36,7 +36,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 import math
 import os
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -46,14 +46,14 @@ from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.drive import Drive, PROFILES, quantize_odometry, Resolution
 from smnac_ros.core.held_reference import HeldReference, Shaping
 from smnac_ros.core.loop import make_controller, profile_resolution, Scenario
-from smnac_ros.core.model import Disturbance, PIONEER_2DX
+from smnac_ros.core.model import Disturbance, PIONEER_2DX, Theta
 from smnac_ros.core.plants import make_plant
 from smnac_ros.core.smnac import SmnacConfig
 from smnac_ros.core.stamps import NS, to_ns
 from smnac_ros.core.switch import Sw1
 
 __all__ = ['Base', 'BASES', 'MUJOCO_BASES', 'HeldRun', 'RUNS', 'TAU_GRID', 'TUNING_PAIRS',
-           'DEFAULT_TAU', 'GUARD_OFF', 'run_held', 'measure', 'run_case', 'cases', 'run_matrix',
+           'DEFAULT_TAU', 'GUARD_OFF', 'BOUND', 'Deadbeat', 'run_held', 'measure', 'run_case', 'cases', 'run_matrix',
            'tune', 'target_misses', 'format_report', 'warmup']
 
 #: the shaping time constants tried (s) and the default this bench recommends
@@ -63,6 +63,8 @@ DEFAULT_TAU = 0.3
 GUARD_OFF: dict[str, Any] = {'oscillation_guard': 0.0}
 #: the columns: base alone, SMNAC adapting, SMNAC frozen at its nominal start
 RUNS = ('alone', 'smnac', 'frozen')
+#: ... and the bound (:class:`Deadbeat`, the true theta), on the robots with a theta
+BOUND = 'bound'
 #: RMS floors below which a channel's ratio is not judged (m/s, rad/s): no error to halve
 FLOOR = (0.002, 0.005)
 #: a hold of the raw reference counts as a step when it lasts this long (s) and moved this
@@ -149,6 +151,47 @@ class HeldRun:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+class _Command(NamedTuple):
+    u1: float
+    u2: float
+
+
+class Deadbeat:
+    """
+    The bound of a layer that knows the robot: one-step deadbeat on Eq. 2 with the true theta.
+
+    At each odometry sample the command (within the speed limits) that brings the model's
+    velocities exactly to the reference one period later, the coupling terms frozen over the
+    period. Not an SMNAC: what any dynamic layer on the same odometry samples, limits and
+    reference could at best do (it ignores the profile's command delay and quantisation).
+    """
+
+    def __init__(self, theta: Theta, period: float, limits: tuple[float, float]) -> None:
+        """Know ``theta``, the odometry ``period`` (s) and the speed ``limits``."""
+        self.theta = theta.as_tuple()
+        self.period = float(period)
+        self.limit = limits
+
+    def update(self, t: float, x: tuple[float, float], x_ref: tuple[float, float],
+               applied: Any = None) -> _Command:
+        """Return the deadbeat command for the reference ``x_ref`` from ``x``."""
+        t1, t2, t3, t4, t5, t6 = self.theta
+        u0, w0 = x
+        T = self.period
+        out = []
+        # u' = (c1 + t3 w^2 - t4 u) / t1;  w' = (c2 - (t5 u + t6) w) / t2
+        for r, x0, mass, damp, extra in ((x_ref[0], u0, t1, t4, t3 * w0 * w0),
+                                         (x_ref[1], w0, t2, t5 * u0 + t6, 0.0)):
+            decay = math.exp(-damp * T / mass) if damp > 0.0 else 1.0
+            if damp > 0.0 and decay < 1.0:
+                steady = (r - x0 * decay) / (1.0 - decay)
+                out.append(damp * steady - extra)
+            else:
+                out.append(mass * (r - x0) / T - extra)
+        lu, lw = self.limit
+        return _Command(max(-lu, min(lu, out[0])), max(-lw, min(lw, out[1])))
+
+
 def _scenario(base: Base, cfg: SmnacConfig, duration: float, odom_period: float,
               seed: int) -> Scenario:
     r = base.robot
@@ -166,7 +209,7 @@ def _scenario(base: Base, cfg: SmnacConfig, duration: float, odom_period: float,
 def run_held(base: Base, source: str, duration: float, switch_at: float | None,
              cfg: SmnacConfig, shaping: Shaping | None = None, adapt: bool = True,
              odom_period: float = 0.1, metric_period: float = 0.01, phase: float = 0.37,
-             seed: int = 1) -> HeldRun:
+             seed: int = 1, oracle: bool = False) -> HeldRun:
     """
     Run ``source`` driving ``base`` through the held reference for ``duration`` s.
 
@@ -175,7 +218,8 @@ def run_held(base: Base, source: str, duration: float, switch_at: float | None,
     and the odometry are not synchronised). ``shaping``: the held reference's time constant
     (default :data:`DEFAULT_TAU`); its acceleration limits are the SMNAC's
     ``max_linear_acceleration`` and ``max_angular_acceleration``, as smnac_controller sets
-    them. Raises what the controllers raise.
+    them. ``oracle``: Sw1 switches to :class:`Deadbeat` (the true theta, the raw reference)
+    instead of the SMNAC (a robot with a theta only). Raises what the controllers raise.
     """
     shaping = shaping or Shaping(DEFAULT_TAU)
     # told the odometry noise and what the robot's row says, as bench tracking does
@@ -186,8 +230,14 @@ def run_held(base: Base, source: str, duration: float, switch_at: float | None,
     scn = _scenario(base, cfg, duration, odom_period, seed)
     scn.validate()
     model = make_plant(scn)
-    dyn = make_controller('smnac' if switch_at is not None else 'kinematic',
-                          scn.nominal_theta, cfg, adapt, backend=scn.backend)
+    if oracle:
+        if base.robot.theta is None:
+            raise ValueError(f'{base.name} has no theta: no deadbeat bound')
+        dyn: Any = Deadbeat(base.robot.theta, odom_period,
+                            (cfg.max_linear_speed, cfg.max_angular_speed))
+    else:
+        dyn = make_controller('smnac' if switch_at is not None else 'kinematic',
+                              scn.nominal_theta, cfg, adapt, backend=scn.backend)
     sw1 = Sw1(dyn, scn.blend_time, on=False)
     src = make_source(source)
     src.reset()
@@ -233,7 +283,8 @@ def run_held(base: Base, source: str, duration: float, switch_at: float | None,
                 switched = True
             h = held.step(t_ns, (m.u, m.omega))
             if h is not None:
-                out = sw1.step(t, (m.u, m.omega), h.shaped if sw1.on else h.raw)
+                track = h.shaped if sw1.on and not oracle else h.raw
+                out = sw1.step(t, (m.u, m.omega), track)
                 cmd = (out.u1, out.u2)
                 rows.append((t, cmd[0], cmd[1], float(sw1.on), *h.raw, *h.shaped))
                 if drive is not None:
@@ -245,7 +296,7 @@ def run_held(base: Base, source: str, duration: float, switch_at: float | None,
             next_src += S_ns
     limits = (cfg.max_linear_speed, cfg.max_angular_speed)
     extra: dict[str, Any] = {}
-    if switch_at is not None:  # the SMNAC: how often its oscillation guard backed off
+    if switch_at is not None and not oracle:  # how often the SMNAC's guard backed off
         st = dyn.state
         extra = {'backoffs': [float(v) for v in st['backoffs']],
                  'latched': [bool(v) for v in st['latched']]}
@@ -363,12 +414,15 @@ def run_case(base: Base, source: str, tau: float = DEFAULT_TAU,
                            'source': source, 'tau': tau, 'switch_at_s': on,
                            'duration_s': duration, 'exact': base.exact(),
                            'overrides': dict(overrides or {})}
-    for name in runs:
+    todo = list(runs)
+    if runs == RUNS and base.robot.theta is not None and not overrides:
+        todo.append(BOUND)
+    for name in todo:
         run = run_held(base, source, duration, None if name == 'alone' else on, cfg,
-                       Shaping(tau), adapt=(name != 'frozen'))
+                       Shaping(tau), adapt=(name != 'frozen'), oracle=(name == BOUND))
         row[name] = measure(run, start)
         row[name]['guard_backoffs'] = int(sum(run.extra.get('backoffs', (0.0, 0.0))))
-    for name in ('smnac', 'frozen'):
+    for name in ('smnac', 'frozen', BOUND):
         for ch in ('u', 'w'):
             a = row.get('alone', {}).get(ch, {}).get('rms')
             s = row.get(name, {}).get(ch, {}).get('rms')
@@ -520,8 +574,8 @@ def _met(r: dict[str, Any]) -> str:
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """Return the RMS per run and channel, ratios, lags, overshoots, limits, target (Markdown)."""
-    head = ['case', 'u alone', 'u on', 'u frozen', 'on/alone u', 'w alone', 'w on',
-            'w frozen', 'on/alone w', 'lag u alone/on (ms)', 'lag w alone/on (ms)',
+    head = ['case', 'u alone', 'u on', 'u frozen', 'on/alone u', 'bound/alone u', 'w alone',
+            'w on', 'w frozen', 'on/alone w', 'bound/alone w', 'lag u alone/on (ms)', 'lag w alone/on (ms)',
             'overshoot u alone/on (%)', 'overshoot w alone/on (%)', 'beyond limits',
             'guard backoffs on/frozen', 'target']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
@@ -531,6 +585,7 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         for ch in ('u', 'w'):
             cells += [_f(r.get(n, {}).get(ch, {}).get('rms')) for n in RUNS]
             cells.append(_f(r.get(f'smnac/alone_{ch}'), 1.0, 2))
+            cells.append(_f(r.get(f'{BOUND}/alone_{ch}'), 1.0, 2))
         for ch in ('u', 'w'):
             cells.append(f'{_f(r["alone"][ch]["lag_s"], 1000, 0)} / '
                          f'{_f(r["smnac"][ch]["lag_s"], 1000, 0)}')
@@ -607,7 +662,10 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench ve
         'Columns: `alone` Sw1 never on; '
         '`on` the SMNAC adapting: Sw1 off for a warm-up of one source cycle while it observes '
         'and learns from the base (learn_while_off), then on; `frozen` the same SMNAC frozen '
-        'at its nominal start (adapt false), Sw1 on at the same time. Package defaults '
+        'at its nominal start (adapt false), Sw1 on at the same time; `bound` (robots with a '
+        'theta): a one-step deadbeat layer that knows the true theta (bench.velocity.Deadbeat, '
+        'the raw reference, within the speed limits, Sw1 on at the same time), what any '
+        'dynamic layer on the same 10 Hz odometry could about do. Package defaults '
         '(config/smnac_controller.yaml); the nominal model is the Pioneer 2DX.', '',
         'Measured over [Sw1 on + 1 s blend, end], i.e. two whole cycles of the source: RMS of '
         'u - u_ref (mm/s) and omega - omega_ref (mrad/s, `w`) with u the true '
