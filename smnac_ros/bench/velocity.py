@@ -53,8 +53,8 @@ from smnac_ros.core.stamps import NS, to_ns
 from smnac_ros.core.switch import Sw1
 
 __all__ = ['Base', 'BASES', 'MUJOCO_BASES', 'HeldRun', 'RUNS', 'TAU_GRID', 'TUNING_PAIRS',
-           'DEFAULT_TAU', 'GUARD_OFF', 'BOUND', 'Deadbeat', 'run_held', 'measure', 'run_case', 'cases', 'run_matrix',
-           'tune', 'target_misses', 'format_report', 'warmup']
+           'DEFAULT_TAU', 'GUARD_OFF', 'BOUND', 'Deadbeat', 'run_held', 'measure', 'run_case',
+           'cases', 'run_matrix', 'tune', 'target_misses', 'format_report', 'warmup']
 
 #: the shaping time constants tried (s) and the default this bench recommends
 TAU_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
@@ -575,7 +575,8 @@ def _met(r: dict[str, Any]) -> str:
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """Return the RMS per run and channel, ratios, lags, overshoots, limits, target (Markdown)."""
     head = ['case', 'u alone', 'u on', 'u frozen', 'on/alone u', 'bound/alone u', 'w alone',
-            'w on', 'w frozen', 'on/alone w', 'bound/alone w', 'lag u alone/on (ms)', 'lag w alone/on (ms)',
+            'w on', 'w frozen', 'on/alone w', 'bound/alone w', 'lag u alone/on (ms)',
+            'lag w alone/on (ms)',
             'overshoot u alone/on (%)', 'overshoot w alone/on (%)', 'beyond limits',
             'guard backoffs on/frozen', 'target']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
