@@ -54,7 +54,7 @@ from smnac_ros.core.switch import Sw1
 
 __all__ = ['Base', 'BASES', 'MUJOCO_BASES', 'HeldRun', 'RUNS', 'TAU_GRID', 'TUNING_PAIRS',
            'DEFAULT_TAU', 'GUARD_OFF', 'BOUND', 'Deadbeat', 'run_held', 'measure', 'run_case',
-           'cases', 'run_matrix', 'tune', 'target_misses', 'format_report', 'warmup']
+           'cases', 'run_matrix', 'tune', 'within_reach', 'target_misses', 'format_report', 'warmup']
 
 #: the shaping time constants tried (s) and the default this bench recommends
 TAU_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
@@ -560,6 +560,30 @@ def target_misses(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
     return out
 
 
+def within_reach(rows: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
+    """
+    Split the ``on<=0.5 alone`` misses by the deadbeat bound (:class:`Deadbeat`).
+
+    ``beyond any layer``: the bound too is above 0.5 x the base alone (no layer on these
+    odometry samples within the speed limits would meet the target); ``within reach``: the
+    bound meets it and the SMNAC does not; ``no bound``: a robot without theta.
+    """
+    out: dict[str, list[str]] = {'beyond any layer': [], 'within reach': [], 'no bound': []}
+    for r in rows:
+        if 'smnac' not in r or r['exact']:
+            continue
+        for i, ch in enumerate(('u', 'w')):
+            ratio = r[f'smnac/alone_{ch}']
+            if r['alone'][ch]['rms'] <= FLOOR[i] or ratio is None or ratio <= 0.5:
+                continue
+            b = r.get(f'{BOUND}/alone_{ch}')
+            key = 'no bound' if b is None else ('beyond any layer' if b > 0.5
+                                                else 'within reach')
+            extra = '' if b is None else f', bound {b:.2f}x'
+            out[key].append(f'{r["case"]} {ch} ({ratio:.2f}x{extra})')
+    return out
+
+
 def _f(v: Any, scale: float = 1000.0, digits: int = 1) -> str:
     if v is None:
         return '-'
@@ -694,6 +718,10 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench ve
     for key, misses in target_misses(rows).items():
         text = 'none' if not misses else f'{len(misses)}: ' + '; '.join(misses)
         lines.append(f'- `{key}`: {text}')
+    lines += ['', 'The `on<=0.5 alone` misses against the deadbeat bound:', '']
+    for key, misses in within_reach(rows).items():
+        text = 'none' if not misses else f'{len(misses)}: ' + '; '.join(misses)
+        lines.append(f'- {key}: {text}')
     lines += ['', '## Steps (holds after a change of the raw reference)', '',
               'Median time to 63 % of each step (from where the reference starts to move), '
               'and the overshoot of the frozen SMNAC.', '', format_steps(rows), '']
