@@ -54,7 +54,8 @@ from smnac_ros.core.switch import Sw1
 
 __all__ = ['Base', 'BASES', 'MUJOCO_BASES', 'HeldRun', 'RUNS', 'TAU_GRID', 'TUNING_PAIRS',
            'DEFAULT_TAU', 'GUARD_OFF', 'BOUND', 'Deadbeat', 'run_held', 'measure', 'run_case',
-           'cases', 'run_matrix', 'tune', 'within_reach', 'target_misses', 'format_report', 'warmup']
+           'cases', 'run_matrix', 'tune', 'within_reach', 'target_misses', 'format_report',
+           'warmup']
 
 #: the shaping time constants tried (s) and the default this bench recommends
 TAU_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
