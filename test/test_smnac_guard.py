@@ -26,28 +26,34 @@ def test_reversals_count_limit_to_limit_swings_by_hand():
     n, last, ref = step(0.70)                 # 93 %: at the limit
     assert (n, last, ref) == (0.0, 1.0, 0.1)  # a first limit: no reversal
     n, last, ref = step(0.0)
-    assert (n, last) == (0.0, 1.0)            # inside: it remembers
+    assert n == 0.0 and last == pytest.approx(FADE)  # inside: it remembers, fading
     n, last, ref = step(-0.68)                # 90.7 %: the other limit
     assert n == pytest.approx(1.0) and last == -1.0
     n, last, ref = step(-0.75)                # the same side: no count
     assert n == pytest.approx(FADE) and last == -1.0
     n, last, ref = step(0.66)                 # 88 %: not at the limit
-    assert n == pytest.approx(FADE ** 2) and last == -1.0
+    assert n == pytest.approx(FADE ** 2) and last == pytest.approx(-FADE)
     n, last, ref = step(0.75, near=True)      # the reference asks for it
-    assert n == pytest.approx(FADE ** 3) and last == -1.0
+    assert n == pytest.approx(FADE ** 3) and last == pytest.approx(-FADE ** 2)
     n, last, ref = step(0.75)
     assert n == pytest.approx(FADE ** 4 + 1.0) and last == 1.0
+    for _ in range(40):                       # 4 s inside: the last limit fades below 1/2
+        n, last, ref = step(0.0)
+    assert last == pytest.approx(FADE ** 40) and FADE ** 40 < 0.5
+    n0 = n
+    n, last, ref = step(-0.75)                # two manoeuvres, not a swing: no count
+    assert n == pytest.approx(n0 * FADE) and last == -1.0
 
 
 def test_a_reversal_the_reference_asked_for_is_not_counted():
     # a turn in place to one side at the limit, then the key to the other side: the reference
-    # went from +1 to -1 rad/s (more than a fifth of the 1.75 rad/s limit that way)
+    # went from +1 to -1 rad/s (more than a tenth of the 1.75 rad/s limit that way)
     n, last, ref = laws.reversals(0.0, 0.0, 0.0, 1.75, 1.0, 1.75, False, 0.1)
     n, last, ref = laws.reversals(n, last, ref, -1.75, -1.0, 1.75, False, 0.1)
     assert n == 0.0 and (last, ref) == (-1.0, -1.0)
-    # the same swing with the reference still (within a fifth of the limit): counted
+    # the same swing with the reference still (within a tenth of the limit): counted
     n, last, ref = laws.reversals(0.0, 0.0, 0.0, 1.75, 0.5, 1.75, False, 0.1)
-    n, last, ref = laws.reversals(n, last, ref, -1.75, 0.2, 1.75, False, 0.1)
+    n, last, ref = laws.reversals(n, last, ref, -1.75, 0.4, 1.75, False, 0.1)
     assert n == pytest.approx(1.0)
 
 

@@ -227,17 +227,20 @@ def reversals(n, last, last_ref, u, xr, limit, near, dt):
     Return ``(n, last, last_ref)``: the full-scale reversals of a command ``u``, over ``dt``.
 
     ``n`` counts the times the command went from one speed limit ``limit`` to the other
-    (within 90 % of each), fading with a time constant of 5 s, ``last`` the sign of its last
-    time at a limit (0: none yet) and ``last_ref`` the reference ``xr`` then. A command at a
-    limit counts only where the reference is not ``near`` one (a path that asks for the limit
-    is no oscillation), and a reversal only where the reference has not itself moved that way
-    by a fifth of the limit since (a teleop key that reverses, a turn in place to the other
-    side: asked for).
+    (within 90 % of each), fading with a time constant of 5 s; ``last`` is the sign of its last
+    time at a limit, fading the same way (0: none), ``last_ref`` the reference ``xr`` then. A
+    time at the other limit is a reversal while ``|last|`` is above one half (the last limit
+    within about 3.5 s: a swing, not two manoeuvres), where the reference is not ``near`` one
+    (a path that asks for the limit is no oscillation) and has not itself moved that way by a
+    tenth of the limit since (a teleop key that reverses, a turn in place to the other side:
+    asked for).
     """
-    n = n * (1.0 - dt / (5.0 + dt))
+    fade = 1.0 - dt / (5.0 + dt)
+    n = n * fade
+    last = last * fade
     if abs(u) >= 0.9 * limit and not near:
         s = 1.0 if u > 0.0 else -1.0
-        if last == -s and (xr - last_ref) * s < 0.2 * limit:
+        if last * s < -0.5 and (xr - last_ref) * s < 0.1 * limit:
             n += 1.0
         last = s
         last_ref = xr

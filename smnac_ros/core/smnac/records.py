@@ -122,7 +122,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('engaged', (), 'f8', '1: Sw1 has been on before'),
     # the oscillation guard
     ('reversals', (2,), 'f8', "the command's full-scale reversals, fading over about 5 s"),
-    ('last_limit', (2,), 'f8', 'the sign of its last time at a speed limit (0: none)'),
+    ('last_limit', (2,), 'f8', 'the sign of its last time at a speed limit, fading (0: none)'),
     ('limit_ref', (2,), 'f8', 'the reference at that time'),
     ('hold', (2,), 'f8', 'a backed-off channel passes the reference this much longer (s)'),
     ('latched', (2,), 'f8', '1: the channel backed off, it learns no more until reset'),
