@@ -20,15 +20,14 @@ true theta has no oracle and no twin (``-``).
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 import itertools
 import math
-import os
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from smnac_ros.bench.pool import run_in_order
 from smnac_ros.bench.scenarios import (ADAPTIVE_GAMMA, ADAPTIVE_K, Case, HELD_OUT_PATHS,
                                        HELD_OUT_ROBOTS, MUJOCO_ROBOTS, ORACLE_K, PATHS,
                                        PERIODS, PLANT_ROBOTS, ROBOTS)
@@ -232,21 +231,8 @@ def run_matrix(selected: Sequence[Case], cfg: SmnacConfig | None = None,
                progress: Callable[[dict[str, Any]], None] | None = None,
                profile: str = 'ideal') -> list[dict[str, Any]]:
     """Run ``selected`` cases over ``jobs`` processes (default: the CPU count), in order."""
-    jobs = jobs or os.cpu_count() or 1
     work = [(c, cfg, tuple(controllers), profile) for c in selected]
-    rows = []
-    if jobs == 1:
-        for w in work:
-            rows.append(_run_one(w))
-            if progress:
-                progress(rows[-1])
-        return rows
-    with ProcessPoolExecutor(jobs) as pool:
-        for row in pool.map(_run_one, work):
-            rows.append(row)
-            if progress:
-                progress(row)
-    return rows
+    return run_in_order(_run_one, work, jobs, progress)
 
 
 def _mm(v: Any) -> str:

@@ -32,14 +32,13 @@ beyond the limits (:func:`target_misses`).
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 import math
-import os
 from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 
+from smnac_ros.bench.pool import run_in_order
 from smnac_ros.bench.scenarios import PIONEER_ACCEL, Robot, TOLD_LIMITS
 from smnac_ros.bench.velocity_sources import make_source, Odometry, SOURCES
 from smnac_ros.core.config import load_params, smnac_config
@@ -57,9 +56,10 @@ __all__ = ['Base', 'BASES', 'MUJOCO_BASES', 'HeldRun', 'RUNS', 'TAU_GRID', 'TUNI
            'cases', 'run_matrix', 'tune', 'within_reach', 'target_misses', 'format_report',
            'warmup']
 
-#: the shaping time constants tried (s) and the default this bench recommends
+#: the shaping time constants tried (s), and the one the node runs with (its default,
+#: config/smnac_controller.yaml: what this bench's tuning chose)
 TAU_GRID = (0.0, 0.1, 0.2, 0.3, 0.4)
-DEFAULT_TAU = 0.3
+DEFAULT_TAU = float(load_params('smnac_controller')['reference_time_constant'])
 #: the SMNAC settings of the report's second table and tuning: the oscillation guard off
 GUARD_OFF: dict[str, Any] = {'oscillation_guard': 0.0}
 #: the columns: base alone, SMNAC adapting, SMNAC frozen at its nominal start
@@ -460,21 +460,8 @@ def run_matrix(selected: Sequence[tuple[Base, str]], tau: float = DEFAULT_TAU,
                progress: Callable[[dict[str, Any]], None] | None = None,
                overrides: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """Run every pair of ``selected`` over ``jobs`` processes (default: the CPU count)."""
-    jobs = jobs or os.cpu_count() or 1
     work = [(b, s, tau, quick, overrides) for b, s in selected]
-    rows: list[dict[str, Any]] = []
-    if jobs == 1:
-        for w in work:
-            rows.append(_run_one(w))
-            if progress:
-                progress(rows[-1])
-        return rows
-    with ProcessPoolExecutor(jobs) as pool:
-        for row in pool.map(_run_one, work):
-            rows.append(row)
-            if progress:
-                progress(row)
-    return rows
+    return run_in_order(_run_one, work, jobs, progress)
 
 
 def _tune_one(args: tuple[Base, str, float, bool, dict[str, Any] | None]) -> dict[str, Any]:
@@ -496,12 +483,7 @@ def tune(pairs: Sequence[tuple[str, str]] = TUNING_PAIRS, grid: Sequence[float] 
     """
     robots = {**BASES, **MUJOCO_BASES}
     work = [(robots[r], s, tau, quick, overrides) for tau in grid for r, s in pairs]
-    jobs = jobs or os.cpu_count() or 1
-    if jobs == 1:
-        rows = [_tune_one(w) for w in work]
-    else:
-        with ProcessPoolExecutor(jobs) as pool:
-            rows = list(pool.map(_tune_one, work))
+    rows = run_in_order(_tune_one, work, jobs)
     table: dict[str, Any] = {}
     for tau in grid:
         mine = [r for r in rows if r['tau'] == tau]
