@@ -199,8 +199,8 @@ def test_the_smnac_realises_the_sources_velocities_better_than_the_base_alone(gr
                         and abs(w) <= LIMITS[1] for u, w in cmds)
     src.wait_diag('samples', lambda v: v is not None)
     assert 'stale_input_stops' not in src.diag, src.diag
-    # the oscillation guard backs the SMNAC off at the first key reversal with the command at
-    # the limits (offline: 2 s after Sw1 on), so the figures above are a backed-off SMNAC's
+    # a key reversal answered at the limits is asked for: the guard does not back off (it
+    # did at the first one before it told the two apart: 0.83x, 0.92x then)
     print(f'  oscillation guard back-offs: {src.diag.get("backoffs", "0")}')
 
 

@@ -41,9 +41,12 @@ def node():
     rclpy.init(context=ctx, domain_id=230)  # no traffic: the callbacks are called directly
     # sim time, its clock set to each sample's stamp by _drive (the node rejects stamps far
     # from its clock)
+    # _drive's odometry ignores the commands, which swing from limit to limit once the SMNAC
+    # has learned from it: the oscillation guard (which acts while adapt is false too) off
     n = SmnacControllerNode(context=ctx,
                             parameter_overrides=[Parameter('sw1_initially_on', value=True),
-                                                 Parameter('use_sim_time', value=True)])
+                                                 Parameter('use_sim_time', value=True),
+                                                 Parameter('oscillation_guard', value=0.0)])
     try:
         yield n
     finally:

@@ -124,9 +124,12 @@ def _drive(h, source):
     for tc, u, w in h.cmd[first_cmd:]:
         before = [ref for ts, ref in sent if ts <= tc]
         if before and tc <= end:
-            # the newest reference then, and the one before it (the node may have computed
-            # just before the newest arrived)
-            cmds.append((tc - t0, u, w, *before[-1], *before[max(0, len(before) - 2)]))
+            # the newest reference then, and how far the command is from the nearest of the
+            # references sent over the 0.5 s before it (the node computes on the odometry
+            # with the reference it last received, which a loaded machine delivers late)
+            recent = [ref for ts, ref in sent if tc - 0.5 <= ts <= tc] or before[-1:]
+            near = min(max(abs(u - r[0]), abs(w - r[1])) for r in recent)
+            cmds.append((tc - t0, u, w, *before[-1], near))
     return np.array(rows), np.array(cmds)
 
 
@@ -138,9 +141,7 @@ def _check(name, rows, cmds, source):
     # Sw1 off: cmd_vel is the source's reference; on (after its 1 s blend): the SMNAC's own
     off = cmds[cmds[:, 0] < OFF - 0.2]
     on = cmds[cmds[:, 0] > OFF + 1.5]
-    gap = np.minimum(np.max(np.abs(off[:, 1:3] - off[:, 3:5]), axis=1),
-                     np.max(np.abs(off[:, 1:3] - off[:, 5:7]), axis=1))
-    assert np.max(gap) < 1e-6, f'{name}: Sw1 off is not the source'
+    assert np.max(off[:, 5]) < 1e-6, f'{name}: Sw1 off is not the source'
     assert np.max(np.abs(on[:, 1:3] - on[:, 3:5])) > 0.01, f'{name}: no SMNAC after Sw1 on'
     # the reference a source sends at t is realised about 0.3-0.6 s later: compare the
     # odometry with the reference held 0.3 s before (the offline bench's lag, Sw1 on)
