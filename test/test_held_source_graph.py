@@ -1,10 +1,14 @@
 """
-smnac_controller under a source that knows no odometry stamps, over DDS (domains 141, 142).
+smnac_controller under a source that knows no odometry stamps, over DDS (domain 142).
 
 pioneer_sim (real time, odometry at 10 Hz as a real Pioneer's, a payload: theta1, theta2 x 2)
-and smnac_controller (``velocity_source`` twist, then twist_stamped) run as processes; the
-test's node is the source: core.source_profiles.TELEOP, teleop key presses at 10 Hz, a
-smoother's ramp at 20 Hz and key presses at 5 Hz, published with Nav2's cmd_vel QoS (reliable,
+and smnac_controller (``velocity_source`` twist_stamped, the source's clock 1e6 s off the
+node's) run as processes. (``twist``, plain Twist, takes the same held path: over DDS in
+test_velocity_sources_graph.py with the bench's three sources, and in-process in
+test_nodes_held_source.py; its run here measured the same figures, so the suite runs the
+stamped mode only, for time.) The test's node is the source: core.source_profiles.TELEOP,
+teleop key presses at 10 Hz, a smoother's ramp at 20 Hz and key presses at 5 Hz, published
+with Nav2's cmd_vel QoS (reliable,
 volatile, keep last 1: nav2_util::TwistPublisher(node, topic, 1) in Jazzy). Sw1 off for two
 cycles (the base alone: cmd_vel = the source), on for two more; the velocity error (RMS of
 u - u_ref, omega - omega_ref against the source's own reference, off the odometry) of the
@@ -34,7 +38,7 @@ from smnac_ros.nodes.diagnostics import steady_clock
 from smnac_ros.nodes.qos import DATA_QOS
 from std_srvs.srv import SetBool
 
-DOMAINS = {'twist': 141, 'twist_stamped': 142}
+DOMAINS = {'twist_stamped': 142}
 pytestmark = pytest.mark.timeout(240)
 
 ROBOT = PIONEER_2DX.loaded(2.0)
