@@ -183,3 +183,18 @@ def test_the_pi_gains_wait_after_a_switch_back_not_after_the_first():
     # hold, then they adapt again
     assert all(np.array_equal(kp, kp1) for kp in kps[:10])
     assert not np.array_equal(kps[10], kp1)
+
+
+def test_the_regression_filters_run_while_nothing_is_learned():
+    # frozen (adapt false) and in the hold-off the filters run, so that learning starts from
+    # fresh samples, not from one raw difference quotient; the error estimate waits
+    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0, oscillation_guard=0.0), PIONEER_2DX,
+                 adapt=False)
+    _drive(ctrl, 0, 5)
+    s = ctrl.state
+    assert bool(s.reg_ready) and s.eps2.tolist() == [0.0, 0.0]
+    ctrl.adapt = True
+    ctrl.restart()
+    outs = _drive(ctrl, 5, 10, gap=2.0)  # in the hold-off after the gap
+    assert not any(o.adapted for o in outs)
+    assert bool(ctrl.state.reg_ready) and ctrl.state.eps2.tolist() == [0.0, 0.0]
