@@ -92,3 +92,19 @@ def test_many_switches_never_leave_the_limits():
         worst = (max(worst[0], abs(out.u1)), max(worst[1], abs(out.u2)))
     assert worst[0] <= LIMITS[0] and worst[1] <= LIMITS[1]
     assert worst == (0.75, 1.75)   # reached: the references go well beyond them
+
+
+def test_sw1_says_when_the_base_is_alone():
+    # the held modes send the source's own reference only while Sw1 is off and no blend runs
+    sw1 = Sw1(KinematicOnly(), blend_time=1.0)
+    assert sw1.base_alone(0.0)
+    sw1.set(True, 2.0)
+    assert sw1.blending(2.5) and not sw1.base_alone(2.5)
+    assert not sw1.blending(3.0) and not sw1.base_alone(3.0)  # on
+    sw1.set(False, 5.0)
+    assert sw1.blending(5.99) and not sw1.base_alone(5.99)
+    assert not sw1.blending(6.0) and sw1.base_alone(6.0)
+    instant = Sw1(KinematicOnly(), blend_time=0.0)
+    instant.set(True, 1.0)
+    instant.set(False, 2.0)
+    assert instant.base_alone(2.0)

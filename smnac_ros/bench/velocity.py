@@ -43,7 +43,8 @@ from smnac_ros.bench.scenarios import PIONEER_ACCEL, Robot, TOLD_LIMITS
 from smnac_ros.bench.velocity_sources import make_source, Odometry, SOURCES
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.drive import Drive, PROFILES, quantize_odometry, Resolution
-from smnac_ros.core.held_reference import HeldReference, Shaping
+from smnac_ros.core.held_reference import Shaping
+from smnac_ros.core.held_source import HeldSource
 from smnac_ros.core.loop import make_controller, profile_resolution, Scenario
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, Theta
 from smnac_ros.core.plants import make_plant
@@ -145,7 +146,7 @@ class HeldRun:
 
     #: t, u, omega (the plant's true velocities), u_ref, omega_ref (the newest raw reference)
     grid: np.ndarray
-    #: t, u1, u2 (the command sent), Sw1 on, raw u, raw omega, shaped u, shaped omega
+    #: t, u1, u2 (the command sent), Sw1 on, raw u, raw omega, the u, omega Sw1 stepped
     cmd: np.ndarray
     limits: tuple[float, float]
     switch_at: float | None
@@ -242,7 +243,7 @@ def run_held(base: Base, source: str, duration: float, switch_at: float | None,
     sw1 = Sw1(dyn, scn.blend_time, on=False)
     src = make_source(source)
     src.reset()
-    held = HeldReference(shaping)
+    held = HeldSource(shaping)
     res = profile_resolution(scn.profile)
     quantised = res != Resolution()
     delay = PROFILES[scn.profile]['transport_delay']
@@ -282,12 +283,14 @@ def run_held(base: Base, source: str, duration: float, switch_at: float | None,
             if switch_at is not None and not switched and t >= switch_at - 1e-9:
                 sw1.set(True, t)
                 switched = True
-            h = held.step(t_ns, (m.u, m.omega))
+            # as smnac_controller picks it: the source's own while the base is alone, else
+            # the shaped one (the deadbeat bound takes the source's own)
+            h = held.step(t_ns, (m.u, m.omega), oracle or sw1.base_alone(t))
             if h is not None:
-                track = h.shaped if sw1.on and not oracle else h.raw
+                track, own = h
                 out = sw1.step(t, (m.u, m.omega), track)
                 cmd = (out.u1, out.u2)
-                rows.append((t, cmd[0], cmd[1], float(sw1.on), *h.raw, *h.shaped))
+                rows.append((t, cmd[0], cmd[1], float(sw1.on), *own, *track))
                 if drive is not None:
                     drive.command(t_ns, *cmd)
             next_odom += T_ns

@@ -123,6 +123,17 @@ class Sw1:
         what = 'SMNAC in the loop' if on else 'kinematic-only control'
         return f'Sw1 {"on" if on else "off"}: {what}, blending over {self.blend_time:g} s'
 
+    def blending(self, t: float) -> bool:
+        """Return True while a blend started by :meth:`set` runs at time ``t``."""
+        if self._blend_from is None:
+            return False
+        r = (t - self._blend_start) / self.blend_time if self.blend_time > 0.0 else 1.0
+        return 0.0 <= r < 1.0
+
+    def base_alone(self, t: float) -> bool:
+        """Return True when the command at ``t`` is the reference itself: off, no blend."""
+        return not self.on and not self.blending(t)
+
     @staticmethod
     def _parse(t: Any, x: Any, x_ref: Any) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
         """Return ``t, x, x_ref`` as floats, or raise the :class:`SampleError` saying why not."""

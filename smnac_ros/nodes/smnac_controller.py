@@ -236,7 +236,6 @@ class SmnacControllerNode(Node):
         self._source = held_source(p['velocity_source'],
                                    _shaping(p['reference_time_constant'], ctrl.config))
         self._source_name = p['velocity_source']
-        self._blend_until = -math.inf  # Sw1's blend runs until this sample time (s)
         self._sw1_requested = bool(p['sw1_initially_on'])
         self._switch_request: bool | None = None
         self._inputs = ReferenceMatcher(int(p['odom_timeout'] * NS))
@@ -408,7 +407,7 @@ class SmnacControllerNode(Node):
             return
         t = t_ns / NS
         self._apply_switch(t)
-        step = self._source.step(t_ns, x, not self._sw1.on and t >= self._blend_until)
+        step = self._source.step(t_ns, x, self._sw1.base_alone(t))
         if step is None:
             return  # never commanded: cmd_vel is left to others
         self._stale = ''
@@ -481,17 +480,9 @@ class SmnacControllerNode(Node):
     def _apply_switch(self, t: float) -> None:
         """Carry out a switch the service asked for, at the sample time ``t`` (s)."""
         if self._switch_request is not None:
-            message = self._switch(self._switch_request, t)
+            message = self._sw1.set(self._switch_request, t)
             self._switch_request = None
             self.get_logger().info(f'{message} (at t={t:.3f} s)')
-
-    def _switch(self, on: bool, t: float) -> str:
-        """Switch Sw1 at ``t``; note until when its blend runs (the held modes need it)."""
-        was = self._sw1.on
-        message = self._sw1.set(on, t)
-        if self._sw1.on != was:
-            self._blend_until = t + self._sw1.blend_time
-        return message
 
     def _compute(self, t_ns: int, x: tuple[float, float], xref: tuple[float, float]) -> None:
         """Step Sw1 on the sample at ``t_ns`` and send its command."""
@@ -632,7 +623,7 @@ class SmnacControllerNode(Node):
                 t = (self._inputs.last_sample_ns or 0) / NS
             else:  # a held mode: the time base is the odometry's
                 t = latest.t_ns / NS
-            self._switch(on, t)
+            self._sw1.set(on, t)
             response.message = (f'Sw1 {"on" if on else "off"}: {what} (no control step is '
                                 'running: it takes over at the first one)')
         self.get_logger().info(response.message)
