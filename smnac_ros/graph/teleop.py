@@ -127,8 +127,14 @@ def run_teleop(robot: Theta, domain_id: int, duration: float, switch_at: float |
             wait(executor, [group], lambda: (
                 node.count_subscribers('velocity_reference') >= 1
                 and node.count_subscribers('cmd_vel') >= 1 and sw1.service_is_ready()
+                and node.count_subscribers('odom') >= 2  # this process's and the node's
                 and len(raw['odom']) > 3), min(deadline, time.monotonic() + 60.0),
                 'the teleop graph to connect')
+            # three odometry periods more, so that smnac_controller holds odometry before the
+            # first reference arms its watchdog (else its first check counts a stop)
+            settle_until = time.monotonic() + 0.3
+            wait(executor, [group], lambda: time.monotonic() > settle_until, deadline,
+                 'the odometry to reach smnac_controller')
             schedule = list(profile.schedule(duration))
             t0 = now()
             start = time.monotonic()
