@@ -299,16 +299,22 @@ def test_an_interval_the_limit_held_back_teaches_nothing():
 
 def test_the_authority_of_what_was_learned_follows_the_evidence():
     # 1 - eps2 / eps2_start, within [0, 1]; none without evidence
-    assert laws.authority(0.25, 1.0) == 0.75
-    assert laws.authority(2.0, 1.0) == 0.0 and laws.authority(0.0, 1.0) == 1.0
-    assert laws.authority(0.1, 0.0) == 0.0
+    assert laws.authority(0.25, 1.0, 0.0) == 0.75
+    assert laws.authority(2.0, 1.0, 0.0) == 0.0 and laws.authority(0.0, 1.0, 0.0) == 1.0
+    assert laws.authority(0.1, 0.0, 0.0) == 0.0
+    # the noise floor explains part of both errors: 1 - (0.35 - 0.1) / (1.1 - 0.1)
+    assert laws.authority(0.35, 1.1, 0.1) == pytest.approx(0.75, abs=1e-12)
+    assert laws.authority(0.05, 1.1, 0.1) == 1.0  # within the noise: nothing left to explain
+    # the start explains all but the noise: the learned model only if it does as well
+    assert laws.authority(0.09, 0.08, 0.1) == 1.0 and laws.authority(0.2, 0.08, 0.1) == 0.0
     # with evidence_authority and no evidence yet (eps2_start 0: a fresh regression) the
     # command is the start's (p0, here the nominal model), whatever was learned
     nominal = Smnac(SmnacConfig(evidence_authority=True))
     d = nominal.state_dict()
     d['p0'] = np.concatenate([nominal.state.theta_f, nominal.state.theta_g[:, None]], 1).tolist()
     d['theta_g'], d['theta_f'] = [1.5, 2.0], np.full((2, 9), 0.3).tolist()
-    learned, plain = Smnac(SmnacConfig(evidence_authority=True)), Smnac(SmnacConfig())
+    learned = Smnac(SmnacConfig(evidence_authority=True))
+    plain = Smnac(SmnacConfig(evidence_authority=False))
     for ctrl in (learned, plain):
         ctrl.load_state_dict(d)
         assert np.array_equal(ctrl.state.p0, np.array(d['p0']))

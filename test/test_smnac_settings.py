@@ -45,7 +45,8 @@ def test_every_field_has_a_setting_and_the_parameter_names_of_the_contract():
     # executes): as smnac_controller decided before the core did, and the acceleration limits
     assert {n for n, m in SETTINGS.items() if m.resets is Resets.REGRESSION} == {
         'model_prior', 'max_linear_speed', 'max_angular_speed', 'max_linear_acceleration',
-        'max_angular_acceleration'}
+        'max_angular_acceleration', 'estimate_acceleration_limits', 'linear_acceleration_grid',
+        'angular_acceleration_grid', 'limit_estimate_window'}
     # every number has a range; a scalar's is closed (ROS's ranges are)
     for name, m in SETTINGS.items():
         if m.kind in (int, float):

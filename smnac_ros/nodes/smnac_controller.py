@@ -129,11 +129,12 @@ __all__ = ['SmnacControllerNode', 'main', 'parameter_table', 'STATE_FIELDS']
 #: square prediction error of its least squares (what its variable forgetting sees);
 #: ``limited``: 1 when the base's acceleration limits held its setpoint back over the last
 #: interval (that interval was not learned from); ``backed_off``: 1 once the oscillation
-#: guard has backed the SMNAC off (it learns no more until reset).
+#: guard has backed the SMNAC off (it learns no more until reset); ``accel_limit1``,
+#: ``accel_limit2``: the acceleration limits it learns with, told or estimated (0: none).
 STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_cmd',
                 'omega_cmd', 'e1', 'e2', 'S1', 'S2', 'S_D1', 'S_D2', 'f_hat1', 'f_hat2',
                 'g_hat1', 'g_hat2', 'weight_norm', 'saturated', 'adapted', 'eps2_1', 'eps2_2',
-                'limited', 'backed_off')
+                'limited', 'backed_off', 'accel_limit1', 'accel_limit2')
 
 #: rate of the stale-input watchdog on the node clock (Hz)
 WATCHDOG_RATE = 20.0
@@ -561,7 +562,7 @@ class SmnacControllerNode(Node):
                   float(bool(inner is not None and inner.saturated)),
                   float(bool(inner is not None and inner.adapted)),
                   float(learned.eps2[0]), float(learned.eps2[1]), float(learned.limited),
-                  float(max(learned.latched)))
+                  float(max(learned.latched)), *self.controller.acceleration_limits)
         self._state_pub.publish(Float64MultiArray(layout=self._layout,
                                                   data=[float(v) for v in values]))
 

@@ -370,9 +370,10 @@ class SmnacConfig:
         0.5, 'a longer gap between samples restarts the integrators and the filter, and is '
         'not learned (s)', 1e-3, 100.0)
     evidence_authority: bool = _setting(
-        False, 'what the prediction term learned (theta_f, g^) acts on the command only as far '
-        'as it predicts better than the start (the nominal model): weight 1 - eps2 / '
-        'eps2_start per channel', resets=Resets.INTEGRATORS)
+        True, 'what the prediction term learned (theta_f, g^) acts on the command only as far '
+        'as it predicts better than the start (the nominal model): weight 1 - (eps2 - n2) / '
+        '(eps2_start - n2) per channel, n2 the part of both errors that velocity_noise '
+        'explains', resets=Resets.INTEGRATORS)
     max_linear_acceleration: float = _setting(
         0.0, "the base firmware's acceleration limit on u (m/s^2; a Pioneer's TransAccel): "
         'the command is shaped within it and the prediction term learns from the setpoint '
@@ -396,6 +397,23 @@ class SmnacConfig:
         2.0, 'how long a channel the oscillation guard backed off passes the reference (s); '
         'the SMNAC blends back in over its last second', 0.0, 600.0,
         resets=Resets.INTEGRATORS)
+    estimate_acceleration_limits: bool = _setting(
+        True, 'where max_linear_acceleration or max_angular_acceleration is 0 (not told), '
+        "estimate the base's limit online: a bank of ramp models, one per candidate limit of "
+        'the acceleration grids and one without a limit, each a least squares of the measured '
+        'acceleration on the setpoint that ramp would have executed; the prediction term '
+        'learns from the setpoint of the candidate that predicts best (the largest limit within '
+        '5 % of the best mean square error); an estimate does not shape the command',
+        resets=Resets.REGRESSION)
+    linear_acceleration_grid: tuple[float, ...] = _setting(
+        (1.0, 0.6, 0.45, 0.3, 0.2, 0.15, 0.1), 'the candidate limits on u of that estimate '
+        '(m/s^2), largest first', 1e-3, 100.0, resets=Resets.REGRESSION)
+    angular_acceleration_grid: tuple[float, ...] = _setting(
+        (3.0, 2.6, 1.745, 1.2, 0.9, 0.6, 0.4), 'the candidate limits on omega of that '
+        'estimate (rad/s^2), largest first', 1e-3, 1000.0, resets=Resets.REGRESSION)
+    limit_estimate_window: float = _setting(
+        20.0, 'the window of the mean square errors that choose the estimate (s); no limit is '
+        'estimated before the bank has this much data', 1.0, 600.0, resets=Resets.REGRESSION)
 
     def __post_init__(self) -> None:
         """Check every field against its :class:`Setting`, then the fields against each other."""
@@ -413,6 +431,12 @@ class SmnacConfig:
             raise ConfigError(f'zeta_min ({self.zeta_min}) must be below zeta_max')
         if not self.zeta_min <= self.spread <= self.zeta_max:
             raise ConfigError(f'spread {self.spread} must lie in [zeta_min, zeta_max]')
+        for name in ('linear_acceleration_grid', 'angular_acceleration_grid'):
+            grid = getattr(self, name)
+            if any(a <= b for a, b in zip(grid, grid[1:])):
+                raise ConfigError(f'{name} {list(grid)} must be in decreasing order (largest '
+                                  f'first: the estimate prefers the larger of two limits that '
+                                  f'predict alike)')
         if max(self.kp0) > self.kp_max or max(self.ki0) > self.ki_max:
             raise ConfigError('kp0 / ki0 must not exceed kp_max / ki_max')
         self._check_stability()

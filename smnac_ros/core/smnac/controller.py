@@ -162,6 +162,22 @@ class Smnac:
         return self.f_prior(x) + self.state.theta_f @ self.activations(x)
 
     @property
+    def acceleration_limits(self) -> tuple[float, float]:
+        """
+        Return the acceleration limits the prediction term learns with (0: none).
+
+        Per channel the told limit (``max_linear_acceleration``, ``max_angular_acceleration``)
+        where it is > 0, else the online estimate (``estimate_acceleration_limits``; 0 until
+        the bank of ramp models has ``limit_estimate_window`` of data, or when no limit
+        predicts better than none).
+        """
+        cfg, est = self.config, self.state.accel_hat
+        told = (cfg.max_linear_acceleration, cfg.max_angular_acceleration)
+        return tuple(float(a) if a > 0.0 else (float(e) if cfg.estimate_acceleration_limits
+                                               else 0.0)
+                     for a, e in zip(told, est))  # type: ignore[return-value]
+
+    @property
     def weight_norm(self) -> float:
         """Frobenius norm of the network weights theta_f."""
         return float(np.linalg.norm(self.state.theta_f))

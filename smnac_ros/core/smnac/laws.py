@@ -47,9 +47,9 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
-           'filtered_derivative', 'cholesky_solve', 'ramp', 'authority', 'reversals', 'back_off',
-           'clip', 'LAWS', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE',
-           'DERIVATIVE']
+           'filtered_derivative', 'cholesky_solve', 'ramp', 'limit_bank', 'authority',
+           'reversals', 'back_off', 'clip', 'LAWS', 'OK', 'SINGULAR', 'STEP', 'COMMAND',
+           'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -208,18 +208,145 @@ def ramp(u_set, u, accel, dt):
     return u - d * abs(d) / (2.0 * step), u, False
 
 
-def authority(e2, e2_start):
+def _solve3(R, r, out):
+    """Write ``R^-1 r`` (3 x 3, symmetric) into ``out`` by Cholesky; False if not definite."""
+    a = R[0, 0]
+    if not a > 0.0:
+        return False
+    l00 = math.sqrt(a)
+    l10 = R[1, 0] / l00
+    l20 = R[2, 0] / l00
+    a = R[1, 1] - l10 * l10
+    if not a > 0.0:
+        return False
+    l11 = math.sqrt(a)
+    l21 = (R[2, 1] - l20 * l10) / l11
+    a = R[2, 2] - l20 * l20 - l21 * l21
+    if not a > 0.0:
+        return False
+    l22 = math.sqrt(a)
+    y0 = r[0] / l00
+    y1 = (r[1] - l10 * y0) / l11
+    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
+    out[2] = y2 / l22
+    out[1] = (y1 - l21 * out[2]) / l11
+    out[0] = (y0 - l10 * out[1] - l20 * out[2]) / l00
+    return True
+
+
+def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
+    """
+    One step of the bank of ramp models that estimates the acceleration limits online.
+
+    For each channel ``i`` and candidate ``c`` (0: no limit, then ``linear_acceleration_grid``
+    or ``angular_acceleration_grid``, largest first) the candidate's setpoint ramps towards
+    the applied command ``ua`` at its limit (:func:`ramp`), and a least squares with the
+    forgetting of ``prediction_memory`` fits the measured acceleration to the mean setpoint
+    over the interval, ``m_c``::
+
+        (x_k - x_k-1) / T = th0 + th1 (x_k + x_k-1) / 2 + th2 m_c
+
+    (a first-order base behind that ramp), both sides through the regression's filter
+    (``prediction_filter``). Each candidate's a priori error has its mean square ``e2_c``
+    over ``limit_estimate_window``; once the bank has judged that long, the estimate is no
+    limit unless the best ``e2_c`` plus the squared ``prediction_tolerance`` is a fifth below
+    no limit's, and then the largest limit whose ``e2_c`` is within 5 % of the best. Returns
+    ``(m0, held0, m1, held1)``: the mean setpoint of the chosen candidate over the interval,
+    and whether its ramp held the setpoint back. Without ``judge`` (the hold-off after a first
+    sample or a gap) only the filters and the ramps run.
+    """
+    k = o.bank_set.shape[1]
+    grids = (g.linear_acceleration_grid, g.angular_acceleration_grid)
+    xs = (x0, x1)
+    xp = o.x_prev
+    lim = g.limit
+    ua = (clip(ua0, -lim[0], lim[0]), clip(ua1, -lim[1], lim[1]))
+    means = np.empty((2, k))
+    helds = np.empty((2, k))
+    for i in range(2):
+        for c in range(k):
+            a = 0.0 if c == 0 else grids[i][c - 1]
+            mean, end, held = ramp(o.bank_set[i, c], ua[i], a, dt)
+            o.bank_set[i, c] = end
+            means[i, c] = mean
+            helds[i, c] = 1.0 if held else 0.0
+    alpha = dt / (g.prediction_filter + dt)
+    if not o.bank_ready:
+        for i in range(2):
+            o.bank_y[i] = (xs[i] - xp[i]) / dt
+            o.bank_x[i] = 0.5 * (xs[i] + xp[i])
+            for c in range(k):
+                o.bank_m[i, c] = means[i, c]
+        o.bank_ready = True
+    else:
+        for i in range(2):
+            o.bank_y[i] += alpha * ((xs[i] - xp[i]) / dt - o.bank_y[i])
+            o.bank_x[i] += alpha * (0.5 * (xs[i] + xp[i]) - o.bank_x[i])
+            for c in range(k):
+                o.bank_m[i, c] += alpha * (means[i, c] - o.bank_m[i, c])
+        if judge:
+            lam = math.exp(-dt / g.prediction_memory)
+            rho = g.prediction_prior / dt
+            beta = dt / (g.limit_estimate_window + dt)
+            phi = np.empty(3)
+            th = np.empty(3)
+            for i in range(2):
+                phi[0] = 1.0
+                phi[1] = o.bank_x[i]
+                y = o.bank_y[i]
+                for c in range(k):
+                    phi[2] = o.bank_m[i, c]
+                    R, r = o.bank_R[i, c], o.bank_r[i, c]
+                    e = y - (o.bank_th[i, c, 0] + o.bank_th[i, c, 1] * phi[1]
+                             + o.bank_th[i, c, 2] * phi[2])
+                    o.bank_e2[i, c] += beta * (e * e - o.bank_e2[i, c])
+                    for j in range(3):
+                        for q in range(3):
+                            R[j, q] = lam * R[j, q] + phi[j] * phi[q]
+                        R[j, j] += (1.0 - lam) * rho
+                        r[j] = lam * r[j] + phi[j] * y
+                    if _solve3(R, r, th):
+                        for j in range(3):
+                            o.bank_th[i, c, j] = th[j]
+            o.bank_time += dt
+    pick = (0, 0)
+    if o.bank_time >= g.limit_estimate_window:
+        chosen = [0, 0]
+        for i in range(2):
+            best = o.bank_e2[i, 0]
+            for c in range(1, k):
+                best = min(best, o.bank_e2[i, c])
+            # a limit only where it predicts clearly better than none (by a fifth, beyond the
+            # tolerance), then the largest within 5 % of the best
+            t2 = g.prediction_tolerance[i] * g.prediction_tolerance[i]
+            c = 0
+            if best + t2 < 0.8 * (o.bank_e2[i, 0] + t2):
+                while o.bank_e2[i, c] > 1.05 * best:
+                    c += 1
+            chosen[i] = c
+            o.accel_hat[i] = 0.0 if c == 0 else grids[i][c - 1]
+        pick = (chosen[0], chosen[1])
+    return (means[0, pick[0]], helds[0, pick[0]] != 0.0, means[1, pick[1]],
+            helds[1, pick[1]] != 0.0)
+
+
+def authority(e2, e2_start, floor):
     """
     Return the weight of what was learned against the start, from the evidence (0 to 1).
 
     ``e2`` and ``e2_start``: the filtered mean square prediction errors of the learned model
-    and of the start p0 (the nominal model) on the same regression. The learned model has
-    full authority where its error is a small part of the start's, none where it explains
-    the data no better: ``1 - e2 / e2_start``, within [0, 1].
+    and of the start p0 (the nominal model) on the same regression; ``floor``: the part of
+    both that the odometry's noise explains (no model predicts better). The learned model has
+    full authority where its error beyond the floor is a small part of the start's, none
+    where it explains the data no better: ``1 - (e2 - floor) / (e2_start - floor)``, within
+    [0, 1]; where the start explains everything but the noise, the learned model has none
+    unless it does as well.
     """
-    if not e2_start > 0.0:
-        return 0.0
-    return clip(1.0 - e2 / e2_start, 0.0, 1.0)
+    a = max(e2 - floor, 0.0)
+    b = e2_start - floor
+    if not b > 0.0:
+        return 1.0 if a == 0.0 and e2_start > 0.0 else 0.0
+    return clip(1.0 - a / b, 0.0, 1.0)
 
 
 def reversals(n, last, last_ref, u, xr, limit, near, dt):
@@ -627,7 +754,8 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
             o.pi_holdoff = max(o.pi_holdoff - dt, 0.0)
     else:
         o.holdoff = g.learn_holdoff
-    learn = learn and dt > 0.0 and o.holdoff <= 1e-9
+    settled = dt > 0.0 and o.holdoff <= 1e-9
+    learn = learn and settled
     mode = g.mode
     # what the base executed over the interval: the applied command through its acceleration
     # limits (the setpoint ramp); an interval the limit held back teaches nothing
@@ -636,10 +764,23 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     if dt > 0.0:
         m0, ue[0], held0 = ramp(ue[0], ua0, accel[0], dt)
         m1, ue[1], held1 = ramp(ue[1], ua1, accel[1], dt)
+        # a limit not told is estimated: the setpoint of the ramp that predicts best
+        if g.estimate_acceleration_limits and o.has_x_prev and (accel[0] == 0.0
+                                                                or accel[1] == 0.0):
+            b0, bh0, b1, bh1 = limit_bank(g, o, dt, x0, x1, ua0, ua1, settled)
+            if accel[0] == 0.0:
+                m0, held0 = b0, bh0
+            if accel[1] == 0.0:
+                m1, held1 = b1, bh1
         o.limited = held0 or held1
     else:  # a first sample, or after a gap: the base is taken to have reached the command
         m0, m1 = ua0, ua1
+        held0 = held1 = False
         ue[0], ue[1], o.limited = ua0, ua1, False
+        for i in range(2):
+            for q in range(o.bank_set.shape[1]):
+                o.bank_set[i, q] = ua0 if i == 0 else ua1
+        o.bank_ready = False
     # the regression's filters run on every interval, learning or not (the hold-off, adapt
     # false, Sw1 off without learn_while_off): when learning starts they hold fresh samples,
     # not the start of the filter (one raw, noisy difference quotient)
@@ -660,13 +801,20 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         lam, phi, eta, il, lim = g.lambda_, g.boundary_layer, g.eta, g.integral_limit, g.limit
         free = True
         p0 = o.p0
+        # the noise of the regression's filtered difference quotient, squared (see predict)
+        floor = (0.0, 0.0)
+        if dt > 0.0:
+            alpha = dt / (g.prediction_filter + dt)
+            nz = alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
+            sg = g.velocity_noise
+            floor = ((sg[0] * nz) ** 2, (sg[1] * nz) ** 2)
         for i in range(2):
             net = 0.0
             for j in range(m):
                 net += theta_f[i, j] * xi[j]
             g_i = theta_g[i]
             if g.evidence_authority:  # what was learned, as far as the evidence carries it
-                w = authority(o.eps2[i], o.eps2_start[i])
+                w = authority(o.eps2[i], o.eps2_start[i], floor[i])
                 net0 = 0.0
                 for j in range(m):
                     net0 += p0[i, j] * xi[j]
@@ -690,6 +838,8 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
                 shaped = clip(u[i], ue[i] - step, ue[i] + step)
                 free_i = free_i and shaped == u[i]
                 u[i] = shaped
+            elif held0 if i == 0 else held1:  # an estimated limit held the base back
+                free_i = False
             if free_i:  # anti-windup: a saturated channel keeps its integrals
                 o.int_e[i] = int_e
                 o.int_S[i] = int_S
@@ -749,5 +899,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
-        forgetting, cholesky_solve, ramp, authority, reversals, back_off, derivative, _engage,
-        predict, track, project, check, _sample, _pair)
+        forgetting, cholesky_solve, ramp, _solve3, limit_bank, authority, reversals, back_off,
+        derivative, _engage, predict, track, project, check, _sample, _pair)

@@ -4,8 +4,8 @@ The SMNAC's two records: its gains (:func:`gains_table`) and its state (:data:`S
 Each record is one numpy structured array of one element, laid out from one table of
 ``(name, shape, kind, meaning)``: numpy computes every offset, so the plain Python laws and
 the compiled ones (:mod:`~smnac_ros.core.smnac.laws`) read the same fields by name, and
-nothing is positional. Shapes name ``m`` (the neurons) and ``n = m + 1`` (the least squares'
-size).
+nothing is positional. Shapes name ``m`` (the neurons), ``n = m + 1`` (the least squares'
+size) and ``k`` (the bank of ramp models, :data:`BANK`).
 
 The gains are what a :class:`~smnac_ros.core.smnac.config.SmnacConfig` and the nominal model
 fix (:func:`make_gains`, once per controller): every numeric field of SmnacConfig under its
@@ -28,13 +28,16 @@ import numpy as np
 from smnac_ros.core.model import Theta
 from smnac_ros.core.smnac.config import ADAPTATION_LAWS, settings, SmnacConfig
 
-__all__ = ['DERIVED', 'STATE', 'LEARNED', 'PREDICTION', 'TRACKING', 'COMPOSITE',
+__all__ = ['BANK', 'DERIVED', 'STATE', 'LEARNED', 'PREDICTION', 'TRACKING', 'COMPOSITE',
            'gains_table', 'gains_dtype', 'state_dtype', 'make_gains', 'new_state', 'frozen',
            'Record', 'SmnacOutput']
 
 #: a record: a one-element structured array (``r['theta_f'][0]``, or as ``np.recarray``
 #: ``r[0].theta_f``)
 Record = np.ndarray
+
+#: the size of the bank of ramp models: no limit, then the seven of each acceleration grid
+BANK = 8
 
 #: ``adaptation`` of the gains: SmnacConfig.adaptation as a number
 PREDICTION, TRACKING, COMPOSITE = 0, 1, 2
@@ -127,6 +130,18 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('hold', (2,), 'f8', 'a backed-off channel passes the reference this much longer (s)'),
     ('latched', (2,), 'f8', '1: the channel backed off, it learns no more until reset'),
     ('backoffs', (2,), 'f8', 'how often each channel backed off'),
+    # the bank of ramp models that estimates the acceleration limits (candidate 0: none)
+    ('bank_ready', (), '?', "the bank's filters have a first value"),
+    ('bank_set', (2, 'k'), 'f8', "each candidate ramp's setpoint, modelled"),
+    ('bank_y', (2,), 'f8', 'filtered measured acceleration (x_k - x_k-1) / T'),
+    ('bank_x', (2,), 'f8', 'filtered mean velocity over the interval'),
+    ('bank_m', (2, 'k'), 'f8', 'filtered mean setpoint of each candidate'),
+    ('bank_R', (2, 'k', 3, 3), 'f8', 'the information matrices of their least squares'),
+    ('bank_r', (2, 'k', 3), 'f8', '... and the right-hand sides'),
+    ('bank_th', (2, 'k', 3), 'f8', '... and the fits (bias, velocity, setpoint)'),
+    ('bank_e2', (2, 'k'), 'f8', 'their mean square prediction errors'),
+    ('bank_time', (), 'f8', 'how long the bank has judged (s)'),
+    ('accel_hat', (2,), 'f8', 'the estimated acceleration limits (0: none, or not yet)'),
     # the dx_ref/dt filter
     ('dx_ref', (2,), 'f8', 'filtered dx_ref/dt'),
     ('x_ref_prev', (2,), 'f8', 'the last reference'),
@@ -143,7 +158,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
 
 
 def _dtype(table: tuple[tuple[str, tuple[Any, ...], str, str], ...], m: int) -> np.dtype:
-    size = {'m': m, 'n': m + 1}
+    size = {'m': m, 'n': m + 1, 'k': BANK}
     return np.dtype([(name, kind, tuple(size.get(d, d) for d in shape))
                      for name, shape, kind, _ in table])
 

@@ -1,0 +1,111 @@
+"""The online estimate of the base's acceleration limits: a bank of ramp models."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.model import PIONEER_2DX, PioneerModel
+from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.trajectory import figure8
+
+#: a Pioneer firmware's limits (TransAccel 0.3 m/s^2, RotAccel 100 deg/s^2): on both grids
+RAMP = (0.3, 1.745)
+
+
+def _run(ramp: tuple[float, float] | None, backend: str = 'auto', seconds: float = 60.0,
+         **cfg: object) -> Smnac:
+    """
+    Drive a first-order base (63 % in 0.3 s) with random command steps, Sw1 off, at 10 Hz.
+
+    Behind ``ramp`` (the firmware's setpoint limiter, 1 ms substeps) or without one; the
+    controller observes each sample with the command applied over the interval before it.
+    """
+    ctrl = Smnac(SmnacConfig(**cfg), PIONEER_2DX, backend=backend)
+    rng = np.random.default_rng(3)
+    x, setpoint, u = np.zeros(2), np.zeros(2), np.zeros(2)
+    dt, h = 0.1, 0.001
+    for k in range(int(seconds / dt)):
+        if k % 20 == 0:  # a new step every 2 s
+            u = np.array([rng.uniform(-0.4, 0.4), rng.uniform(-1.2, 1.2)])
+        ctrl.observe(k * dt, tuple(u), tuple(x), applied=tuple(u))
+        for _ in range(int(round(dt / h))):
+            if ramp is None:
+                setpoint = u.copy()
+            else:
+                step = np.array(ramp) * h
+                setpoint += np.clip(u - setpoint, -step, step)
+            x += h * (setpoint - x) / 0.3
+    return ctrl
+
+
+def test_the_bank_finds_the_firmware_ramp():
+    # the grids hold the Pioneer's limits; the command steps (up to 0.8 m/s, 2.4 rad/s) ask
+    # far more than the ramp gives in a period
+    assert _run(RAMP).acceleration_limits == pytest.approx(RAMP, abs=1e-12)
+
+
+def test_a_base_without_a_ramp_gets_no_limit():
+    assert _run(None).acceleration_limits == (0.0, 0.0)
+
+
+def test_the_package_s_own_robot_gets_no_limit():
+    # Eq. 2 (a loaded 2DX: its omega^2 and u omega terms are not in the bank's first-order
+    # models) without a ramp: some ramp fits its nonlinearity a little better, not clearly
+    ctrl = Smnac(SmnacConfig(), PIONEER_2DX)
+    robot = PioneerModel(theta=PIONEER_2DX.loaded(2.0))
+    robot.reset()
+    rng = np.random.default_rng(3)
+    x, u = (0.0, 0.0), (0.0, 0.0)
+    for k in range(600):
+        if k % 20 == 0:
+            u = (rng.uniform(-0.4, 0.4), rng.uniform(-1.2, 1.2))
+        ctrl.observe(0.1 * k, u, x, applied=u)
+        state = robot.step(u[0], u[1], 0.1)
+        x = (state.u, state.omega)
+    assert ctrl.acceleration_limits == (0.0, 0.0)
+
+
+def test_tracking_the_figure_eight_on_the_package_s_robot_gets_no_limit():
+    # closed loop, the command changes little: every ramp predicts almost alike, and some
+    # a little better than none (the bank's models are first order, Eq. 2 is not)
+    res = simulate(Scenario(robot_theta=PIONEER_2DX.loaded(2.0), trajectory=figure8(),
+                            duration=160.0, control_period=0.1, switch_at=16.0, seed=1),
+                   keep_controller=True)
+    ctrl = res.controller
+    assert ctrl.acceleration_limits == (0.0, 0.0)
+    e2 = ctrl.state.bank_e2
+    assert np.any(np.min(e2[:, 1:], axis=1) < e2[:, 0])  # ... a little better, not clearly
+
+
+def test_nothing_is_estimated_before_the_window_nor_without_the_setting():
+    assert _run(RAMP, seconds=15.0).acceleration_limits == (0.0, 0.0)  # window 20 s
+    assert _run(RAMP, estimate_acceleration_limits=False).acceleration_limits == (0.0, 0.0)
+
+
+def test_a_told_limit_is_used_and_the_other_estimated():
+    ctrl = _run(RAMP, max_linear_acceleration=0.5)
+    assert ctrl.acceleration_limits == pytest.approx((0.5, RAMP[1]), abs=1e-12)
+
+
+def test_learning_takes_the_setpoint_of_the_estimated_ramp():
+    # the same run with the estimate and without: g^ of the linear channel is learned from
+    # the ramped setpoint (the truth: 1 / 0.3 s) instead of the command the base never had
+    est, blind = _run(RAMP, seconds=120.0), _run(RAMP, seconds=120.0,
+                                                 estimate_acceleration_limits=False)
+    g_true = 1.0 / 0.3
+    err_est = abs(est.state.theta_g[0] - g_true)
+    err_blind = abs(blind.state.theta_g[0] - g_true)
+    assert err_est < 0.5 * err_blind, (est.state.theta_g, blind.state.theta_g)
+
+
+def test_both_backends_estimate_alike():
+    compiled, python = _run(RAMP, 'auto'), _run(RAMP, 'python')
+    for key in ('bank_e2', 'bank_th', 'accel_hat', 'theta_g'):
+        a, b = compiled.state[key], python.state[key]
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-12), key
+    assert compiled.backend != python.backend or compiled.backend == 'python'
+    assert math.isfinite(float(np.sum(compiled.state.bank_R)))
