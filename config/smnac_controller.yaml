@@ -38,13 +38,13 @@ smnac_controller:
     integral_limit: [0.5, 1.0]    # anti-windup clamps of int(e) and int(S)
     derivative_time_constant: 0.05  # filter of d x_ref / dt (s); cut-off 3.2 Hz
     max_sample_gap: 0.5           # a longer gap restarts integrals and filter, is not learned
-    evidence_authority: true      # the learned f^, g^ act only as far as they predict better
+    evidence_authority: false     # the learned f^, g^ act only as far as they predict better
     max_linear_acceleration: 0.0  # the base firmware's limit on du/dt (m/s^2); 0: none
     max_angular_acceleration: 0.0  # ... on domega/dt (rad/s^2); 0: none
     learn_holdoff: 1.0            # nothing learned this long after a gap or restart; PI gains after Sw1 on (s)
     oscillation_guard: 1.0        # command reversals limit to limit (fading over ~5 s) that back off
     guard_hold: 2.0               # ... passing the reference this long (s), then frozen there
-    estimate_acceleration_limits: true  # a limit not told (0) is estimated by a bank of ramp models
+    estimate_acceleration_limits: false  # true: a limit not told (0) is estimated by a bank of ramp models
     linear_acceleration_grid: [1.0, 0.6, 0.45, 0.3, 0.2, 0.15, 0.1]   # its candidates (m/s^2)
     angular_acceleration_grid: [3.0, 2.6, 1.745, 1.2, 0.9, 0.6, 0.4]  # ... (rad/s^2)
     limit_estimate_window: 20.0   # the errors that choose among them, averaged this long (s)

@@ -24,7 +24,8 @@ def _run(ramp: tuple[float, float] | None, backend: str = 'auto', seconds: float
     Behind ``ramp`` (the firmware's setpoint limiter, 1 ms substeps) or without one; the
     controller observes each sample with the command applied over the interval before it.
     """
-    ctrl = Smnac(SmnacConfig(**cfg), PIONEER_2DX, backend=backend)
+    ctrl = Smnac(SmnacConfig(**{'estimate_acceleration_limits': True, **cfg}), PIONEER_2DX,
+                 backend=backend)
     rng = np.random.default_rng(3)
     x, setpoint, u = np.zeros(2), np.zeros(2), np.zeros(2)
     dt, h = 0.1, 0.001
@@ -55,7 +56,7 @@ def test_a_base_without_a_ramp_gets_no_limit():
 def test_the_package_s_own_robot_gets_no_limit():
     # Eq. 2 (a loaded 2DX: its omega^2 and u omega terms are not in the bank's first-order
     # models) without a ramp: some ramp fits its nonlinearity a little better, not clearly
-    ctrl = Smnac(SmnacConfig(), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(estimate_acceleration_limits=True), PIONEER_2DX)
     robot = PioneerModel(theta=PIONEER_2DX.loaded(2.0))
     robot.reset()
     rng = np.random.default_rng(3)
@@ -73,7 +74,8 @@ def test_tracking_the_figure_eight_on_the_package_s_robot_gets_no_limit():
     # closed loop, the command changes little: every ramp predicts almost alike, and some
     # a little better than none (the bank's models are first order, Eq. 2 is not)
     res = simulate(Scenario(robot_theta=PIONEER_2DX.loaded(2.0), trajectory=figure8(),
-                            duration=160.0, control_period=0.1, switch_at=16.0, seed=1),
+                            duration=160.0, control_period=0.1, switch_at=16.0, seed=1,
+                            smnac=SmnacConfig(estimate_acceleration_limits=True)),
                    keep_controller=True)
     ctrl = res.controller
     assert ctrl.acceleration_limits == (0.0, 0.0)

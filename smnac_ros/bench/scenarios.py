@@ -155,6 +155,9 @@ PLANT_ROBOTS: dict[str, Robot] = {r.name: r for r in (
 #: RotAccel say, or ``smnac identify`` estimates)
 TOLD_LIMITS = (('max_linear_acceleration', PIONEER_ACCEL[0]),
                ('max_angular_acceleration', PIONEER_ACCEL[1]))
+#: the settings for a base whose limits nobody told: estimate them online, and let what is
+#: learned act as far as it predicts better than the nominal model
+ESTIMATE = (('estimate_acceleration_limits', True), ('evidence_authority', True))
 #: the MuJoCo base's wheel loops: soft PI (63 % in 0.24 s, 29 % overshoot) and P only (the
 #: speed droops with the load, as Eq. 2's theta4, theta6 say of a Pioneer)
 _SOFT = (('kp', 0.15), ('ki', 0.5))
@@ -181,6 +184,11 @@ MUJOCO_ROBOTS: dict[str, Robot] = {r.name: r for r in (
     Robot('mj-p-pickup+limits', None, **_MJ, plant_options=_P_ONLY,
           payload_change=(0.3, 10.0), told=TOLD_LIMITS, note='the same, the SMNAC told the '
           'firmware limits'),
+    Robot('mj-soft-pickup+estimate', None, **_MJ, plant_options=_SOFT,
+          payload_change=(0.3, 10.0), told=ESTIMATE, note='mj-soft-pickup, the SMNAC not told '
+          'the limits but set to estimate them, with the evidence rule'),
+    Robot('mj-p-pickup+estimate', None, **_MJ, plant_options=_P_ONLY,
+          payload_change=(0.3, 10.0), told=ESTIMATE, note='mj-p-pickup, the same settings'),
 )}
 
 

@@ -370,7 +370,7 @@ class SmnacConfig:
         0.5, 'a longer gap between samples restarts the integrators and the filter, and is '
         'not learned (s)', 1e-3, 100.0)
     evidence_authority: bool = _setting(
-        True, 'what the prediction term learned (theta_f, g^) acts on the command only as far '
+        False, 'what the prediction term learned (theta_f, g^) acts on the command only as far '
         'as it predicts better than the start (the nominal model): weight 1 - (eps2 - n2) / '
         '(eps2_start - n2) per channel, n2 the part of both errors that velocity_noise '
         'explains', resets=Resets.INTEGRATORS)
@@ -398,7 +398,7 @@ class SmnacConfig:
         'the SMNAC blends back in over its last second', 0.0, 600.0,
         resets=Resets.INTEGRATORS)
     estimate_acceleration_limits: bool = _setting(
-        True, 'where max_linear_acceleration or max_angular_acceleration is 0 (not told), '
+        False, 'where max_linear_acceleration or max_angular_acceleration is 0 (not told), '
         "estimate the base's limit online: a bank of ramp models, one per candidate limit of "
         'the acceleration grids and one without a limit, each a least squares of the measured '
         'acceleration on the setpoint that ramp would have executed; the prediction term '
