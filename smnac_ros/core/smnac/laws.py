@@ -47,9 +47,9 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
-           'filtered_derivative', 'cholesky_solve', 'ramp', 'limit_bank', 'authority',
-           'reversals', 'back_off', 'clip', 'LAWS', 'OK', 'SINGULAR', 'STEP', 'COMMAND',
-           'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'limit_bank',
+           'authority', 'reversals', 'back_off', 'clip', 'LAWS', 'OK', 'SINGULAR', 'STEP',
+           'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -146,6 +146,18 @@ def forgetting(e, e2, sigma_y, tol, sigmas, beta, dt, memory, memory_min):
     return eps_D, e2, math.exp(-dt / memory)
 
 
+def quotient_noise(dt, tau):
+    """
+    Return ``(alpha, k)``: the regression filter's gain over ``dt`` and the noise factor.
+
+    ``alpha = dt / (tau + dt)`` (``tau``: ``prediction_filter``); a velocity noise ``sigma``
+    makes the filtered difference quotient ``(x_k - x_k-1) / T`` noisy by ``sigma k``,
+    ``k = alpha / T sqrt(2 / (2 - alpha))``.
+    """
+    alpha = dt / (tau + dt)
+    return alpha, alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
+
+
 def cholesky_solve(R, rhs, out):
     """
     Write ``R_i^-1 rhs_i`` of both channels into ``out``; False if an ``R_i`` is not definite.
@@ -208,32 +220,6 @@ def ramp(u_set, u, accel, dt):
     return u - d * abs(d) / (2.0 * step), u, False
 
 
-def _solve3(R, r, out):
-    """Write ``R^-1 r`` (3 x 3, symmetric) into ``out`` by Cholesky; False if not definite."""
-    a = R[0, 0]
-    if not a > 0.0:
-        return False
-    l00 = math.sqrt(a)
-    l10 = R[1, 0] / l00
-    l20 = R[2, 0] / l00
-    a = R[1, 1] - l10 * l10
-    if not a > 0.0:
-        return False
-    l11 = math.sqrt(a)
-    l21 = (R[2, 1] - l20 * l10) / l11
-    a = R[2, 2] - l20 * l20 - l21 * l21
-    if not a > 0.0:
-        return False
-    l22 = math.sqrt(a)
-    y0 = r[0] / l00
-    y1 = (r[1] - l10 * y0) / l11
-    y2 = (r[2] - l20 * y0 - l21 * y1) / l22
-    out[2] = y2 / l22
-    out[1] = (y1 - l21 * out[2]) / l11
-    out[0] = (y0 - l10 * out[1] - l20 * out[2]) / l00
-    return True
-
-
 def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
     """
     One step of the bank of ramp models that estimates the acceleration limits online.
@@ -270,7 +256,7 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
             o.bank_set[i, c] = end
             means[i, c] = mean
             helds[i, c] = 1.0 if held else 0.0
-    alpha = dt / (g.prediction_filter + dt)
+    alpha = quotient_noise(dt, g.prediction_filter)[0]
     if not o.bank_ready:
         for i in range(2):
             o.bank_y[i] = (xs[i] - xp[i]) / dt
@@ -289,25 +275,23 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
             rho = g.prediction_prior / dt
             beta = dt / (g.limit_estimate_window + dt)
             phi = np.empty(3)
-            th = np.empty(3)
-            for i in range(2):
-                phi[0] = 1.0
-                phi[1] = o.bank_x[i]
-                y = o.bank_y[i]
-                for c in range(k):
-                    phi[2] = o.bank_m[i, c]
-                    R, r = o.bank_R[i, c], o.bank_r[i, c]
-                    e = y - (o.bank_th[i, c, 0] + o.bank_th[i, c, 1] * phi[1]
-                             + o.bank_th[i, c, 2] * phi[2])
+            th = np.empty((2, 3))
+            for c in range(k):
+                for i in range(2):
+                    phi[0], phi[1], phi[2] = 1.0, o.bank_x[i], o.bank_m[i, c]
+                    y = o.bank_y[i]
+                    R, r, p = o.bank_R[i, c], o.bank_r[i, c], o.bank_th[i, c]
+                    e = y - (p[0] + p[1] * phi[1] + p[2] * phi[2])
                     o.bank_e2[i, c] += beta * (e * e - o.bank_e2[i, c])
                     for j in range(3):
                         for q in range(3):
                             R[j, q] = lam * R[j, q] + phi[j] * phi[q]
                         R[j, j] += (1.0 - lam) * rho
                         r[j] = lam * r[j] + phi[j] * y
-                    if _solve3(R, r, th):
+                if cholesky_solve(o.bank_R[:, c], o.bank_r[:, c], th):
+                    for i in range(2):
                         for j in range(3):
-                            o.bank_th[i, c, j] = th[j]
+                            o.bank_th[i, c, j] = th[i, j]
             o.bank_time += dt
     pick = (0, 0)
     if o.bank_time >= g.limit_estimate_window:
@@ -485,7 +469,7 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True, judge=True):
             rxi[j] = 0.5 * (xi_prev[j] + xi[j])
         o.reg_ready = True
         return OK
-    alpha = dt / (g.prediction_filter + dt)
+    alpha, noise = quotient_noise(dt, g.prediction_filter)
     yf[0] = yf[0] + alpha * (y0 - yf[0])
     yf[1] = yf[1] + alpha * (y1 - yf[1])
     keep, half = 1.0 - alpha, 0.5 * alpha
@@ -500,8 +484,6 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True, judge=True):
     for j in range(m):
         net0 += theta_f[0, j] * rxi[j]
         net1 += theta_f[1, j] * rxi[j]
-    # the noise of the filtered difference quotient: sigma alpha / T sqrt(2 / (2 - alpha))
-    noise = alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
     beta = dt / (1.0 + dt)
     rho = g.prediction_prior / dt
     e2, sigma, tol = o.eps2, g.velocity_noise, g.prediction_tolerance
@@ -804,8 +786,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         # the noise of the regression's filtered difference quotient, squared (see predict)
         floor = (0.0, 0.0)
         if dt > 0.0:
-            alpha = dt / (g.prediction_filter + dt)
-            nz = alpha / dt * math.sqrt(2.0 / (2.0 - alpha))
+            nz = quotient_noise(dt, g.prediction_filter)[1]
             sg = g.velocity_noise
             floor = ((sg[0] * nz) ** 2, (sg[1] * nz) ** 2)
         for i in range(2):
@@ -899,5 +880,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
-        forgetting, cholesky_solve, ramp, _solve3, limit_bank, authority, reversals, back_off,
-        derivative, _engage, predict, track, project, check, _sample, _pair)
+        forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, authority, reversals,
+        back_off, derivative, _engage, predict, track, project, check, _sample, _pair)
