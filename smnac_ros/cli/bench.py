@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 from smnac_ros.cli.types import positive, positive_int
 
@@ -151,13 +151,7 @@ def run(args: argparse.Namespace) -> int:
     plant = getattr(args, 'plant', None) or 'model'
     selected = tracking.cases(held_out=args.held_out, quick=args.quick, profile=args.profile,
                               plant=plant)
-    done = []
-
-    def progress(row: dict[str, Any]) -> None:
-        done.append(row)
-        if not args.json:
-            print(f'  [{len(done):3d}/{len(selected)}] {row["case"]}', file=sys.stderr,
-                  flush=True)
+    progress = _progress(len(selected), args.json)
 
     rows = tracking.run_matrix(selected, jobs=args.jobs, progress=progress,
                                profile=args.profile)
@@ -167,12 +161,28 @@ def run(args: argparse.Namespace) -> int:
         f' --profile {args.profile}' if args.profile != 'ideal' else '') + (
         f' --plant {plant}' if plant != 'model' else '')
     text = tracking.format_report(rows, command=command, wall=wall)
+    return _report(args, text, {'rows': rows, 'wall_time_s': wall})
+
+
+def _progress(total: int, quiet: bool) -> Callable[[dict[str, Any]], None]:
+    """Return a callback that prints ``[k/total] case`` to stderr per finished row."""
+    done = [0]
+
+    def progress(row: dict[str, Any]) -> None:
+        done[0] += 1
+        if not quiet:
+            print(f'  [{done[0]:3d}/{total}] {row["case"]}', file=sys.stderr, flush=True)
+    return progress
+
+
+def _report(args: argparse.Namespace, text: str, data: dict[str, Any]) -> int:
+    """Write ``text`` to ``--output`` if given; print ``data`` as JSON or ``text``; 0."""
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)
         Path(args.output).write_text(text)
     if args.json:
         import json
-        json.dump({'rows': rows, 'wall_time_s': wall}, sys.stdout)
+        json.dump(data, sys.stdout)
         sys.stdout.write('\n')
     else:
         print(text)
@@ -190,13 +200,7 @@ def _velocity(args: argparse.Namespace) -> int:
     tau = velocity.DEFAULT_TAU if args.tau is None else args.tau
     t0 = time.perf_counter()
     selected = velocity.cases(quick=args.quick, plant=plant)
-    done = []
-
-    def progress(row: dict[str, Any]) -> None:
-        done.append(row)
-        if not args.json:
-            print(f'  [{len(done):3d}/{len(selected)}] {row["case"]}', file=sys.stderr,
-                  flush=True)
+    progress = _progress(len(selected), args.json)
 
     rows = velocity.run_matrix(selected, tau=tau, jobs=args.jobs, quick=args.quick,
                                progress=progress)
@@ -218,18 +222,9 @@ def _velocity(args: argparse.Namespace) -> int:
         ' --no-tuning' if args.no_tuning else '')
     text = velocity.format_report(rows, command=command, wall=wall, tunings=tunings, tau=tau,
                                   variant_rows=variant)
-    if args.output:
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(text)
-    if args.json:
-        import json
-        json.dump({'rows': rows, 'tunings': tunings, 'tau': tau, 'wall_time_s': wall,
-                   'misses': velocity.target_misses(rows), 'guard_off_rows': variant},
-                  sys.stdout)
-        sys.stdout.write('\n')
-    else:
-        print(text)
-    return 0
+    return _report(args, text, {'rows': rows, 'tunings': tunings, 'tau': tau,
+                                'wall_time_s': wall, 'misses': velocity.target_misses(rows),
+                                'guard_off_rows': variant})
 
 
 def _soak(args: argparse.Namespace) -> int:
