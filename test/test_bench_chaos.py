@@ -168,9 +168,10 @@ def test_full_scale_answers_and_refusals():
 @pytest.mark.no_ros
 def test_learned_state_kept_and_learning_jumps():
     # state rows: g^ steady at (2.0, 3.0) until the kill, then the restart's rows from 7 s,
-    # driving from 7.0 s, g^1 moving by 0.3 over that second
+    # driving from 7.0 s, g^1 moving by 0.3 over that second, then settled at (2.26, 3.0)
     states = [(t / 100, 2.0, 3.0, 8.0) for t in range(0, 500)]
-    states += [(7.0 + t / 100, 2.0 + 0.3 * t / 100, 3.0, 8.0 + t / 100) for t in range(0, 300)]
+    states += [(7.0 + t / 100, 2.0 + 0.3 * t / 100, 3.0, 8.0 + t / 100) for t in range(0, 101)]
+    states += [(8.01 + t / 100, 2.26, 3.0, 9.0) for t in range(0, 199)]
     rec = _recording(lambda t: 0.01, lambda t: (0.0, 0.0) if 5.0 < t < 7.0 else (0.2, 0.1),
                      states)
     fr = J.FaultRecord(Fault('kill', 1.0, target='smnac_controller'), 5.0, 5.5, 20.0,
@@ -187,12 +188,23 @@ def test_learned_state_kept_and_learning_jumps():
     # towards the robot's true g: learning, not a jump; away from it: the jump
     rec.true_g = (2.5, 3.0)
     assert J.judge_fault(rec, fr).away == pytest.approx(0.0, abs=1e-12)
-    rec.true_g = (2.2, 3.0)  # 0.1 past it
-    assert J.judge_fault(rec, fr).away == pytest.approx(0.1, abs=0.01)
+    rec.true_g = (2.2, 3.0)  # 0.1 past it, where it settles 0.06 past it: 0.04
+    assert J.settled_error(rec) == pytest.approx((0.06, 0.0), abs=1e-9)
+    assert J.judge_fault(rec, fr).away == pytest.approx(0.04, abs=0.01)
     rec.true_g = (1.5, 3.2)
     v = J.judge_fault(rec, fr)
     assert v.away == pytest.approx(0.3, abs=0.01)
     assert J.summarise([v])['kill']['away_g'] == pytest.approx(0.3, abs=0.01)
+
+
+@pytest.mark.no_ros
+def test_away_by_hand():
+    assert J._away(2.3, 2.0, 2.5) == pytest.approx(-0.3)      # towards the truth
+    assert J._away(1.7, 2.0, 2.5) == pytest.approx(0.3)       # away from it
+    assert J._away(2.7, 2.0, 2.5) == pytest.approx(0.2)       # past it
+    assert J._away(2.7, 2.0, 2.5, 0.05) == pytest.approx(0.15)  # ... beyond its settled error
+    assert J._away(2.53, 2.0, 2.5, 0.05) == 0.0               # ... within it: converged
+    assert J._away(1.7, 2.0, 2.5, 0.5) == pytest.approx(0.3)  # moving away: no allowance
 
 
 @pytest.mark.no_ros
@@ -292,7 +304,8 @@ def test_far_stamps_are_refused_and_never_answered_at_full_scale(span):
 def test_no_learning_jump_after_an_outage(span):
     # before the regression's filters ran on every interval (the hold-off, adapt false), the
     # restarted smnac_controller's g^ went 0.54 further from the truth in this span (1.16
-    # with them running only while learning)
+    # with them running only while learning; both judged before the settled-error allowance,
+    # which is 0.04-0.12 here)
     jumps = [(v['what'], v['jump'], v['away']) for k in ('kill', 'stall')
              for v in _faults(span, k) if v['jump'] is not None]
     print('\nlearning after an outage (|dg^|, |d|W||; further from the true g): '

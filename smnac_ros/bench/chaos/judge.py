@@ -33,9 +33,10 @@ would hide what was loaded). **Learning jump** (a stall or a kill): the largest
 non-zero command after the end of the fault), against the first state row of that second;
 and, the robot's true ``g = (1 / theta1, 1 / theta2)`` known (``Recording.true_g``), how much
 further from it g^ went in that second (the largest growth of ``|g^_i - g_i|``, or, past the
-truth, the whole distance beyond it): the catch-up after an outage excites the robot more
-than steady tracking does, and a g^ that moves towards the truth then is learning, one that
-moves away from it or past it is the jump.
+truth, the distance beyond it less the estimator's settled error, :func:`settled_error`):
+the catch-up after an outage excites the robot more than steady tracking does, and a g^ that
+moves towards the truth then is learning, one that moves away from it or past it by more than
+the least squares is off at rest is the jump.
 """
 
 from __future__ import annotations
@@ -43,13 +44,14 @@ from __future__ import annotations
 from bisect import bisect_left, bisect_right
 from dataclasses import asdict, dataclass, field
 import math
+from statistics import median
 from typing import Any, Sequence
 
 from smnac_ros.bench.chaos.schedule import BAD_INPUTS, Fault, KINDS
 
 __all__ = ['EXEMPT', 'FaultRecord', 'FaultVerdict', 'FAR_STAMPS', 'Recording', 'Rules',
            'SUBSCRIBERS', 'format_report', 'judge_fault', 'judge_run', 'recovered_at',
-           'summarise']
+           'settled_error', 'summarise']
 
 #: the bad-message variants that carry a far stamp
 FAR_STAMPS = ('stamp_zero', 'stamp_future')
@@ -163,11 +165,31 @@ class FaultVerdict:
     error: str = ''
 
 
-def _away(g: float, g0: float, truth: float) -> float:
-    """Return how much further from ``truth`` g^ is at ``g`` than at ``g0`` (past it: all)."""
-    if (g - truth) * (g0 - truth) < 0.0:  # went past the truth: how far beyond it
-        return abs(g - truth)
+def _away(g: float, g0: float, truth: float, band: float = 0.0) -> float:
+    """
+    Return how much further from ``truth`` g^ is at ``g`` than at ``g0``.
+
+    Past the truth, how far beyond it, less ``band`` (the estimator's own settled error: an
+    estimate that lands on the other side of the truth within it has converged, not jumped).
+    """
+    if (g - truth) * (g0 - truth) < 0.0:
+        return max(abs(g - truth) - band, 0.0)
     return abs(g - truth) - abs(g0 - truth)
+
+
+def settled_error(rec: Recording) -> tuple[float, float]:
+    """
+    Return the median ``|g^_i - g_i|`` of the last quarter of ``rec``'s state rows, per channel.
+
+    How close to the robot's true g (``rec.true_g``) the least squares settles in this run:
+    the noise and the data bias it by that much with no outage at all. (0, 0) without a truth
+    or rows.
+    """
+    if rec.true_g is None or not rec.states:
+        return 0.0, 0.0
+    tail = rec.states[len(rec.states) - max(len(rec.states) // 4, 1):]
+    return tuple(float(median(abs(r[1 + i] - rec.true_g[i]) for r in tail))
+                 for i in range(2))  # type: ignore[return-value]
 
 
 def _between(times: Sequence[float], t0: float, t1: float) -> tuple[int, int]:
@@ -295,8 +317,8 @@ def judge_fault(rec: Recording, fr: FaultRecord, rules: Rules | None = None) -> 
                 v.jump = (max(max(abs(r[1] - g1), abs(r[2] - g2)) for r in rows),
                           max(abs(r[3] - wn) for r in rows))
                 if rec.true_g is not None:
-                    t1, t2 = rec.true_g
-                    v.away = max(max(_away(r[1], g1, t1), _away(r[2], g2, t2))
+                    (t1, t2), (b1, b2) = rec.true_g, settled_error(rec)
+                    v.away = max(max(_away(r[1], g1, t1, b1), _away(r[2], g2, t2, b2))
                                  for r in rows)
     return v
 
@@ -413,7 +435,8 @@ def format_report(result: dict[str, Any], command: str = 'smnac bench chaos') ->
         "adapting). **Restart**: from the restart to the new process's first output. "
         '**Jump**: the largest |delta g^| (|delta '
         '|W||) in the first second of driving after a stall or kill; **away**: how much '
-        "further from the robot's true g (1 / theta1, 1 / theta2) g^ went in that second.", '',
+        "further from the robot's true g (1 / theta1, 1 / theta2) g^ went in that second (past "
+        'it: beyond its settled error, the median |g^ - g| of the last quarter).', '',
         '| kind | tried | recovered | worst recovery (s) | worst restart (s) | largest step '
         'u, omega | beyond '
         'limits | full-scale answers | bursts refused: all; no far stamp | expected answer | kept '
