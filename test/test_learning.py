@@ -130,6 +130,8 @@ def test_the_paper_laws_still_adapt_the_right_way():
     pi_only = _steady(smnac=replace(laws, gamma=(0.0, 0.0, 5.0, 0.5, 0.5)), **common)
     assert paper < 0.7 * pi_only, (paper, pi_only)
     assert paper < 0.5 * _steady(smnac=laws, adapt=False, **common)
+    # the evidence rule weighs what the prediction term learned: it leaves these laws alone
+    assert _steady(smnac=replace(laws, evidence_authority=True), **common) == paper
 
 
 def test_under_noise_and_a_payload_change_the_gain_stays_bounded_and_g_follows():

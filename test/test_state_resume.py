@@ -28,7 +28,7 @@ LOADED = PIONEER_2DX.loaded(2.0)
 NOISE = (0.005, 0.01)
 T = 0.1
 #: the optional keys of the least squares
-LS_KEYS = ('R', 'eps2', 'p0')
+LS_KEYS = ('R', 'eps2', 'eps2_start', 'p0')
 
 
 def _old_format(d):
@@ -36,7 +36,7 @@ def _old_format(d):
     return {k: v for k, v in d.items() if k not in LS_KEYS}
 
 
-def _run(reload_at, after, make_other, noise=NOISE, scale=1.0):
+def _run(reload_at, after, make_other, noise=NOISE, scale=1.0, **options):
     """
     Drive the loaded 2DX on the figure eight (Sw1 on, noisy odometry), the SMNAC adapting.
 
@@ -45,7 +45,7 @@ def _run(reload_at, after, make_other, noise=NOISE, scale=1.0):
     steps both get the same samples, the first in the loop. Return the commands and g^ of
     both from the reload on (row 0: at the reload).
     """
-    cfg = SmnacConfig(velocity_noise=noise)
+    cfg = SmnacConfig(velocity_noise=noise, **options)
     model = PioneerModel(theta=LOADED, a=0.2, disturbance=Disturbance(velocity_noise_std=noise),
                          seed=1)
     model.reset(0.0, 0.0, 0.0)
@@ -88,16 +88,20 @@ def _bits(a):
     return [struct.pack('<d', float(v)) for v in np.ravel(a)]
 
 
-def test_a_reloaded_controller_goes_on_bit_identically(tmp_path):
-    # through the file: save_state, load_state, then 30 s of the same samples, learning on
+@pytest.mark.parametrize('evidence', [False, True])
+def test_a_reloaded_controller_goes_on_bit_identically(tmp_path, evidence):
+    # through the file: save_state, load_state, then 30 s of the same samples, learning on;
+    # with evidence_authority the file carries its evidence (eps2_start) too
     def through_file(state):
         path = tmp_path / 'state.json'
         path.write_text(json.dumps(state))
-        ctrl = Smnac(SmnacConfig(velocity_noise=NOISE), PIONEER_2DX)
+        ctrl = Smnac(SmnacConfig(velocity_noise=NOISE, evidence_authority=evidence),
+                     PIONEER_2DX)
         ctrl.load_state(path)
         return ctrl
 
-    cmd, g, cmd_o, g_o, ctrl, other = _run(600, 300, through_file)
+    cmd, g, cmd_o, g_o, ctrl, other = _run(600, 300, through_file,
+                                           evidence_authority=evidence)
     assert _bits(cmd_o[1:]) == _bits(cmd[1:])
     assert _bits(g_o) == _bits(g)
     assert json.dumps(other.state_dict()) == json.dumps(ctrl.state_dict())

@@ -373,7 +373,8 @@ class SmnacConfig:
         False, 'what the prediction term learned (theta_f, g^) acts on the command only as far '
         'as it predicts better than the start (the nominal model): weight 1 - (eps2 - n2) / '
         '(eps2_start - n2) per channel, n2 the part of both errors that velocity_noise '
-        'explains', resets=Resets.INTEGRATORS)
+        'explains; nothing with adaptation tracking (no prediction term)',
+        resets=Resets.INTEGRATORS)
     max_linear_acceleration: float = _setting(
         0.0, "the base firmware's acceleration limit on u (m/s^2; a Pioneer's TransAccel): "
         'the command is shaped within it and the prediction term learns from the setpoint '

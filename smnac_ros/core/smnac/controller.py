@@ -206,16 +206,18 @@ class Smnac:
         """
         Return the learned state as plain lists (JSON-ready).
 
-        Once the least squares has started, three optional keys let learning resume where it
+        Once the least squares has started, four optional keys let learning resume where it
         stopped: ``R``, its information matrices (2 x (m+1) x (m+1)), ``eps2``, the error
-        estimate of the variable forgetting, and ``p0``, the start its prior and the leakage
+        estimate of the variable forgetting, ``eps2_start``, the same error of the start (the
+        evidence of ``evidence_authority``), and ``p0``, the start its prior and the leakage
         pull towards (row i: ``theta_f,i`` then ``g_i``).
         """
         s = self.state
         out = {'format': STATE_FORMAT, 'neurons': self.config.neurons,
                **{name: s[name].tolist() for name in LEARNED}}
         if s.has_R:
-            out.update(R=s.R.tolist(), eps2=s.eps2.tolist(), p0=s.p0.tolist())
+            out.update(R=s.R.tolist(), eps2=s.eps2.tolist(), eps2_start=s.eps2_start.tolist(),
+                       p0=s.p0.tolist())
         out['config'] = {k: list(v) if isinstance(v, tuple) else v
                          for k, v in asdict(self.config).items()}
         return out
@@ -224,14 +226,14 @@ class Smnac:
         """
         Install a learned state from :meth:`state_dict`; checks shapes, bounds, finiteness.
 
-        Without the optional ``R``, ``eps2`` and ``p0`` (a file of an earlier version), what
-        is loaded becomes the start that the least squares' prior pulls towards and the least
-        squares starts from that prior, as a fresh one. With them, learning resumes where it
-        stopped: the controller continues exactly as the one that wrote the state would have
-        after :meth:`restart`. ``R`` must be symmetric and positive definite (a Cholesky
-        factor exists), ``eps2`` >= 0; ``p0`` is projected onto the bounds of g^ and the
-        weights. Raises :class:`StateFileError` naming the key and what is wrong; nothing is
-        installed then.
+        Without the optional ``R``, ``eps2``, ``eps2_start`` and ``p0`` (a file of an earlier
+        version), what is loaded becomes the start that the least squares' prior pulls towards
+        and the least squares starts from that prior, as a fresh one. With them, learning
+        resumes where it stopped: the controller continues exactly as the one that wrote the
+        state would have after :meth:`restart`. ``R`` must be symmetric and positive definite
+        (a Cholesky factor exists), ``eps2`` and ``eps2_start`` >= 0; ``p0`` is projected onto
+        the bounds of g^ and the weights. Raises :class:`StateFileError` naming the key and
+        what is wrong; nothing is installed then.
         """
         if not isinstance(d, dict) or d.get('format') != STATE_FORMAT:
             raise StateFileError(f'{source}: not a learned-state file (format {STATE_FORMAT})')
@@ -252,14 +254,16 @@ class Smnac:
             raise StateFileError(
                 f'{source}: learned with centres: {saved.get("centres")}, this controller has '
                 f'centres: {cfg.centres}')
-        R, eps2, p0 = (_state_array(d, name, shape, source, m) if name in d else None
-                       for name, shape in (('R', (2, m + 1, m + 1)), ('eps2', (2,)),
-                                           ('p0', (2, m + 1))))
+        R, eps2, eps2_start, p0 = (
+            _state_array(d, name, shape, source, m) if name in d else None
+            for name, shape in (('R', (2, m + 1, m + 1)), ('eps2', (2,)),
+                                ('eps2_start', (2,)), ('p0', (2, m + 1))))
         if R is not None:
             _check_information(R, source)
-        if eps2 is not None and np.any(eps2 < 0.0):
-            raise StateFileError(f"{source}: 'eps2' {eps2.tolist()} must be >= 0 (a mean "
-                                 'square error)')
+        for name, e2 in (('eps2', eps2), ('eps2_start', eps2_start)):
+            if e2 is not None and np.any(e2 < 0.0):
+                raise StateFileError(f"{source}: '{name}' {e2.tolist()} must be >= 0 (a mean "
+                                     'square error)')
         learned = self._projected(Learned(**arrays), everything=True)
         start = learned if p0 is None else self._projected(
             learned._replace(theta_f=p0[:, :m], theta_g=p0[:, m]), everything=False)
@@ -273,6 +277,8 @@ class Smnac:
         s['R'] = 0.0 if R is None else R
         if eps2 is not None:
             s['eps2'] = eps2
+        if eps2_start is not None:
+            s['eps2_start'] = eps2_start
         self._state = frozen(s)
 
     def _projected(self, learned: Learned, everything: bool) -> Learned:

@@ -794,7 +794,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
             for j in range(m):
                 net += theta_f[i, j] * xi[j]
             g_i = theta_g[i]
-            if g.evidence_authority:  # what was learned, as far as the evidence carries it
+            if g.evidence_authority and mode != TRACKING:  # as far as the evidence carries it
                 w = authority(o.eps2[i], o.eps2_start[i], floor[i])
                 net0 = 0.0
                 for j in range(m):
