@@ -66,10 +66,17 @@ def test_a_node_idles_cheaply_and_stops_on_a_signal(executor, signum):
     try:
         _wait_ready(proc)
         time.sleep(1.0)  # past start-up work
-        cpu0, t0 = _cpu_s(proc.pid), time.monotonic()
-        time.sleep(2.0)
-        share = (_cpu_s(proc.pid) - cpu0) / (time.monotonic() - t0)
-        assert share < IDLE_CPU, f'{executor}: {share:.0%} of a CPU while idle'
+        # the median of four 1 s windows: a start-up tail on a loaded machine (the suite's
+        # other worker) is no idle cost (alone: 6 % single_threaded, 2 % events over 8 s;
+        # the 2 s window after 1 s read 10.5 % twice in fresh clones)
+        shares = []
+        for _ in range(4):
+            cpu0, t0 = _cpu_s(proc.pid), time.monotonic()
+            time.sleep(1.0)
+            shares.append((_cpu_s(proc.pid) - cpu0) / (time.monotonic() - t0))
+        share = sorted(shares)[1:3]
+        share = 0.5 * (share[0] + share[1])
+        assert share < IDLE_CPU, f'{executor}: {share:.0%} of a CPU while idle ({shares})'
         proc.send_signal(signum)
         t_sig = time.monotonic()
         code = proc.wait(timeout=STOP_S + 5.0)
