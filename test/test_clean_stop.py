@@ -162,9 +162,13 @@ def run_round(w, rng, tmp, r, bag):
 
         def running():
             # commands flow (odometry -> kinematic -> SMNAC -> cmd_vel), the recorder
-            # subscribed to them (sim, recorder), the replay arrives
+            # subscribed to them (sim, recorder) and to the odometry (beside the two
+            # controllers: a recorder that found cmd_vel but not yet odom, stopped early,
+            # wrote a bag the next round's player refused, "/odom not in bag"), the replay
+            # arrives
             return (w.cmds > n_cmds + 20
                     and n.count_subscribers('cmd_vel') >= (3 if r in BAG_ROUNDS else 2)
+                    and n.count_subscribers('odom') >= (3 if r in BAG_ROUNDS else 2)
                     and (not replaying or w.replayed > n_replayed + 5))
 
         spin_until(w.executor, running, 60.0, [group], f'round {r} to run')
