@@ -126,8 +126,11 @@ def _drive(h, source):
         if before and tc <= end:
             # the newest reference then, and how far the command is from the nearest of the
             # references sent over the 0.5 s before it (the node computes on the odometry
-            # with the reference it last received, which a loaded machine delivers late)
-            recent = [ref for ts, ref in sent if tc - 0.5 <= ts <= tc] or before[-1:]
+            # with the reference it last received, which a loaded machine delivers late); at
+            # the source's start the node still holds the stop before it, zero (a fresh clone
+            # once saw the first command 0.025 from the first ramp reference: the zero)
+            held = [(t0, (0.0, 0.0))] + sent
+            recent = [ref for ts, ref in held if tc - 0.5 <= ts <= tc] or before[-1:]
             near = min(max(abs(u - r[0]), abs(w - r[1])) for r in recent)
             cmds.append((tc - t0, u, w, *before[-1], near))
     return np.array(rows), np.array(cmds)
