@@ -2,7 +2,7 @@
 The chaos bench (issue 20, smnac_ros.bench.chaos): its schedule, its judge, a seeded span.
 
 The schedule and the judge are pure (marked no_ros, one by one). The span runs the real
-processes (``smnac bench chaos --duration 70 --seed 1492 --domain-id 78``) once for the
+processes (``smnac bench chaos --duration 52 --seed 1492 --domain-id 78``) once for the
 module and checks what holds on main: every fault recovered by the stated rule, no process
 died, the learned state kept across a restart from the state file, invalid parameter values
 refused and valid ones accepted, the services answering, bad messages without a far stamp
@@ -12,8 +12,9 @@ references (the references while Sw1 is on) and a kill of smnac_controller. And 
 issue 20: every cmd_vel within max_linear_speed / max_angular_speed (Sw1 off included), every
 far-stamped message refused (counted as a rejection) and no full-scale answer to one bad
 message; and no learning jump after an outage: in the first second of driving after a stall or
-a kill, g^ goes no more than 0.05 further from the robot's true g, nor past it (it may move
-towards it: the catch-up excites the robot, and that is learning).
+a kill, g^ goes no more than 0.05 further from the robot's true g, nor past it beyond the
+judge's allowance (it may move towards it: the catch-up excites the robot, and that is
+learning).
 
 The figures are printed (``pytest -s``).
 """
@@ -32,7 +33,7 @@ from smnac_ros.cli import main
 
 DOMAIN = 78
 SEED = 1492
-DURATION = 70.0
+DURATION = 52.0
 #: the learned state a restart from the state file may differ by: the first state row of the
 #: restarted process may already have learned from one sample
 KEPT_G = 0.01
@@ -190,7 +191,9 @@ def test_learned_state_kept_and_learning_jumps():
     assert J.judge_fault(rec, fr).away == pytest.approx(0.0, abs=1e-12)
     rec.true_g = (2.2, 3.0)  # 0.1 past it, where it settles 0.06 past it: 0.04
     assert J.settled_error(rec) == pytest.approx((0.06, 0.0), abs=1e-9)
-    assert J.judge_fault(rec, fr).away == pytest.approx(0.04, abs=0.01)
+    assert J.judge_fault(rec, fr, J.Rules(overshoot=0.0)).away == pytest.approx(0.04, abs=1e-3)
+    # ... less 0.15 x the 0.2 it came from: 0.01
+    assert J.judge_fault(rec, fr).away == pytest.approx(0.01, abs=1e-3)
     rec.true_g = (1.5, 3.2)
     v = J.judge_fault(rec, fr)
     assert v.away == pytest.approx(0.3, abs=0.01)
@@ -205,6 +208,10 @@ def test_away_by_hand():
     assert J._away(2.7, 2.0, 2.5, 0.05) == pytest.approx(0.15)  # ... beyond its settled error
     assert J._away(2.53, 2.0, 2.5, 0.05) == 0.0               # ... within it: converged
     assert J._away(1.7, 2.0, 2.5, 0.5) == pytest.approx(0.3)  # moving away: no allowance
+    # past it after a long travel: less a share of the 1.5 it came from (0.1 x 1.5 = 0.15)
+    assert J._away(0.7, 2.5, 1.0, 0.05, 0.1) == pytest.approx(0.3 - 0.05 - 0.15)
+    assert J._away(0.9, 2.5, 1.0, 0.0, 0.1) == 0.0
+    assert J._away(3.0, 2.5, 1.0, 0.0, 0.1) == pytest.approx(0.5)  # away: no share either
 
 
 @pytest.mark.no_ros

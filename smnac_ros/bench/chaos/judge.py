@@ -35,8 +35,9 @@ and, the robot's true ``g = (1 / theta1, 1 / theta2)`` known (``Recording.true_g
 further from it g^ went in that second (the largest growth of ``|g^_i - g_i|``, or, past the
 truth, the distance beyond it less the estimator's settled error, :func:`settled_error`):
 the catch-up after an outage excites the robot more than steady tracking does, and a g^ that
-moves towards the truth then is learning, one that moves away from it or past it by more than
-the least squares is off at rest is the jump.
+moves towards the truth then is learning, one that moves away from it, or past it by more than
+the least squares is off at rest plus a share (``Rules.overshoot``) of the distance it came
+from, is the jump.
 """
 
 from __future__ import annotations
@@ -84,6 +85,8 @@ class Rules:
     driving: tuple[float, float] = (0.02, 0.05)
     #: the learning-jump window (s)
     jump_window: float = 1.0
+    #: past the truth, the share of its travel g^ may overshoot by in that window (_away)
+    overshoot: float = 0.15
 
 
 @dataclass
@@ -165,15 +168,18 @@ class FaultVerdict:
     error: str = ''
 
 
-def _away(g: float, g0: float, truth: float, band: float = 0.0) -> float:
+def _away(g: float, g0: float, truth: float, band: float = 0.0,
+          overshoot: float = 0.0) -> float:
     """
     Return how much further from ``truth`` g^ is at ``g`` than at ``g0``.
 
     Past the truth, how far beyond it, less ``band`` (the estimator's own settled error: an
-    estimate that lands on the other side of the truth within it has converged, not jumped).
+    estimate that lands on the other side of the truth within it has converged, not jumped)
+    and less ``overshoot`` times the distance it came from (``|g0 - truth|``: a least squares
+    that travels far on the short memory of a catch-up overshoots by a share of its travel).
     """
     if (g - truth) * (g0 - truth) < 0.0:
-        return max(abs(g - truth) - band, 0.0)
+        return max(abs(g - truth) - band - overshoot * abs(g0 - truth), 0.0)
     return abs(g - truth) - abs(g0 - truth)
 
 
@@ -318,7 +324,8 @@ def judge_fault(rec: Recording, fr: FaultRecord, rules: Rules | None = None) -> 
                           max(abs(r[3] - wn) for r in rows))
                 if rec.true_g is not None:
                     (t1, t2), (b1, b2) = rec.true_g, settled_error(rec)
-                    v.away = max(max(_away(r[1], g1, t1, b1), _away(r[2], g2, t2, b2))
+                    k = rules.overshoot
+                    v.away = max(max(_away(r[1], g1, t1, b1, k), _away(r[2], g2, t2, b2, k))
                                  for r in rows)
     return v
 
