@@ -167,6 +167,34 @@ def test_children_have_their_own_session_and_die_with_their_supervisor(tmp_path)
             pass
 
 
+@pytest.mark.skipif(not Path('/proc/self/autogroup').exists(),
+                    reason='no autogroup scheduling in this kernel: a child keeps its nice anyway')
+def test_children_keep_their_parents_autogroup_priority(tmp_path):
+    """A supervisor at autogroup nice 7 starts its child, in a new session, at nice 7 too."""
+    supervisor = textwrap.dedent(f"""
+        import os, sys, time
+        sys.path[:0] = {sys.path!r}
+        os.setsid()  # a session (and autogroup) of its own, not the test worker's
+        open('/proc/self/autogroup', 'w').write('7\\n')
+        from smnac_ros.graph import ProcessGroup
+        group = ProcessGroup(dict(os.environ))
+        proc = group.start(type('S', (), {{'name': 'sleeper', 'stop_last': False,
+                                           'stop_timeout': None,
+                                           'argv': lambda self: [sys.executable, '-c',
+                                                                 'import time; time.sleep(60)']
+                                           }})())
+        time.sleep(0.5)
+        print(open('/proc/self/autogroup').read().split()[-1],
+              open(f'/proc/{{proc.pid}}/autogroup').read().split()[-1],
+              os.getsid(proc.pid) == proc.pid, flush=True)
+        group.stop(timeout=1.0)
+    """)
+    out = subprocess.run([sys.executable, '-c', supervisor], capture_output=True, text=True,
+                         timeout=30)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ['7', '7', 'True']
+
+
 def test_fast_discovery_points_fast_dds_at_the_packages_profile_unless_told_otherwise():
     import xml.etree.ElementTree as ET
 

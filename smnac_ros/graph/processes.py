@@ -160,6 +160,41 @@ def _parent_death_signal() -> Callable[[], None] | None:
     return hook
 
 
+def _autogroup_nice() -> int:
+    """
+    Return the nice value of this process's autogroup (0 where the kernel has none).
+
+    Under autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``) a session's
+    processes share the CPU as one group, weighted by this value, not by each one's own nice.
+    """
+    try:
+        text = Path('/proc/self/autogroup').read_text()
+        return int(text.rsplit('nice', 1)[1])
+    except (OSError, IndexError, ValueError):
+        return 0
+
+
+def _pre_exec(death: Callable[[], None] | None, nice: int) -> Callable[[], None] | None:
+    """
+    Return the child's hook after its new session: ``death``, then the parent's priority.
+
+    A new session is a new autogroup, at nice 0 whatever its parent ran at: a ``nice smnac
+    demo`` (or a test worker that yields the CPU) would start its nodes at full priority.
+    """
+    if nice <= 0:
+        return death
+
+    def hook() -> None:
+        if death is not None:
+            death()
+        try:
+            Path('/proc/self/autogroup').write_text(f'{nice}\n')
+        except OSError:  # no autogroup scheduling: the inherited nice value does it
+            pass
+
+    return hook
+
+
 class ProcessGroup:
     """Node processes started, watched and stopped together (a context manager)."""
 
@@ -169,10 +204,15 @@ class ProcessGroup:
         self.log_dir = log_dir
         self.procs: list[tuple[ProcessSpec, subprocess.Popen]] = []
         self._logs: dict[str, Path] = {}
-        self._hook = _parent_death_signal()
+        self._hook = _pre_exec(_parent_death_signal(), _autogroup_nice())
 
     def start(self, spec: ProcessSpec) -> subprocess.Popen:
-        """Start one node; its own session, so a terminal's Ctrl-C reaches only this process."""
+        """
+        Start one node at this process's CPU priority.
+
+        In its own session, so that a terminal's Ctrl-C reaches only this process; at the
+        autogroup nice of this one (:func:`_pre_exec`).
+        """
         out: Any = subprocess.DEVNULL
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
