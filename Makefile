@@ -8,9 +8,10 @@ BIN := $(VENV)/bin
 DEMO_OUT ?= out/demo
 DEMO_ARGS ?=
 TEST_TIMEOUT ?= 300
-# pytest-xdist workers: the tests that start no ROS process run beside the others, which one
-# worker runs one after another (test/conftest.py, pytest.mark.no_ros); TEST_JOBS=0: no workers
-TEST_JOBS ?= 2
+# pytest-xdist workers, one per group of test/conftest.py: the tests that start no ROS process
+# (pytest.mark.no_ros) and the lockstep graphs run beside the real-time ones, which one worker
+# runs one after another; TEST_JOBS=0: no workers
+TEST_JOBS ?= 3
 PYTEST_ARGS ?=
 
 # Every ROS process started from here talks only to processes of this machine, in one domain.

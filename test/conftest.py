@@ -34,10 +34,11 @@ os.environ.update(fast_discovery(dict(os.environ)))
 
 #: the marker of a test file that starts no ROS process and sends no DDS traffic (core maths,
 #: offline CLI runs, bags, lint, colcon builds): `pytestmark = pytest.mark.no_ros` (registered
-#: in setup.cfg). Under pytest-xdist (`make test` runs two workers) each group has a worker of
+#: in setup.cfg). Under pytest-xdist (`make test` runs three workers) each group has a worker of
 #: its own: the marked tests, group "concurrent", run in one, at the lowest CPU priority (nice
-#: 19: they take what the other leaves idle); every other test, including any new file until it
-#: is marked, is in group "ros" and runs in the other, one test after another as without xdist,
+#: 19: they take what the other leaves idle); the files of LOCKSTEP_GRAPHS, group "lockstep",
+#: in a third, at that priority too; every other test, including any new file until it is
+#: marked, is in group "ros" and runs in the last, one test after another as without xdist,
 #: so that two real-time graphs never share the CPUs nor a ROS domain and no graph waits for a
 #: core behind the numerics. A marked file imports no rclpy at import time, so that its pure
 #: maths runs where ROS is not installed; one that needs rclpy for some tests (message
@@ -55,18 +56,34 @@ ROS_FIRST = ('test_bag_nodes', 'test_bench_compute', 'test_cli_switch', 'test_gr
              'test_nodes_carry_over', 'test_nodes_sim_theta', 'test_nodes_reference')
 
 
+#: the files whose graphs run in lockstep or on a clock the test drives (the demo's, a bag's
+#: sim time): their figures do not depend on the wall clock, so they run beside the real-time
+#: graphs of group "ros", each in ROS domains of its own, at the concurrent group's priority
+#: (their processes too: graph.ProcessGroup starts each at its parent's); 56 s of the 700 s
+#: that group "ros" took one after another
+LOCKSTEP_GRAPHS = ('test_demo', 'test_demo_bag', 'test_reference_bag')
+#: the groups whose worker takes the lowest CPU priority
+NICE_GROUPS = ('concurrent', 'lockstep')
+
+
 def is_no_ros(item: pytest.Item) -> bool:
     """Tell whether a test carries the marker NO_ROS, from its file or its own."""
     return item.get_closest_marker(NO_ROS) is not None
 
 
+def group_of(item: pytest.Item) -> str:
+    """Return the xdist group of a test: "concurrent" (no_ros), "lockstep" or "ros"."""
+    if is_no_ros(item):
+        return 'concurrent'
+    return 'lockstep' if item.path.stem in LOCKSTEP_GRAPHS else 'ros'
+
+
 def pytest_collection_modifyitems(config, items):
-    """Put each test in xdist group "concurrent" (marked no_ros) or "ros", ROS_FIRST first."""
+    """Put each test in its xdist group (:func:`group_of`), ROS_FIRST first."""
     first = {stem: i for i, stem in enumerate(ROS_FIRST)}
     items.sort(key=lambda item: first.get(item.path.stem, len(first)))  # stable
     for item in items:
-        group = 'concurrent' if is_no_ros(item) else 'ros'
-        item.add_marker(pytest.mark.xdist_group(group))
+        item.add_marker(pytest.mark.xdist_group(group_of(item)))
 
 
 def _yield_the_cpu() -> None:
@@ -101,8 +118,9 @@ def _concurrent_tests_yield_the_cpu(request, monkeypatch):
     In any run, such a test fails at once if it starts a ProcessGroup or joins a ROS domain
     other than NO_TRAFFIC_DOMAIN (its file must then lose the marker); a graph that a
     subprocess starts on its own is not seen here. Where rclpy is not installed there is no
-    domain to join and only ProcessGroup is watched. In an xdist worker the process takes the
-    lowest CPU priority (:func:`_yield_the_cpu`).
+    domain to join and only ProcessGroup is watched. In an xdist worker the process of a
+    test of NICE_GROUPS (no_ros, or of LOCKSTEP_GRAPHS) takes the lowest CPU priority
+    (:func:`_yield_the_cpu`).
     """
     if is_no_ros(request.node):
         from smnac_ros.graph.processes import ProcessGroup
@@ -128,9 +146,9 @@ def _concurrent_tests_yield_the_cpu(request, monkeypatch):
             monkeypatch.setattr(rclpy, 'init', init)
         monkeypatch.setattr(ProcessGroup, 'start',
                             lambda self, spec, *a, **k: refuse(f'starts {spec.name}'))
-        if (os.environ.get('PYTEST_XDIST_WORKER')
-                and os.getpriority(os.PRIO_PROCESS, 0) < CONCURRENT_NICE):
-            _yield_the_cpu()
+    if (group_of(request.node) in NICE_GROUPS and os.environ.get('PYTEST_XDIST_WORKER')
+            and os.getpriority(os.PRIO_PROCESS, 0) < CONCURRENT_NICE):
+        _yield_the_cpu()
     yield
 
 
