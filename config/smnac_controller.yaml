@@ -39,6 +39,7 @@ smnac_controller:
     derivative_time_constant: 0.05  # filter of d x_ref / dt (s); cut-off 3.2 Hz
     max_sample_gap: 0.5           # a longer gap restarts integrals and filter, is not learned
     evidence_authority: false     # the learned f^, g^ act only as far as they predict better
+    evidence_window: 10.0         # ... over this window of their prediction errors (s)
     max_linear_acceleration: 0.0  # the base firmware's limit on du/dt (m/s^2); 0: none
     max_angular_acceleration: 0.0  # ... on domega/dt (rad/s^2); 0: none
     learn_holdoff: 1.0            # nothing learned this long after a gap or restart; PI gains after Sw1 on (s)

@@ -325,3 +325,25 @@ def test_the_authority_of_what_was_learned_follows_the_evidence():
     a, b, c = outs
     assert (a.u1, a.u2) == (b.u1, b.u2)  # no evidence: the nominal model's command
     assert (a.u1, a.u2) != (c.u1, c.u2)  # the learned state acts without the evidence rule
+
+
+@pytest.mark.parametrize('window', [1.0, 10.0])
+def test_the_evidence_is_weighed_over_evidence_window(window):
+    # the first sample the least squares judges (from a fresh state: every mean square 0),
+    # nothing learned yet, so the learned model and the start make the same error e:
+    # eps2 (the variable forgetting, over 1 s) = beta e^2 with beta = T / (1 + T); the
+    # evidence's two = T / (window + T) e^2 each
+    T = 0.1
+    ctrl = Smnac(SmnacConfig(evidence_authority=True, evidence_window=window), PIONEER_2DX)
+    u = (0.0, 0.0)
+    for k in range(40):
+        x = (0.1 + 0.02 * math.sin(0.7 * k), 0.05 * math.cos(0.5 * k))
+        out = ctrl.update(k * T, x, (0.12, 0.06), applied=u)
+        u = (out.u1, out.u2)
+        s = ctrl.state
+        if s.eps2[0] > 0.0:
+            break
+    e2 = s.eps2 / (T / (1.0 + T))
+    assert np.all(e2 > 0.0)
+    assert s.eps2_learned == pytest.approx(T / (window + T) * e2, rel=1e-9)
+    assert s.eps2_start == pytest.approx(s.eps2_learned, rel=1e-9)

@@ -28,7 +28,7 @@ LOADED = PIONEER_2DX.loaded(2.0)
 NOISE = (0.005, 0.01)
 T = 0.1
 #: the optional keys of the least squares
-LS_KEYS = ('R', 'eps2', 'eps2_start', 'p0')
+LS_KEYS = ('R', 'eps2', 'eps2_start', 'eps2_learned', 'p0')
 
 
 def _old_format(d):
@@ -91,7 +91,7 @@ def _bits(a):
 @pytest.mark.parametrize('evidence', [False, True])
 def test_a_reloaded_controller_goes_on_bit_identically(tmp_path, evidence):
     # through the file: save_state, load_state, then 30 s of the same samples, learning on;
-    # with evidence_authority the file carries its evidence (eps2_start) too
+    # with evidence_authority the file carries its evidence (eps2_start, eps2_learned) too
     def through_file(state):
         path = tmp_path / 'state.json'
         path.write_text(json.dumps(state))
@@ -107,6 +107,9 @@ def test_a_reloaded_controller_goes_on_bit_identically(tmp_path, evidence):
     assert json.dumps(other.state_dict()) == json.dumps(ctrl.state_dict())
     assert np.array_equal(other.state.R, ctrl.state.R)
     assert np.array_equal(other.state.eps2, ctrl.state.eps2)
+    assert np.array_equal(other.state.eps2_learned, ctrl.state.eps2_learned)
+    assert np.array_equal(other.state.eps2_start, ctrl.state.eps2_start)
+    assert np.all(ctrl.state.eps2_learned > 0.0) == evidence  # weighed only with it
     # it did learn meanwhile (g^ moved), so the identity is not that of two frozen ones
     assert np.abs(g[-1] - g[0]).max() > 1e-4
 

@@ -371,10 +371,16 @@ class SmnacConfig:
         'not learned (s)', 1e-3, 100.0)
     evidence_authority: bool = _setting(
         False, 'what the prediction term learned (theta_f, g^) acts on the command only as far '
-        'as it predicts better than the start (the nominal model): weight 1 - (eps2 - n2) / '
-        '(eps2_start - n2) per channel, n2 the part of both errors that velocity_noise '
-        'explains; nothing with adaptation tracking (no prediction term)',
+        'as it predicts better than the start (the nominal model): weight 1 - (e2 - n2) / '
+        '(e2_start - n2) per channel, e2 and e2_start the mean square prediction errors of '
+        'the two over evidence_window, n2 the part of both that velocity_noise explains; '
+        'nothing with adaptation tracking (no prediction term)',
         resets=Resets.INTEGRATORS)
+    evidence_window: float = _setting(
+        10.0, 'with evidence_authority: the window of the mean square prediction errors that '
+        'weigh what was learned against the start (s); a shorter one lets a quiet stretch, '
+        'where the start predicts as well, take the authority from a model that predicts '
+        'better over the path', 0.1, 1e4, resets=Resets.INTEGRATORS)
     max_linear_acceleration: float = _setting(
         0.0, "the base firmware's acceleration limit on u (m/s^2; a Pioneer's TransAccel): "
         'the command is shaped within it and the prediction term learns from the setpoint '

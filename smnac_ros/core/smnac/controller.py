@@ -65,7 +65,8 @@ _RESTART = {'t_prev': np.nan, 'u_prev': 0.0, 'int_e': 0.0, 'int_S': 0.0, 'has_x_
             'x_prev': 0.0, 'xi_prev': 0.0, 'f_nom_prev': 0.0, 'reg_ready': False,
             'dx_ref': 0.0, 'x_ref_prev': 0.0}
 _FORGET = {**_RESTART, 'engaging': False, 'engage_u': 0.0, 'reg_y': 0.0, 'reg_xi': 0.0,
-           'reg_u': 0.0, 'eps2': 0.0, 'eps2_start': 0.0, 'has_R': False, 'R': 0.0}
+           'reg_u': 0.0, 'eps2': 0.0, 'eps2_start': 0.0, 'eps2_learned': 0.0, 'has_R': False,
+           'R': 0.0}
 
 
 class Learned(NamedTuple):
@@ -206,18 +207,19 @@ class Smnac:
         """
         Return the learned state as plain lists (JSON-ready).
 
-        Once the least squares has started, four optional keys let learning resume where it
+        Once the least squares has started, five optional keys let learning resume where it
         stopped: ``R``, its information matrices (2 x (m+1) x (m+1)), ``eps2``, the error
-        estimate of the variable forgetting, ``eps2_start``, the same error of the start (the
-        evidence of ``evidence_authority``), and ``p0``, the start its prior and the leakage
-        pull towards (row i: ``theta_f,i`` then ``g_i``).
+        estimate of the variable forgetting, ``eps2_start`` and ``eps2_learned``, the same
+        error of the start and of what was learned over ``evidence_window`` (the evidence of
+        ``evidence_authority``), and ``p0``, the start its prior and the leakage pull towards
+        (row i: ``theta_f,i`` then ``g_i``).
         """
         s = self.state
         out = {'format': STATE_FORMAT, 'neurons': self.config.neurons,
                **{name: s[name].tolist() for name in LEARNED}}
         if s.has_R:
             out.update(R=s.R.tolist(), eps2=s.eps2.tolist(), eps2_start=s.eps2_start.tolist(),
-                       p0=s.p0.tolist())
+                       eps2_learned=s.eps2_learned.tolist(), p0=s.p0.tolist())
         out['config'] = {k: list(v) if isinstance(v, tuple) else v
                          for k, v in asdict(self.config).items()}
         return out
@@ -226,12 +228,14 @@ class Smnac:
         """
         Install a learned state from :meth:`state_dict`; checks shapes, bounds, finiteness.
 
-        Without the optional ``R``, ``eps2``, ``eps2_start`` and ``p0`` (a file of an earlier
-        version), what is loaded becomes the start that the least squares' prior pulls towards
-        and the least squares starts from that prior, as a fresh one. With them, learning
+        Without the optional ``R``, ``eps2``, ``eps2_start``, ``eps2_learned`` and ``p0`` (a
+        file of an earlier version), what is loaded becomes the start that the least squares'
+        prior pulls towards and the least squares starts from that prior, as a fresh one
+        (without ``eps2_learned`` alone, a file of the last release, the evidence of what was
+        learned starts from nothing, as at the start of learning). With them, learning
         resumes where it stopped: the controller continues exactly as the one that wrote the
         state would have after :meth:`restart`. ``R`` must be symmetric and positive definite
-        (a Cholesky factor exists), ``eps2`` and ``eps2_start`` >= 0; ``p0`` is projected onto
+        (a Cholesky factor exists), the three mean squares >= 0; ``p0`` is projected onto
         the bounds of g^ and the weights. Raises :class:`StateFileError` naming the key and
         what is wrong; nothing is installed then.
         """
@@ -254,13 +258,15 @@ class Smnac:
             raise StateFileError(
                 f'{source}: learned with centres: {saved.get("centres")}, this controller has '
                 f'centres: {cfg.centres}')
-        R, eps2, eps2_start, p0 = (
+        R, eps2, eps2_start, eps2_learned, p0 = (
             _state_array(d, name, shape, source, m) if name in d else None
             for name, shape in (('R', (2, m + 1, m + 1)), ('eps2', (2,)),
-                                ('eps2_start', (2,)), ('p0', (2, m + 1))))
+                                ('eps2_start', (2,)), ('eps2_learned', (2,)),
+                                ('p0', (2, m + 1))))
         if R is not None:
             _check_information(R, source)
-        for name, e2 in (('eps2', eps2), ('eps2_start', eps2_start)):
+        for name, e2 in (('eps2', eps2), ('eps2_start', eps2_start),
+                         ('eps2_learned', eps2_learned)):
             if e2 is not None and np.any(e2 < 0.0):
                 raise StateFileError(f"{source}: '{name}' {e2.tolist()} must be >= 0 (a mean "
                                      'square error)')
@@ -279,6 +285,8 @@ class Smnac:
             s['eps2'] = eps2
         if eps2_start is not None:
             s['eps2_start'] = eps2_start
+        if eps2_learned is not None:
+            s['eps2_learned'] = eps2_learned
         self._state = frozen(s)
 
     def _projected(self, learned: Learned, everything: bool) -> Learned:

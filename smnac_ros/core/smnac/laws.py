@@ -318,13 +318,13 @@ def authority(e2, e2_start, floor):
     """
     Return the weight of what was learned against the start, from the evidence (0 to 1).
 
-    ``e2`` and ``e2_start``: the filtered mean square prediction errors of the learned model
-    and of the start p0 (the nominal model) on the same regression; ``floor``: the part of
-    both that the odometry's noise explains (no model predicts better). The learned model has
-    full authority where its error beyond the floor is a small part of the start's, none
-    where it explains the data no better: ``1 - (e2 - floor) / (e2_start - floor)``, within
-    [0, 1]; where the start explains everything but the noise, the learned model has none
-    unless it does as well.
+    ``e2`` and ``e2_start``: the mean square prediction errors of the learned model and of the
+    start p0 (the nominal model) on the same regression, over ``evidence_window``; ``floor``:
+    the part of both that the odometry's noise explains (no model predicts better). The
+    learned model has full authority where its error beyond the floor is a small part of the
+    start's, none where it explains the data no better: ``1 - (e2 - floor) / (e2_start -
+    floor)``, within [0, 1]; where the start explains everything but the noise, the learned
+    model has none unless it does as well.
     """
     a = max(e2 - floor, 0.0)
     b = e2_start - floor
@@ -492,14 +492,18 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True, judge=True):
                                   tol[0], sigmas, beta, dt, memory, memory_min)
     eD1, e2[1], lam1 = forgetting(yf[1] - (net1 + theta_g[1] * uf[1]), e2[1], sigma[1] * noise,
                                   tol[1], sigmas, beta, dt, memory, memory_min)
-    # the same error of the start p0 (the nominal model): the evidence for what was learned
-    p0, e2n = o.p0, o.eps2_start
+    # the evidence for what was learned: the same errors of the learned model and of the start
+    # p0 (the nominal model), their mean squares over evidence_window
+    p0, e2n, e2l = o.p0, o.eps2_start, o.eps2_learned
+    beta_e = dt / (g.evidence_window + dt)
     for i in range(2 if g.evidence_authority else 0):
         net = 0.0
         for j in range(m):
             net += p0[i, j] * rxi[j]
         e = yf[i] - (net + p0[i, m] * uf[i])
-        e2n[i] = e2n[i] + beta * (e * e - e2n[i])
+        e2n[i] = e2n[i] + beta_e * (e * e - e2n[i])
+        e = yf[i] - ((net0 if i == 0 else net1) + theta_g[i] * uf[i])
+        e2l[i] = e2l[i] + beta_e * (e * e - e2l[i])
     if not teach:
         return OK
     if o.latched[0] != 0.0:  # a channel the oscillation guard backed off learns no more
@@ -795,7 +799,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
                 net += theta_f[i, j] * xi[j]
             g_i = theta_g[i]
             if g.evidence_authority and mode != TRACKING:  # as far as the evidence carries it
-                w = authority(o.eps2[i], o.eps2_start[i], floor[i])
+                w = authority(o.eps2_learned[i], o.eps2_start[i], floor[i])
                 net0 = 0.0
                 for j in range(m):
                     net0 += p0[i, j] * xi[j]

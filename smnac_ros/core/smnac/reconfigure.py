@@ -24,7 +24,7 @@ __all__ = ['reconfigure', 'what_resets', 'changed_settings', 'INFORMATION', 'NOM
 
 #: the least squares' part of a learned state (:meth:`Smnac.state_dict`): what a change of
 #: the regression drops
-INFORMATION = ('R', 'eps2', 'eps2_start', 'p0')
+INFORMATION = ('R', 'eps2', 'eps2_start', 'eps2_learned', 'p0')
 
 #: what a new nominal model resets: the regression, whose target f_nom(x) it is
 NOMINAL_RESETS = Resets.REGRESSION

@@ -116,7 +116,9 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('reg_xi', ('m',), 'f8', 'filtered mean activations'),
     ('reg_u', (2,), 'f8', 'filtered applied command'),
     ('eps2', (2,), 'f8', 'mean square prediction error (the variable forgetting)'),
-    ('eps2_start', (2,), 'f8', 'the same error of the start p0 (with evidence_authority)'),
+    ('eps2_start', (2,), 'f8', 'the same error of the start p0, over evidence_window (with '
+     'evidence_authority)'),
+    ('eps2_learned', (2,), 'f8', 'the same error of what was learned, over evidence_window'),
     ('has_R', (), '?', 'the least squares has started'),
     ('R', (2, 'n', 'n'), 'f8', 'its information matrices'),
     # the hold-offs after an outage and after Sw1 goes on
