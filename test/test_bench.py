@@ -91,6 +91,32 @@ def test_one_case_runs_every_controller_and_reports():
     assert '| loaded2dx/short/0.1 |' in text and '## Targets missed' in text
 
 
+def test_repeats_run_the_table_seed_and_others():
+    # the noisy robot: its odometry noise differs with the seed; the table's seed is the run
+    # of run_case, figure for figure
+    short = sc.Path_('short', sc.PATHS['figure8x4'].make, 12.0)
+    case = sc.Case(sc.ROBOTS['noisy'], short, 0.1)
+    row = tracking.run_case(case, controllers=tracking.REPEATED)
+    [rep] = tracking.run_repeats([case], (tracking.SEED, 7), jobs=1)
+    assert rep['case'] == case.key and rep['seeds'] == [tracking.SEED, 7]
+    for name in tracking.REPEATED:
+        assert rep[name][0] == row[name]['steady_rms_error_m']
+    assert rep['smnac'][1] != rep['smnac'][0] and rep['frozen'][1] != rep['frozen'][0]
+    assert rep['kinematic'][1] == rep['kinematic'][0]  # it reads no velocity
+    text = tracking.format_repeats([rep])
+    worst = max(a / b for a, b in zip(rep['smnac'], rep['frozen']))
+    assert f'| {case.key} | ' in text and f' | {worst:.2f} | ' in text
+    assert '/'.join(f'{1000 * v:.3f}' for v in rep['smnac']) in text
+    # every run of the SMNAC below the floor: no ratio to show
+    tiny = {**rep, 'smnac': [1e-6, 2e-6]}
+    assert tracking.format_repeats([tiny]).endswith(' | - | - |')
+    with pytest.raises(ValueError, match='at least one seed'):
+        tracking.run_repeats([case], ())
+    report = tracking.format_report([row], repeats=[rep])
+    assert report.index('## Targets missed') < report.index('## Repeats') < report.index(
+        '## Every metric')
+
+
 # --- `smnac bench` (cost, the default and fastest benchmark), through the command line -----
 
 def _cost_names():
@@ -140,6 +166,8 @@ def test_smnac_bench_table(capsys):
 @pytest.mark.parametrize('argv', [
     ['bench', 'nothing'], ['bench', 'soak', '--hours', '0'], ['bench', 'soak', '--seed', '-1'],
     ['bench', 'compute', '--domain-id', '100'], ['bench', 'tracking', '--jobs', '0'],
+    ['bench', 'tracking', '--seeds', '1,x'], ['bench', 'tracking', '--seeds', '1,1'],
+    ['bench', 'tracking', '--seeds', '-2'],
 ])
 def test_smnac_bench_usage_errors(argv, capsys):
     from smnac_ros.cli import main

@@ -16,6 +16,10 @@ the commands by 30 ms, and keeps only the cases whose control period is above th
 ``wheelbase`` the robots that are not Eq. 2 (:data:`~smnac_ros.bench.scenarios.PLANT_ROBOTS`:
 the firmware ramp, the wheel-level plant, its payload pickup), ``all`` both. A robot with no
 true theta has no oracle and no twin (``-``).
+
+:func:`run_repeats` (``--seeds``) runs the SMNAC, frozen and kinematic-only again at other
+seeds of the robot's odometry noise (the table's runs are seed :data:`SEED`): an adaptation
+that runs away in one run of three shows there, as the worst ratio of each case.
 """
 
 from __future__ import annotations
@@ -38,13 +42,17 @@ from smnac_ros.core.metrics import rms
 from smnac_ros.core.model import PIONEER_2DX
 from smnac_ros.core.smnac import SmnacConfig
 
-__all__ = ['BENCH_PLANTS', 'CONTROLLERS', 'run_case', 'cases', 'settle_time', 'run_matrix',
-           'format_table']
+__all__ = ['BENCH_PLANTS', 'CONTROLLERS', 'REPEATED', 'SEED', 'run_case', 'cases',
+           'settle_time', 'run_matrix', 'run_repeats', 'format_table', 'format_repeats']
 
 #: columns of the table, in order
 CONTROLLERS = ('kinematic', 'nominal-id', 'adaptive', 'smnac', 'frozen', 'oracle', 'twin')
 #: what ``plant`` of :func:`cases` selects
 BENCH_PLANTS = ('model', 'wheelbase', 'mujoco', 'all')
+#: the seed of the odometry noise of the table's runs
+SEED = 1
+#: the controllers :func:`run_repeats` runs at each seed (the tuned peers stay at SEED)
+REPEATED = ('kinematic', 'smnac', 'frozen')
 
 
 def settle_time(t: np.ndarray, err: np.ndarray, switch_at: float, steady: float,
@@ -87,7 +95,7 @@ def _scenario(case: Case, cfg: SmnacConfig, profile: str = 'ideal', **kw: Any) -
     base = dict(trajectory=case.path.make(), robot_theta=r.theta or PIONEER_2DX,
                 nominal_theta=PIONEER_2DX,
                 duration=case.duration, control_period=case.period, switch_at=case.switch_at,
-                disturbance=case.disturbance(), smnac=cfg, seed=1, profile=profile,
+                disturbance=case.disturbance(), smnac=cfg, seed=SEED, profile=profile,
                 error_frame=r.error_frame, **load)
     base.update(kw)
     return Scenario(**base)
@@ -235,6 +243,57 @@ def run_matrix(selected: Sequence[Case], cfg: SmnacConfig | None = None,
     return run_in_order(_run_one, work, jobs, progress)
 
 
+def _run_seed(args: tuple[Case, int, SmnacConfig | None, str]) -> dict[str, Any]:
+    case, seed, cfg, profile = args
+    cfg = cfg or smnac_config(load_params('smnac_controller'))
+    row: dict[str, Any] = {'case': case.key, 'seed': seed}
+    for name, kw in zip(REPEATED, ({'controller': 'kinematic'}, {}, {'adapt': False})):
+        res = simulate(_scenario(case, cfg, profile=profile, seed=seed, **kw))
+        row[name] = res.metrics['steady_rms_error_m'] if res.finite else math.inf
+    return row
+
+
+def run_repeats(selected: Sequence[Case], seeds: Sequence[int], cfg: SmnacConfig | None = None,
+                jobs: int | None = None,
+                progress: Callable[[dict[str, Any]], None] | None = None,
+                profile: str = 'ideal') -> list[dict[str, Any]]:
+    """
+    Run :data:`REPEATED` on each case at each of ``seeds``; return one row per case.
+
+    A row: ``case``, ``seeds`` and, per controller, its steady RMS (m) at each seed, in the
+    order of ``seeds``; ``progress`` is called once per case and seed.
+    """
+    if not seeds:
+        raise ValueError('run_repeats needs at least one seed')
+    work = [(c, int(seed), cfg, profile) for c in selected for seed in seeds]
+    runs = run_in_order(_run_seed, work, jobs, progress)
+    rows = []
+    for i, c in enumerate(selected):
+        mine = runs[i * len(seeds):(i + 1) * len(seeds)]
+        rows.append({'case': c.key, 'seeds': [int(x) for x in seeds],
+                     **{n: [r[n] for r in mine] for n in REPEATED}})
+    return rows
+
+
+def _worst(num: Sequence[float], den: Sequence[float]) -> float | None:
+    """Return the largest ratio num / den over the seeds; None where every num is below FLOOR."""
+    ratios = [a / b if b > 0 else math.inf for a, b in zip(num, den) if a >= FLOOR]
+    return max(ratios) if ratios else None
+
+
+def format_repeats(rows: Sequence[dict[str, Any]]) -> str:
+    """Return the repeats as a Markdown table: each figure per seed, the worst ratios."""
+    seeds = rows[0]['seeds'] if rows else []
+    head = ['case'] + [f'{n} (mm, seeds {"/".join(map(str, seeds))})' for n in REPEATED] + [
+        'worst S/frozen', 'worst S/kinematic']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for r in rows:
+        cells = [r['case']] + ['/'.join(_mm(v) for v in r[n]) for n in REPEATED]
+        cells += [_x(_worst(r['smnac'], r['frozen'])), _x(_worst(r['smnac'], r['kinematic']))]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
 def _mm(v: Any) -> str:
     if v is None:
         return '-'
@@ -339,8 +398,13 @@ def _profile_note(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tracking',
-                  wall: float | None = None) -> str:
-    """Return the whole report: how it was made, the table, the target misses, the details."""
+                  wall: float | None = None,
+                  repeats: Sequence[dict[str, Any]] | None = None) -> str:
+    """
+    Return the whole report: how it was made, the table, the target misses, the details.
+
+    With ``repeats`` (:func:`run_repeats`), their table after the target misses.
+    """
     from smnac_ros.bench import scenarios as sc
     robots = {**sc.ROBOTS, **sc.HELD_OUT_ROBOTS, **sc.PLANT_ROBOTS, **sc.MUJOCO_ROBOTS}
     paths = {**sc.PATHS, **sc.HELD_OUT_PATHS}
@@ -372,6 +436,12 @@ def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tr
         text = 'none' if not misses else f'{len(misses)}: ' + '; '.join(misses)
         lines.append(f'- `{key}`: {text}')
     lines += ['', f'A steady RMS below {1000 * FLOOR:g} mm meets every ratio target (the ratios '
-              'of micrometre errors say nothing).', '', '## Every metric', '',
+              'of micrometre errors say nothing).', '']
+    if repeats:
+        lines += ['## Repeats', '', f'{", ".join(REPEATED)} again at other seeds of the odometry '
+                  f'noise (the table above: seed {SEED}); the worst ratio of each case over '
+                  'them (-: every run of the SMNAC below the floor).', '',
+                  format_repeats(repeats), '']
+    lines += ['## Every metric', '',
               format_details(rows), '']
     return '\n'.join(lines)

@@ -31,6 +31,14 @@ def _seed(text: str) -> int:
     return value
 
 
+def _seeds(text: str) -> tuple[int, ...]:
+    """Parse a list of seeds: integers >= 0, comma-separated, each once."""
+    seeds = tuple(_seed(x.strip()) for x in text.split(','))
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f'each seed once, got {text!r}')
+    return seeds
+
+
 def _domain(text: str) -> int:
     """Parse a first ROS domain: an integer in 0..99 (the run uses it and the next two)."""
     value = _seed(text)
@@ -105,6 +113,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument('--seed', type=_seed, default=0, metavar='N',
                    help='soak: seed of the noise and of the toggle times; chaos: seed of the '
                         'fault schedule and the noise (default: 0)')
+    p.add_argument('--seeds', type=_seeds, default=None, metavar='N,N,...',
+                   help='tracking: also run the SMNAC, frozen and kinematic-only at each of '
+                        'these seeds of the odometry noise (e.g. 1,2,3; the table is seed 1) '
+                        'and tabulate each figure per seed with the worst ratios')
     p.add_argument('--duration', type=positive, default=300.0, metavar='S',
                    help='chaos: wall seconds of faults (default: 300; the last fault is '
                         'watched to its end, and the start takes about 30 s more)')
@@ -155,13 +167,23 @@ def run(args: argparse.Namespace) -> int:
 
     rows = tracking.run_matrix(selected, jobs=args.jobs, progress=progress,
                                profile=args.profile)
+    seeds = getattr(args, 'seeds', None)
+    repeats = None
+    if seeds:
+        repeats = tracking.run_repeats(selected, seeds, jobs=args.jobs, profile=args.profile,
+                                       progress=_progress(len(selected) * len(seeds),
+                                                          args.json))
     wall = time.perf_counter() - t0
     command = 'smnac bench tracking' + ''.join(
         f' --{k.replace("_", "-")}' for k in ('quick', 'held_out') if getattr(args, k)) + (
         f' --profile {args.profile}' if args.profile != 'ideal' else '') + (
-        f' --plant {plant}' if plant != 'model' else '')
-    text = tracking.format_report(rows, command=command, wall=wall)
-    return _report(args, text, {'rows': rows, 'wall_time_s': wall})
+        f' --plant {plant}' if plant != 'model' else '') + (
+        f' --seeds {",".join(map(str, seeds))}' if seeds else '')
+    text = tracking.format_report(rows, command=command, wall=wall, repeats=repeats)
+    out: dict[str, Any] = {'rows': rows, 'wall_time_s': wall}
+    if repeats is not None:
+        out['repeats'] = repeats
+    return _report(args, text, out)
 
 
 def _progress(total: int, quiet: bool) -> Callable[[dict[str, Any]], None]:
