@@ -111,3 +111,45 @@ def test_both_backends_estimate_alike():
         assert np.allclose(a, b, rtol=1e-9, atol=1e-12), key
     assert compiled.backend != python.backend or compiled.backend == 'python'
     assert math.isfinite(float(np.sum(compiled.state.bank_R)))
+
+
+def test_a_state_file_carries_the_estimate():
+    import json
+    from smnac_ros.core.errors import StateFileError
+    from smnac_ros.core.smnac.reconfigure import reconfigure
+    ctrl = _run(RAMP)
+    d = json.loads(json.dumps(ctrl.state_dict()))
+    assert d['bank']['accel_hat'] == pytest.approx(list(RAMP), abs=1e-12)
+    assert d['bank']['time'] == pytest.approx(ctrl.state.bank_time)
+    cfg = SmnacConfig(estimate_acceleration_limits=True)
+    fresh = Smnac(cfg, PIONEER_2DX)
+    assert fresh.acceleration_limits == (0.0, 0.0)
+    fresh.load_state_dict(d)
+    # chosen at once, as the saving one chose, and judged on from its least squares
+    assert fresh.acceleration_limits == pytest.approx(RAMP, abs=1e-12)
+    for name in ('bank_R', 'bank_r', 'bank_th', 'bank_e2'):
+        assert np.array_equal(fresh.state[name], ctrl.state[name]), name
+    # other grids, or the estimate off: the bank does not apply (it starts afresh)
+    other = Smnac(SmnacConfig(estimate_acceleration_limits=True,
+                              linear_acceleration_grid=(0.9, 0.5, 0.45, 0.3, 0.2, 0.15, 0.1)),
+                  PIONEER_2DX)
+    other.load_state_dict(d)
+    assert other.acceleration_limits == (0.0, 0.0) and other.state.bank_time == 0.0
+    off = Smnac(SmnacConfig(), PIONEER_2DX)
+    off.load_state_dict(d)
+    assert off.state.bank_time == 0.0 and 'bank' not in off.state_dict()
+    # a change of the regression (here the window) drops it with the least squares
+    again = reconfigure(fresh, SmnacConfig(estimate_acceleration_limits=True,
+                                           limit_estimate_window=30.0), PIONEER_2DX, True)
+    assert again.state.bank_time == 0.0 and again.acceleration_limits == (0.0, 0.0)
+    # a malformed bank is refused, naming what is wrong; nothing is installed
+    for key, value, what in (('e2', np.full((2, 8), -1.0).tolist(), 'must be >= 0'),
+                             ('accel_hat', [0.31, 1.745], 'not on its grid'),
+                             ('R', np.zeros((2, 8, 3, 3)).tolist(), 'positive'),
+                             ('th', [[1.0]], 'shape')):
+        bad = json.loads(json.dumps(d))
+        bad['bank'][key] = value
+        target = Smnac(cfg, PIONEER_2DX)
+        with pytest.raises(StateFileError, match=what):
+            target.load_state_dict(bad)
+        assert target.state.bank_time == 0.0

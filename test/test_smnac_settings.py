@@ -174,7 +174,9 @@ def test_a_gain_that_is_not_the_regression_keeps_the_information(old):
     new = reconfigure(old, replace(old.config, eta=(0.01, 0.05)), PIONEER_2DX, True)
     after = new.state_dict()
     assert new.config.eta == (0.01, 0.05)
-    for key in LEARNED + INFORMATION:
+    # (the bank of ramp models only with estimate_acceleration_limits: test_limit_estimate)
+    assert set(INFORMATION) - set(before) == {'bank'} and set(after) == set(before)
+    for key in LEARNED + INFORMATION[:-1]:
         assert np.array_equal(after[key], before[key]), key
 
 

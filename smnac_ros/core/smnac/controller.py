@@ -49,7 +49,7 @@ from smnac_ros.core.smnac import laws
 from smnac_ros.core.smnac.backend import Backend, select
 from smnac_ros.core.smnac.config import (ADAPTATION_LAWS, CENTRE_LAYOUTS, default_centres,
                                          grid_centres, Pair, SmnacConfig)
-from smnac_ros.core.smnac.records import (frozen, LEARNED, make_gains, new_state, Record,
+from smnac_ros.core.smnac.records import (BANK, frozen, LEARNED, make_gains, new_state, Record,
                                           SmnacOutput)
 
 __all__ = ['SmnacConfig', 'SmnacOutput', 'Smnac', 'Learned', 'default_centres',
@@ -212,14 +212,24 @@ class Smnac:
         estimate of the variable forgetting, ``eps2_start`` and ``eps2_learned``, the same
         error of the start and of what was learned over ``evidence_window`` (the evidence of
         ``evidence_authority``), and ``p0``, the start its prior and the leakage pull towards
-        (row i: ``theta_f,i`` then ``g_i``).
+        (row i: ``theta_f,i`` then ``g_i``). With ``estimate_acceleration_limits``, once
+        the bank of ramp models has judged, ``bank`` holds what it has estimated (its least
+        squares, their errors, how long it judged, the limits it chose, and its grids), so that
+        a controller started from the file chooses as this one did, without its 20 s again.
         """
         s = self.state
-        out = {'format': STATE_FORMAT, 'neurons': self.config.neurons,
+        cfg = self.config
+        out = {'format': STATE_FORMAT, 'neurons': cfg.neurons,
                **{name: s[name].tolist() for name in LEARNED}}
         if s.has_R:
             out.update(R=s.R.tolist(), eps2=s.eps2.tolist(), eps2_start=s.eps2_start.tolist(),
                        eps2_learned=s.eps2_learned.tolist(), p0=s.p0.tolist())
+        if cfg.estimate_acceleration_limits and s.bank_time > 0.0:
+            out['bank'] = {'time': float(s.bank_time), 'R': s.bank_R.tolist(),
+                           'r': s.bank_r.tolist(), 'th': s.bank_th.tolist(),
+                           'e2': s.bank_e2.tolist(), 'accel_hat': s.accel_hat.tolist(),
+                           'grids': [list(cfg.linear_acceleration_grid),
+                                     list(cfg.angular_acceleration_grid)]}
         out['config'] = {k: list(v) if isinstance(v, tuple) else v
                          for k, v in asdict(self.config).items()}
         return out
@@ -287,7 +297,50 @@ class Smnac:
             s['eps2_start'] = eps2_start
         if eps2_learned is not None:
             s['eps2_learned'] = eps2_learned
+        bank = self._bank(d.get('bank'), source)
+        if bank is not None:
+            for name, value in bank.items():
+                s[name] = value
         self._state = frozen(s)
+
+    def _bank(self, b: Any, source: str) -> dict[str, Any] | None:
+        """
+        Return a state file's ``bank`` as state fields, or None where it does not apply.
+
+        It applies with ``estimate_acceleration_limits`` and the same grids (another grid's
+        candidates are other limits: the bank then starts afresh); a bank that is there but
+        malformed (shapes, non-finite values, negative errors or time, an information matrix
+        not positive definite, a limit not on its grid) raises StateFileError.
+        """
+        cfg = self.config
+        if b is None or not cfg.estimate_acceleration_limits:
+            return None
+        if not isinstance(b, dict):
+            raise StateFileError(f"{source}: 'bank' is not an object")
+        grids = (tuple(cfg.linear_acceleration_grid), tuple(cfg.angular_acceleration_grid))
+        try:
+            theirs = tuple(tuple(float(v) for v in g) for g in b.get('grids', ()))
+        except (TypeError, ValueError):
+            raise StateFileError(f"{source}: 'bank' grids are not lists of numbers") from None
+        if theirs != grids:
+            return None
+        k = BANK
+        src = f'{source} bank'
+        out = {'bank_' + name: _state_array(b, name, shape, src, cfg.neurons)
+               for name, shape in (('R', (2, k, 3, 3)), ('r', (2, k, 3)), ('th', (2, k, 3)),
+                                   ('e2', (2, k)))}
+        hat = _state_array(b, 'accel_hat', (2,), src, cfg.neurons)
+        time = _state_array(b, 'time', (), src, cfg.neurons)
+        if float(time) < 0.0 or np.any(out['bank_e2'] < 0.0):
+            raise StateFileError(f'{src}: its time and errors must be >= 0')
+        _check_information(out['bank_R'].reshape(2 * k, 3, 3), src)
+        for i in range(2):
+            if hat[i] != 0.0 and hat[i] not in grids[i]:
+                raise StateFileError(f'{src}: accel_hat {hat[i]!r} is not on its grid '
+                                     f'{list(grids[i])}')
+        out['bank_time'] = float(time)
+        out['accel_hat'] = hat
+        return out
 
     def _projected(self, learned: Learned, everything: bool) -> Learned:
         """Return ``learned`` projected onto the bounds (:func:`~.laws.project`)."""

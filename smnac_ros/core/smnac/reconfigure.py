@@ -22,9 +22,9 @@ from smnac_ros.core.smnac.controller import Smnac
 
 __all__ = ['reconfigure', 'what_resets', 'changed_settings', 'INFORMATION', 'NOMINAL_RESETS']
 
-#: the least squares' part of a learned state (:meth:`Smnac.state_dict`): what a change of
-#: the regression drops
-INFORMATION = ('R', 'eps2', 'eps2_start', 'eps2_learned', 'p0')
+#: the least squares' part of a learned state (:meth:`Smnac.state_dict`; the bank of ramp
+#: models' too): what a change of the regression drops
+INFORMATION = ('R', 'eps2', 'eps2_start', 'eps2_learned', 'p0', 'bank')
 
 #: what a new nominal model resets: the regression, whose target f_nom(x) it is
 NOMINAL_RESETS = Resets.REGRESSION
