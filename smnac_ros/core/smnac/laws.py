@@ -235,7 +235,7 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
     (a first-order base behind that ramp), both sides through the regression's filter
     (``prediction_filter``). Each candidate's a priori error has its mean square ``e2_c``
     over ``limit_estimate_window``; once the bank has judged that long, the estimate is no
-    limit unless the best ``e2_c`` plus the squared ``prediction_tolerance`` is a fifth below
+    limit unless the best ``e2_c`` plus the squared ``prediction_tolerance`` is a tenth below
     no limit's, and then the largest limit whose ``e2_c`` is within 5 % of the best. Returns
     ``(m0, held0, m1, held1)``: the mean setpoint of the chosen candidate over the interval,
     and whether its ramp held the setpoint back. Without ``judge`` (the hold-off after a first
@@ -300,11 +300,11 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
             best = o.bank_e2[i, 0]
             for c in range(1, k):
                 best = min(best, o.bank_e2[i, c])
-            # a limit only where it predicts clearly better than none (by a fifth, beyond the
+            # a limit only where it predicts clearly better than none (by a tenth, beyond the
             # tolerance), then the largest within 5 % of the best
             t2 = g.prediction_tolerance[i] * g.prediction_tolerance[i]
             c = 0
-            if best + t2 < 0.8 * (o.bank_e2[i, 0] + t2):
+            if best + t2 < 0.9 * (o.bank_e2[i, 0] + t2):
                 while o.bank_e2[i, c] > 1.05 * best:
                     c += 1
             chosen[i] = c
