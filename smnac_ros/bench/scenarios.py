@@ -158,6 +158,10 @@ TOLD_LIMITS = (('max_linear_acceleration', PIONEER_ACCEL[0]),
 #: the settings for a base whose limits nobody told: estimate them online, and let what is
 #: learned act as far as it predicts better than the nominal model
 ESTIMATE = (('estimate_acceleration_limits', True), ('evidence_authority', True))
+#: a least squares' prior ten times the default's: where the data do not excite a direction
+#: (u and v nearly proportional in steady tracking) g^ stays near the nominal instead of
+#: drifting to its bound; learning a large change on an Eq. 2 robot is slower with it
+PRIOR = (('prediction_prior', 1e-3),)
 #: the MuJoCo base's wheel loops: soft PI (63 % in 0.24 s, 29 % overshoot) and P only (the
 #: speed droops with the load, as Eq. 2's theta4, theta6 say of a Pioneer)
 _SOFT = (('kp', 0.15), ('ki', 0.5))
@@ -189,6 +193,11 @@ MUJOCO_ROBOTS: dict[str, Robot] = {r.name: r for r in (
           'the limits but set to estimate them, with the evidence rule'),
     Robot('mj-p-pickup+estimate', None, **_MJ, plant_options=_P_ONLY,
           payload_change=(0.3, 10.0), told=ESTIMATE, note='mj-p-pickup, the same settings'),
+    Robot('mj-soft-pickup+prior', None, **_MJ, plant_options=_SOFT,
+          payload_change=(0.3, 10.0), told=PRIOR, note='mj-soft-pickup, the SMNAC not told '
+          'the limits, prediction_prior 1e-3 (ten times the default)'),
+    Robot('mj-p-pickup+prior', None, **_MJ, plant_options=_P_ONLY,
+          payload_change=(0.3, 10.0), told=PRIOR, note='mj-p-pickup, the same setting'),
 )}
 
 
