@@ -127,12 +127,13 @@ def _best(case: Case, scns: Iterable[tuple[dict[str, Any], Scenario]]) -> dict[s
 
 
 def run_case(case: Case, cfg: SmnacConfig | None = None,
-             controllers: Sequence[str] = CONTROLLERS, profile: str = 'ideal') -> dict[str, Any]:
+             controllers: Sequence[str] = CONTROLLERS, profile: str = 'ideal',
+             seed: int = SEED) -> dict[str, Any]:
     """
     Run every controller of ``controllers`` on ``case``; return its row of the table.
 
     ``profile``: the odometry and command link of each run; a row of another profile than
-    ``ideal`` says which (``profile``).
+    ``ideal`` says which (``profile``). ``seed``: of the robot's odometry noise.
     """
     cfg = cfg or smnac_config(load_params('smnac_controller'))
     true = case.robot.true_theta()
@@ -142,7 +143,7 @@ def run_case(case: Case, cfg: SmnacConfig | None = None,
         row['profile'] = profile
 
     def scenario(**kw: Any) -> Scenario:
-        return _scenario(case, cfg, profile=profile, **kw)
+        return _scenario(case, cfg, profile=profile, seed=seed, **kw)
 
     for name in controllers:
         if name == 'kinematic':
@@ -245,12 +246,9 @@ def run_matrix(selected: Sequence[Case], cfg: SmnacConfig | None = None,
 
 def _run_seed(args: tuple[Case, int, SmnacConfig | None, str]) -> dict[str, Any]:
     case, seed, cfg, profile = args
-    cfg = cfg or smnac_config(load_params('smnac_controller'))
-    row: dict[str, Any] = {'case': case.key, 'seed': seed}
-    for name, kw in zip(REPEATED, ({'controller': 'kinematic'}, {}, {'adapt': False})):
-        res = simulate(_scenario(case, cfg, profile=profile, seed=seed, **kw))
-        row[name] = res.metrics['steady_rms_error_m'] if res.finite else math.inf
-    return row
+    row = run_case(case, cfg, REPEATED, profile, seed=seed)
+    return {'case': case.key, 'seed': seed,
+            **{n: row[n]['steady_rms_error_m'] for n in REPEATED}}
 
 
 def run_repeats(selected: Sequence[Case], seeds: Sequence[int], cfg: SmnacConfig | None = None,
