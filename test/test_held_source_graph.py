@@ -43,7 +43,10 @@ pytestmark = pytest.mark.timeout(240)
 
 ROBOT = PIONEER_2DX.loaded(2.0)
 LIMITS = (0.75, 1.75)     # max_linear_speed, max_angular_speed (config/smnac_controller.yaml)
-TIMEOUT = 0.5             # reference_timeout (config/smnac_controller.yaml)
+#: odom_timeout and reference_timeout here (0.5 s in config/smnac_controller.yaml): the suite
+#: runs three lanes on two cores, and a 0.5 s stall of this test's publisher or of the sim's
+#: odometry was a stale stop once in seven fresh clones
+TIMEOUT = 1.0
 CYCLE = TELEOP.period     # 12 s
 #: Nav2's cmd_vel QoS in Jazzy (nav2_util::TwistPublisher(node, topic, 1)): reliable,
 #: volatile, keep last 1; teleop_twist_keyboard and teleop_twist_joy: the same with depth 10
@@ -161,7 +164,9 @@ def graph(request, tmp_path_factory):
                                     {'theta': list(ROBOT.as_tuple()), 'odom_rate': 10.0},
                                     config_file('pioneer_sim')))
             group.start(NodeProcess('smnac_controller', 'smnac_controller',
-                                    {'velocity_source': mode}, config_file('smnac_controller')))
+                                    {'velocity_source': mode, 'odom_timeout': TIMEOUT,
+                                     'reference_timeout': TIMEOUT},
+                                    config_file('smnac_controller')))
             n = src.node
             src.spin_until(lambda: (n.count_subscribers('velocity_reference') >= 1
                                     and n.count_subscribers('cmd_vel') >= 1

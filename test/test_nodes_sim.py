@@ -245,10 +245,16 @@ def test_lockstep_steps_exactly_the_model_with_each_steps_command(lockstep):
         h.cmd_pub.publish(cmd)
 
     h.on_odom = answer
-    assert 'running' in h.call(h.pause, False).message
-    h.spin_until(lambda: time_to_ns(h.truth[-1].header.stamp) >= 3 * 10 ** 9, 10.0,
-                 '30 steps')
-    h.on_odom = None
+    # exactness needs every answer in time: a loaded machine can take 0.3 s to answer
+    assert h.set_param('lockstep_timeout', 10.0).successful
+    try:
+        assert 'running' in h.call(h.pause, False).message
+        h.spin_until(lambda: time_to_ns(h.truth[-1].header.stamp) >= 3 * 10 ** 9, 20.0,
+                     '30 steps')
+        assert int(h.diag.get('lockstep_timeouts', 0)) == 0
+    finally:
+        h.on_odom = None
+        assert h.set_param('lockstep_timeout', 0.3).successful
     model = PioneerModel()
     truth = {time_to_ns(m.header.stamp): m for m in h.truth}
     for k in range(31):
@@ -334,8 +340,9 @@ WHEEL_PARAMS = {'plant': 'wheelbase', 'max_linear_accel': 0.3, 'max_angular_acce
 
 @pytest.fixture(scope='module')
 def wheelbase(tmp_path_factory):
+    # exactness needs every answer in time, even from a loaded machine
     yield from _lockstep_sim(WHEELBASE, tmp_path_factory.mktemp('wheelbase_logs'),
-                             WHEEL_PARAMS, watch_theta=True)
+                             {**WHEEL_PARAMS, 'lockstep_timeout': 10.0}, watch_theta=True)
 
 
 def test_lockstep_wheelbase_steps_exactly_the_plant_behind_the_ramp(wheelbase):
