@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from smnac_ros.bench.scenarios import tight_turns
 from smnac_ros.core.loop import Scenario, simulate
 from smnac_ros.core.model import PIONEER_2DX, PioneerModel
-from smnac_ros.core.smnac import Smnac, SmnacConfig
+from smnac_ros.core.smnac import laws, Smnac, SmnacConfig
 from smnac_ros.core.trajectory import figure8
 
 #: a Pioneer firmware's limits (TransAccel 0.3 m/s^2, RotAccel 100 deg/s^2): on both grids
@@ -127,8 +128,16 @@ def test_a_state_file_carries_the_estimate():
     fresh.load_state_dict(d)
     # chosen at once, as the saving one chose, and judged on from its least squares
     assert fresh.acceleration_limits == pytest.approx(RAMP, abs=1e-12)
-    for name in ('bank_R', 'bank_r', 'bank_th', 'bank_e2'):
+    for name in ('bank_R', 'bank_r', 'bank_th', 'bank_e2', 'bank_over'):
         assert np.array_equal(fresh.state[name], ctrl.state[name]), name
+    assert np.any(ctrl.state.bank_over > 0.0)  # the random steps broke the smaller limits
+    # a file of an earlier version (no 'over'): nothing broken yet
+    older = json.loads(json.dumps(d))
+    del older['bank']['over']
+    legacy = Smnac(cfg, PIONEER_2DX)
+    legacy.load_state_dict(older)
+    assert not np.any(legacy.state.bank_over) and legacy.acceleration_limits == pytest.approx(
+        RAMP, abs=1e-12)
     # other grids, or the estimate off: the bank does not apply (it starts afresh)
     other = Smnac(SmnacConfig(estimate_acceleration_limits=True,
                               linear_acceleration_grid=(0.9, 0.5, 0.45, 0.3, 0.2, 0.15, 0.1)),
@@ -144,6 +153,7 @@ def test_a_state_file_carries_the_estimate():
     assert again.state.bank_time == 0.0 and again.acceleration_limits == (0.0, 0.0)
     # a malformed bank is refused, naming what is wrong; nothing is installed
     for key, value, what in (('e2', np.full((2, 8), -1.0).tolist(), 'must be >= 0'),
+                             ('over', np.full((2, 8), -1.0).tolist(), 'must be >= 0'),
                              ('accel_hat', [0.31, 1.745], 'not on its grid'),
                              ('R', np.zeros((2, 8, 3, 3)).tolist(), 'positive'),
                              ('th', [[1.0]], 'shape')):
@@ -153,3 +163,66 @@ def test_a_state_file_carries_the_estimate():
         with pytest.raises(StateFileError, match=what):
             target.load_state_dict(bad)
         assert target.state.bank_time == 0.0
+
+
+def _ramped_run(ramps, estimate=True, seconds=100.0):
+    """
+    Track the tight turns behind the firmware ramp ``ramps``, Sw1 on at 5 s.
+
+    The rounded square at 0.3 m/s on the loaded 2DX (the bench's ramped2dx/tight at 0.1 s).
+
+    Return the commands, the limits in use and the learned g^ at every control period.
+    """
+    rows = []
+
+    def hook(step):
+        s = step.controller.state
+        rows.append((step.t, step.out.u1, step.out.u2, *s.accel_hat, *s.theta_g))
+
+    res = simulate(Scenario(robot_theta=PIONEER_2DX.loaded(2.0), trajectory=tight_turns(),
+                            duration=seconds, control_period=0.1, switch_at=5.0, seed=1,
+                            accel_limits=ramps,
+                            smnac=SmnacConfig(estimate_acceleration_limits=estimate)),
+                   hook=hook, keep_controller=True)
+    return np.array(rows), res
+
+
+def test_an_estimated_limit_limits_how_fast_the_command_changes():
+    rows, _ = _ramped_run(RAMP)
+    cmd, hat = rows[:, 1:3], rows[:, 3:5]
+    steps = np.abs(np.diff(cmd, axis=0))
+    held = hat[1:] > 0.0           # an estimate in force over the step
+    assert held[:, 0].sum() > 100 and held[:, 1].sum() > 100, hat[-1]  # not vacuous
+    assert np.all(steps[held] <= hat[1:][held] * 0.1 + 1e-12)
+    # without the estimate the same run steps faster than the firmware follows
+    blind, _ = _ramped_run(RAMP, estimate=False)
+    fast = np.abs(np.diff(blind[:, 1:3], axis=0)) > np.array(RAMP) * 0.1 + 1e-12
+    assert fast[blind[1:, 0] > 30.0].any()
+
+
+def test_a_limit_the_base_broke_is_not_estimated():
+    # 60 s behind the firmware's ramp, then the firmware is set 20 times faster (a Pioneer's
+    # TransAccel raised): the base accelerates beyond the estimate on u, which then goes (on
+    # omega the random steps' fast stretches are short beside that channel's larger error)
+    def drive(ctrl, ramp, t0, seconds, state):
+        x, setpoint, u, rng = state
+        dt, h = 0.1, 0.001
+        for k in range(int(seconds / dt)):
+            if k % 20 == 0:
+                u = np.array([rng.uniform(-0.4, 0.4), rng.uniform(-1.2, 1.2)])
+            ctrl.observe(t0 + k * dt, tuple(u), tuple(x), applied=tuple(u))
+            for _ in range(int(round(dt / h))):
+                step = np.array(ramp) * h
+                setpoint += np.clip(u - setpoint, -step, step)
+                x += h * (setpoint - x) / 0.3
+        return x, setpoint, u, rng
+
+    ctrl = Smnac(SmnacConfig(estimate_acceleration_limits=True), PIONEER_2DX)
+    state = (np.zeros(2), np.zeros(2), np.zeros(2), np.random.default_rng(3))
+    state = drive(ctrl, RAMP, 0.0, 60.0, state)
+    assert ctrl.acceleration_limits == pytest.approx(RAMP, abs=1e-12)
+    assert ctrl.state.bank_over[0, 4] == 0.0  # 0.3 m/s^2 (candidate 4) not broken yet
+    drive(ctrl, (6.0, 35.0), 60.0, 60.0, state)
+    over = ctrl.state.bank_over
+    assert over[0, 4] > laws.BROKEN  # 0.3 m/s^2 broken
+    assert ctrl.acceleration_limits[0] not in (0.3, 0.2, 0.15, 0.1)

@@ -33,7 +33,8 @@ from smnac_ros.core.trajectory import (circle, ellipse, figure8, SampledTrajecto
 __all__ = ['Robot', 'Path_', 'ROBOTS', 'PLANT_ROBOTS', 'PIONEER_ACCEL', 'PATHS', 'PERIODS',
            'HELD_OUT_ROBOTS', 'HELD_OUT_PATHS',
            'TUNING', 'ORACLE_K', 'ADAPTIVE_GAMMA', 'ADAPTIVE_K', 'SWITCH_FRACTION',
-           'tight_turns', 'random_turns', 'write_csv']
+           'MUJOCO_ROBOTS', 'TOLD_LIMITS', 'ESTIMATE', 'ESTIMATE_ONLY', 'PRIOR', 'tight_turns',
+           'random_turns', 'write_csv']
 
 #: Sw1 goes on at this fraction of the run
 SWITCH_FRACTION = 0.1
@@ -158,6 +159,8 @@ TOLD_LIMITS = (('max_linear_acceleration', PIONEER_ACCEL[0]),
 #: the settings for a base whose limits nobody told: estimate them online, and let what is
 #: learned act as far as it predicts better than the nominal model
 ESTIMATE = (('estimate_acceleration_limits', True), ('evidence_authority', True))
+#: the online estimate alone (it limits how fast the command changes, as issue 19 asks)
+ESTIMATE_ONLY = (('estimate_acceleration_limits', True),)
 #: a least squares' prior ten times the default's: where the data do not excite a direction
 #: (u and v nearly proportional in steady tracking) g^ stays near the nominal instead of
 #: drifting to its bound; learning a large change on an Eq. 2 robot is slower with it
@@ -193,6 +196,11 @@ MUJOCO_ROBOTS: dict[str, Robot] = {r.name: r for r in (
           'the limits but set to estimate them, with the evidence rule'),
     Robot('mj-p-pickup+estimate', None, **_MJ, plant_options=_P_ONLY,
           payload_change=(0.3, 10.0), told=ESTIMATE, note='mj-p-pickup, the same settings'),
+    Robot('mj-soft-pickup+estimate-only', None, **_MJ, plant_options=_SOFT,
+          payload_change=(0.3, 10.0), told=ESTIMATE_ONLY, note='mj-soft-pickup, the SMNAC not '
+          'told the limits but set to estimate them, without the evidence rule'),
+    Robot('mj-p-pickup+estimate-only', None, **_MJ, plant_options=_P_ONLY,
+          payload_change=(0.3, 10.0), told=ESTIMATE_ONLY, note='mj-p-pickup, the same setting'),
     Robot('mj-soft-pickup+prior', None, **_MJ, plant_options=_SOFT,
           payload_change=(0.3, 10.0), told=PRIOR, note='mj-soft-pickup, the SMNAC not told '
           'the limits, prediction_prior 1e-3 (ten times the default)'),

@@ -408,9 +408,12 @@ class SmnacConfig:
         False, 'where max_linear_acceleration or max_angular_acceleration is 0 (not told), '
         "estimate the base's limit online: a bank of ramp models, one per candidate limit of "
         'the acceleration grids and one without a limit, each a least squares of the measured '
-        'acceleration on the setpoint that ramp would have executed; the prediction term '
-        'learns from the setpoint of the candidate that predicts best (the largest limit within '
-        '5 % of the best mean square error); an estimate does not shape the command',
+        'acceleration on the setpoint that ramp would have executed; the candidate that '
+        'predicts best (the largest limit within 5 % of the best mean square error, none '
+        'unless a limit predicts clearly better, none the base has broken) limits how fast the '
+        'command changes, and the prediction term learns from its setpoint, afresh from the '
+        'nominal model at each new limit; once no limit is estimated, that rate grows by half '
+        'each period until it no longer binds',
         resets=Resets.REGRESSION)
     linear_acceleration_grid: tuple[float, ...] = _setting(
         (1.0, 0.6, 0.45, 0.3, 0.2, 0.15, 0.1), 'the candidate limits on u of that estimate '

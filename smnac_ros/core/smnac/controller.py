@@ -227,7 +227,8 @@ class Smnac:
         if cfg.estimate_acceleration_limits and s.bank_time > 0.0:
             out['bank'] = {'time': float(s.bank_time), 'R': s.bank_R.tolist(),
                            'r': s.bank_r.tolist(), 'th': s.bank_th.tolist(),
-                           'e2': s.bank_e2.tolist(), 'accel_hat': s.accel_hat.tolist(),
+                           'e2': s.bank_e2.tolist(), 'over': s.bank_over.tolist(),
+                           'accel_hat': s.accel_hat.tolist(),
                            'grids': [list(cfg.linear_acceleration_grid),
                                      list(cfg.angular_acceleration_grid)]}
         out['config'] = {k: list(v) if isinstance(v, tuple) else v
@@ -329,10 +330,13 @@ class Smnac:
         out = {'bank_' + name: _state_array(b, name, shape, src, cfg.neurons)
                for name, shape in (('R', (2, k, 3, 3)), ('r', (2, k, 3)), ('th', (2, k, 3)),
                                    ('e2', (2, k)))}
+        # how long each limit was broken (absent from files of earlier versions: none yet)
+        out['bank_over'] = (_state_array(b, 'over', (2, k), src, cfg.neurons) if 'over' in b
+                            else np.zeros((2, k)))
         hat = _state_array(b, 'accel_hat', (2,), src, cfg.neurons)
         time = _state_array(b, 'time', (), src, cfg.neurons)
-        if float(time) < 0.0 or np.any(out['bank_e2'] < 0.0):
-            raise StateFileError(f'{src}: its time and errors must be >= 0')
+        if float(time) < 0.0 or np.any(out['bank_e2'] < 0.0) or np.any(out['bank_over'] < 0.0):
+            raise StateFileError(f'{src}: its time, errors and broken times must be >= 0')
         _check_information(out['bank_R'].reshape(2 * k, 3, 3), src)
         for i in range(2):
             if hat[i] != 0.0 and hat[i] not in grids[i]:

@@ -48,8 +48,12 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
            'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'limit_bank',
-           'authority', 'reversals', 'back_off', 'clip', 'LAWS', 'OK', 'SINGULAR', 'STEP',
-           'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'relearn', 'authority', 'reversals', 'back_off', 'clip', 'LAWS', 'BROKEN', 'OK',
+           'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+
+#: how long (s, fading over ten limit_estimate_window) the measured acceleration may be beyond
+#: a candidate limit of the bank before that limit is ruled out: the base broke it
+BROKEN = 0.5
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -236,10 +240,15 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
     (``prediction_filter``). Each candidate's a priori error has its mean square ``e2_c``
     over ``limit_estimate_window``; once the bank has judged that long, the estimate is no
     limit unless the best ``e2_c`` plus the squared ``prediction_tolerance`` is a tenth below
-    no limit's, and then the largest limit whose ``e2_c`` is within 5 % of the best. Returns
-    ``(m0, held0, m1, held1)``: the mean setpoint of the chosen candidate over the interval,
-    and whether its ramp held the setpoint back. Without ``judge`` (the hold-off after a first
-    sample or a gap) only the filters and the ramps run.
+    no limit's, and then the largest limit whose ``e2_c`` is within 5 % of the best; the
+    estimate in force stays while its ``e2_c`` is within 5 % of the best (it does not wander
+    among candidates that predict alike). A candidate the base broke is no limit: its
+    filtered measured acceleration beyond the candidate's limit by four times the best RMS
+    error, for :data:`BROKEN` s (fading over ten windows). A new estimate restarts the
+    channel's prediction least squares (:func:`relearn`). Returns ``(m0, held0, m1, held1)``:
+    the mean setpoint of the chosen candidate over the interval, and whether its ramp held the
+    setpoint back. Without ``judge`` (the hold-off after a first sample or a gap) only the
+    filters and the ramps run.
     """
     k = o.bank_set.shape[1]
     grids = (g.linear_acceleration_grid, g.angular_acceleration_grid)
@@ -276,6 +285,17 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
             beta = dt / (g.limit_estimate_window + dt)
             phi = np.empty(3)
             th = np.empty((2, 3))
+            # how long the measured acceleration was beyond each candidate's limit (by four
+            # times the best candidate's RMS error), fading over ten windows
+            fade = math.exp(-dt / (10.0 * g.limit_estimate_window))
+            for i in range(2):
+                best = o.bank_e2[i, 0]
+                for c in range(1, k):
+                    best = min(best, o.bank_e2[i, c])
+                beyond = abs(o.bank_y[i]) - 4.0 * math.sqrt(best)
+                for c in range(1, k):
+                    over = dt if beyond > grids[i][c - 1] else 0.0
+                    o.bank_over[i, c] = fade * o.bank_over[i, c] + over
             for c in range(k):
                 for i in range(2):
                     phi[0], phi[1], phi[2] = 1.0, o.bank_x[i], o.bank_m[i, c]
@@ -297,21 +317,55 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
     if o.bank_time >= g.limit_estimate_window:
         chosen = [0, 0]
         for i in range(2):
-            best = o.bank_e2[i, 0]
+            # a limit the base broke (beyond it for BROKEN s) is not its limit
+            e2 = np.empty(k)
+            for c in range(k):
+                e2[c] = math.inf if c > 0 and o.bank_over[i, c] > BROKEN else o.bank_e2[i, c]
+            best = e2[0]
             for c in range(1, k):
-                best = min(best, o.bank_e2[i, c])
+                best = min(best, e2[c])
             # a limit only where it predicts clearly better than none (by a tenth, beyond the
             # tolerance), then the largest within 5 % of the best
             t2 = g.prediction_tolerance[i] * g.prediction_tolerance[i]
             c = 0
-            if best + t2 < 0.9 * (o.bank_e2[i, 0] + t2):
-                while o.bank_e2[i, c] > 1.05 * best:
+            if best + t2 < 0.9 * (e2[0] + t2):
+                while e2[c] > 1.05 * best:
                     c += 1
+            old = o.accel_hat[i]
+            # the estimate stays while it is still within 5 % of the best
+            for q in range(1, k):
+                if grids[i][q - 1] == old and c != 0 and e2[q] <= 1.05 * best:
+                    c = q
             chosen[i] = c
-            o.accel_hat[i] = 0.0 if c == 0 else grids[i][c - 1]
+            a = 0.0 if c == 0 else grids[i][c - 1]
+            if a != 0.0 and a != old:  # a new limit: what was learned took the base to
+                relearn(g, o, i, dt)  # follow commands it did not
+            o.accel_hat[i] = a
         pick = (chosen[0], chosen[1])
     return (means[0, pick[0]], helds[0, pick[0]] != 0.0, means[1, pick[1]],
             helds[1, pick[1]] != 0.0)
+
+
+def relearn(g, o, i, dt):
+    """
+    Restart channel ``i``'s prediction least squares from the nominal start ``p0``.
+
+    ``theta_f,i`` and ``g_i`` return to ``p0``, the information ``R_i`` to its prior
+    ``prediction_prior / T I``; the PI gains and the integrals stay. A new estimate of the
+    base's acceleration limit calls it: what was learned before took the setpoint of another
+    limit (or none) for what the base executed. The estimate then limits the command's rate
+    (:func:`_sample`), so the return to ``p0`` moves the command no faster than the base.
+    """
+    if not o.has_R:
+        return
+    n = o.p0.shape[1]
+    rho = g.prediction_prior / dt
+    for j in range(n - 1):
+        o.theta_f[i, j] = o.p0[i, j]
+    o.theta_g[i] = o.p0[i, n - 1]
+    for j in range(n):
+        for q in range(n):
+            o.R[i, j, q] = rho if j == q else 0.0
 
 
 def authority(e2, e2_start, floor):
@@ -818,10 +872,22 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
                 free_i = False  # the integrals start when the hold ends
                 u_guard = 0.0
                 o.hold[i] = max(o.hold[i] - dt, 0.0)
-            if accel[i] != 0.0 and dt > 0.0:  # within what the base can reach in a period
-                step = accel[i] * dt
-                shaped = clip(u[i], ue[i] - step, ue[i] + step)
+            # within a told limit of the base's setpoint ramp; within an estimated one of the
+            # last command, the estimate coming or going moving the command no faster: gone,
+            # its rate grows by half each period until it no longer binds
+            a_i, s_i = accel[i], ue[i]
+            if a_i == 0.0 and dt > 0.0:
+                if g.estimate_acceleration_limits and o.accel_hat[i] > 0.0:
+                    o.slew[i] = o.accel_hat[i]
+                elif o.slew[i] > 0.0:
+                    o.slew[i] *= 1.5
+                a_i, s_i = o.slew[i], ua0 if i == 0 else ua1
+            if a_i != 0.0 and dt > 0.0:  # within what the base can reach in a period
+                step = a_i * dt
+                shaped = clip(u[i], s_i - step, s_i + step)
                 free_i = free_i and shaped == u[i]
+                if shaped == u[i] and accel[i] == 0.0 and o.accel_hat[i] == 0.0:
+                    o.slew[i] = 0.0  # released
                 u[i] = shaped
             elif held0 if i == 0 else held1:  # an estimated limit held the base back
                 free_i = False
@@ -884,5 +950,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
-        forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, authority, reversals,
-        back_off, derivative, _engage, predict, track, project, check, _sample, _pair)
+        forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, relearn, authority,
+        reversals, back_off, derivative, _engage, predict, track, project, check, _sample, _pair)

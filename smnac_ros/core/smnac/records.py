@@ -142,8 +142,12 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('bank_r', (2, 'k', 3), 'f8', '... and the right-hand sides'),
     ('bank_th', (2, 'k', 3), 'f8', '... and the fits (bias, velocity, setpoint)'),
     ('bank_e2', (2, 'k'), 'f8', 'their mean square prediction errors'),
+    ('bank_over', (2, 'k'), 'f8', 'the share of time the measured acceleration was beyond each '
+     "candidate's limit (a limit the base has broken is not its limit)"),
     ('bank_time', (), 'f8', 'how long the bank has judged (s)'),
     ('accel_hat', (2,), 'f8', 'the estimated acceleration limits (0: none, or not yet)'),
+    ('slew', (2,), 'f8', "the command's rate limit from the estimate (0: none; released "
+     'gradually)'),
     # the dx_ref/dt filter
     ('dx_ref', (2,), 'f8', 'filtered dx_ref/dt'),
     ('x_ref_prev', (2,), 'f8', 'the last reference'),
