@@ -260,6 +260,28 @@ def test_a_changed_timeout_applies_at_the_next_check():
     assert w.check(ms(101)) == Stop('velocity_reference', True)
 
 
+def test_a_late_check_lets_the_queued_inputs_in_first():
+    # checks every 50 ms; the process stalls 1.2 s: its first check after the stall sees the
+    # inputs 1.2 s old, but they came meanwhile and wait in its queue (rclpy runs the timer
+    # first). That check judges nothing; the inputs are taken; the next check finds them fresh
+    late = Watchdog({'velocity_reference': ms(300), 'odometry': ms(500)},
+                    armed_by='velocity_reference', late_ns=ms(150))
+    plain = watchdog()
+    for w in (late, plain):
+        w.received('velocity_reference', 0)
+        w.received('odometry', 0)
+        assert w.check(ms(50)) is None
+    assert plain.check(ms(1250)) == Stop('velocity_reference', True)  # the false stop
+    assert late.check(ms(1250)) is None
+    late.received('velocity_reference', ms(1251))
+    late.received('odometry', ms(1251))
+    assert late.check(ms(1300)) is None
+    # a real outage still stops, one check later; late checks in a row judge from the second
+    assert late.check(ms(1700)) is None                       # late (400 ms): deferred
+    assert late.check(ms(2100)) == Stop('velocity_reference', True)  # late again: judged
+    assert late.check(ms(2150)) == Stop('velocity_reference', False)
+
+
 def test_the_watchdog_refuses_an_unknown_input():
     with pytest.raises(ConfigError, match="armed by 'cmd'"):
         Watchdog({'odometry': 1}, armed_by='cmd')

@@ -227,7 +227,9 @@ def test_stale_odometry_stops_the_robot_through_the_watchdog(make):
     n = len(_cmds(node))
     node.get_clock().set_ros_time_override(Time(nanoseconds=run.t_ns + NS))
     node._on_held_reference(_twist((0.3, 0.2)))
-    node._watchdog()
+    node._watchdog()  # 1 s after the last tick: a stalled process, queued odometry first
+    assert _cmds(node)[n:] == []
+    node._watchdog()  # the next tick judges
     assert _cmds(node)[n:] == [(0.0, 0.0)]
     assert 'odometry' in node._stale
 

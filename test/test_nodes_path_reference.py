@@ -136,7 +136,9 @@ def test_a_stale_odometry_brakes_the_reference_and_fresh_odometry_resumes_it(nod
     v = node._follower.current.speed((t - T0) / NS)
     assert v == pytest.approx(0.3, abs=1e-9)
     at(node, t + int(0.6 * NS))                 # odometry 0.6 s old (> odom_timeout 0.5)
-    node._watchdog()
+    node._watchdog()  # 0.6 s after the last tick: a stalled process, queued odometry first
+    assert 'stale_odometry' not in node._diag.counters
+    node._watchdog()                            # the next tick judges
     assert node._diag.counters['stale_odometry'] == 1
     stop = node._follower.current
     # braking from 0.3 m/s at 0.3 m/s^2: at rest 1 s after the stop, 0.15 m on

@@ -309,17 +309,27 @@ class Watchdog:
     never commanded leaves its output to others); once armed, an input never received is
     stale. An outage runs from the first check that stops to the first that does not; a stop
     is ``new`` at its first check and whenever the stale input changes.
+
+    With ``late_ns``, a check that comes more than ``late_ns`` after the one before judges
+    nothing: the process was not running in between, and the inputs that came meanwhile
+    wait in its queue (an rclpy executor runs a ready timer before the subscriptions that
+    are ready with it), so their age says nothing yet; the next check judges, late or not. A
+    stop comes at most one check later than without it.
     """
 
-    def __init__(self, timeouts_ns: dict[str, int], armed_by: str) -> None:
+    def __init__(self, timeouts_ns: dict[str, int], armed_by: str,
+                 late_ns: int | None = None) -> None:
         """Watch the inputs of ``timeouts_ns``; ConfigError if ``armed_by`` is not one."""
         if armed_by not in timeouts_ns:
             raise ConfigError(f'the watchdog is armed by {armed_by!r}, which it does not '
                               f'watch ({", ".join(timeouts_ns)})')
         self.timeouts_ns = {name: int(t) for name, t in timeouts_ns.items()}
         self.armed_by = armed_by
+        self.late_ns = None if late_ns is None else int(late_ns)
         self._received: dict[str, int] = {}
         self._outage = ''
+        self._checked: int | None = None
+        self._deferred = False
 
     def received(self, name: str, now_ns: int) -> None:
         """Note that input ``name`` came at ``now_ns``."""
@@ -338,6 +348,12 @@ class Watchdog:
 
     def check(self, now_ns: int) -> Stop | None:
         """Return the stop at ``now_ns``, or None while armed inputs are fresh (or unarmed)."""
+        last, self._checked = self._checked, int(now_ns)
+        late = self.late_ns is not None and last is not None and now_ns - last > self.late_ns
+        if late and not self._deferred:  # the queued inputs first, once
+            self._deferred = True
+            return None
+        self._deferred = False
         if self.armed_by not in self._received:
             return None
         for name in self.timeouts_ns:

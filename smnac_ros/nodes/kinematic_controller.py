@@ -63,6 +63,8 @@ __all__ = ['KinematicControllerNode', 'main', 'PARAMETERS']
 
 #: rate of the stale-odometry watchdog on the node clock (Hz)
 WATCHDOG_RATE = 20.0
+#: a watchdog tick this late (ns) follows a stall of the process: it lets the queued inputs in
+WATCHDOG_LATE_NS = int(3 * NS / WATCHDOG_RATE)
 
 PARAMETERS = [
     Param('a', 0.2, "distance of point h ahead of the axle (m); the robot's value",
@@ -113,7 +115,8 @@ class KinematicControllerNode(Node):
         # a trajectory's header stamp is its first point, which a horizon may put before the
         # stamp of the set-point received before it: only the clock judges it
         self._ref_stamps = StampGuard(tolerance, 'reference', monotonic=False)
-        self._watch = Watchdog({'odometry': int(p['odom_timeout'] * NS)}, armed_by='odometry')
+        self._watch = Watchdog({'odometry': int(p['odom_timeout'] * NS)}, armed_by='odometry',
+                               late_ns=WATCHDOG_LATE_NS)
         self._ref_timeout = p['reference_timeout']
         self._wait = HorizonWait(p['horizon_wait'])  # odometry held for a horizon
         self._msg = TwistStamped()

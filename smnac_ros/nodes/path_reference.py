@@ -77,6 +77,8 @@ __all__ = ['PathReference', 'main', 'PARAMETERS', 'PATH_QOS', 'profile_limits']
 STANDSTILL_REPEAT = 0.25
 #: rate of the stale-odometry watchdog on the node clock (Hz)
 WATCHDOG_RATE = 20.0
+#: a watchdog tick this late (ns) follows a stall of the process: it lets the queued inputs in
+WATCHDOG_LATE_NS = int(3 * NS / WATCHDOG_RATE)
 #: the planner's path: reliable, the newest only (Nav2's planner_server publishes ``plan``
 #: reliable, volatile, depth 1; a transient-local publisher matches it too)
 PATH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -155,7 +157,8 @@ class PathReference(Node):
         self._guard = VelocityGuard(self._limits, 'odometry',
                                     ('twist.twist.linear.x', 'twist.twist.angular.z'),
                                     p['odom_timeout'])
-        self._watch = Watchdog({'odometry': int(p['odom_timeout'] * NS)}, armed_by='odometry')
+        self._watch = Watchdog({'odometry': int(p['odom_timeout'] * NS)}, armed_by='odometry',
+                               late_ns=WATCHDOG_LATE_NS)
         self._path_log = RejectionLog('plan')
         self._odom_log = RejectionLog('odometry')
         self._h: tuple[float, float] | None = None

@@ -138,6 +138,8 @@ STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_c
 
 #: rate of the stale-input watchdog on the node clock (Hz)
 WATCHDOG_RATE = 20.0
+#: a watchdog tick this late (ns) follows a stall of the process: it lets the queued inputs in
+WATCHDOG_LATE_NS = int(3 * NS / WATCHDOG_RATE)
 
 #: the SmnacConfig fields: {field name: Setting}, whose parameters (name, description, range,
 #: read-only) are made from it (nodes.params.setting_params)
@@ -242,7 +244,7 @@ class SmnacControllerNode(Node):
         self._inputs = ReferenceMatcher(int(p['odom_timeout'] * NS))
         self._watch = Watchdog({'velocity_reference': int(p['reference_timeout'] * NS),
                                 'odometry': int(p['odom_timeout'] * NS)},
-                               armed_by='velocity_reference')
+                               armed_by='velocity_reference', late_ns=WATCHDOG_LATE_NS)
         self._stamped = bool(p['cmd_vel_stamped'])
         self._state_period_ns = to_ns(p['state_period'])
         self._state_ns: int | None = None  # stamp of the last published state
