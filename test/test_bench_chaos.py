@@ -201,6 +201,27 @@ def test_learned_state_kept_and_learning_jumps():
 
 
 @pytest.mark.no_ros
+def test_a_jump_at_the_first_update_of_the_second_counts():
+    # the hold-off's release: the restart's rows hold (2.0, 3.0) until 7.0 s, and the first
+    # row of the second of driving (7.01 s) is already at 1.0, 0.5 past the true 1.5 from 0.5
+    # before it; then back to the truth. Judged from that first row it was no jump (a failing
+    # fresh-clone run of the chaos span: 0.39 judged so, 1.5 from the row before it)
+    states = [(t / 100, 2.0, 3.0, 8.0) for t in range(0, 500)]
+    states += [(6.9 + t / 100, 2.0, 3.0, 8.0) for t in range(0, 11)]
+    states += [(7.01 + t / 100, 1.0, 3.0, 8.0) for t in range(0, 50)]
+    states += [(7.51 + t / 100, 1.5, 3.0, 8.0) for t in range(0, 250)]
+    rec = _recording(lambda t: 0.01, lambda t: (0.0, 0.0) if 5.0 < t < 7.0 else (0.2, 0.1),
+                     states)
+    rec.true_g = (1.5, 3.0)
+    fr = J.FaultRecord(Fault('kill', 1.0, target='smnac_controller'), 5.0, 5.5, 20.0,
+                       saved=(2.0, 3.0, 8.0), t_back=6.9, t_learn=6.9)
+    v = J.judge_fault(rec, fr)
+    assert v.jump == pytest.approx((1.0, 0.0), abs=1e-9)
+    assert J.settled_error(rec) == pytest.approx((0.0, 0.0), abs=1e-12)
+    assert v.away == pytest.approx(0.5 - 0.15 * 0.5, abs=1e-9)
+
+
+@pytest.mark.no_ros
 def test_away_by_hand():
     assert J._away(2.3, 2.0, 2.5) == pytest.approx(-0.3)      # towards the truth
     assert J._away(1.7, 2.0, 2.5) == pytest.approx(0.3)       # away from it

@@ -30,7 +30,8 @@ state row of the restarted process (restarted with ``adapt: false``, set true as
 that row has come: a row is published after its sample's update, so an adapting first update
 would hide what was loaded). **Learning jump** (a stall or a kill): the largest
 ``|delta g^|`` and ``|delta |W||`` over the first second of driving after it (from the first
-non-zero command after the end of the fault), against the first state row of that second;
+non-zero command after the end of the fault), against the last state row before that second
+(the first update of that second may be the one that moves g^ most);
 and, the robot's true ``g = (1 / theta1, 1 / theta2)`` known (``Recording.true_g``), how much
 further from it g^ went in that second (the largest growth of ``|g^_i - g_i|``, or, past the
 truth, the distance beyond it less the estimator's settled error, :func:`settled_error`):
@@ -319,7 +320,9 @@ def judge_fault(rec: Recording, fr: FaultRecord, rules: Rules | None = None) -> 
             s0, s1 = _between(state_t, drive, drive + rules.jump_window)
             rows = rec.states[s0:s1]
             if rows:
-                _, g1, g2, wn = rows[0]
+                # from the last row before that second: the first update of the window may
+                # be the one that moves g^ most (the hold-off's release, at its start)
+                _, g1, g2, wn = rec.states[s0 - 1] if s0 > 0 else rows[0]
                 v.jump = (max(max(abs(r[1] - g1), abs(r[2] - g2)) for r in rows),
                           max(abs(r[3] - wn) for r in rows))
                 if rec.true_g is not None:
