@@ -41,9 +41,17 @@ __all__ = [
     'VelocityReference',
     'Verdict',
     'Watchdog',
+    'WATCHDOG_LATE_NS',
+    'WATCHDOG_RATE',
 ]
 
 Pair = tuple[float, float]
+
+#: rate of the nodes' stale-input watchdogs on the node clock (Hz)
+WATCHDOG_RATE = 20.0
+#: a watchdog tick this late (ns) follows a stall of the process: it lets the queued inputs in
+#: (:class:`Watchdog`'s ``late_ns``): three periods
+WATCHDOG_LATE_NS = int(3 * NS / WATCHDOG_RATE)
 
 
 class OdometrySample(NamedTuple):

@@ -39,7 +39,8 @@ from rclpy.node import Node
 
 from smnac_ros.core.errors import SampleError
 from smnac_ros.core.filters import all_finite
-from smnac_ros.core.inputs import HeldOdometry, HorizonWait, Watchdog
+from smnac_ros.core.inputs import (HeldOdometry, HorizonWait, Watchdog, WATCHDOG_LATE_NS,
+                                   WATCHDOG_RATE)
 from smnac_ros.core.kinematic import KinematicController
 from smnac_ros.core.messages import odometry_to_state, trajectory_to_reference
 from smnac_ros.core.model import RobotState
@@ -60,11 +61,6 @@ from smnac_ros.nodes.runner import run_node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 __all__ = ['KinematicControllerNode', 'main', 'PARAMETERS']
-
-#: rate of the stale-odometry watchdog on the node clock (Hz)
-WATCHDOG_RATE = 20.0
-#: a watchdog tick this late (ns) follows a stall of the process: it lets the queued inputs in
-WATCHDOG_LATE_NS = int(3 * NS / WATCHDOG_RATE)
 
 PARAMETERS = [
     Param('a', 0.2, "distance of point h ahead of the axle (m); the robot's value",

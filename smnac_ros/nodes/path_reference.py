@@ -52,7 +52,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from smnac_ros.core.errors import ConfigError, SampleError, SmnacError
 from smnac_ros.core.horizon import HorizonGrid
-from smnac_ros.core.inputs import Watchdog
+from smnac_ros.core.inputs import Watchdog, WATCHDOG_LATE_NS, WATCHDOG_RATE
 from smnac_ros.core.messages import odometry_to_state
 from smnac_ros.core.model import point_h
 from smnac_ros.core.path_profile import check_path, PathFollower, ProfileLimits
@@ -75,10 +75,6 @@ __all__ = ['PathReference', 'main', 'PARAMETERS', 'PATH_QOS', 'profile_limits']
 
 #: wall seconds after which the reference is repeated while the node clock stands still
 STANDSTILL_REPEAT = 0.25
-#: rate of the stale-odometry watchdog on the node clock (Hz)
-WATCHDOG_RATE = 20.0
-#: a watchdog tick this late (ns) follows a stall of the process: it lets the queued inputs in
-WATCHDOG_LATE_NS = int(3 * NS / WATCHDOG_RATE)
 #: the planner's path: reliable, the newest only (Nav2's planner_server publishes ``plan``
 #: reliable, volatile, depth 1; a transient-local publisher matches it too)
 PATH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,

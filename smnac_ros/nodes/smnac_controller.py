@@ -93,6 +93,8 @@ from smnac_ros.core.inputs import (
     VelocityReference,
     Verdict,
     Watchdog,
+    WATCHDOG_LATE_NS,
+    WATCHDOG_RATE,
 )
 from smnac_ros.core.loop import make_controller
 from smnac_ros.core.messages import odometry_to_state, twist_to_pair
@@ -135,11 +137,6 @@ STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_c
                 'omega_cmd', 'e1', 'e2', 'S1', 'S2', 'S_D1', 'S_D2', 'f_hat1', 'f_hat2',
                 'g_hat1', 'g_hat2', 'weight_norm', 'saturated', 'adapted', 'eps2_1', 'eps2_2',
                 'limited', 'backed_off', 'accel_limit1', 'accel_limit2')
-
-#: rate of the stale-input watchdog on the node clock (Hz)
-WATCHDOG_RATE = 20.0
-#: a watchdog tick this late (ns) follows a stall of the process: it lets the queued inputs in
-WATCHDOG_LATE_NS = int(3 * NS / WATCHDOG_RATE)
 
 #: the SmnacConfig fields: {field name: Setting}, whose parameters (name, description, range,
 #: read-only) are made from it (nodes.params.setting_params)
