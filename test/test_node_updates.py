@@ -42,11 +42,13 @@ def node():
     # sim time, its clock set to each sample's stamp by _drive (the node rejects stamps far
     # from its clock)
     # _drive's odometry ignores the commands, which swing from limit to limit once the SMNAC
-    # has learned from it: the oscillation guard (which acts while adapt is false too) off
+    # has learned from it: the oscillation guard (which acts while adapt is false too) off;
+    # and a robot that does not answer its command drives g^ to g_min: the bound guard off
     n = SmnacControllerNode(context=ctx,
                             parameter_overrides=[Parameter('sw1_initially_on', value=True),
                                                  Parameter('use_sim_time', value=True),
-                                                 Parameter('oscillation_guard', value=0.0)])
+                                                 Parameter('oscillation_guard', value=0.0),
+                                                 Parameter('bound_guard', value=False)])
     try:
         yield n
     finally:
@@ -116,6 +118,28 @@ def test_adapt_false_freezes_what_was_learned_while_the_node_goes_on_controlling
     assert node.set_parameters([Parameter('adapt', value=True)])[0].successful
     _drive(node, samples=20, t0=140)
     assert any(not np.array_equal(_learned(node)[k], frozen[k]) for k in LEARNED)
+
+
+def test_the_bound_guard_fires_in_the_node_and_the_state_row_says_so():
+    # the node with its defaults but the oscillation guard: _drive's odometry does not answer
+    # the command, which drives g^ to g_min; the guard freezes the SMNAC (the node's own
+    # branch that names it in a warning) and backed_off goes to 1
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=230)
+    n = SmnacControllerNode(context=ctx,
+                            parameter_overrides=[Parameter('sw1_initially_on', value=True),
+                                                 Parameter('use_sim_time', value=True),
+                                                 Parameter('oscillation_guard', value=0.0)])
+    try:
+        n._state_pub = states = Recorder()
+        _drive(n, samples=600)
+        assert n.controller.learned.bound_hits == 1.0 and n._bound_hits == 1.0
+        rows = [dict(zip(STATE_FIELDS, m.data)) for m in states.messages]
+        assert rows[0]['backed_off'] == 0.0 and rows[-1]['backed_off'] == 1.0
+        assert n._diag.counters.get('backoffs') == 1
+    finally:
+        n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
 
 
 def test_a_runtime_switch_blend_time_is_the_blend_of_the_next_switch(node):

@@ -103,7 +103,7 @@ def test_projection_keeps_bounds_under_forced_adaptation():
     cfg = SmnacConfig(gamma=(100.0,) * 5, weight_max=2.0, g_min=1.0, g_max=4.0,
                       zeta_min=0.5, zeta_max=2.0, kp_max=1.5, ki_max=1.0, leakage=0.0,
                       max_linear_speed=10.0, max_angular_speed=20.0,  # the largest allowed
-                      adaptation='composite')
+                      adaptation='composite', bound_guard=False)  # g^ at g_min: no freeze
     ctrl = Smnac(cfg)
     rng = np.random.default_rng(0)
     t = 0.0
@@ -275,7 +275,9 @@ def test_the_command_stays_within_what_the_base_can_reach():
 def test_an_interval_the_limit_held_back_teaches_nothing():
     # Sw1 off, the kinematic controller's command steps by 0.5 m/s: the base (limit 0.3 m/s^2)
     # needs 1.7 s to follow; those intervals are flagged and the least squares keeps p and R
-    cfg = SmnacConfig(max_linear_acceleration=0.3, max_angular_acceleration=1.0)
+    # (x here does not answer the command: the bound guard, which that trips, off)
+    cfg = SmnacConfig(max_linear_acceleration=0.3, max_angular_acceleration=1.0,
+                      bound_guard=False)
     ctrl = Smnac(cfg)
     u = 0.1
     for k in range(40):  # settle, the least squares started

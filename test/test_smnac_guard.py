@@ -1,4 +1,10 @@
-"""The oscillation guard (a limit-to-limit swing backs the SMNAC off) and the hold-offs."""
+"""
+The oscillation guard (a limit-to-limit swing backs the SMNAC off) and the hold-offs.
+
+The swings here are measured on no robot (``x`` ignores the command), data that drive g^ to
+g_min: the bound guard, which they would trip first, is off in each (its own tests:
+test_smnac_bound_guard.py).
+"""
 
 from __future__ import annotations
 
@@ -75,7 +81,7 @@ def _calm(ctrl, k0, k1, x_ref=(0.1, 0.1)):
 
 
 def test_a_swinging_command_backs_off_drops_the_model_and_passes_the_reference():
-    cfg = SmnacConfig(guard_hold=2.0)
+    cfg = SmnacConfig(guard_hold=2.0, bound_guard=False)
     ctrl = Smnac(cfg, PIONEER_2DX)
     _calm(ctrl, 0, 50)
     p0 = np.array(ctrl.state.p0)
@@ -104,7 +110,7 @@ def test_a_swinging_command_backs_off_drops_the_model_and_passes_the_reference()
 
 
 def test_the_blend_back_takes_the_last_second_of_the_hold():
-    ctrl = Smnac(SmnacConfig(guard_hold=2.0), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(guard_hold=2.0, bound_guard=False), PIONEER_2DX)
     _calm(ctrl, 0, 50)
     outs = _swing(ctrl, 50, 80)
     k = next(i for i, o in enumerate(outs) if abs(o.u1 - 0.1) < 1e-12)
@@ -117,7 +123,7 @@ def test_the_blend_back_takes_the_last_second_of_the_hold():
 
 
 def test_without_the_guard_the_same_swing_keeps_learning():
-    ctrl = Smnac(SmnacConfig(oscillation_guard=0.0), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(oscillation_guard=0.0, bound_guard=False), PIONEER_2DX)
     _calm(ctrl, 0, 50)
     _swing(ctrl, 50, 80)
     assert ctrl.state.backoffs.tolist() == [0.0, 0.0]
@@ -125,7 +131,7 @@ def test_without_the_guard_the_same_swing_keeps_learning():
 
 
 def test_a_reference_at_the_limits_is_no_oscillation():
-    ctrl = Smnac(SmnacConfig(), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(bound_guard=False), PIONEER_2DX)
     for k in range(200):  # the reference itself swings between the limits: commands follow
         s = 1.0 if k % 20 < 10 else -1.0
         ctrl.update(0.1 * k, (0.7 * s, 1.6 * s), (0.72 * s, 1.7 * s))
@@ -144,7 +150,8 @@ def _drive(ctrl, k0, k1, gap=0.0):
 
 def test_nothing_is_learned_for_the_holdoff_after_a_gap():
     # the drive's x ignores the commands, which swing once it has learned: no guard here
-    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0, oscillation_guard=0.0), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0, oscillation_guard=0.0, bound_guard=False),
+                 PIONEER_2DX)
     outs = _drive(ctrl, 0, 30)
     # a first sample, then nine more (0.9 s) learn nothing; the eleventh (1.0 s) does
     assert [o.adapted for o in outs[:11]] == [False] * 10 + [True]
@@ -153,7 +160,7 @@ def test_nothing_is_learned_for_the_holdoff_after_a_gap():
     assert [o.adapted for o in outs[:11]] == [False] * 10 + [True]
     assert list(outs[9].g_hat) == before['theta_g'] and ctrl.state_dict() != before
     # no hold-off: the second sample after the gap learns
-    ctrl = Smnac(SmnacConfig(learn_holdoff=0.0), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(learn_holdoff=0.0, bound_guard=False), PIONEER_2DX)
     assert [o.adapted for o in _drive(ctrl, 0, 3)] == [False, True, True]
 
 
@@ -167,7 +174,7 @@ def _kp_track(ctrl, k0, k1):
 
 
 def test_the_pi_gains_wait_after_a_switch_back_not_after_the_first():
-    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0), PIONEER_2DX)
+    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0, bound_guard=False), PIONEER_2DX)
     for k in range(20):  # Sw1 off, past the start's hold-off
         ctrl.observe(0.1 * k, (0.3, 0.2), (0.1, 0.0), applied=(0.3, 0.2))
     ctrl.engage(2.0, (0.3, 0.2))
@@ -188,8 +195,8 @@ def test_the_pi_gains_wait_after_a_switch_back_not_after_the_first():
 def test_the_regression_filters_run_while_nothing_is_learned():
     # frozen (adapt false) and in the hold-off the filters run, so that learning starts from
     # fresh samples, not from one raw difference quotient; the error estimate waits
-    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0, oscillation_guard=0.0), PIONEER_2DX,
-                 adapt=False)
+    ctrl = Smnac(SmnacConfig(learn_holdoff=1.0, oscillation_guard=0.0, bound_guard=False),
+                 PIONEER_2DX, adapt=False)
     _drive(ctrl, 0, 5)
     s = ctrl.state
     assert bool(s.reg_ready) and s.eps2.tolist() == [0.0, 0.0]

@@ -138,10 +138,10 @@ def test_both_backends_give_the_reference_answers(name, fixture):
     for backend in ('compiled', 'python'):
         if backend == 'compiled':
             select('auto')  # numba's import before the run
-        # the reference predates the learning hold-off, the oscillation guard, the evidence
-        # rule and the estimate of the acceleration limits: all off
+        # the reference predates the learning hold-off, the oscillation and bound guards,
+        # the evidence rule and the estimate of the acceleration limits: all off
         ctrl = Smnac(SmnacConfig(**{'learn_holdoff': 0.0, 'oscillation_guard': 0.0,
-                                    'evidence_authority': False,
+                                    'bound_guard': False, 'evidence_authority': False,
                                     'estimate_acceleration_limits': False, **cfg}),
                      PIONEER_2DX, adapt=adapt, backend=backend)
         runs[backend] = replay(ctrl, calls, meta['checkpoints'], fixture[f'{name}/states'],

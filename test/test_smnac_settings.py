@@ -140,9 +140,10 @@ def _learned(ctrl, samples=80):
 @pytest.fixture
 def old():
     # no oscillation guard: the drive's x ignores the commands, which swing from limit to
-    # limit, and the guard would drop what was learned (what these tests look at); no
-    # hold-off: the drive is short
-    return _learned(Smnac(SmnacConfig(oscillation_guard=0.0, learn_holdoff=0.0), PIONEER_2DX))
+    # limit, and the guard would drop what was learned (what these tests look at); nor the
+    # bound guard (g^ driven to g_min); no hold-off: the drive is short
+    return _learned(Smnac(SmnacConfig(oscillation_guard=0.0, learn_holdoff=0.0,
+                                      bound_guard=False), PIONEER_2DX))
 
 
 def _other(name, value):

@@ -167,10 +167,12 @@ def test_a_projection_that_misses_g_is_caught(monkeypatch):
 
 def test_a_least_squares_without_its_safeguards_is_caught():
     # break-check in the real loop: a 2 s memory (0.5 s at the least), no prior and no dead
-    # zone: the estimate follows the noise, weights and g^ end up at their bounds, the error
-    # bursts; the projection still holds every bound
+    # zone (nor the bound guard, which would freeze g^ at the nominal start once it hits
+    # g_min): the estimate follows the noise, weights and g^ end up at their bounds, the
+    # error bursts; the projection still holds every bound
     scfg = replace(smnac_config(load_params('smnac_controller')), prediction_memory=2.0,
-                   prediction_memory_min=0.5, prediction_prior=1e-9, dead_zone_sigmas=1e-6)
+                   prediction_memory_min=0.5, prediction_prior=1e-9, dead_zone_sigmas=1e-6,
+                   bound_guard=False)
     r = soak.run_soak(soak.SoakConfig.for_hours(CI_HOURS, smnac=scfg))
     assert r.checks['bounds']['ok'], _why(r, 'bounds')
     assert not r.checks['bursting']['ok'] and not r.passed

@@ -102,6 +102,7 @@ from smnac_ros.core.model import parse_theta, PIONEER_2DX
 from smnac_ros.core.plausibility import RejectionLog, StampGuard, StampTolerance, VelocityGuard
 from smnac_ros.core.smnac import default_backend, Smnac, SmnacConfig
 from smnac_ros.core.smnac.config import Resets, settings
+from smnac_ros.core.smnac.laws import BOUND_RETURN
 from smnac_ros.core.smnac.reconfigure import reconfigure, what_resets
 from smnac_ros.core.stamps import NS, split_ns, to_ns
 from smnac_ros.core.switch import Sw1
@@ -131,7 +132,7 @@ __all__ = ['SmnacControllerNode', 'main', 'parameter_table', 'STATE_FIELDS']
 #: square prediction error of its least squares (what its variable forgetting sees);
 #: ``limited``: 1 when the base's acceleration limits held its setpoint back over the last
 #: interval (that interval was not learned from); ``backed_off``: 1 once the oscillation
-#: guard has backed the SMNAC off (it learns no more until reset); ``accel_limit1``,
+#: or the bound guard has backed the SMNAC off (it learns no more until reset); ``accel_limit1``,
 #: ``accel_limit2``: the acceleration limits it learns with, told or estimated (0: none).
 STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_cmd',
                 'omega_cmd', 'e1', 'e2', 'S1', 'S2', 'S_D1', 'S_D2', 'f_hat1', 'f_hat2',
@@ -279,7 +280,9 @@ class SmnacControllerNode(Node):
         self._stale = ''
         self._samples = 0
         self._saturated = 0
-        self._backoffs = 0.0  # the guard's back-offs seen (logged once each)
+        self._backoffs = 0.0  # the guards' back-offs seen (logged once each)
+        self._bound_hits = 0.0  # ... of them the bound guard's
+        self._last_g_hat = (math.nan, math.nan)  # g^ before the last sample (for that log)
         self._last_inner: Any = None
         self._layout = Float64MultiArray().layout
         self._layout.dim = [MultiArrayDimension(label=','.join(STATE_FIELDS),
@@ -505,8 +508,23 @@ class SmnacControllerNode(Node):
         self._samples += 1
         inner = out.inner
         self._last_inner = inner
-        backoffs = float(max(self.controller.learned.backoffs))
-        if backoffs > self._backoffs:
+        learned = self.controller.learned
+        backoffs = float(max(learned.backoffs))
+        if backoffs > self._backoffs and float(learned.bound_hits) > self._bound_hits:
+            self._backoffs, self._bound_hits = backoffs, float(learned.bound_hits)
+            self._diag.count('backoffs')
+            cfg = self.controller.config
+            g_hat = ', '.join(f'{g:.3g}' for g in self._last_g_hat)
+            self.get_logger().warning(
+                f'the data drove g^ to g_min ({cfg.g_min:g}; g^ was {g_hat}) at t={t:.3f} s: '
+                'a base less responsive than the model can be, as one whose firmware ramps '
+                'its setpoint. The SMNAC learns no more until reset and returns over '
+                f'{BOUND_RETURN:g} s to the nominal model, frozen. A base whose firmware '
+                'limits its acceleration (a '
+                'Pioneer: 0.3 m/s^2, 100 deg/s^2) needs them as max_linear_acceleration and '
+                'max_angular_acceleration, or estimate_acceleration_limits; a base truly that '
+                'slow, a lower g_min')
+        elif backoffs > self._backoffs:
             self._backoffs = backoffs
             self._diag.count('backoffs')
             cfg = self.controller.config
@@ -519,7 +537,8 @@ class SmnacControllerNode(Node):
                 f'{cfg.max_linear_acceleration:g}, {cfg.max_angular_acceleration:g}; '
                 "smnac identify's parameter file carries them)")
         elif backoffs < self._backoffs:  # a reset
-            self._backoffs = backoffs
+            self._backoffs, self._bound_hits = backoffs, float(learned.bound_hits)
+        self._last_g_hat = tuple(float(g) for g in learned.theta_g)
         if inner is not None and inner.saturated:
             self._saturated += 1
         self._send(t_ns, cmd)

@@ -394,6 +394,12 @@ class SmnacConfig:
         'SMNAC backs off: what both channels learned is dropped (back to the nominal start '
         'p0, the PI gains to kp0, ki0), the reference passes for guard_hold, and they learn '
         'no more until reset; 0: no guard', 0.0, 100.0, resets=Resets.INTEGRATORS)
+    bound_guard: bool = _setting(
+        True, "when the data drive a channel's g^ to g_min (a base less responsive than the "
+        'model can be: a firmware ramp that Eq. 2 cannot explain), both channels learn no more '
+        'until reset and return over 3 s to the nominal start (p0, the PI gains kp0, ki0): the '
+        'frozen twin from then on; only where no acceleration limit is told or estimated (the '
+        'ramp model answers the same drift there)', resets=Resets.INTEGRATORS)
     learn_holdoff: float = _setting(
         1.0, 'after a first sample, a gap (max_sample_gap), a restart or a reset nothing is '
         'learned for this long while the regression fills with fresh samples (the first '

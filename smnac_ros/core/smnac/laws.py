@@ -48,12 +48,17 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
            'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'limit_bank',
-           'relearn', 'authority', 'reversals', 'back_off', 'clip', 'LAWS', 'BROKEN', 'OK',
-           'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'relearn', 'authority', 'reversals', 'back_off', 'guard_bound', 'bound_return',
+           'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN', 'OK', 'SINGULAR', 'STEP', 'COMMAND',
+           'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: how long (s, fading over ten limit_estimate_window) the measured acceleration may be beyond
 #: a candidate limit of the bank before that limit is ruled out: the base broke it
 BROKEN = 0.5
+
+#: how long the bound guard (:func:`guard_bound`) takes to return what was learned to the
+#: nominal start (s)
+BOUND_RETURN = 3.0
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -436,6 +441,55 @@ def back_off(g, o, i):
     o.backoffs[i] += 1.0
 
 
+def guard_bound(g, o, err):
+    """
+    Freeze both channels and return them to the start when the data drive a g^ to ``g_min``.
+
+    Called after a step of :func:`predict` that learned (``err``, the errors outside the
+    dead zone) and its projection, where the SMNAC knows no acceleration limit of the base
+    (none told, none estimated). A g^ at its lower bound says the data ask for a base less
+    responsive than the model can be, as a base whose firmware ramps its setpoint does
+    (Eq. 2 cannot explain the ramp: the measured acceleration stays small as the command
+    steps, and the least squares reads that as a small g; the larger commands of a smaller
+    g^ are clipped more, and the loop ends in a limit cycle). Both channels learn no more
+    until reset and return to the nominal start over :data:`BOUND_RETURN` s
+    (:func:`bound_return`): from then on the SMNAC is its frozen twin. Where the limits are
+    told or estimated, the ramp model answers the same drift.
+    """
+    hit = False
+    for i in range(2):
+        if err[i] != 0.0 and o.latched[i] == 0.0 and o.theta_g[i] <= g.g_min:
+            hit = True
+    if not hit:
+        return
+    for i in range(2):
+        o.latched[i] = 1.0
+        o.backoffs[i] += 1.0
+    o.bound_hits += 1.0
+    o.bound_return = BOUND_RETURN
+
+
+def bound_return(g, o, dt):
+    """
+    Move what was learned towards the start over ``dt``, after :func:`guard_bound`.
+
+    ``theta_f``, g^ and the PI gains go a share ``dt / tau`` of the way to ``p0``, kp0, ki0
+    (``tau`` a third of :data:`BOUND_RETURN`), and onto them when the return ends: the 1 / g^
+    of the command changes over seconds, not in one sample (g^ from 0.5 to the 2DX's 3.3 in
+    one step was a command step that cost more than the drift).
+    """
+    p0, theta_f = o.p0, o.theta_f
+    m = theta_f.shape[1]
+    o.bound_return = max(o.bound_return - dt, 0.0)
+    a = 1.0 if o.bound_return <= 0.0 else min(dt / (BOUND_RETURN / 3.0), 1.0)
+    for i in range(2):
+        for j in range(m):
+            theta_f[i, j] += a * (p0[i, j] - theta_f[i, j])
+        o.theta_g[i] += a * (p0[i, m] - o.theta_g[i])
+        o.kp[i] += a * (g.kp0[i] - o.kp[i])
+        o.ki[i] += a * (g.ki0[i] - o.ki[i])
+
+
 def derivative(g, o, t, xr0, xr1):
     """
     Advance the dx_ref/dt filter to the reference ``x_ref`` at ``t``; return ``(status, dt)``.
@@ -608,6 +662,9 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True, judge=True):
                 theta_f[i, j] = p[i, j] + step[i, j]
             theta_g[i] = p[i, m] + step[i, m]
     project(g, o, False)
+    if g.bound_guard and not g.estimate_acceleration_limits and g.max_linear_acceleration == 0.0 \
+            and g.max_angular_acceleration == 0.0:
+        guard_bound(g, o, err)
     return OK
 
 
@@ -789,6 +846,8 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     fn0, fn1 = f_nominal(g, x0, x1)
     # after a first sample or a gap the regression fills with fresh samples before it teaches
     if dt > 0.0:
+        if o.bound_return > 0.0:
+            bound_return(g, o, dt)
         o.holdoff = max(o.holdoff - dt, 0.0)
         if not switched_on:  # the hold-off of a switch back counts from its first sample
             o.pi_holdoff = max(o.pi_holdoff - dt, 0.0)
@@ -951,4 +1010,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
         forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, relearn, authority,
-        reversals, back_off, derivative, _engage, predict, track, project, check, _sample, _pair)
+        reversals, back_off, derivative, _engage, guard_bound, bound_return, predict, track,
+        project, check, _sample, _pair)

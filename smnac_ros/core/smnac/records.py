@@ -132,6 +132,8 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('hold', (2,), 'f8', 'a backed-off channel passes the reference this much longer (s)'),
     ('latched', (2,), 'f8', '1: the channel backed off, it learns no more until reset'),
     ('backoffs', (2,), 'f8', 'how often each channel backed off'),
+    ('bound_hits', (), 'f8', 'how often the bound guard froze the channels (g^ at g_min)'),
+    ('bound_return', (), 'f8', 'the bound guard returns them to the start this much longer (s)'),
     # the bank of ramp models that estimates the acceleration limits (candidate 0: none)
     ('bank_ready', (), '?', "the bank's filters have a first value"),
     ('bank_set', (2, 'k'), 'f8', "each candidate ramp's setpoint, modelled"),
