@@ -97,8 +97,11 @@ def test_a_told_limit_is_used_and_the_other_estimated():
 def test_learning_takes_the_setpoint_of_the_estimated_ramp():
     # the same run with the estimate and without: g^ of the linear channel is learned from
     # the ramped setpoint (the truth: 1 / 0.3 s) instead of the command the base never had
+    # (without the estimate the bound guard would freeze the blind g^ at the 2DX's 3.29 once
+    # it reached g_min: off, to compare the learning)
     est, blind = _run(RAMP, seconds=120.0), _run(RAMP, seconds=120.0,
-                                                 estimate_acceleration_limits=False)
+                                                 estimate_acceleration_limits=False,
+                                                 bound_guard=False)
     g_true = 1.0 / 0.3
     err_est = abs(est.state.theta_g[0] - g_true)
     err_blind = abs(blind.state.theta_g[0] - g_true)
