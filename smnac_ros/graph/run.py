@@ -31,8 +31,10 @@ __all__ = ['EXTRA_SETTLE', 'GraphRun', 'frozen_metrics', 'offline_scenario', 'ru
            'run_metrics']
 
 #: wall seconds the graph stays up, the sim paused, after a run with ``extra`` processes (a
-#: recorder), before it is stopped: what the recorder has not taken when the sim exits is lost
-EXTRA_SETTLE = 0.5
+#: recorder), before it is stopped: what the recorder has not taken when the sim exits is lost.
+#: 0.5 s lost the last 4 of 301 samples once, in a fresh clone's `make test` (the recorder at
+#: nice 19 in the lockstep lane, beside the real-time graphs, on two cores)
+EXTRA_SETTLE = 2.0
 
 
 @dataclass
