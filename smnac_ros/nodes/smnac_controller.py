@@ -282,7 +282,6 @@ class SmnacControllerNode(Node):
         self._saturated = 0
         self._backoffs = 0.0  # the guards' back-offs seen (logged once each)
         self._bound_hits = 0.0  # ... of them the bound guard's
-        self._last_g_hat = (math.nan, math.nan)  # g^ before the last sample (for that log)
         self._last_inner: Any = None
         self._layout = Float64MultiArray().layout
         self._layout.dim = [MultiArrayDimension(label=','.join(STATE_FIELDS),
@@ -510,35 +509,13 @@ class SmnacControllerNode(Node):
         self._last_inner = inner
         learned = self.controller.learned
         backoffs = float(max(learned.backoffs))
-        if backoffs > self._backoffs and float(learned.bound_hits) > self._bound_hits:
+        if backoffs > self._backoffs:
+            bound = float(learned.bound_hits) > self._bound_hits
             self._backoffs, self._bound_hits = backoffs, float(learned.bound_hits)
             self._diag.count('backoffs')
-            cfg = self.controller.config
-            g_hat = ', '.join(f'{g:.3g}' for g in self._last_g_hat)
-            self.get_logger().warning(
-                f'the data drove g^ to g_min ({cfg.g_min:g}; g^ was {g_hat}) at t={t:.3f} s: '
-                'a base less responsive than the model can be, as one whose firmware ramps '
-                'its setpoint. The SMNAC learns no more until reset and returns over '
-                f'{BOUND_RETURN:g} s to the nominal model, frozen. A base whose firmware '
-                'limits its acceleration (a '
-                'Pioneer: 0.3 m/s^2, 100 deg/s^2) needs them as max_linear_acceleration and '
-                'max_angular_acceleration, or estimate_acceleration_limits; a base truly that '
-                'slow, a lower g_min')
-        elif backoffs > self._backoffs:
-            self._backoffs = backoffs
-            self._diag.count('backoffs')
-            cfg = self.controller.config
-            self.get_logger().warning(
-                f'the command swung from one speed limit to the other (t={t:.3f} s): the SMNAC '
-                f'backed off, dropping what it learned, passing the reference for '
-                f'{cfg.guard_hold:g} s, and learns no more until reset. A base whose firmware '
-                'limits its acceleration (a Pioneer: 0.3 m/s^2, 100 deg/s^2) needs them as '
-                'max_linear_acceleration and max_angular_acceleration (now '
-                f'{cfg.max_linear_acceleration:g}, {cfg.max_angular_acceleration:g}; '
-                "smnac identify's parameter file carries them)")
+            self.get_logger().warning(self._backoff_warning(t, bound, learned))
         elif backoffs < self._backoffs:  # a reset
             self._backoffs, self._bound_hits = backoffs, float(learned.bound_hits)
-        self._last_g_hat = tuple(float(g) for g in learned.theta_g)
         if inner is not None and inner.saturated:
             self._saturated += 1
         self._send(t_ns, cmd)
@@ -549,6 +526,24 @@ class SmnacControllerNode(Node):
             self._publish_state(t, x, xref, cmd, out)
 
     # -- outputs -------------------------------------------------------------------------------
+
+    def _backoff_warning(self, t: float, bound: bool, learned: Any) -> str:
+        """Return the log line of a guard's back-off at ``t``: the bound guard's or the swing's."""
+        cfg = self.controller.config
+        limits = ('A base whose firmware limits its acceleration (a Pioneer: 0.3 m/s^2, 100 '
+                  'deg/s^2) needs them as max_linear_acceleration and max_angular_acceleration')
+        if bound:  # g^ still at the bound: the return to the start begins with the next sample
+            g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
+            return (f'the data drove g^ to g_min ({cfg.g_min:g}; g^ {g_hat}) at t={t:.3f} s: a '
+                    'base less responsive than the model can be, as one whose firmware ramps '
+                    'its setpoint. The SMNAC learns no more until reset and returns over '
+                    f'{BOUND_RETURN:g} s to the nominal model, frozen. {limits}, or '
+                    'estimate_acceleration_limits; a base truly that slow, a lower g_min')
+        return (f'the command swung from one speed limit to the other (t={t:.3f} s): the SMNAC '
+                f'backed off, dropping what it learned, passing the reference for '
+                f'{cfg.guard_hold:g} s, and learns no more until reset. {limits} (now '
+                f'{cfg.max_linear_acceleration:g}, {cfg.max_angular_acceleration:g}; '
+                "smnac identify's parameter file carries them)")
 
     def _send(self, t_ns: int, cmd: tuple[float, float]) -> None:
         self._last_cmd = cmd

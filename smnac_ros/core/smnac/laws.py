@@ -48,7 +48,8 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
            'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'limit_bank',
-           'relearn', 'authority', 'reversals', 'back_off', 'guard_bound', 'bound_return',
+           'relearn', 'authority', 'reversals', 'back_off', 'toward_start', 'guard_bound',
+           'bound_return',
            'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN', 'OK', 'SINGULAR', 'STEP', 'COMMAND',
            'BOUNDS', 'FINITE', 'DERIVATIVE']
 
@@ -425,13 +426,7 @@ def back_off(g, o, i):
     the integrals to zero; for ``guard_hold`` the command is the reference (as kinematic
     control alone), then the SMNAC blends back in, frozen on that channel until reset.
     """
-    p0, theta_f = o.p0, o.theta_f
-    m = theta_f.shape[1]
-    for j in range(m):
-        theta_f[i, j] = p0[i, j]
-    o.theta_g[i] = p0[i, m]
-    o.kp[i] = g.kp0[i]
-    o.ki[i] = g.ki0[i]
+    toward_start(g, o, i, 1.0)
     o.int_e[i] = 0.0
     o.int_S[i] = 0.0
     o.reversals[i] = 0.0
@@ -439,6 +434,28 @@ def back_off(g, o, i):
     o.hold[i] = g.guard_hold
     o.latched[i] = 1.0
     o.backoffs[i] += 1.0
+
+
+def toward_start(g, o, i, a):
+    """
+    Move channel ``i``'s ``theta_f``, g^ and PI gains the share ``a`` of the way to the start.
+
+    The start: ``p0`` (the nominal model) and kp0, ki0; ``a >= 1`` puts them onto it exactly.
+    """
+    p0, theta_f = o.p0, o.theta_f
+    m = theta_f.shape[1]
+    if a >= 1.0:
+        for j in range(m):
+            theta_f[i, j] = p0[i, j]
+        o.theta_g[i] = p0[i, m]
+        o.kp[i] = g.kp0[i]
+        o.ki[i] = g.ki0[i]
+        return
+    for j in range(m):
+        theta_f[i, j] += a * (p0[i, j] - theta_f[i, j])
+    o.theta_g[i] += a * (p0[i, m] - o.theta_g[i])
+    o.kp[i] += a * (g.kp0[i] - o.kp[i])
+    o.ki[i] += a * (g.ki0[i] - o.ki[i])
 
 
 def guard_bound(g, o, err):
@@ -456,6 +473,9 @@ def guard_bound(g, o, err):
     (:func:`bound_return`): from then on the SMNAC is its frozen twin. Where the limits are
     told or estimated, the ramp model answers the same drift.
     """
+    if not g.bound_guard or g.estimate_acceleration_limits or g.max_linear_acceleration > 0.0 \
+            or g.max_angular_acceleration > 0.0:
+        return
     hit = False
     for i in range(2):
         if err[i] != 0.0 and o.latched[i] == 0.0 and o.theta_g[i] <= g.g_min:
@@ -478,16 +498,10 @@ def bound_return(g, o, dt):
     of the command changes over seconds, not in one sample (g^ from 0.5 to the 2DX's 3.3 in
     one step was a command step that cost more than the drift).
     """
-    p0, theta_f = o.p0, o.theta_f
-    m = theta_f.shape[1]
     o.bound_return = max(o.bound_return - dt, 0.0)
-    a = 1.0 if o.bound_return <= 0.0 else min(dt / (BOUND_RETURN / 3.0), 1.0)
+    a = 1.0 if o.bound_return <= 0.0 else dt / (BOUND_RETURN / 3.0)
     for i in range(2):
-        for j in range(m):
-            theta_f[i, j] += a * (p0[i, j] - theta_f[i, j])
-        o.theta_g[i] += a * (p0[i, m] - o.theta_g[i])
-        o.kp[i] += a * (g.kp0[i] - o.kp[i])
-        o.ki[i] += a * (g.ki0[i] - o.ki[i])
+        toward_start(g, o, i, a)
 
 
 def derivative(g, o, t, xr0, xr1):
@@ -662,9 +676,7 @@ def predict(g, o, dt, x0, x1, xi, fn0, fn1, ua0, ua1, teach=True, judge=True):
                 theta_f[i, j] = p[i, j] + step[i, j]
             theta_g[i] = p[i, m] + step[i, m]
     project(g, o, False)
-    if g.bound_guard and not g.estimate_acceleration_limits and g.max_linear_acceleration == 0.0 \
-            and g.max_angular_acceleration == 0.0:
-        guard_bound(g, o, err)
+    guard_bound(g, o, err)
     return OK
 
 
@@ -1010,5 +1022,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
         forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, relearn, authority,
-        reversals, back_off, derivative, _engage, guard_bound, bound_return, predict, track,
-        project, check, _sample, _pair)
+        reversals, toward_start, back_off, derivative, _engage, guard_bound, bound_return, predict,
+        track, project, check, _sample, _pair)
