@@ -45,7 +45,8 @@ smnac_controller:
     learn_holdoff: 1.0            # nothing learned this long after a gap or restart; PI gains after Sw1 on (s)
     oscillation_guard: 1.0        # command reversals limit to limit (fading over ~5 s) that back off
     guard_hold: 2.0               # ... passing the reference this long (s), then frozen there
-    bound_guard: true             # g^ driven to g_min: back to the nominal start, frozen there
+    bound_guard: true             # g^ driven to bound_guard_g: back to the nominal start, frozen
+    bound_guard_g: 0.5            # ... at this g^ (6.6 x the 2DX's inertia), or g_min if higher
     estimate_acceleration_limits: false  # true: a limit not told (0) is estimated by a bank of ramp models
     linear_acceleration_grid: [1.0, 0.6, 0.45, 0.3, 0.2, 0.15, 0.1]   # its candidates (m/s^2)
     angular_acceleration_grid: [3.0, 2.6, 1.745, 1.2, 0.9, 0.6, 0.4]  # ... (rad/s^2)

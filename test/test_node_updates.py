@@ -43,7 +43,7 @@ def node():
     # from its clock)
     # _drive's odometry ignores the commands, which swing from limit to limit once the SMNAC
     # has learned from it: the oscillation guard (which acts while adapt is false too) off;
-    # and a robot that does not answer its command drives g^ to g_min: the bound guard off
+    # and a robot that does not answer its command drives g^ down: the bound guard off
     n = SmnacControllerNode(context=ctx,
                             parameter_overrides=[Parameter('sw1_initially_on', value=True),
                                                  Parameter('use_sim_time', value=True),
@@ -122,8 +122,8 @@ def test_adapt_false_freezes_what_was_learned_while_the_node_goes_on_controlling
 
 def test_the_bound_guard_fires_in_the_node_and_the_state_row_says_so():
     # the node with its defaults but the oscillation guard: _drive's odometry does not answer
-    # the command, which drives g^ to g_min; the guard freezes the SMNAC (the node's own
-    # branch that names it in a warning) and backed_off goes to 1
+    # the command, which drives g^ down to bound_guard_g; the guard freezes the SMNAC (the
+    # node's own branch that names it in a warning) and backed_off goes to 1
     ctx = Context()
     rclpy.init(context=ctx, domain_id=230)
     n = SmnacControllerNode(context=ctx,

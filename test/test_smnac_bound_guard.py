@@ -1,7 +1,8 @@
 """
-The bound guard (issue 19): data that drive g^ to g_min freeze the SMNAC at its nominal start.
+The bound guard (issue 19): data that drive g^ down freeze the SMNAC at its nominal start.
 
-By hand on ``laws.guard_bound``; through ``Smnac.update`` on measurements that ignore the
+By hand on ``laws.guard_bound``, ``laws.bound_return`` (bumpless: int(S) takes up the change)
+and ``laws.command_mean``; through ``Smnac.update`` on measurements that ignore the
 command (what a base that ramps its setpoint looks like to Eq. 2, taken to the extreme); off
 with ``estimate_acceleration_limits`` and with ``bound_guard: false``; and in closed loop on
 the MuJoCo base it was made for (P-only wheel loops, firmware ramps, a payload picked up),
@@ -43,22 +44,42 @@ def _learned_somewhat(o):
     o.int_e[:] = (0.01, -0.02)
 
 
-def test_a_channel_at_g_min_freezes_both_and_starts_their_return_by_hand():
-    cfg = SmnacConfig()
+def test_a_channel_at_the_guard_bound_freezes_both_and_starts_their_return_by_hand():
+    cfg = SmnacConfig(bound_guard_g=0.8)
+    assert cfg.g_min == 0.5
     g, o = _record(cfg)
     _learned_somewhat(o)
-    laws.guard_bound(g, o, (0.0, 0.1))  # above g_min: nothing
+    o.theta_g[1] = 0.81
+    laws.guard_bound(g, o, (0.0, 0.1))  # above bound_guard_g: nothing
     assert o.latched.tolist() == [0.0, 0.0] and o.bound_hits == 0.0
-    o.theta_g[1] = cfg.g_min
-    laws.guard_bound(g, o, (0.1, 0.0))  # at g_min, but that channel learned nothing this step
+    o.theta_g[1] = 0.8
+    laws.guard_bound(g, o, (0.1, 0.0))  # at it, but that channel learned nothing this step
     assert o.latched.tolist() == [0.0, 0.0]
     laws.guard_bound(g, o, (0.0, 0.1))
     assert o.latched.tolist() == [1.0, 1.0] and o.backoffs.tolist() == [1.0, 1.0]
-    assert o.bound_hits == 1.0 and o.bound_return == laws.BOUND_RETURN == 3.0
-    assert o.theta_g.tolist() == [1.7, cfg.g_min]  # the return is by samples, not at once
-    o.theta_g[0] = cfg.g_min  # latched: once
+    assert o.bound_hits == 1.0 and o.bound_return == laws.BOUND_RETURN == 1.0
+    assert o.theta_g.tolist() == [1.7, 0.8]  # the return is by samples, not at once
+    o.theta_g[0] = 0.8  # latched: once
     laws.guard_bound(g, o, (0.1, 0.1))
     assert o.bound_hits == 1.0
+
+
+@pytest.mark.parametrize('g_min, bound, fires_at',
+                         [(0.5, 0.5, 0.5), (1.0, 0.8, 1.0), (0.2, 0.5, 0.5)])
+def test_the_guard_fires_at_the_higher_of_g_min_and_its_bound(g_min, bound, fires_at):
+    assert SmnacConfig().bound_guard_g == SmnacConfig().g_min == 0.5  # the defaults
+    g, o = _record(SmnacConfig(g_min=g_min, bound_guard_g=bound))
+    _learned_somewhat(o)
+    o.theta_g[0] = fires_at + 0.01
+    laws.guard_bound(g, o, (0.1, 0.0))
+    assert o.bound_hits == 0.0
+    o.theta_g[0] = fires_at
+    laws.guard_bound(g, o, (0.1, 0.0))
+    assert o.bound_hits == 1.0
+
+
+def _xi(o):
+    return np.full(o.theta_f.shape[1], 0.5)
 
 
 def test_the_return_to_the_start_by_hand():
@@ -69,17 +90,68 @@ def test_the_return_to_the_start_by_hand():
     laws.guard_bound(g, o, (0.0, 0.1))
     p0 = np.array(o.p0)
     m = o.theta_f.shape[1]
-    # 0.5 s of a 1 s time constant (BOUND_RETURN / 3): half the way; 1.7 -> 2.49636...
-    laws.bound_return(g, o, 0.5)
-    assert o.bound_return == pytest.approx(2.5)
+    # 1/6 s of a 1/3 s time constant (BOUND_RETURN / 3): half the way; 1.7 -> 2.49636...
+    laws.bound_return(g, o, 1.0 / 6.0, _xi(o), (0.0, 0.0), False)
+    assert o.bound_return == pytest.approx(5.0 / 6.0)
     assert o.theta_g[0] == pytest.approx(1.7 + 0.5 * (p0[0, m] - 1.7), abs=1e-12)
     assert o.theta_f[1, 0] == pytest.approx(0.15, abs=1e-12)  # 0.3 -> 0
     assert o.kp[0] == pytest.approx(1.4 + 0.5 * (cfg.kp0[0] - 1.4), abs=1e-12)
     assert o.int_e.tolist() == [0.01, -0.02]  # the integrals stay
-    laws.bound_return(g, o, 2.5)  # its end: onto the start exactly
+    assert o.int_S.tolist() == [0.0, 0.0]  # not in control (Sw1 off): nothing to keep
+    laws.bound_return(g, o, 1.0, _xi(o), (0.0, 0.0), False)  # its end: onto the start exactly
     assert o.bound_return == 0.0
     assert np.array_equal(o.theta_f, p0[:, :m]) and np.array_equal(o.theta_g, p0[:, m])
     assert o.kp.tolist() == list(cfg.kp0) and o.ki.tolist() == list(cfg.ki0)
+
+
+def test_the_return_is_bumpless_by_hand():
+    # channel 0 at the start of its return: theta_f 0.3 on 9 activations of 0.5 (net 1.35),
+    # g^ 1.7, kP 1.4, kI 0.9, int(S) 0.02, S 0.01, the mean command 0.25; half the way to
+    # the start (net 0, the 2DX's g 3.2927..., kP 1.0, kI 0.5) in one step:
+    #   the change of g u + f + kP S = (0 - 1.35) / 2 + (3.2927 - 1.7) / 2 * 0.25
+    #                                  + (1.0 - 1.4) / 2 * 0.01 = -0.47791...
+    #   kI int(S) = 0.9 * 0.02 - (-0.47791) = 0.49591; over kI 0.7: int(S) 0.70844,
+    #   clamped at integral_limit 0.5
+    cfg = SmnacConfig()
+    g, o = _record(cfg)
+    _learned_somewhat(o)
+    o.int_S[:] = (0.02, -0.01)
+    o.S[:] = (0.01, 0.0)
+    o.u_mean[:] = (0.25, 0.0)
+    o.theta_f[1] = 0.05
+    o.theta_g[1] = cfg.g_min
+    laws.guard_bound(g, o, (0.0, 0.1))
+    g_start = PIONEER_2DX.g[0]
+    laws.bound_return(g, o, 1.0 / 6.0, _xi(o), (0.0, 0.0), True)
+    d = -1.35 / 2 + (g_start - 1.7) / 2 * 0.25 + (1.0 - 1.4) / 2 * 0.01
+    assert d == pytest.approx(-0.47791, abs=1e-5)
+    assert o.ki[0] == pytest.approx(0.7)
+    assert o.int_S[0] == cfg.integral_limit[0] == 0.5  # (0.018 + 0.47791) / 0.7, clamped
+    # channel 1 (theta_f 0.05), the mean command and S 0: net 0.225 -> 0.1125, kI 0.8 -> 0.65;
+    # int(S) (0.8 * -0.01 + 0.1125) / 0.65 = 0.16077
+    assert o.int_S[1] == pytest.approx(0.16077, abs=1e-5)
+
+
+def test_the_command_mean_moves_on_calm_samples_only_by_hand():
+    cfg = SmnacConfig()
+    g, o = _record(cfg)
+    o.u_prev[:] = (0.3, -0.2)
+    laws.command_mean(g, o, 0.0)  # a first sample: the command itself
+    assert o.u_mean.tolist() == [0.3, -0.2]
+    o.u_prev[:] = (0.5, 0.0)
+    o.S[:] = (0.0, 0.0)
+    laws.command_mean(g, o, 0.1)  # 0.1 s of a 1 s mean: 1/11 of the way
+    assert o.u_mean[0] == pytest.approx(0.3 + 0.2 / 11, abs=1e-12)
+    assert o.u_mean[1] == pytest.approx(-0.2 + 0.2 / 11, abs=1e-12)
+    before = o.u_mean.tolist()
+    o.S[:] = (1.01 * cfg.boundary_layer[0], 0.0)  # channel 0 swings: its mean stays
+    laws.command_mean(g, o, 0.1)
+    assert o.u_mean[0] == before[0] and o.u_mean[1] != before[1]
+    o.S[:] = (0.0, 0.0)
+    o.saturated = True  # a saturated or shaped command: both stay
+    before = o.u_mean.tolist()
+    laws.command_mean(g, o, 0.1)
+    assert o.u_mean.tolist() == before
 
 
 def _deaf(ctrl, k0, k1):
@@ -97,7 +169,7 @@ def _config(**kw):
 
 def test_data_that_drive_g_to_g_min_freeze_the_smnac_until_reset():
     ctrl = Smnac(_config(), PIONEER_2DX)
-    _deaf(ctrl, 0, 200)  # the hit within the first 10 s, then 3 s of return
+    _deaf(ctrl, 0, 200)  # the hit within the first 10 s, then 1 s of return
     st = ctrl.state
     assert st.bound_hits == 1.0 and st.latched.tolist() == [1.0, 1.0]
     assert st.theta_g.tolist() == list(PIONEER_2DX.g) and not st.theta_f.any()
@@ -143,17 +215,22 @@ def _run(scenario):
 def test_the_guard_fires_on_the_ramping_base_and_not_on_an_eq2_robot():
     cfg = smnac_config(load_params('smnac_controller'))
     assert cfg.bound_guard  # the default
-    # the P-only MuJoCo base that picks up 10 kg: g^1 drifts to g_min 0.5 by about 34 s of
-    # this circle without the guard (seed 1; the frozen twin tracks it at 1.7 mm)
+    # the P-only MuJoCo base that picks up 10 kg: g^1 drifts to g_min 0.5 by about 31 s of
+    # this circle (seed 1; the frozen twin tracks it at 1.7 mm); to 0.8 by about 25 s
     case = next(c for c in cases(plant='mujoco') if c.key == 'mj-p-pickup/circle/0.1')
     st, lowest = _run(_scenario(case, cfg, seed=1))
     assert st.bound_hits == 1.0 and lowest < cfg.g_min + 0.05  # seen the sample before
-    # without it g^ stays down there until the loop swings limit to limit and the
+    st, lowest = _run(_scenario(case, replace(cfg, bound_guard_g=0.8), seed=1))
+    assert st.bound_hits == 1.0 and cfg.g_min + 0.2 < lowest <= 0.8
+    # without it g^ stays at g_min, until the loop swings limit to limit and the
     # oscillation guard backs off (at about 41 s, after a 160 mm burst)
     st, lowest = _run(_scenario(case, replace(cfg, bound_guard=False), seed=1))
     assert st.bound_hits == 0.0 and lowest == pytest.approx(cfg.g_min)
     assert st.backoffs.tolist() == [1.0, 1.0]
-    # the 2DX with twice its inertia (g 1.65, 1.81: well inside) on the figure eight
-    st, lowest = _run(Scenario(robot_theta=PIONEER_2DX.loaded(2.0), trajectory=figure8(1.0),
-                               duration=60.0, switch_at=6.0, smnac=cfg))
-    assert st.bound_hits == 0.0 and st.latched.tolist() == [0.0, 0.0] and lowest > 1.0
+    # the 2DX with twice its inertia (g 1.65, 1.81: well inside), and with 3.5 times (the
+    # bench's heavy robot, g 0.94, 1.03: above even a bound of 0.8), on the figure eight
+    for load, low in ((2.0, 1.0), (3.5, 0.8)):
+        st, lowest = _run(Scenario(robot_theta=PIONEER_2DX.loaded(load),
+                                   trajectory=figure8(1.0), duration=60.0, switch_at=6.0,
+                                   smnac=cfg))
+        assert st.bound_hits == 0.0 and st.latched.tolist() == [0.0, 0.0] and lowest > low, load

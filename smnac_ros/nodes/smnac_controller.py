@@ -534,11 +534,13 @@ class SmnacControllerNode(Node):
                   'deg/s^2) needs them as max_linear_acceleration and max_angular_acceleration')
         if bound:  # g^ still at the bound: the return to the start begins with the next sample
             g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
-            return (f'the data drove g^ to g_min ({cfg.g_min:g}; g^ {g_hat}) at t={t:.3f} s: a '
-                    'base less responsive than the model can be, as one whose firmware ramps '
-                    'its setpoint. The SMNAC learns no more until reset and returns over '
-                    f'{BOUND_RETURN:g} s to the nominal model, frozen. {limits}, or '
-                    'estimate_acceleration_limits; a base truly that slow, a lower g_min')
+            bound_g = max(cfg.g_min, cfg.bound_guard_g)
+            return (f'the data drove g^ down to bound_guard_g ({bound_g:g}; g^ {g_hat}) at '
+                    f't={t:.3f} s: a base less responsive than the model can be, as one whose '
+                    'firmware ramps its setpoint. The SMNAC learns no more until reset and '
+                    f'returns over {BOUND_RETURN:g} s to the nominal model, frozen. {limits}, '
+                    'or estimate_acceleration_limits; a base truly that slow, a lower '
+                    'bound_guard_g')
         return (f'the command swung from one speed limit to the other (t={t:.3f} s): the SMNAC '
                 f'backed off, dropping what it learned, passing the reference for '
                 f'{cfg.guard_hold:g} s, and learns no more until reset. {limits} (now '

@@ -395,11 +395,17 @@ class SmnacConfig:
         'p0, the PI gains to kp0, ki0), the reference passes for guard_hold, and they learn '
         'no more until reset; 0: no guard', 0.0, 100.0, resets=Resets.INTEGRATORS)
     bound_guard: bool = _setting(
-        True, "when the data drive a channel's g^ to g_min (a base less responsive than the "
-        'model can be: a firmware ramp that Eq. 2 cannot explain), both channels learn no more '
-        'until reset and return over 3 s to the nominal start (p0, the PI gains kp0, ki0): the '
-        'frozen twin from then on; only where no acceleration limit is told or estimated (the '
-        'ramp model answers the same drift there)', resets=Resets.INTEGRATORS)
+        True, "when the data drive a channel's g^ down to bound_guard_g (a base less responsive "
+        'than the model can be: a firmware ramp that Eq. 2 cannot explain), both channels '
+        'learn no more until reset and return over 1 s to the nominal start (p0, the PI gains '
+        'kp0, ki0), bumpless (int(S) takes up the change at the mean command): the frozen twin '
+        'from then on; only where no acceleration limit is told or estimated (the ramp model '
+        'answers the same drift there)', resets=Resets.INTEGRATORS)
+    bound_guard_g: float = _setting(
+        0.5, 'the g^ at which the bound guard fires (or g_min, if higher); 0.5 is 6.6 times '
+        "the 2DX's inertia (g 3.3, 3.6). 0.8 (4 times) catches a ramping base's drift sooner, "
+        'but a heavy robot under delay reaches it too (the soak: a 2DX with 3 times its '
+        'inertia, 30 ms late, learns g^ down to 0.50)', 1e-6, 1e6)
     learn_holdoff: float = _setting(
         1.0, 'after a first sample, a gap (max_sample_gap), a restart or a reset nothing is '
         'learned for this long while the regression fills with fresh samples (the first '

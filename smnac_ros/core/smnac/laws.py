@@ -49,9 +49,8 @@ __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
            'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'limit_bank',
            'relearn', 'authority', 'reversals', 'back_off', 'toward_start', 'guard_bound',
-           'bound_return',
-           'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN', 'OK', 'SINGULAR', 'STEP', 'COMMAND',
-           'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'model_terms', 'bound_return', 'command_mean', 'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN',
+           'COMMAND_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: how long (s, fading over ten limit_estimate_window) the measured acceleration may be beyond
 #: a candidate limit of the bank before that limit is ruled out: the base broke it
@@ -59,7 +58,10 @@ BROKEN = 0.5
 
 #: how long the bound guard (:func:`guard_bound`) takes to return what was learned to the
 #: nominal start (s)
-BOUND_RETURN = 3.0
+BOUND_RETURN = 1.0
+
+#: the time constant of the command's running mean that the bound guard's return keeps (s)
+COMMAND_MEAN = 1.0
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -460,25 +462,27 @@ def toward_start(g, o, i, a):
 
 def guard_bound(g, o, err):
     """
-    Freeze both channels and return them to the start when the data drive a g^ to ``g_min``.
+    Freeze both channels and return them to the start when the data drive a g^ down.
 
     Called after a step of :func:`predict` that learned (``err``, the errors outside the
     dead zone) and its projection, where the SMNAC knows no acceleration limit of the base
-    (none told, none estimated). A g^ at its lower bound says the data ask for a base less
-    responsive than the model can be, as a base whose firmware ramps its setpoint does
-    (Eq. 2 cannot explain the ramp: the measured acceleration stays small as the command
-    steps, and the least squares reads that as a small g; the larger commands of a smaller
-    g^ are clipped more, and the loop ends in a limit cycle). Both channels learn no more
-    until reset and return to the nominal start over :data:`BOUND_RETURN` s
-    (:func:`bound_return`): from then on the SMNAC is its frozen twin. Where the limits are
-    told or estimated, the ramp model answers the same drift.
+    (none told, none estimated). A g^ at ``bound_guard_g`` (or ``g_min``, if higher) says the
+    data ask for a base far less responsive than the model, as a base whose firmware ramps
+    its setpoint seems (Eq. 2 cannot explain the ramp: the measured acceleration stays small
+    as the command steps, and the least squares reads that as a small g; the larger commands
+    of a smaller g^, its gain on the odometry's noise too, are clipped more, and the loop
+    ends in a limit cycle). Both channels learn no more until reset and return to the
+    nominal start over :data:`BOUND_RETURN` s (:func:`bound_return`): from then on the SMNAC
+    is its frozen twin. Where the limits are told or estimated, the ramp model answers the
+    same drift, and a g^ that low may be the truth (the P-only MuJoCo base with a payload).
     """
     if not g.bound_guard or g.estimate_acceleration_limits or g.max_linear_acceleration > 0.0 \
             or g.max_angular_acceleration > 0.0:
         return
     hit = False
     for i in range(2):
-        if err[i] != 0.0 and o.latched[i] == 0.0 and o.theta_g[i] <= g.g_min:
+        if err[i] != 0.0 and o.latched[i] == 0.0 and o.theta_g[i] <= max(g.g_min,
+                                                                         g.bound_guard_g):
             hit = True
     if not hit:
         return
@@ -489,19 +493,75 @@ def guard_bound(g, o, err):
     o.bound_return = BOUND_RETURN
 
 
-def bound_return(g, o, dt):
+def model_terms(g, o, i, xi, floor):
+    """
+    Return channel ``i``'s learned model as the command uses it: ``(net, g^)``.
+
+    ``net`` is the network's part of f^ (f^ = the nominal f + ``net``, Eq. 26). Under
+    ``evidence_authority`` both are the start's plus the evidence's share (:func:`authority`,
+    ``floor`` the odometry noise's part of the errors) of what was learned beyond it.
+    """
+    theta_f, p0 = o.theta_f, o.p0
+    m = theta_f.shape[1]
+    net = 0.0
+    for j in range(m):
+        net += theta_f[i, j] * xi[j]
+    g_i = o.theta_g[i]
+    if g.evidence_authority and g.mode != TRACKING:
+        w = authority(o.eps2_learned[i], o.eps2_start[i], floor)
+        net0 = 0.0
+        for j in range(m):
+            net0 += p0[i, j] * xi[j]
+        net = net0 + w * (net - net0)
+        g_i = p0[i, m] + w * (g_i - p0[i, m])
+    return net, g_i
+
+
+def bound_return(g, o, dt, xi, floor, control):
     """
     Move what was learned towards the start over ``dt``, after :func:`guard_bound`.
 
     ``theta_f``, g^ and the PI gains go a share ``dt / tau`` of the way to ``p0``, kp0, ki0
-    (``tau`` a third of :data:`BOUND_RETURN`), and onto them when the return ends: the 1 / g^
-    of the command changes over seconds, not in one sample (g^ from 0.5 to the 2DX's 3.3 in
-    one step was a command step that cost more than the drift).
+    (``tau`` a third of :data:`BOUND_RETURN`), and onto them when the return ends.
+
+    The transfer is bumpless: under ``control``, ``int(S)`` takes up what each step changes
+    in Eq. 28's ``g^ u = -f^ - kP S - kI int(S) + ...`` at the mean command ``u_mean``
+    (:func:`command_mean`) and the last surface, clamped at ``integral_limit``. The integral
+    then holds the part of the base's needs that the learned model had explained and the
+    start does not (a payload's droop): without it the integral winds up from where the
+    learned model left it, and the base falls behind while it does (14 mm 2 s after the hit
+    on the P-only MuJoCo base with a payload, against 1 mm for the frozen twin). The mean,
+    not the last command: at the hit the command swings. ``xi`` are this sample's
+    activations, ``floor`` the noise's part of the prediction errors (:func:`model_terms`).
     """
     o.bound_return = max(o.bound_return - dt, 0.0)
     a = 1.0 if o.bound_return <= 0.0 else dt / (BOUND_RETURN / 3.0)
     for i in range(2):
+        net0, g0 = model_terms(g, o, i, xi, floor[i])
+        kp0, ki0 = o.kp[i], o.ki[i]
         toward_start(g, o, i, a)
+        net1, g1 = model_terms(g, o, i, xi, floor[i])
+        if control and o.ki[i] > 0.0:
+            d = (net1 - net0) + (g1 - g0) * o.u_mean[i] + (o.kp[i] - kp0) * o.S[i]
+            il = g.integral_limit[i]
+            o.int_S[i] = clip((ki0 * o.int_S[i] - d) / o.ki[i], -il, il)
+
+
+def command_mean(g, o, dt):
+    """
+    Move the running mean of the command ``u_mean`` towards this sample's command ``u_prev``.
+
+    First order over :data:`COMMAND_MEAN` s, from calm samples only: a command that saturated
+    or was shaped, or a surface ``|S|`` beyond the boundary layer (a swing, the start of a
+    runaway), leaves the mean where it was; at a first sample or after a gap (``dt`` 0) the
+    mean restarts at the command. :func:`bound_return` keeps the command there.
+    """
+    a = dt / (COMMAND_MEAN + dt)
+    for i in range(2):
+        if dt == 0.0:
+            o.u_mean[i] = o.u_prev[i]
+        elif not o.saturated and abs(o.S[i]) <= g.boundary_layer[i]:
+            o.u_mean[i] += a * (o.u_prev[i] - o.u_mean[i])
 
 
 def derivative(g, o, t, xr0, xr1):
@@ -857,9 +917,15 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     activations(x0, x1, c, zeta, g.scale, xi)
     fn0, fn1 = f_nominal(g, x0, x1)
     # after a first sample or a gap the regression fills with fresh samples before it teaches
+    # the noise of the regression's filtered difference quotient, squared (see predict)
+    floor = (0.0, 0.0)
+    if dt > 0.0:
+        nz = quotient_noise(dt, g.prediction_filter)[1]
+        sg = g.velocity_noise
+        floor = ((sg[0] * nz) ** 2, (sg[1] * nz) ** 2)
     if dt > 0.0:
         if o.bound_return > 0.0:
-            bound_return(g, o, dt)
+            bound_return(g, o, dt, xi, floor, control)
         o.holdoff = max(o.holdoff - dt, 0.0)
         if not switched_on:  # the hold-off of a switch back counts from its first sample
             o.pi_holdoff = max(o.pi_holdoff - dt, 0.0)
@@ -902,7 +968,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     S, e, S_D, f_hat = o.S, o.e, o.S_D, o.f_hat
     u = o.u_prev
     if control:
-        theta_f, theta_g, kp, ki = o.theta_f, o.theta_g, o.kp, o.ki
+        theta_f, kp, ki = o.theta_f, o.kp, o.ki
         if dt == 0.0:  # a first sample, or after a gap (an engagement restarted them)
             for i in range(2):
                 o.int_e[i] = 0.0
@@ -911,25 +977,8 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         fn = (fn0, fn1)
         lam, phi, eta, il, lim = g.lambda_, g.boundary_layer, g.eta, g.integral_limit, g.limit
         free = True
-        p0 = o.p0
-        # the noise of the regression's filtered difference quotient, squared (see predict)
-        floor = (0.0, 0.0)
-        if dt > 0.0:
-            nz = quotient_noise(dt, g.prediction_filter)[1]
-            sg = g.velocity_noise
-            floor = ((sg[0] * nz) ** 2, (sg[1] * nz) ** 2)
         for i in range(2):
-            net = 0.0
-            for j in range(m):
-                net += theta_f[i, j] * xi[j]
-            g_i = theta_g[i]
-            if g.evidence_authority and mode != TRACKING:  # as far as the evidence carries it
-                w = authority(o.eps2_learned[i], o.eps2_start[i], floor[i])
-                net0 = 0.0
-                for j in range(m):
-                    net0 += p0[i, j] * xi[j]
-                net = net0 + w * (net - net0)
-                g_i = p0[i, m] + w * (g_i - p0[i, m])
+            net, g_i = model_terms(g, o, i, xi, floor[i])  # as far as the evidence carries it
             f_hat[i] = fn[i] + net
             u[i], S[i], e[i], S_D[i], int_e, int_S, free_i = control_law(
                 x[i], xr[i], o.int_e[i], o.int_S[i], dt, lam[i], phi[i], eta[i], il[i],
@@ -993,6 +1042,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
             S[i] = e[i] = S_D[i] = f_hat[i] = 0.0
         o.weight_norm = 0.0
         o.saturated = o.adapted = False
+    command_mean(g, o, dt)
     # this sample is the start of the next interval's regression
     o.reg_ready = o.reg_ready and dt > 0.0
     o.t_prev = t
@@ -1022,5 +1072,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
         forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, relearn, authority,
-        reversals, toward_start, back_off, derivative, _engage, guard_bound, bound_return, predict,
-        track, project, check, _sample, _pair)
+        reversals, toward_start, back_off, derivative, _engage, guard_bound, model_terms,
+        bound_return, command_mean, predict, track, project, check, _sample, _pair)

@@ -101,6 +101,8 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     # the memory of the last sample
     ('t_prev', (), 'f8', 'time of the last sample (NaN: none yet)'),
     ('u_prev', (2,), 'f8', 'the last command (the reference while Sw1 is off)'),
+    ('u_mean', (2,), 'f8', "the command averaged over COMMAND_MEAN s (the bound guard's "
+     'bumpless return)'),
     ('int_e', (2,), 'f8', 'int(e) of Eq. 13'),
     ('int_S', (2,), 'f8', 'int(S) of Eq. 31'),
     ('engaging', (), '?', 'Sw1 went on: the next sample restarts the integrals'),
