@@ -33,8 +33,8 @@ from smnac_ros.core.trajectory import (circle, ellipse, figure8, SampledTrajecto
 __all__ = ['Robot', 'Path_', 'ROBOTS', 'PLANT_ROBOTS', 'PIONEER_ACCEL', 'PATHS', 'PERIODS',
            'HELD_OUT_ROBOTS', 'HELD_OUT_PATHS',
            'TUNING', 'ORACLE_K', 'ADAPTIVE_GAMMA', 'ADAPTIVE_K', 'SWITCH_FRACTION',
-           'MUJOCO_ROBOTS', 'TOLD_LIMITS', 'ESTIMATE', 'ESTIMATE_ONLY', 'PRIOR', 'tight_turns',
-           'random_turns', 'write_csv']
+           'MUJOCO_ROBOTS', 'TOLD_LIMITS', 'ESTIMATE', 'ESTIMATE_ONLY', 'PRIOR', 'GUARD08',
+           'tight_turns', 'random_turns', 'write_csv']
 
 #: Sw1 goes on at this fraction of the run
 SWITCH_FRACTION = 0.1
@@ -165,6 +165,9 @@ ESTIMATE_ONLY = (('estimate_acceleration_limits', True),)
 #: (u and v nearly proportional in steady tracking) g^ stays near the nominal instead of
 #: drifting to its bound; learning a large change on an Eq. 2 robot is slower with it
 PRIOR = (('prediction_prior', 1e-3),)
+#: the bound guard at g^ 0.8 instead of g_min (4 times the 2DX's inertia, not 6.6): it
+#: catches a ramping base's drift sooner; a heavy robot under delay reaches it too
+GUARD08 = (('bound_guard_g', 0.8),)
 #: the MuJoCo base's wheel loops: soft PI (63 % in 0.24 s, 29 % overshoot) and P only (the
 #: speed droops with the load, as Eq. 2's theta4, theta6 say of a Pioneer)
 _SOFT = (('kp', 0.15), ('ki', 0.5))
@@ -206,6 +209,11 @@ MUJOCO_ROBOTS: dict[str, Robot] = {r.name: r for r in (
           'the limits, prediction_prior 1e-3 (ten times the default)'),
     Robot('mj-p-pickup+prior', None, **_MJ, plant_options=_P_ONLY,
           payload_change=(0.3, 10.0), told=PRIOR, note='mj-p-pickup, the same setting'),
+    Robot('mj-soft-pickup+guard0.8', None, **_MJ, plant_options=_SOFT,
+          payload_change=(0.3, 10.0), told=GUARD08, note='mj-soft-pickup, the SMNAC not told '
+          'the limits, bound_guard_g 0.8 (the bound guard fires at 4 times the 2DX inertia)'),
+    Robot('mj-p-pickup+guard0.8', None, **_MJ, plant_options=_P_ONLY,
+          payload_change=(0.3, 10.0), told=GUARD08, note='mj-p-pickup, the same setting'),
 )}
 
 
