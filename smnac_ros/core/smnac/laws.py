@@ -537,14 +537,14 @@ def bound_return(g, o, dt, xi, floor, control):
     o.bound_return = max(o.bound_return - dt, 0.0)
     a = 1.0 if o.bound_return <= 0.0 else dt / (BOUND_RETURN / 3.0)
     for i in range(2):
-        net0, g0 = model_terms(g, o, i, xi, floor[i])
-        kp0, ki0 = o.kp[i], o.ki[i]
+        net_was, g_was = model_terms(g, o, i, xi, floor[i])
+        kp_was, ki_was = o.kp[i], o.ki[i]
         toward_start(g, o, i, a)
-        net1, g1 = model_terms(g, o, i, xi, floor[i])
+        net, g_i = model_terms(g, o, i, xi, floor[i])
         if control and o.ki[i] > 0.0:
-            d = (net1 - net0) + (g1 - g0) * o.u_mean[i] + (o.kp[i] - kp0) * o.S[i]
+            d = (net - net_was) + (g_i - g_was) * o.u_mean[i] + (o.kp[i] - kp_was) * o.S[i]
             il = g.integral_limit[i]
-            o.int_S[i] = clip((ki0 * o.int_S[i] - d) / o.ki[i], -il, il)
+            o.int_S[i] = clip((ki_was * o.int_S[i] - d) / o.ki[i], -il, il)
 
 
 def command_mean(g, o, dt):
