@@ -68,7 +68,9 @@ def test_a_channel_at_the_guard_bound_freezes_both_and_starts_their_return_by_ha
                          [(0.5, 0.5, 0.5), (1.0, 0.8, 1.0), (0.2, 0.5, 0.5)])
 def test_the_guard_fires_at_the_higher_of_g_min_and_its_bound(g_min, bound, fires_at):
     assert SmnacConfig().bound_guard_g == SmnacConfig().g_min == 0.5  # the defaults
-    g, o = _record(SmnacConfig(g_min=g_min, bound_guard_g=bound))
+    cfg = SmnacConfig(g_min=g_min, bound_guard_g=bound)
+    assert cfg.bound_guard_at == fires_at  # what the node's warning names
+    g, o = _record(cfg)
     _learned_somewhat(o)
     o.theta_g[0] = fires_at + 0.01
     laws.guard_bound(g, o, (0.1, 0.0))

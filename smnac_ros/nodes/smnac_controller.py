@@ -534,8 +534,8 @@ class SmnacControllerNode(Node):
                   'deg/s^2) needs them as max_linear_acceleration and max_angular_acceleration')
         if bound:  # g^ still at the bound: the return to the start begins with the next sample
             g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
-            bound_g = max(cfg.g_min, cfg.bound_guard_g)
-            return (f'the data drove g^ down to bound_guard_g ({bound_g:g}; g^ {g_hat}) at '
+            return (f'the data drove g^ down to {cfg.bound_guard_at:g} (bound_guard_g, or g_min '
+                    f'if higher; g^ {g_hat}) at '
                     f't={t:.3f} s: a base less responsive than the model can be, as one whose '
                     'firmware ramps its setpoint. The SMNAC learns no more until reset and '
                     f'returns over {BOUND_RETURN:g} s to the nominal model, frozen. {limits}, '

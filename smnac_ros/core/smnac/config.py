@@ -463,6 +463,11 @@ class SmnacConfig:
             raise ConfigError('kp0 / ki0 must not exceed kp_max / ki_max')
         self._check_stability()
 
+    @property
+    def bound_guard_at(self) -> float:
+        """Return the g^ at which the bound guard fires: bound_guard_g, or g_min if higher."""
+        return max(self.g_min, self.bound_guard_g)
+
     def _check_stability(self) -> None:
         """Check the cross-field stability bounds of each channel (docs/equations.md)."""
         for i, channel in enumerate(('u', 'omega')):

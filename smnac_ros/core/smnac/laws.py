@@ -466,23 +466,23 @@ def guard_bound(g, o, err):
 
     Called after a step of :func:`predict` that learned (``err``, the errors outside the
     dead zone) and its projection, where the SMNAC knows no acceleration limit of the base
-    (none told, none estimated). A g^ at ``bound_guard_g`` (or ``g_min``, if higher) says the
-    data ask for a base far less responsive than the model, as a base whose firmware ramps
-    its setpoint seems (Eq. 2 cannot explain the ramp: the measured acceleration stays small
-    as the command steps, and the least squares reads that as a small g; the larger commands
-    of a smaller g^, its gain on the odometry's noise too, are clipped more, and the loop
-    ends in a limit cycle). Both channels learn no more until reset and return to the
-    nominal start over :data:`BOUND_RETURN` s (:func:`bound_return`): from then on the SMNAC
-    is its frozen twin. Where the limits are told or estimated, the ramp model answers the
-    same drift, and a g^ that low may be the truth (the P-only MuJoCo base with a payload).
+    (none told, none estimated). A g^ at ``guard_g`` (``bound_guard_g``, or ``g_min`` if
+    higher) says the data ask for a base far less responsive than the model, as a base whose
+    firmware ramps its setpoint seems (Eq. 2 cannot explain the ramp: the measured
+    acceleration stays small as the command steps, and the least squares reads that as a
+    small g; the larger commands of a smaller g^, its gain on the odometry's noise too, are
+    clipped more, and the loop ends in a limit cycle). Both channels learn no more until
+    reset and return to the nominal start over :data:`BOUND_RETURN` s (:func:`bound_return`):
+    from then on the SMNAC is its frozen twin. Where the limits are told or estimated, the
+    ramp model answers the same drift, and a g^ that low may be the truth (the P-only MuJoCo
+    base with a payload).
     """
     if not g.bound_guard or g.estimate_acceleration_limits or g.max_linear_acceleration > 0.0 \
             or g.max_angular_acceleration > 0.0:
         return
     hit = False
     for i in range(2):
-        if err[i] != 0.0 and o.latched[i] == 0.0 and o.theta_g[i] <= max(g.g_min,
-                                                                         g.bound_guard_g):
+        if err[i] != 0.0 and o.latched[i] == 0.0 and o.theta_g[i] <= g.guard_g:
             hit = True
     if not hit:
         return

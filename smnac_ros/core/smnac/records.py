@@ -51,6 +51,7 @@ DERIVED: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('c_bound', (2,), 'f8', 'the bound of the centres: 1.5 x the speed limits'),
     ('theta_nom', (6,), 'f8', 'the nominal model theta1..theta6 (Eqs. 1-2)'),
     ('mode', (), 'i8', 'SmnacConfig.adaptation as PREDICTION, TRACKING or COMPOSITE'),
+    ('guard_g', (), 'f8', 'the g^ at which the bound guard fires (SmnacConfig.bound_guard_at)'),
 )
 _KINDS = {float: 'f8', bool: '?', int: 'i8'}
 
@@ -134,7 +135,8 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('hold', (2,), 'f8', 'a backed-off channel passes the reference this much longer (s)'),
     ('latched', (2,), 'f8', '1: the channel backed off, it learns no more until reset'),
     ('backoffs', (2,), 'f8', 'how often each channel backed off'),
-    ('bound_hits', (), 'f8', 'how often the bound guard froze the channels (g^ at g_min)'),
+    ('bound_hits', (), 'f8', 'how often the bound guard froze the channels (g^ down to '
+     'bound_guard_at)'),
     ('bound_return', (), 'f8', 'the bound guard returns them to the start this much longer (s)'),
     # the bank of ramp models that estimates the acceleration limits (candidate 0: none)
     ('bank_ready', (), '?', "the bank's filters have a first value"),
@@ -197,7 +199,7 @@ def make_gains(cfg: SmnacConfig, nominal: Theta) -> Record:
     limit = (float(cfg.max_linear_speed), float(cfg.max_angular_speed))
     derived = {'limit': limit, 'scale': (1.0 / limit[0], 1.0 / limit[1]),
                'c_bound': (1.5 * limit[0], 1.5 * limit[1]), 'theta_nom': nominal.as_tuple(),
-               'mode': _MODES[cfg.adaptation]}
+               'mode': _MODES[cfg.adaptation], 'guard_g': cfg.bound_guard_at}
     for name in g.dtype.names:
         g[name] = derived[name] if name in derived else getattr(cfg, name)
     return frozen(g)
