@@ -1,14 +1,14 @@
 """
 The bound guard (issue 19): data that drive g^ down freeze the SMNAC at its nominal start.
 
-By hand on ``laws.guard_bound``, ``laws.bound_return`` (bumpless: int(S) takes up the change)
-and ``laws.command_mean``; through ``Smnac.update`` on measurements that ignore the
-command (what a base that ramps its setpoint looks like to Eq. 2, taken to the extreme); off
-with ``estimate_acceleration_limits`` and with ``bound_guard: false``; and in closed loop on
-the MuJoCo base it was made for (P-only wheel loops, firmware ramps, a payload picked up),
-where it fires, against the loaded Eq. 2 robot, where it does not; not where an acceleration
-limit is told or estimated. What it buys in tracking is
-in bench/results/tracking_mujoco.md, not here.
+By hand on ``laws.guard_bound``, ``laws.bound_return`` (bumpless: int(S) takes up what the
+learned model added) and ``laws.model_gap``; through ``Smnac.update`` on measurements that
+ignore the command (what a base that ramps its setpoint looks like to Eq. 2, taken to the
+extreme); off with ``estimate_acceleration_limits`` and with ``bound_guard: false``; and in
+closed loop on the MuJoCo base it was made for (P-only wheel loops, firmware ramps, a payload
+picked up), where it fires, against the loaded Eq. 2 robot, where it does not; not where an
+acceleration limit is told or estimated. What it buys in tracking is in
+bench/results/tracking_mujoco.md, not here.
 """
 
 from __future__ import annotations
@@ -93,67 +93,91 @@ def test_the_return_to_the_start_by_hand():
     p0 = np.array(o.p0)
     m = o.theta_f.shape[1]
     # 1/6 s of a 1/3 s time constant (BOUND_RETURN / 3): half the way; 1.7 -> 2.49636...
-    laws.bound_return(g, o, 1.0 / 6.0, _xi(o), (0.0, 0.0), False)
+    laws.bound_return(g, o, 1.0 / 6.0, False)
     assert o.bound_return == pytest.approx(5.0 / 6.0)
     assert o.theta_g[0] == pytest.approx(1.7 + 0.5 * (p0[0, m] - 1.7), abs=1e-12)
     assert o.theta_f[1, 0] == pytest.approx(0.15, abs=1e-12)  # 0.3 -> 0
     assert o.kp[0] == pytest.approx(1.4 + 0.5 * (cfg.kp0[0] - 1.4), abs=1e-12)
     assert o.int_e.tolist() == [0.01, -0.02]  # the integrals stay
     assert o.int_S.tolist() == [0.0, 0.0]  # not in control (Sw1 off): nothing to keep
-    laws.bound_return(g, o, 1.0, _xi(o), (0.0, 0.0), False)  # its end: onto the start exactly
+    laws.bound_return(g, o, 1.0, False)  # its end: onto the start exactly
     assert o.bound_return == 0.0
     assert np.array_equal(o.theta_f, p0[:, :m]) and np.array_equal(o.theta_g, p0[:, m])
     assert o.kp.tolist() == list(cfg.kp0) and o.ki.tolist() == list(cfg.ki0)
 
 
 def test_the_return_is_bumpless_by_hand():
-    # channel 0 at the start of its return: theta_f 0.3 on 9 activations of 0.5 (net 1.35),
-    # g^ 1.7, kP 1.4, kI 0.9, int(S) 0.02, S 0.01, the mean command 0.25; half the way to
-    # the start (net 0, the 2DX's g 3.2927..., kP 1.0, kI 0.5) in one step:
-    #   the change of g u + f + kP S = (0 - 1.35) / 2 + (3.2927 - 1.7) / 2 * 0.25
-    #                                  + (1.0 - 1.4) / 2 * 0.01 = -0.47791...
-    #   kI int(S) = 0.9 * 0.02 - (-0.47791) = 0.49591; over kI 0.7: int(S) 0.70844,
-    #   clamped at integral_limit 0.5
+    # at the start of the return: int(S) (0.02, -0.01), S (0.01, 0), what the learned model
+    # added on the calm samples before the hit gap_mean (-0.4, 0.05); kP (1.4, 1.2), kI
+    # (0.9, 0.8), the start's kP 1.0 and kI 0.5. 1/6 s of a 1/3 s time constant: half the way
+    #   channel 0: d = -0.5 * -0.4 + (1.2 - 1.4) * 0.01 = 0.198 (the change of g u + f + kP S),
+    #              int(S) = (0.9 * 0.02 - 0.198) / 0.7 = -0.257142...
+    #   channel 1: d = -0.5 * 0.05 = -0.025, int(S) = (0.8 * -0.01 + 0.025) / 0.65 = 0.026153...
     cfg = SmnacConfig()
     g, o = _record(cfg)
     _learned_somewhat(o)
     o.int_S[:] = (0.02, -0.01)
     o.S[:] = (0.01, 0.0)
-    o.u_mean[:] = (0.25, 0.0)
-    o.theta_f[1] = 0.05
+    o.gap_mean[:] = (-0.4, 0.05)
     o.theta_g[1] = cfg.g_min
     laws.guard_bound(g, o, (0.0, 0.1))
-    g_start = PIONEER_2DX.g[0]
-    laws.bound_return(g, o, 1.0 / 6.0, _xi(o), (0.0, 0.0), True)
-    d = -1.35 / 2 + (g_start - 1.7) / 2 * 0.25 + (1.0 - 1.4) / 2 * 0.01
-    assert d == pytest.approx(-0.47791, abs=1e-5)
-    assert o.ki[0] == pytest.approx(0.7)
-    assert o.int_S[0] == cfg.integral_limit[0] == 0.5  # (0.018 + 0.47791) / 0.7, clamped
-    # channel 1 (theta_f 0.05), the mean command and S 0: net 0.225 -> 0.1125, kI 0.8 -> 0.65;
-    # int(S) (0.8 * -0.01 + 0.1125) / 0.65 = 0.16077
-    assert o.int_S[1] == pytest.approx(0.16077, abs=1e-5)
+    assert o.return_left == 1.0
+    laws.bound_return(g, o, 1.0 / 6.0, True)
+    assert o.return_left == pytest.approx(0.5, abs=1e-12)
+    assert o.ki.tolist() == pytest.approx([0.7, 0.65], abs=1e-12)
+    assert o.int_S[0] == pytest.approx(-0.257142857, abs=1e-8)
+    assert o.int_S[1] == pytest.approx(0.026153846, abs=1e-8)
+    o.S[:] = (0.0, 0.0)
+    laws.bound_return(g, o, 1.0 / 6.0, True)  # a quarter of the way more
+    assert o.return_left == pytest.approx(0.25, abs=1e-12)
+    laws.bound_return(g, o, 1.0, True)  # the end: the rest of the way
+    assert o.return_left == 0.0 and o.bound_return == 0.0
+    # over the whole return the integral took up the whole gap: kI int(S) at the start's kI
+    # is what it was, plus what the learned model added (channel 1, no clamp, S 0 since)
+    assert cfg.ki0[1] * o.int_S[1] == pytest.approx(0.8 * -0.01 + 0.05, abs=1e-12)
+    o2 = _record(cfg)[1]
+    _learned_somewhat(o2)
+    o2.gap_mean[:] = (-1.0, 0.0)
+    o2.theta_g[1] = cfg.g_min
+    laws.guard_bound(g, o2, (0.0, 0.1))
+    laws.bound_return(g, o2, 1.0, True)  # at once: int(S) -1.0 / 0.5 = -2, clamped
+    assert o2.int_S[0] == -cfg.integral_limit[0] == -0.5
 
 
-def test_the_command_mean_moves_on_calm_samples_only_by_hand():
+def test_the_gap_mean_moves_on_calm_samples_only_by_hand():
+    # channel 0 learned weights 0.2 above the start's and a g^ 1.0 below it; every activation
+    # 0.5: its gap at a command u is (m * 0.5 * 0.2) - 1.0 * u; channel 1 is at the start
     cfg = SmnacConfig()
     g, o = _record(cfg)
+    m = o.theta_f.shape[1]
+    o.theta_f[0] = o.p0[0, :m] + 0.2
+    o.theta_g[0] = o.p0[0, m] - 1.0
     o.u_prev[:] = (0.3, -0.2)
-    laws.command_mean(g, o, 0.0)  # a first sample: the command itself
-    assert o.u_mean.tolist() == [0.3, -0.2]
+    none = (0.0, 0.0)
+    laws.model_gap(g, o, 0.0, _xi(o), none)  # a first sample: this sample's gap
+    assert o.gap_mean[0] == pytest.approx(0.1 * m - 0.3, abs=1e-12)
+    assert o.gap_mean[1] == pytest.approx(0.0, abs=1e-12)
     o.u_prev[:] = (0.5, 0.0)
     o.S[:] = (0.0, 0.0)
-    laws.command_mean(g, o, 0.1)  # 0.1 s of a 1 s mean: 1/11 of the way
-    assert o.u_mean[0] == pytest.approx(0.3 + 0.2 / 11, abs=1e-12)
-    assert o.u_mean[1] == pytest.approx(-0.2 + 0.2 / 11, abs=1e-12)
-    before = o.u_mean.tolist()
+    laws.model_gap(g, o, 0.1, _xi(o), none)  # 0.1 s of a 1 s mean: 1/11 of the way
+    assert o.gap_mean[0] == pytest.approx(0.1 * m - 0.3 - 0.2 / 11, abs=1e-12)
+    before = o.gap_mean.tolist()
     o.S[:] = (1.01 * cfg.boundary_layer[0], 0.0)  # channel 0 swings: its mean stays
-    laws.command_mean(g, o, 0.1)
-    assert o.u_mean[0] == before[0] and o.u_mean[1] != before[1]
+    o.theta_g[1] = o.p0[1, m] - 1.0
+    o.u_prev[1] = 0.2  # channel 1's gap now -0.2
+    laws.model_gap(g, o, 0.1, _xi(o), none)
+    assert o.gap_mean[0] == before[0] and o.gap_mean[1] != before[1]
     o.S[:] = (0.0, 0.0)
-    o.saturated = True  # a saturated or shaped command: both stay
-    before = o.u_mean.tolist()
-    laws.command_mean(g, o, 0.1)
-    assert o.u_mean.tolist() == before
+    for what in ('saturated', 'bound_return', 'latched'):  # a shaped command, a return, a
+        o2 = o.copy()                                       # backed-off channel: both stay
+        if what == 'latched':
+            o2.latched[1] = 1.0
+        else:
+            setattr(o2, what, True if what == 'saturated' else 0.5)
+        before = o2.gap_mean.tolist()
+        o2.u_prev[:] = (0.0, 0.4)
+        laws.model_gap(g, o2, 0.1, _xi(o2), none)
+        assert o2.gap_mean.tolist() == before, what
 
 
 def _deaf(ctrl, k0, k1):

@@ -49,8 +49,8 @@ __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
            'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'limit_bank',
            'relearn', 'authority', 'reversals', 'back_off', 'toward_start', 'guard_bound',
-           'model_terms', 'bound_return', 'command_mean', 'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN',
-           'COMMAND_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'model_terms', 'bound_return', 'model_gap', 'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN',
+           'CALM_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: how long (s, fading over ten limit_estimate_window) the measured acceleration may be beyond
 #: a candidate limit of the bank before that limit is ruled out: the base broke it
@@ -60,8 +60,8 @@ BROKEN = 0.5
 #: nominal start (s)
 BOUND_RETURN = 1.0
 
-#: the time constant of the command's running mean that the bound guard's return keeps (s)
-COMMAND_MEAN = 1.0
+#: the time constant of the calm mean of what the learned model adds (:func:`model_gap`; s)
+CALM_MEAN = 1.0
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -491,6 +491,7 @@ def guard_bound(g, o, err):
         o.backoffs[i] += 1.0
     o.bound_hits += 1.0
     o.bound_return = BOUND_RETURN
+    o.return_left = 1.0
 
 
 def model_terms(g, o, i, xi, floor):
@@ -517,51 +518,68 @@ def model_terms(g, o, i, xi, floor):
     return net, g_i
 
 
-def bound_return(g, o, dt, xi, floor, control):
+def bound_return(g, o, dt, control):
     """
     Move what was learned towards the start over ``dt``, after :func:`guard_bound`.
 
     ``theta_f``, g^ and the PI gains go a share ``dt / tau`` of the way to ``p0``, kp0, ki0
-    (``tau`` a third of :data:`BOUND_RETURN`), and onto them when the return ends.
+    (``tau`` a third of :data:`BOUND_RETURN`), and onto them when the return ends;
+    ``return_left`` is the share of the way still to go.
 
     The transfer is bumpless: under ``control``, ``int(S)`` takes up what each step changes
-    in Eq. 28's ``g^ u = -f^ - kP S - kI int(S) + ...`` at the mean command ``u_mean``
-    (:func:`command_mean`) and the last surface, clamped at ``integral_limit``. The integral
-    then holds the part of the base's needs that the learned model had explained and the
-    start does not (a payload's droop): without it the integral winds up from where the
-    learned model left it, and the base falls behind while it does (14 mm 2 s after the hit
-    on the P-only MuJoCo base with a payload, against 1 mm for the frozen twin). The mean,
-    not the last command: at the hit the command swings. ``xi`` are this sample's
-    activations, ``floor`` the noise's part of the prediction errors (:func:`model_terms`).
+    in Eq. 28's ``g^ u = -f^ - kP S - kI int(S) + ...``: the share of the way moved times
+    ``gap_mean``, what the learned model added to the start's ``f + g u`` on the calm
+    samples before the guard fired (:func:`model_gap`), and the change of ``kP S``; clamped
+    at ``integral_limit``. The integral then holds the part of the base's needs that the
+    learned model had explained and the start does not (a payload's droop): without it the
+    integral winds up from where the learned model left it, and the base falls behind while
+    it does (14 mm 2 s after the hit on the P-only MuJoCo base with a payload, against 1 mm
+    for the frozen twin). Where the start explains the base as well (the soft PI base's
+    drift), the gap is small and so is what the integral takes up. Not at the hit itself:
+    the runaway has swung the command, the velocities and g^ there.
     """
     o.bound_return = max(o.bound_return - dt, 0.0)
     a = 1.0 if o.bound_return <= 0.0 else dt / (BOUND_RETURN / 3.0)
+    moved = o.return_left * a
+    o.return_left -= moved
     for i in range(2):
-        net_was, g_was = model_terms(g, o, i, xi, floor[i])
         kp_was, ki_was = o.kp[i], o.ki[i]
         toward_start(g, o, i, a)
-        net, g_i = model_terms(g, o, i, xi, floor[i])
         if control and o.ki[i] > 0.0:
-            d = (net - net_was) + (g_i - g_was) * o.u_mean[i] + (o.kp[i] - kp_was) * o.S[i]
+            d = -moved * o.gap_mean[i] + (o.kp[i] - kp_was) * o.S[i]
             il = g.integral_limit[i]
             o.int_S[i] = clip((ki_was * o.int_S[i] - d) / o.ki[i], -il, il)
 
 
-def command_mean(g, o, dt):
+def model_gap(g, o, dt, xi, floor):
     """
-    Move the running mean of the command ``u_mean`` towards this sample's command ``u_prev``.
+    Move ``gap_mean`` towards what the learned model adds to the start at this sample.
 
-    First order over :data:`COMMAND_MEAN` s, from calm samples only: a command that saturated
-    or was shaped, or a surface ``|S|`` beyond the boundary layer (a swing, the start of a
-    runaway), leaves the mean where it was; at a first sample or after a gap (``dt`` 0) the
-    mean restarts at the command. :func:`bound_return` keeps the command there.
+    The gap is ``(net - net0) + (g^ - g0) u``: the learned model's ``f + g u`` (as the
+    command uses it, :func:`model_terms`, ``xi`` this sample's activations, ``floor`` the
+    noise's part of the prediction errors) less the start's (``p0``) at this sample's
+    command ``u_prev``. First order over :data:`CALM_MEAN` s, from calm samples only: a
+    command that saturated or was shaped, or a surface ``|S|`` beyond the boundary layer
+    (a swing, the start of a runaway), leaves the mean where it was, and so does a channel
+    that backed off or a return under way (the gap is what was learned before it). At a
+    first sample or after a gap (``dt`` 0) the mean restarts at this sample's gap.
+    :func:`bound_return` keeps the command there.
     """
-    a = dt / (COMMAND_MEAN + dt)
+    if o.bound_return > 0.0 or o.latched[0] != 0.0 or o.latched[1] != 0.0:
+        return
+    a = dt / (CALM_MEAN + dt)
+    p0 = o.p0
+    m = xi.shape[0]
     for i in range(2):
+        net, g_i = model_terms(g, o, i, xi, floor[i])
+        net0 = 0.0
+        for j in range(m):
+            net0 += p0[i, j] * xi[j]
+        gap = (net - net0) + (g_i - p0[i, m]) * o.u_prev[i]
         if dt == 0.0:
-            o.u_mean[i] = o.u_prev[i]
+            o.gap_mean[i] = gap
         elif not o.saturated and abs(o.S[i]) <= g.boundary_layer[i]:
-            o.u_mean[i] += a * (o.u_prev[i] - o.u_mean[i])
+            o.gap_mean[i] += a * (gap - o.gap_mean[i])
 
 
 def derivative(g, o, t, xr0, xr1):
@@ -925,7 +943,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         floor = ((sg[0] * nz) ** 2, (sg[1] * nz) ** 2)
     if dt > 0.0:
         if o.bound_return > 0.0:
-            bound_return(g, o, dt, xi, floor, control)
+            bound_return(g, o, dt, control)
         o.holdoff = max(o.holdoff - dt, 0.0)
         if not switched_on:  # the hold-off of a switch back counts from its first sample
             o.pi_holdoff = max(o.pi_holdoff - dt, 0.0)
@@ -1042,7 +1060,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
             S[i] = e[i] = S_D[i] = f_hat[i] = 0.0
         o.weight_norm = 0.0
         o.saturated = o.adapted = False
-    command_mean(g, o, dt)
+    model_gap(g, o, dt, xi, floor)
     # this sample is the start of the next interval's regression
     o.reg_ready = o.reg_ready and dt > 0.0
     o.t_prev = t
@@ -1073,4 +1091,4 @@ def reference_sample(gains, state, t, xr0, xr1):
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
         forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, relearn, authority,
         reversals, toward_start, back_off, derivative, _engage, guard_bound, model_terms,
-        bound_return, command_mean, predict, track, project, check, _sample, _pair)
+        bound_return, model_gap, predict, track, project, check, _sample, _pair)

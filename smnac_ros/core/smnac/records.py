@@ -102,8 +102,8 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     # the memory of the last sample
     ('t_prev', (), 'f8', 'time of the last sample (NaN: none yet)'),
     ('u_prev', (2,), 'f8', 'the last command (the reference while Sw1 is off)'),
-    ('u_mean', (2,), 'f8', "the command averaged over COMMAND_MEAN s (the bound guard's "
-     'bumpless return)'),
+    ('gap_mean', (2,), 'f8', "what the learned model adds to the start's predicted "
+     "acceleration, over CALM_MEAN s of calm samples (the bound guard's bumpless return)"),
     ('int_e', (2,), 'f8', 'int(e) of Eq. 13'),
     ('int_S', (2,), 'f8', 'int(S) of Eq. 31'),
     ('engaging', (), '?', 'Sw1 went on: the next sample restarts the integrals'),
@@ -138,6 +138,7 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('bound_hits', (), 'f8', 'how often the bound guard froze the channels (g^ down to '
      'bound_guard_at)'),
     ('bound_return', (), 'f8', 'the bound guard returns them to the start this much longer (s)'),
+    ('return_left', (), 'f8', "the share of the bound guard's return still to go"),
     # the bank of ramp models that estimates the acceleration limits (candidate 0: none)
     ('bank_ready', (), '?', "the bank's filters have a first value"),
     ('bank_set', (2, 'k'), 'f8', "each candidate ramp's setpoint, modelled"),
