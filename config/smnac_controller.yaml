@@ -42,6 +42,7 @@ smnac_controller:
     evidence_window: 10.0         # ... over this window of their prediction errors (s)
     max_linear_acceleration: 0.0  # the base firmware's limit on du/dt (m/s^2); 0: none
     max_angular_acceleration: 0.0  # ... on domega/dt (rad/s^2); 0: none
+    transport_delay: 0.0          # command to servos (s; a Pioneer's link ~0.03): the ramp model waits it
     learn_holdoff: 1.0            # nothing learned this long after a gap or restart; PI gains after Sw1 on (s)
     oscillation_guard: 1.0        # command reversals limit to limit (fading over ~5 s) that back off
     guard_hold: 2.0               # ... passing the reference this long (s), then frozen there

@@ -253,6 +253,36 @@ def test_the_firmware_ramp_by_hand():
     assert laws.ramp(0.2, 1.0, 0.0, 0.1) == (1.0, 1.0, False)  # no limit
 
 
+def test_the_firmware_ramp_of_a_late_command_by_hand():
+    # 30 ms of the 0.1 s interval the setpoint still heads for the command before (-0.2), then
+    # for 0.5, at 1 m/s^2: -0.015 mean to -0.03, then 0.005 mean to 0.04; the interval's mean
+    # (0.03 * -0.015 + 0.07 * 0.005) / 0.1 = -0.001, where the command at once gives 0.05
+    assert laws.delayed_ramp(0.0, -0.2, 0.5, 1.0, 0.1, 0.03) == pytest.approx(
+        (-0.001, 0.04, True), abs=1e-15)
+    assert laws.ramp(0.0, 0.5, 1.0, 0.1) == pytest.approx((0.05, 0.1, True), abs=1e-15)
+    # no limit: the command before for 30 ms, then this one
+    assert laws.delayed_ramp(0.0, 0.2, 0.5, 0.0, 0.1, 0.03) == pytest.approx(
+        (0.41, 0.5, False), abs=1e-15)
+    # a delay of the whole interval: only the command before; none: the ramp itself
+    assert laws.delayed_ramp(0.0, 0.2, 0.5, 0.0, 0.1, 0.2) == (0.2, 0.2, False)
+    assert laws.delayed_ramp(0.2, -0.2, 1.0, 0.3, 0.1, 0.0) == laws.ramp(0.2, 1.0, 0.3, 0.1)
+
+
+def test_the_setpoint_the_smnac_models_waits_for_the_link():
+    # told 0.3 m/s^2 and a 30 ms link: the command 0.5 after 0 moves the modelled setpoint
+    # only over the last 70 ms of the interval (0.021, not 0.03); -0.5 after it then keeps
+    # rising for 30 ms (to 0.03) and falls for 70 (0.009, not 0)
+    limits = {'max_linear_acceleration': 0.3, 'max_angular_acceleration': 1.0}
+    late = Smnac(SmnacConfig(transport_delay=0.03, **limits))
+    at_once = Smnac(SmnacConfig(**limits))
+    for ctrl, want in ((late, (0.021, 0.009)), (at_once, (0.03, 0.0))):
+        ctrl.observe(0.0, (0.0, 0.0), (0.0, 0.0), applied=(0.0, 0.0))
+        ctrl.observe(0.1, (0.0, 0.0), (0.0, 0.0), applied=(0.5, 0.0))
+        assert ctrl.state.u_exec[0] == pytest.approx(want[0], abs=1e-12)
+        ctrl.observe(0.2, (0.0, 0.0), (0.0, 0.0), applied=(-0.5, 0.0))
+        assert ctrl.state.u_exec[0] == pytest.approx(want[1], abs=1e-12)
+
+
 def test_the_command_stays_within_what_the_base_can_reach():
     # a large error asks for a big change of u at once; with the limit 0.3 m/s^2 at 0.1 s the
     # command moves at most 0.03 m/s a sample from the setpoint the base has reached, and the

@@ -90,8 +90,13 @@ def _scenario(case: Case, cfg: SmnacConfig, profile: str = 'ideal', **kw: Any) -
     if r.plant_options:
         load['plant_options'] = dict(r.plant_options)
     # the SMNAC is told the odometry noise of the robot, as a user sets velocity_noise from
-    # the odometry's spec, and what the robot's row says it is told; nothing else
-    cfg = replace(cfg, velocity_noise=r.noise, **dict(r.told))
+    # the odometry's spec, and what the robot's row says it is told; a row told the firmware's
+    # acceleration limits is told the link's delay too (smnac identify writes both); nothing
+    # else
+    told = dict(r.told)
+    if 'max_linear_acceleration' in told:
+        told['transport_delay'] = PROFILES[profile]['transport_delay']
+    cfg = replace(cfg, velocity_noise=r.noise, **told)
     base = dict(trajectory=case.path.make(), robot_theta=r.theta or PIONEER_2DX,
                 nominal_theta=PIONEER_2DX,
                 duration=case.duration, control_period=case.period, switch_at=case.switch_at,

@@ -182,7 +182,9 @@ def write_params(path: str | Path, res: Identification, source: str = '') -> Pat
     What the run says about the base beyond Eq. 2 goes to the nodes too: the odometry's noise
     as smnac_controller's ``velocity_noise``, and the acceleration limits it found (or was
     given) as its ``max_linear_acceleration`` / ``max_angular_acceleration`` (the command shaped
-    within them, learning from what the base executes) and pioneer_sim's firmware ramp.
+    within them, learning from what the base executes) and pioneer_sim's firmware ramp, and
+    the delay (estimated or given) as its ``transport_delay``, unless the estimate sits at the
+    edge of its grid (then the delay is not known).
     """
     path = Path(path)
     theta = _yaml_list(res.theta.as_tuple())
@@ -243,6 +245,7 @@ def write_params(path: str | Path, res: Identification, source: str = '') -> Pat
         + ''.join(f'    {name}: {float(value)!r}\n' for name, value in zip(
             ('max_linear_acceleration', 'max_angular_acceleration'), res.accel_limits)
             if value is not None)
+        + (f'    transport_delay: {float(res.delay_s)!r}\n' if not res.delay_at_edge else '')
         + 'pioneer_sim:\n'
         '  ros__parameters:\n'
         f'    theta: {theta}\n'

@@ -388,6 +388,11 @@ class SmnacConfig:
     max_angular_acceleration: float = _setting(
         0.0, "the base firmware's acceleration limit on omega (rad/s^2; RotAccel); 0: no "
         'limit', 0.0, 1000.0, resets=Resets.REGRESSION)
+    transport_delay: float = _setting(
+        0.0, 'the time from a command to the servos (s; a Pioneer over its serial link about '
+        '0.03; smnac identify measures it): the model of what the base executed over an '
+        'interval (its firmware ramp, told or estimated) keeps the command before for that '
+        'long into each interval', 0.0, 1.0)
     oscillation_guard: float = _setting(
         1.0, "reversals of a channel's command from one speed limit to the other (within 90 %, "
         'the reference not within 80 % of them), counted fading over about 5 s, at which the '
@@ -398,7 +403,8 @@ class SmnacConfig:
         True, "when the data drive a channel's g^ down to bound_guard_g (a base less responsive "
         'than the model can be: a firmware ramp that Eq. 2 cannot explain), both channels '
         'learn no more until reset and return over 1 s to the nominal start (p0, the PI gains '
-        'kp0, ki0), bumpless (int(S) takes up the change at the mean command): the frozen twin '
+        'kp0, ki0), bumpless (int(S) takes up what the learned model added on the calm samples '
+        'before): the frozen twin '
         'from then on; only where no acceleration limit is told or estimated (the ramp model '
         'answers the same drift there)', resets=Resets.INTEGRATORS)
     bound_guard_g: float = _setting(

@@ -47,7 +47,8 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
-           'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'limit_bank',
+           'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'delayed_ramp',
+           'limit_bank',
            'relearn', 'authority', 'reversals', 'back_off', 'toward_start', 'guard_bound',
            'model_terms', 'bound_return', 'model_gap', 'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN',
            'CALM_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
@@ -232,6 +233,24 @@ def ramp(u_set, u, accel, dt):
     return u - d * abs(d) / (2.0 * step), u, False
 
 
+def delayed_ramp(u_set, u_before, u, accel, dt, delay):
+    """
+    Return :func:`ramp` over ``dt`` for a command that reaches the servos ``delay`` late.
+
+    For the first ``min(delay, dt)`` of the interval the setpoint still moves towards the
+    command before, ``u_before``, then towards ``u``: ``(mean, end, limited)``, the mean over
+    the whole interval, ``limited`` if either part was held back. ``delay`` 0 is :func:`ramp`.
+    """
+    if delay <= 0.0:
+        return ramp(u_set, u, accel, dt)
+    d = min(delay, dt)
+    mean_a, end_a, held_a = ramp(u_set, u_before, accel, d)
+    if d >= dt:
+        return mean_a, end_a, held_a
+    mean_b, end_b, held_b = ramp(end_a, u, accel, dt - d)
+    return (d * mean_a + (dt - d) * mean_b) / dt, end_b, held_a or held_b
+
+
 def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
     """
     One step of the bank of ramp models that estimates the acceleration limits online.
@@ -264,12 +283,14 @@ def limit_bank(g, o, dt, x0, x1, ua0, ua1, judge):
     xp = o.x_prev
     lim = g.limit
     ua = (clip(ua0, -lim[0], lim[0]), clip(ua1, -lim[1], lim[1]))
+    ua_before = (clip(o.ua_prev[0], -lim[0], lim[0]), clip(o.ua_prev[1], -lim[1], lim[1]))
     means = np.empty((2, k))
     helds = np.empty((2, k))
     for i in range(2):
         for c in range(k):
             a = 0.0 if c == 0 else grids[i][c - 1]
-            mean, end, held = ramp(o.bank_set[i, c], ua[i], a, dt)
+            mean, end, held = delayed_ramp(o.bank_set[i, c], ua_before[i], ua[i], a, dt,
+                                           g.transport_delay)
             o.bank_set[i, c] = end
             means[i, c] = mean
             helds[i, c] = 1.0 if held else 0.0
@@ -957,8 +978,9 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
     ue = o.u_exec
     accel = (g.max_linear_acceleration, g.max_angular_acceleration)
     if dt > 0.0:
-        m0, ue[0], held0 = ramp(ue[0], ua0, accel[0], dt)
-        m1, ue[1], held1 = ramp(ue[1], ua1, accel[1], dt)
+        delay = g.transport_delay
+        m0, ue[0], held0 = delayed_ramp(ue[0], o.ua_prev[0], ua0, accel[0], dt, delay)
+        m1, ue[1], held1 = delayed_ramp(ue[1], o.ua_prev[1], ua1, accel[1], dt, delay)
         # a limit not told is estimated: the setpoint of the ramp that predicts best
         if g.estimate_acceleration_limits and o.has_x_prev and (accel[0] == 0.0
                                                                 or accel[1] == 0.0):
@@ -1061,6 +1083,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         o.weight_norm = 0.0
         o.saturated = o.adapted = False
     model_gap(g, o, dt, xi, floor)
+    o.ua_prev[0], o.ua_prev[1] = ua0, ua1  # the servos see it early in the next interval
     # this sample is the start of the next interval's regression
     o.reg_ready = o.reg_ready and dt > 0.0
     o.t_prev = t
@@ -1089,6 +1112,6 @@ def reference_sample(gains, state, t, xr0, xr1):
 
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
-        forgetting, quotient_noise, cholesky_solve, ramp, limit_bank, relearn, authority,
-        reversals, toward_start, back_off, derivative, _engage, guard_bound, model_terms,
-        bound_return, model_gap, predict, track, project, check, _sample, _pair)
+        forgetting, quotient_noise, cholesky_solve, ramp, delayed_ramp, limit_bank, relearn,
+        authority, reversals, toward_start, back_off, derivative, _engage, guard_bound,
+        model_terms, bound_return, model_gap, predict, track, project, check, _sample, _pair)

@@ -109,6 +109,8 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
     ('engaging', (), '?', 'Sw1 went on: the next sample restarts the integrals'),
     ('engage_u', (2,), 'f8', '... and takes this as the last command'),
     ('u_exec', (2,), 'f8', "the base's ramped setpoint (its acceleration limits), modelled"),
+    ('ua_prev', (2,), 'f8', 'the command applied over the interval before (the servos see it '
+     'for transport_delay into the next)'),
     ('has_x_prev', (), '?', 'x_prev, xi_prev and f_nom_prev hold a sample'),
     ('x_prev', (2,), 'f8', 'the last measured velocities'),
     ('xi_prev', ('m',), 'f8', 'their activations'),
