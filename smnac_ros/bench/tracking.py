@@ -397,7 +397,8 @@ def _profile_note(rows: Sequence[dict[str, Any]]) -> str:
         return ''
     return (f' Odometry and command link: profile {", ".join(names)} (core.drive.PROFILES: '
             'pioneer2dx_real quantises the odometry to 1 mm, 1/4096 of a turn and 1 mm/s, and '
-            'delays every command by 30 ms).')
+            'delays every command by 30 ms). A row whose SMNAC is told the acceleration limits '
+            'is told that delay too (`transport_delay`), as `smnac identify` writes both.')
 
 
 def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tracking',
