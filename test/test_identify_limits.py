@@ -230,7 +230,6 @@ def test_the_parameter_file_carries_the_verdict(tmp_path, limited_run):
     figures = load_params('smnac_identify', path)
     assert figures['usable'] is False and 'upper end' in figures['reasons']
     assert 'NOT USABLE' in path.read_text()
-    assert figures['delay_at_edge'] != 'no' and 'transport_delay' not in ctrl  # not known
     refusal = verdict_refusal(ctrl['identification_verdict'], False)
     assert refusal and 'accept_unusable_model:=true' in refusal
     assert verdict_refusal(ctrl['identification_verdict'], True) is None
@@ -245,7 +244,11 @@ def test_the_parameter_file_carries_the_verdict(tmp_path, limited_run):
     assert ctrl['max_linear_acceleration'] == figures['linear_acceleration_limit']
     assert ctrl['max_angular_acceleration'] == figures['angular_acceleration_limit']
     assert ctrl['velocity_noise'] == pytest.approx(figures['odometry_noise'])
-    assert figures['delay_at_edge'] == 'no' and ctrl['transport_delay'] == figures['delay_s']
+    # an estimated delay is the base's lag as much as the link's: not for the SMNAC's ramp
+    assert 'transport_delay' not in ctrl
+    given = identify(*data, delay=0.03, limits=LIMITS)
+    told = load_params('smnac_controller', write_params(tmp_path / 'given.yaml', given))
+    assert told['transport_delay'] == 0.03  # the link's, as the user gave it
     sim = load_params('pioneer_sim', tmp_path / 'good.yaml')
     assert sim['max_linear_accel'] == ctrl['max_linear_acceleration']
     assert sim['max_angular_accel'] == ctrl['max_angular_acceleration']

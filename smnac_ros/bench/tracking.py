@@ -91,8 +91,8 @@ def _scenario(case: Case, cfg: SmnacConfig, profile: str = 'ideal', **kw: Any) -
         load['plant_options'] = dict(r.plant_options)
     # the SMNAC is told the odometry noise of the robot, as a user sets velocity_noise from
     # the odometry's spec, and what the robot's row says it is told; a row told the firmware's
-    # acceleration limits is told the link's delay too (smnac identify writes both); nothing
-    # else
+    # acceleration limits is told the link's delay too (smnac identify --delay writes both);
+    # nothing else
     told = dict(r.told)
     if 'max_linear_acceleration' in told:
         told['transport_delay'] = PROFILES[profile]['transport_delay']
@@ -398,7 +398,8 @@ def _profile_note(rows: Sequence[dict[str, Any]]) -> str:
     return (f' Odometry and command link: profile {", ".join(names)} (core.drive.PROFILES: '
             'pioneer2dx_real quantises the odometry to 1 mm, 1/4096 of a turn and 1 mm/s, and '
             'delays every command by 30 ms). A row whose SMNAC is told the acceleration limits '
-            'is told that delay too (`transport_delay`), as `smnac identify` writes both.')
+            'is told that delay too (`transport_delay`), as `smnac identify --delay` writes '
+            'both.')
 
 
 def format_report(rows: Sequence[dict[str, Any]], command: str = 'smnac bench tracking',

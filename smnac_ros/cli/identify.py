@@ -183,8 +183,10 @@ def write_params(path: str | Path, res: Identification, source: str = '') -> Pat
     as smnac_controller's ``velocity_noise``, and the acceleration limits it found (or was
     given) as its ``max_linear_acceleration`` / ``max_angular_acceleration`` (the command shaped
     within them, learning from what the base executes) and pioneer_sim's firmware ramp, and
-    the delay (estimated or given) as its ``transport_delay``, unless the estimate sits at the
-    edge of its grid (then the delay is not known).
+    a given delay (``--delay``, the link's) as its ``transport_delay``. Not an estimated one:
+    the estimate takes in the base's own lag (on the P-only MuJoCo base, which has no link
+    delay, 54-75 ms; told it, the identified model's tracking got worse, 1.24-1.40 -> 1.20-1.78
+    mm), and the SMNAC models that lag already.
     """
     path = Path(path)
     theta = _yaml_list(res.theta.as_tuple())
@@ -245,7 +247,7 @@ def write_params(path: str | Path, res: Identification, source: str = '') -> Pat
         + ''.join(f'    {name}: {float(value)!r}\n' for name, value in zip(
             ('max_linear_acceleration', 'max_angular_acceleration'), res.accel_limits)
             if value is not None)
-        + (f'    transport_delay: {float(res.delay_s)!r}\n' if not res.delay_at_edge else '')
+        + (f'    transport_delay: {float(res.delay_s)!r}\n' if not res.delay_estimated else '')
         + 'pioneer_sim:\n'
         '  ros__parameters:\n'
         f'    theta: {theta}\n'

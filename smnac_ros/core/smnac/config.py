@@ -390,7 +390,7 @@ class SmnacConfig:
         'limit', 0.0, 1000.0, resets=Resets.REGRESSION)
     transport_delay: float = _setting(
         0.0, 'the time from a command to the servos (s; a Pioneer over its serial link about '
-        '0.03; smnac identify measures it): the model of what the base executed over an '
+        '0.03; smnac identify --delay writes it): the model of what the base executed over an '
         'interval (its firmware ramp, told or estimated) keeps the command before for that '
         'long into each interval', 0.0, 1.0)
     oscillation_guard: float = _setting(
