@@ -5,7 +5,8 @@ For each base of bench/mujoco_loop.py (stiff / soft wheel loops, ideal link / pi
 with and without +10 kg at 35 s, three seeds: the steady RMS error in the odometry frame and
 the largest step of the omega command after 35 s, for kinematic only, the SMNAC as it is by
 default, told the base's acceleration limits (max_linear_acceleration 0.3 m/s^2,
-max_angular_acceleration 100 deg/s^2), with evidence_authority, with both, and frozen.
+max_angular_acceleration 100 deg/s^2; over the pioneer2dx_real link its 30 ms delay too, as
+transport_delay), with evidence_authority, with both, and frozen.
 
     PYTHONPATH=. python bench/mujoco_variants.py [--seeds 0 1 2]
 """
@@ -16,6 +17,7 @@ import argparse
 import math
 
 from mujoco_loop import run
+from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.smnac import SmnacConfig
 from smnac_ros.plants import MujocoBaseParams
 
@@ -46,6 +48,9 @@ def main() -> None:
         print('|---|---|---|---|')
         for payload in (False, True):
             for name, controller, adapt, settings in VARIANTS:
+                if 'max_linear_acceleration' in settings:  # told the limits: the link's delay too
+                    settings = {**settings,
+                                'transport_delay': PROFILES[profile]['transport_delay']}
                 rs = [run(controller, adapt, seed, payload, params, profile,
                           smnac=SmnacConfig(**settings)) for seed in args.seeds]
                 err = ' / '.join(f"{r['steady_rms_odometry_frame_mm']:.2f}" for r in rs)
