@@ -17,7 +17,7 @@ import argparse
 import math
 
 from mujoco_loop import run
-from smnac_ros.core.drive import PROFILES
+from smnac_ros.bench.scenarios import told_over
 from smnac_ros.core.smnac import SmnacConfig
 from smnac_ros.plants import MujocoBaseParams
 
@@ -48,11 +48,9 @@ def main() -> None:
         print('|---|---|---|---|')
         for payload in (False, True):
             for name, controller, adapt, settings in VARIANTS:
-                if 'max_linear_acceleration' in settings:  # told the limits: the link's delay too
-                    settings = {**settings,
-                                'transport_delay': PROFILES[profile]['transport_delay']}
+                told = told_over(settings, profile)  # the limits told: the link's delay too
                 rs = [run(controller, adapt, seed, payload, params, profile,
-                          smnac=SmnacConfig(**settings)) for seed in args.seeds]
+                          smnac=SmnacConfig(**told)) for seed in args.seeds]
                 err = ' / '.join(f"{r['steady_rms_odometry_frame_mm']:.2f}" for r in rs)
                 dw = ' / '.join(f"{r['max_dw_cmd_after35']:.2f}" for r in rs)
                 print(f"| {'+10 kg at 35 s' if payload else 'none'} | {name} | {err} | {dw} |",

@@ -26,6 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.model import Disturbance, PIONEER_2DX, PIONEER_3DX, Theta
 from smnac_ros.core.trajectory import (circle, ellipse, figure8, SampledTrajectory,
                                        Trajectory)
@@ -33,7 +34,8 @@ from smnac_ros.core.trajectory import (circle, ellipse, figure8, SampledTrajecto
 __all__ = ['Robot', 'Path_', 'ROBOTS', 'PLANT_ROBOTS', 'PIONEER_ACCEL', 'PATHS', 'PERIODS',
            'HELD_OUT_ROBOTS', 'HELD_OUT_PATHS',
            'TUNING', 'ORACLE_K', 'ADAPTIVE_GAMMA', 'ADAPTIVE_K', 'SWITCH_FRACTION',
-           'MUJOCO_ROBOTS', 'TOLD_LIMITS', 'ESTIMATE', 'ESTIMATE_ONLY', 'PRIOR', 'GUARD08',
+           'MUJOCO_ROBOTS', 'TOLD_LIMITS', 'told_over', 'ESTIMATE', 'ESTIMATE_ONLY', 'PRIOR',
+           'GUARD08',
            'tight_turns', 'random_turns', 'write_csv']
 
 #: Sw1 goes on at this fraction of the run
@@ -215,6 +217,19 @@ MUJOCO_ROBOTS: dict[str, Robot] = {r.name: r for r in (
     Robot('mj-p-pickup+guard0.8', None, **_MJ, plant_options=_P_ONLY,
           payload_change=(0.3, 10.0), told=GUARD08, note='mj-p-pickup, the same setting'),
 )}
+
+
+def told_over(told: dict[str, Any], profile: str) -> dict[str, Any]:
+    """
+    Return the settings ``told`` as a user sets them over the link of ``profile``.
+
+    Told the firmware's acceleration limits, the SMNAC is told the link's delay too
+    (``transport_delay``, core.drive.PROFILES), as ``smnac identify --delay`` writes both; other
+    settings as they are.
+    """
+    if 'max_linear_acceleration' not in told:
+        return dict(told)
+    return {**told, 'transport_delay': PROFILES[profile]['transport_delay']}
 
 
 def _rounded_square(side: float = 2.0, radius: float = 0.25, speed: float = 0.3,

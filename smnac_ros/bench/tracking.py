@@ -34,7 +34,7 @@ import numpy as np
 from smnac_ros.bench.pool import run_in_order
 from smnac_ros.bench.scenarios import (ADAPTIVE_GAMMA, ADAPTIVE_K, Case, HELD_OUT_PATHS,
                                        HELD_OUT_ROBOTS, MUJOCO_ROBOTS, ORACLE_K, PATHS,
-                                       PERIODS, PLANT_ROBOTS, ROBOTS)
+                                       PERIODS, PLANT_ROBOTS, ROBOTS, told_over)
 from smnac_ros.core.config import load_params, smnac_config
 from smnac_ros.core.drive import PROFILES
 from smnac_ros.core.loop import Scenario, simulate
@@ -90,13 +90,9 @@ def _scenario(case: Case, cfg: SmnacConfig, profile: str = 'ideal', **kw: Any) -
     if r.plant_options:
         load['plant_options'] = dict(r.plant_options)
     # the SMNAC is told the odometry noise of the robot, as a user sets velocity_noise from
-    # the odometry's spec, and what the robot's row says it is told; a row told the firmware's
-    # acceleration limits is told the link's delay too (smnac identify --delay writes both);
-    # nothing else
-    told = dict(r.told)
-    if 'max_linear_acceleration' in told:
-        told['transport_delay'] = PROFILES[profile]['transport_delay']
-    cfg = replace(cfg, velocity_noise=r.noise, **told)
+    # the odometry's spec, and what the robot's row says it is told, over the link of the
+    # profile (scenarios.told_over); nothing else
+    cfg = replace(cfg, velocity_noise=r.noise, **told_over(dict(r.told), profile))
     base = dict(trajectory=case.path.make(), robot_theta=r.theta or PIONEER_2DX,
                 nominal_theta=PIONEER_2DX,
                 duration=case.duration, control_period=case.period, switch_at=case.switch_at,

@@ -50,8 +50,9 @@ __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict',
            'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'delayed_ramp',
            'limit_bank',
            'relearn', 'authority', 'reversals', 'back_off', 'toward_start', 'guard_bound',
-           'model_terms', 'bound_return', 'model_gap', 'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN',
-           'CALM_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
+           'start_net', 'model_terms', 'bound_return', 'model_gap', 'clip', 'LAWS', 'BROKEN',
+           'BOUND_RETURN', 'CALM_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE',
+           'DERIVATIVE']
 
 #: how long (s, fading over ten limit_estimate_window) the measured acceleration may be beyond
 #: a candidate limit of the bank before that limit is ruled out: the base broke it
@@ -515,6 +516,15 @@ def guard_bound(g, o, err):
     o.return_left = 1.0
 
 
+def start_net(o, i, xi):
+    """Return the network's part of f^ at the start of learning ``p0`` (channel ``i``)."""
+    p0 = o.p0
+    net0 = 0.0
+    for j in range(xi.shape[0]):
+        net0 += p0[i, j] * xi[j]
+    return net0
+
+
 def model_terms(g, o, i, xi, floor):
     """
     Return channel ``i``'s learned model as the command uses it: ``(net, g^)``.
@@ -531,9 +541,7 @@ def model_terms(g, o, i, xi, floor):
     g_i = o.theta_g[i]
     if g.evidence_authority and g.mode != TRACKING:
         w = authority(o.eps2_learned[i], o.eps2_start[i], floor)
-        net0 = 0.0
-        for j in range(m):
-            net0 += p0[i, j] * xi[j]
+        net0 = start_net(o, i, xi)
         net = net0 + w * (net - net0)
         g_i = p0[i, m] + w * (g_i - p0[i, m])
     return net, g_i
@@ -589,14 +597,10 @@ def model_gap(g, o, dt, xi, floor):
     if o.bound_return > 0.0 or o.latched[0] != 0.0 or o.latched[1] != 0.0:
         return
     a = dt / (CALM_MEAN + dt)
-    p0 = o.p0
     m = xi.shape[0]
     for i in range(2):
         net, g_i = model_terms(g, o, i, xi, floor[i])
-        net0 = 0.0
-        for j in range(m):
-            net0 += p0[i, j] * xi[j]
-        gap = (net - net0) + (g_i - p0[i, m]) * o.u_prev[i]
+        gap = (net - start_net(o, i, xi)) + (g_i - o.p0[i, m]) * o.u_prev[i]
         if dt == 0.0:
             o.gap_mean[i] = gap
         elif not o.saturated and abs(o.S[i]) <= g.boundary_layer[i]:
@@ -962,7 +966,6 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         nz = quotient_noise(dt, g.prediction_filter)[1]
         sg = g.velocity_noise
         floor = ((sg[0] * nz) ** 2, (sg[1] * nz) ** 2)
-    if dt > 0.0:
         if o.bound_return > 0.0:
             bound_return(g, o, dt, control)
         o.holdoff = max(o.holdoff - dt, 0.0)
@@ -1114,4 +1117,5 @@ def reference_sample(gains, state, t, xr0, xr1):
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
         forgetting, quotient_noise, cholesky_solve, ramp, delayed_ramp, limit_bank, relearn,
         authority, reversals, toward_start, back_off, derivative, _engage, guard_bound,
-        model_terms, bound_return, model_gap, predict, track, project, check, _sample, _pair)
+        start_net, model_terms, bound_return, model_gap, predict, track, project, check,
+        _sample, _pair)
