@@ -188,6 +188,22 @@ def test_a_delay_at_the_upper_end_of_the_grid_is_not_passed_silently():
     assert wider.usable and rel_errors(wider.theta_fit)[MAIN].max() < 0.05
 
 
+def test_an_estimated_delay_is_used_for_the_fit_but_not_given_to_the_controller(tmp_path):
+    data, _ = simulate(accel=None, seed=5, delay=0.1, duration=60.0)
+    res = identify(*data, delay=None, limits=LIMITS)
+    assert res.delay_at_edge == '' and res.delay_s == pytest.approx(0.1, abs=0.015)
+    assert res.usable and rel_errors(res.theta_fit)[MAIN].max() < 0.05
+    said = [w for w in res.warnings if w.startswith(f'the estimated delay {res.delay_s:.3g} s')]
+    assert len(said) == 1 and '--delay S' in said[0] and 'transport_delay' in said[0]
+    estimated = write_params(tmp_path / 'estimated.yaml', res, 'synthetic')
+    assert 'transport_delay' not in load_params('smnac_controller', estimated)
+    assert said[0] in estimated.read_text()
+    given = identify(*data, delay=0.1, limits=LIMITS)
+    assert not any(w.startswith('the estimated delay') for w in given.warnings)
+    told = load_params('smnac_controller', write_params(tmp_path / 'given.yaml', given, 'x'))
+    assert told['transport_delay'] == pytest.approx(0.1)
+
+
 def test_a_base_faster_than_the_odometry_period_is_a_result_not_an_error():
     data, _ = simulate(accel=None, first_order=(0.01, 0.01), seed=6)
     res = identify(*data, delay=0.0, limits=LIMITS)

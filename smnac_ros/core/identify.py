@@ -1005,6 +1005,13 @@ def _identify(t: Sequence[float], u: Sequence[float], omega: Sequence[float],
                'know with --delay S, or widen the grid with --max-delay S')
         warnings.append(msg)
         reasons.append(msg)
+    elif estimated and delay > 0.0:
+        warnings.append(
+            f"the estimated delay {delay:.3g} s is the link's delay and the base's lag "
+            'beyond the first order of Eq. 2 together (the P-only MuJoCo base, which has no link '
+            'delay, reads 54-75 ms); the fit uses it, the parameter file does not give it to '
+            'smnac_controller as transport_delay: give the delay of your link with --delay S '
+            '(a Pioneer over its serial link about 0.03 s)')
     figures = (f'velocity within {ratio[0]:.1f}, {ratio[1]:.1f} x the odometry noise; '
                f'acceleration-limited {_pct(lim[0].share)}, {_pct(lim[1].share)} of the run')
     if reasons:
