@@ -1,0 +1,267 @@
+"""
+The graph over DDS in real time on the MuJoCo bases (issue 19): kinematic, SMNAC, frozen, repeated.
+
+The issue's runaway was intermittent and was seen over DDS, not offline: this runs the
+package's four nodes as separate processes in real time (reference_publisher, kinematic_controller,
+smnac_controller with its defaults, pioneer_sim with ``plant: mujoco``), each run in a ROS
+domain of its own, and repeats each case. The case is the offline bench's (``smnac bench
+tracking --plant mujoco``, rows ``mj-soft-pickup`` and ``mj-p-pickup``) at twice its pace: the
+figure eight at time scale 2 (40 s a lap, 0.28 m/s at most), :data:`DURATION` s, Sw1 on at
+10 % of the run, 10 kg picked up at 30 %, odometry at 10 Hz with the noise of the offline rows
+(0.0045 m/s, 0.008 rad/s), a new noise seed each repeat. Per run: kinematic only (Sw1 never on),
+the SMNAC adapting, and frozen (``adapt: false``).
+
+Printed per run: the steady RMS of point h's error (the final half, in the odometry's frame:
+the pose the controllers read; the dead reckoning's drift is no controller's to correct), the
+RMS over the 10 s after the pickup, the largest step of the omega command between two commands
+after Sw1, and the bound guard's and oscillation guard's firings (smnac_controller/state); then
+the offline loop's figure of the same scenario (core.loop.simulate; its noise seed is the
+repeat's number, another draw than pioneer_sim's) beside it.
+
+Usage: ``PYTHONPATH=. python bench/mujoco_graph.py [--repeats 3] [--robots soft,p]
+[--domain-id 150] [--json FILE]``; about 90 s of wall time per run (18 runs: 27 min).
+Nothing here asserts: it prints figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+import json
+import math
+from pathlib import Path
+import time
+from typing import Any
+
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from smnac_ros.core.config import load_params, smnac_config
+from smnac_ros.core.errors import SampleError
+from smnac_ros.core.loop import Scenario, simulate
+from smnac_ros.core.messages import trajectory_to_reference
+from smnac_ros.core.model import Disturbance, point_h
+from smnac_ros.core.stamps import NS
+from smnac_ros.core.trajectory import figure8
+from smnac_ros.graph import graph_env, graph_processes, GraphConfig, ProcessGroup, ros_context
+from smnac_ros.graph import spin_until
+from smnac_ros.nodes.convert import quaternion_to_yaw, time_to_ns
+from smnac_ros.nodes.smnac_controller import STATE_FIELDS
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+A = 0.2                  # point h ahead of the axle (m)
+TIME_SCALE = 2.0
+DURATION = 80.0          # s of reference
+SWITCH_AT = 0.1 * DURATION
+PICKUP_AT = 0.3 * DURATION
+PAYLOAD = 10.0           # kg
+PERIOD = 0.1             # odometry and control period (s)
+NOISE = (0.0045, 0.008)  # odometry velocity noise (std; m/s, rad/s)
+#: pioneer_sim starts this long before the reference: the graph connects meanwhile (s)
+LEAD = 8.0
+ROBOTS = {'soft': {'mujoco.kp': 0.15, 'mujoco.ki': 0.5},
+          'p': {'mujoco.kp': 0.08, 'mujoco.ki': 0.0}}
+CONTROLLERS = ('kinematic', 'smnac', 'frozen')
+
+
+class Watch:
+    """The bench's node: the odometry-frame error of point h, the commands, the SMNAC's state."""
+
+    def __init__(self, ctx: Any) -> None:
+        """Subscribe in ``ctx``."""
+        self.node = rclpy.create_node('mujoco_graph_watch', context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.node)
+        deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        self.errors: list[tuple[int, float]] = []   # (odometry stamp ns, |h_ref - h| m)
+        self.first_odom_ns: int | None = None
+        self.cmds: list[tuple[int, float, float]] = []  # (receive ns, u, omega)
+        self.first_ref_ns: int | None = None
+        self.states: list[tuple[int, np.ndarray]] = []  # (receive ns, smnac_controller/state)
+        self._refs: list[Any] = []
+        sub = self.node.create_subscription
+        sub(Odometry, 'odom', self._on_odom, deep)
+        sub(MultiDOFJointTrajectory, 'reference_trajectory', self._on_reference, deep)
+        sub(Twist, 'cmd_vel', self._on_cmd, deep)
+        sub(Float64MultiArray, 'smnac_controller/state', self._on_state, deep)
+        self.sw1 = self.node.create_client(SetBool, 'smnac_controller/sw1')
+
+    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+        try:
+            ref = trajectory_to_reference(msg)
+        except SampleError:
+            return
+        if self.first_ref_ns is None:
+            self.first_ref_ns = time.time_ns()
+        self._refs = [*self._refs[-4:], ref]
+
+    def _on_odom(self, msg: Odometry) -> None:
+        t_ns = time_to_ns(msg.header.stamp)
+        if self.first_odom_ns is None:
+            self.first_odom_ns = t_ns
+        t = t_ns / NS
+        ref = next((r for r in reversed(self._refs) if r.age(t) == 0.0), None)
+        if ref is None:
+            return
+        p = msg.pose.pose
+        h = point_h(p.position.x, p.position.y, quaternion_to_yaw(p.orientation), A)
+        s = ref.evaluate(t)
+        self.errors.append((t_ns, math.hypot(s.x - h[0], s.y - h[1])))
+
+    def _on_cmd(self, msg: Twist) -> None:
+        self.cmds.append((time.time_ns(), msg.linear.x, msg.angular.z))
+
+    def _on_state(self, msg: Float64MultiArray) -> None:
+        self.states.append((time.time_ns(), np.array(msg.data)))
+
+
+def sim_params(robot: str, seed: int) -> dict[str, Any]:
+    """Return pioneer_sim's parameters for ``robot`` (:data:`ROBOTS`) and noise ``seed``."""
+    return {'plant': 'mujoco', **ROBOTS[robot], 'payload': PAYLOAD,
+            'payload_change_time': LEAD + PICKUP_AT, 'odom_rate': 1.0 / PERIOD,
+            'velocity_noise_std': list(NOISE), 'seed': seed}
+
+
+def run(robot: str, controller: str, seed: int, domain: int, logs: str) -> dict[str, Any]:
+    """Run one case over DDS in real time; return its figures."""
+    smnac: dict[str, Any] = {'velocity_noise': list(NOISE)}
+    if controller == 'frozen':
+        smnac['adapt'] = False
+    cfg = GraphConfig(lockstep=False, time_scale=TIME_SCALE, control_period=PERIOD,
+                      overrides={'pioneer_sim': sim_params(robot, seed),
+                                 'smnac_controller': smnac})
+    specs = {s.name: s for s in graph_processes(cfg)}
+    group = ProcessGroup(graph_env(domain), Path(logs))
+    with ros_context(domain) as ctx:
+        w = Watch(ctx)
+        n = w.node
+
+        def until(cond: Any, timeout: float, what: str) -> None:
+            spin_until(w.executor, cond, timeout, [group], what)
+
+        try:
+            group.start(specs['pioneer_sim'])
+            until(lambda: w.first_odom_ns is not None, 30.0, 'the first odometry')
+            for name in ('kinematic_controller', 'smnac_controller'):
+                group.start(specs[name])
+            until(lambda: (n.count_subscribers('odom') >= 3
+                           and n.count_subscribers('velocity_reference') >= 1
+                           and w.sw1.service_is_ready()), 60.0, 'the graph to connect')
+            t_ref = w.first_odom_ns + int((LEAD - 1.0) * NS)  # the publisher's start-up: ~1 s
+            until(lambda: time.time_ns() >= t_ref, LEAD + 5.0, 'the lead')
+            group.start(specs['reference_publisher'])
+            until(lambda: w.first_ref_ns is not None, 30.0, 'the reference')
+            t0 = w.first_ref_ns
+            t_switch = None
+            if controller != 'kinematic':
+                until(lambda: time.time_ns() >= t0 + SWITCH_AT * NS, SWITCH_AT + 5.0, 'Sw1')
+                future = w.sw1.call_async(SetBool.Request(data=True))
+                until(future.done, 10.0, 'smnac_controller/sw1')
+                t_switch = time.time_ns()
+            until(lambda: time.time_ns() >= t0 + DURATION * NS, DURATION + 5.0, 'the end')
+        finally:
+            group.stop()
+    pickup_ns = w.first_odom_ns + int((LEAD + PICKUP_AT) * NS)
+    err = np.array(w.errors)
+    t = (err[:, 0] - t0) / NS
+    steady = err[t >= DURATION / 2, 1]
+    after_pickup = err[(t >= (pickup_ns - t0) / NS) & (t < (pickup_ns - t0) / NS + 10.0), 1]
+    out = {'robot': robot, 'controller': controller, 'seed': seed,
+           'steady_rms_mm': 1e3 * float(np.sqrt(np.mean(steady ** 2))),
+           'pickup_rms_mm': 1e3 * float(np.sqrt(np.mean(after_pickup ** 2))),
+           'pickup_s': (pickup_ns - t0) / NS,
+           'switch_s': None if t_switch is None else (t_switch - t0) / NS}
+    if t_switch is not None:
+        om = np.array([c[2] for c in w.cmds if c[0] >= t_switch])
+        out['max_omega_step'] = float(np.abs(np.diff(om)).max())
+        st = np.array([s for rx, s in w.states if rx >= pickup_ns])
+        col = {name: i for i, name in enumerate(STATE_FIELDS)}
+        out['g_min_after_pickup'] = float(st[:, [col['g_hat1'], col['g_hat2']]].min())
+        out['backed_off'] = bool(st[:, col['backed_off']].max() > 0.5)
+    return out
+
+
+def offline(robot: str, controller: str, seed: int) -> float:
+    """Return the offline loop's steady RMS (mm, odometry frame) of the same scenario."""
+    cfg = replace(smnac_config(load_params('smnac_controller')), velocity_noise=NOISE)
+    options = {k.split('.', 1)[1]: v for k, v in ROBOTS[robot].items()}
+    scn = Scenario(controller='kinematic' if controller == 'kinematic' else 'smnac',
+                   adapt=controller != 'frozen', trajectory=figure8(TIME_SCALE),
+                   duration=DURATION, control_period=PERIOD, switch_at=SWITCH_AT,
+                   plant='mujoco', plant_options=options,
+                   payload_schedule=[(PICKUP_AT, PAYLOAD)], smnac=cfg, seed=seed,
+                   error_frame='odometry', disturbance=Disturbance(velocity_noise_std=NOISE))
+    return 1e3 * simulate(scn).metrics['steady_rms_error_m']
+
+
+def _runs(rows: list[dict[str, Any]], key: str, fmt: str = '{:.2f}') -> str:
+    values = [r.get(key) for r in rows]
+    if all(v is None for v in values):
+        return '-'
+    return ' / '.join('-' if v is None else fmt.format(v) for v in values)
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """Return the runs as a markdown table, a row per robot and controller (repeats a / b / c)."""
+    out = ['| robot | controller | steady RMS (mm) | offline | 10 s after the pickup (mm) | '
+           'largest omega step (rad/s) | smallest g^ after the pickup | a guard fired |',
+           '|---|---|---|---|---|---|---|---|']
+    for robot in dict.fromkeys(r['robot'] for r in rows):
+        for controller in dict.fromkeys(r['controller'] for r in rows):
+            mine = [r for r in rows if r['robot'] == robot and r['controller'] == controller]
+            if not mine:
+                continue
+            fired = [r.get('backed_off') for r in mine]
+            out.append(
+                f"| {robot} | {controller} | {_runs(mine, 'steady_rms_mm')} | "
+                f"{_runs(mine, 'offline_steady_rms_mm')} | {_runs(mine, 'pickup_rms_mm')} | "
+                f"{_runs(mine, 'max_omega_step', '{:.3f}')} | "
+                f"{_runs(mine, 'g_min_after_pickup')} | "
+                + ('-' if fired[0] is None else ' / '.join('yes' if f else 'no' for f in fired))
+                + ' |')
+    return '\n'.join(out)
+
+
+def main() -> None:
+    """Run the cases and print their figures."""
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--repeats', type=int, default=3, help='runs per case (noise seeds 1..N)')
+    ap.add_argument('--robots', default=','.join(ROBOTS), help='of: ' + ', '.join(ROBOTS))
+    ap.add_argument('--controllers', default=','.join(CONTROLLERS),
+                    help='of: ' + ', '.join(CONTROLLERS))
+    ap.add_argument('--domain-id', type=int, default=150,
+                    help='the first of 30 ROS domains the runs take in turn')
+    ap.add_argument('--logs', default='out/mujoco_graph', help="the nodes' logs, per run")
+    ap.add_argument('--json', default=None, help='write the runs to this file')
+    ap.add_argument('--from-json', default=None, help='print the table of the runs in this file')
+    args = ap.parse_args()
+    if args.from_json:
+        with open(args.from_json) as f:
+            print(table(json.load(f)))
+        return
+    rows = []
+    domain = args.domain_id
+    start = time.monotonic()
+    for robot in args.robots.split(','):
+        for seed in range(1, args.repeats + 1):
+            for controller in args.controllers.split(','):
+                logs = f'{args.logs}/{robot}-{controller}-{seed}'
+                r = run(robot, controller, seed, domain, logs)
+                r['offline_steady_rms_mm'] = offline(robot, controller, seed)
+                rows.append(r)
+                print(json.dumps(r), flush=True)
+                domain = args.domain_id + (domain - args.domain_id + 1) % 30
+    print(f'{len(rows)} runs in {time.monotonic() - start:.0f} s')
+    print(table(rows))
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump(rows, f, indent=1)
+
+
+if __name__ == '__main__':
+    main()
