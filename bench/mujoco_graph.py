@@ -33,26 +33,16 @@ from pathlib import Path
 import time
 from typing import Any
 
-from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
 import numpy as np
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from smnac_ros.core.config import load_params, smnac_config
-from smnac_ros.core.errors import SampleError
 from smnac_ros.core.loop import Scenario, simulate
-from smnac_ros.core.messages import trajectory_to_reference
 from smnac_ros.core.model import Disturbance, point_h
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8
-from smnac_ros.graph import graph_env, graph_processes, GraphConfig, ProcessGroup, ros_context
-from smnac_ros.graph import spin_until
-from smnac_ros.nodes.convert import quaternion_to_yaw, time_to_ns
-from smnac_ros.nodes.smnac_controller import STATE_FIELDS
-from std_msgs.msg import Float64MultiArray
+from smnac_ros.graph import (graph_env, graph_processes, GraphConfig, make_monitor,
+                             ProcessGroup, ros_context, spin_until)
 from std_srvs.srv import SetBool
-from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 A = 0.2                  # point h ahead of the axle (m)
 TIME_SCALE = 2.0
@@ -69,62 +59,25 @@ ROBOTS = {'soft': {'mujoco.kp': 0.15, 'mujoco.ki': 0.5},
 CONTROLLERS = ('kinematic', 'smnac', 'frozen')
 
 
-class Watch:
-    """The bench's node: the odometry-frame error of point h, the commands, the SMNAC's state."""
-
-    def __init__(self, ctx: Any) -> None:
-        """Subscribe in ``ctx``."""
-        self.node = rclpy.create_node('mujoco_graph_watch', context=ctx)
-        self.executor = SingleThreadedExecutor(context=ctx)
-        self.executor.add_node(self.node)
-        deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        self.errors: list[tuple[int, float]] = []   # (odometry stamp ns, |h_ref - h| m)
-        self.first_odom_ns: int | None = None
-        self.cmds: list[tuple[int, float, float]] = []  # (receive ns, u, omega)
-        self.first_ref_ns: int | None = None
-        self.states: list[tuple[int, np.ndarray]] = []  # (receive ns, smnac_controller/state)
-        self._refs: list[Any] = []
-        sub = self.node.create_subscription
-        sub(Odometry, 'odom', self._on_odom, deep)
-        sub(MultiDOFJointTrajectory, 'reference_trajectory', self._on_reference, deep)
-        sub(Twist, 'cmd_vel', self._on_cmd, deep)
-        sub(Float64MultiArray, 'smnac_controller/state', self._on_state, deep)
-        self.sw1 = self.node.create_client(SetBool, 'smnac_controller/sw1')
-
-    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
-        try:
-            ref = trajectory_to_reference(msg)
-        except SampleError:
-            return
-        if self.first_ref_ns is None:
-            self.first_ref_ns = time.time_ns()
-        self._refs = [*self._refs[-4:], ref]
-
-    def _on_odom(self, msg: Odometry) -> None:
-        t_ns = time_to_ns(msg.header.stamp)
-        if self.first_odom_ns is None:
-            self.first_odom_ns = t_ns
-        t = t_ns / NS
-        ref = next((r for r in reversed(self._refs) if r.age(t) == 0.0), None)
-        if ref is None:
-            return
-        p = msg.pose.pose
-        h = point_h(p.position.x, p.position.y, quaternion_to_yaw(p.orientation), A)
-        s = ref.evaluate(t)
-        self.errors.append((t_ns, math.hypot(s.x - h[0], s.y - h[1])))
-
-    def _on_cmd(self, msg: Twist) -> None:
-        self.cmds.append((time.time_ns(), msg.linear.x, msg.angular.z))
-
-    def _on_state(self, msg: Float64MultiArray) -> None:
-        self.states.append((time.time_ns(), np.array(msg.data)))
-
-
 def sim_params(robot: str, seed: int) -> dict[str, Any]:
     """Return pioneer_sim's parameters for ``robot`` (:data:`ROBOTS`) and noise ``seed``."""
     return {'plant': 'mujoco', **ROBOTS[robot], 'payload': PAYLOAD,
             'payload_change_time': LEAD + PICKUP_AT, 'odom_rate': 1.0 / PERIOD,
             'velocity_noise_std': list(NOISE), 'seed': seed}
+
+
+def errors(monitor: Any) -> np.ndarray:
+    """Return ``(stamp ns, |h_ref - h| m)`` at each odometry sample a reference covers."""
+    refs = monitor.references()
+    out = []
+    for t_ns, (x, y, psi, _u, _w) in sorted(monitor.odom.items()):
+        t = t_ns / NS
+        ref = next((r for r in reversed(refs) if r.age(t) == 0.0), None)
+        if ref is not None:
+            s = ref.evaluate(t)
+            h = point_h(x, y, psi, A)
+            out.append((t_ns, math.hypot(s.x - h[0], s.y - h[1])))
+    return np.array(out)
 
 
 def run(robot: str, controller: str, seed: int, domain: int, logs: str) -> dict[str, Any]:
@@ -138,51 +91,59 @@ def run(robot: str, controller: str, seed: int, domain: int, logs: str) -> dict[
     specs = {s.name: s for s in graph_processes(cfg)}
     group = ProcessGroup(graph_env(domain), Path(logs))
     with ros_context(domain) as ctx:
-        w = Watch(ctx)
-        n = w.node
+        m = make_monitor(ctx, stamped=False, topics=('odom', 'reference', 'state'),
+                         name='mujoco_graph_monitor')
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(m)
 
         def until(cond: Any, timeout: float, what: str) -> None:
-            spin_until(w.executor, cond, timeout, [group], what)
+            spin_until(executor, cond, timeout, [group], what)
 
         try:
             group.start(specs['pioneer_sim'])
-            until(lambda: w.first_odom_ns is not None, 30.0, 'the first odometry')
+            until(lambda: bool(m.odom), 30.0, 'the first odometry')
+            first_odom_ns = min(m.odom)
             for name in ('kinematic_controller', 'smnac_controller'):
                 group.start(specs[name])
-            until(lambda: (n.count_subscribers('odom') >= 3
-                           and n.count_subscribers('velocity_reference') >= 1
-                           and w.sw1.service_is_ready()), 60.0, 'the graph to connect')
-            t_ref = w.first_odom_ns + int((LEAD - 1.0) * NS)  # the publisher's start-up: ~1 s
+            until(lambda: (m.count_publishers('smnac_controller/state') >= 1
+                           and m.count_subscribers('reference_trajectory') >= 1
+                           and m.count_subscribers('velocity_reference') >= 1
+                           and m.sw1_client.service_is_ready()), 60.0, 'the graph to connect')
+            # the reference starts about LEAD s after the sim (the publisher's start-up ~1 s)
+            t_ref = first_odom_ns + int((LEAD - 1.0) * NS)
             until(lambda: time.time_ns() >= t_ref, LEAD + 5.0, 'the lead')
             group.start(specs['reference_publisher'])
-            until(lambda: w.first_ref_ns is not None, 30.0, 'the reference')
-            t0 = w.first_ref_ns
+            until(lambda: bool(m.references()), 30.0, 'the reference')
+            t0 = int(m.references()[0].start * NS)  # the figure eight's time zero
             t_switch = None
             if controller != 'kinematic':
                 until(lambda: time.time_ns() >= t0 + SWITCH_AT * NS, SWITCH_AT + 5.0, 'Sw1')
-                future = w.sw1.call_async(SetBool.Request(data=True))
+                future = m.sw1_client.call_async(SetBool.Request(data=True))
                 until(future.done, 10.0, 'smnac_controller/sw1')
                 t_switch = time.time_ns()
             until(lambda: time.time_ns() >= t0 + DURATION * NS, DURATION + 5.0, 'the end')
         finally:
             group.stop()
-    pickup_ns = w.first_odom_ns + int((LEAD + PICKUP_AT) * NS)
-    err = np.array(w.errors)
+            executor.shutdown()
+            m.destroy_node()
+    pickup_s = (first_odom_ns + (LEAD + PICKUP_AT) * NS - t0) / NS
+    err = errors(m)
     t = (err[:, 0] - t0) / NS
     steady = err[t >= DURATION / 2, 1]
-    after_pickup = err[(t >= (pickup_ns - t0) / NS) & (t < (pickup_ns - t0) / NS + 10.0), 1]
+    after_pickup = err[(t >= pickup_s) & (t < pickup_s + 10.0), 1]
     out = {'robot': robot, 'controller': controller, 'seed': seed,
            'steady_rms_mm': 1e3 * float(np.sqrt(np.mean(steady ** 2))),
            'pickup_rms_mm': 1e3 * float(np.sqrt(np.mean(after_pickup ** 2))),
-           'pickup_s': (pickup_ns - t0) / NS,
-           'switch_s': None if t_switch is None else (t_switch - t0) / NS}
+           'pickup_s': pickup_s, 'switch_s': None if t_switch is None else (t_switch - t0) / NS}
     if t_switch is not None:
-        om = np.array([c[2] for c in w.cmds if c[0] >= t_switch])
+        stamp = m.state_field('t')  # the state's stamps (s), one row per control step
+        on = m.state_field('sw1') > 0.5
+        om = m.state_field('omega_cmd')[on]
         out['max_omega_step'] = float(np.abs(np.diff(om)).max())
-        st = np.array([s for rx, s in w.states if rx >= pickup_ns])
-        col = {name: i for i, name in enumerate(STATE_FIELDS)}
-        out['g_min_after_pickup'] = float(st[:, [col['g_hat1'], col['g_hat2']]].min())
-        out['backed_off'] = bool(st[:, col['backed_off']].max() > 0.5)
+        after = stamp >= first_odom_ns / NS + LEAD + PICKUP_AT
+        g_hat = np.minimum(m.state_field('g_hat1'), m.state_field('g_hat2'))
+        out['g_min_after_pickup'] = float(g_hat[after].min())
+        out['backed_off'] = bool(m.state_field('backed_off')[after].max() > 0.5)
     return out
 
 

@@ -27,14 +27,19 @@ from smnac_ros.graph.processes import DemoError, graph_env, NodeProcess, Process
 from smnac_ros.graph.readiness import call_service, start_graph, STOP, wait
 from smnac_ros.graph.table import graph_processes, GraphConfig
 
-__all__ = ['EXTRA_SETTLE', 'GraphRun', 'frozen_metrics', 'offline_scenario', 'run_graph',
-           'run_metrics']
+__all__ = ['EXTRA_SETTLE', 'EXTRA_START_SETTLE', 'GraphRun', 'frozen_metrics',
+           'offline_scenario', 'run_graph', 'run_metrics']
 
 #: wall seconds the graph stays up, the sim paused, after a run with ``extra`` processes (a
 #: recorder), before it is stopped: what the recorder has not taken when the sim exits is lost.
 #: 0.5 s lost the last 4 of 301 samples once, in a fresh clone's `make test` (the recorder at
 #: nice 19 in the lockstep lane, beside the real-time graphs, on two cores)
 EXTRA_SETTLE = 2.0
+#: wall seconds between a connected graph and the sim's first step when ``extra`` processes (a
+#: recorder) run: the monitor seeing the recorder's subscriptions is not the sim's publishers
+#: matching them. 0.3 s (start_graph's default) lost the first 3 of 301 samples once, in a
+#: fresh clone's `make test` (the recorder at nice 19 in the lockstep lane, two cores)
+EXTRA_START_SETTLE = 1.5
 
 
 @dataclass
@@ -66,7 +71,8 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
     through the service, exactly at that control step: the sim pauses there (``pause_at``),
     the service is called, the sim resumes, and the controller switches at the next step
     (``switch_at`` 0: ``sw1_initially_on``). ``extra`` processes (a recorder) start first and
-    stop last; after the run the sim is paused for :data:`EXTRA_SETTLE` s before anything
+    stop last; the sim's first step waits :data:`EXTRA_START_SETTLE` s after the graph is
+    connected, and after the run the sim is paused for :data:`EXTRA_SETTLE` s before anything
     stops, so that they take the last messages. ``topics``: what the monitor collects (default
     :data:`~smnac_ros.graph.monitor.MONITOR_TOPICS`).
 
@@ -100,7 +106,8 @@ def run_graph(cfg: GraphConfig, domain_id: int, duration: float,
         executor.add_node(monitor)
         try:
             start_graph(group, executor, monitor, specs,
-                        timeout=max(1.0, deadline - time.monotonic()))
+                        timeout=max(1.0, deadline - time.monotonic()),
+                        **({'settle': EXTRA_START_SETTLE} if extra else {}))
             start = time.monotonic()
             if not cfg.lockstep:  # real time: what came while paused is not part of the run
                 monitor.truth.clear()
