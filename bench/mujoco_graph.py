@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 import json
-import math
 from pathlib import Path
 import time
 from typing import Any
@@ -36,15 +35,17 @@ from typing import Any
 import numpy as np
 from rclpy.executors import SingleThreadedExecutor
 from smnac_ros.core.config import load_params, smnac_config
+from smnac_ros.core.evaluation import evaluate
 from smnac_ros.core.loop import Scenario, simulate
-from smnac_ros.core.model import Disturbance, point_h
+from smnac_ros.core.model import Disturbance
+from smnac_ros.core.reference import merge
 from smnac_ros.core.stamps import NS
 from smnac_ros.core.trajectory import figure8
 from smnac_ros.graph import (graph_env, graph_processes, GraphConfig, make_monitor,
                              ProcessGroup, ros_context, spin_until)
 from std_srvs.srv import SetBool
 
-A = 0.2                  # point h ahead of the axle (m)
+A = load_params('pioneer_sim')['a']  # point h ahead of the axle (m)
 TIME_SCALE = 2.0
 DURATION = 80.0          # s of reference
 SWITCH_AT = 0.1 * DURATION
@@ -66,18 +67,18 @@ def sim_params(robot: str, seed: int) -> dict[str, Any]:
             'velocity_noise_std': list(NOISE), 'seed': seed}
 
 
-def errors(monitor: Any) -> np.ndarray:
-    """Return ``(stamp ns, |h_ref - h| m)`` at each odometry sample a reference covers."""
-    refs = monitor.references()
-    out = []
-    for t_ns, (x, y, psi, _u, _w) in sorted(monitor.odom.items()):
-        t = t_ns / NS
-        ref = next((r for r in reversed(refs) if r.age(t) == 0.0), None)
-        if ref is not None:
-            s = ref.evaluate(t)
-            h = point_h(x, y, psi, A)
-            out.append((t_ns, math.hypot(s.x - h[0], s.y - h[1])))
-    return np.array(out)
+def errors(monitor: Any) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the odometry samples' stamps (s) and point h's error there (m), in the odometry frame.
+
+    The package's evaluation of a run (core.evaluation.evaluate, as ``smnac demo`` and
+    graph.run_metrics) on the odometry's poses instead of the ground truth, against the
+    references received, joined; a sample outside them is left out.
+    """
+    stamps = sorted(monitor.odom)
+    poses = [monitor.odom[k][:3] for k in stamps]
+    run = evaluate(np.array(stamps, dtype=float) / NS, poses, merge(monitor.references()), A)
+    return run.t, run.error
 
 
 def run(robot: str, controller: str, seed: int, domain: int, logs: str) -> dict[str, Any]:
@@ -127,10 +128,10 @@ def run(robot: str, controller: str, seed: int, domain: int, logs: str) -> dict[
             executor.shutdown()
             m.destroy_node()
     pickup_s = (first_odom_ns + (LEAD + PICKUP_AT) * NS - t0) / NS
-    err = errors(m)
-    t = (err[:, 0] - t0) / NS
-    steady = err[t >= DURATION / 2, 1]
-    after_pickup = err[(t >= pickup_s) & (t < pickup_s + 10.0), 1]
+    stamp, err = errors(m)
+    t = stamp - t0 / NS
+    steady = err[t >= DURATION / 2]
+    after_pickup = err[(t >= pickup_s) & (t < pickup_s + 10.0)]
     out = {'robot': robot, 'controller': controller, 'seed': seed,
            'steady_rms_mm': 1e3 * float(np.sqrt(np.mean(steady ** 2))),
            'pickup_rms_mm': 1e3 * float(np.sqrt(np.mean(after_pickup ** 2))),
