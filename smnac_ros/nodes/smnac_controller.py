@@ -133,11 +133,14 @@ __all__ = ['SmnacControllerNode', 'main', 'parameter_table', 'STATE_FIELDS']
 #: ``limited``: 1 when the base's acceleration limits held its setpoint back over the last
 #: interval (that interval was not learned from); ``backed_off``: 1 once the oscillation
 #: or the bound guard has backed the SMNAC off (it learns no more until reset); ``accel_limit1``,
-#: ``accel_limit2``: the acceleration limits it learns with, told or estimated (0: none).
+#: ``accel_limit2``: the acceleration limits it learns with, told or estimated (0: none);
+#: ``band_corr1``, ``band_corr2``: how the command and the measured velocity move together in
+#: a swing's band (near 1: the base follows; below -0.25 as g^ halves: the swing trigger).
 STATE_FIELDS = ('t', 'sw1', 'blending', 'u', 'omega', 'u_ref', 'omega_ref', 'u_cmd',
                 'omega_cmd', 'e1', 'e2', 'S1', 'S2', 'S_D1', 'S_D2', 'f_hat1', 'f_hat2',
                 'g_hat1', 'g_hat2', 'weight_norm', 'saturated', 'adapted', 'eps2_1', 'eps2_2',
-                'limited', 'backed_off', 'accel_limit1', 'accel_limit2')
+                'limited', 'backed_off', 'accel_limit1', 'accel_limit2', 'band_corr1',
+                'band_corr2')
 
 #: the SmnacConfig fields: {field name: Setting}, whose parameters (name, description, range,
 #: read-only) are made from it (nodes.params.setting_params)
@@ -282,6 +285,7 @@ class SmnacControllerNode(Node):
         self._saturated = 0
         self._backoffs = 0.0  # the guards' back-offs seen (logged once each)
         self._bound_hits = 0.0  # ... of them the bound guard's
+        self._swing_hits = 0.0  # ... of those its swing trigger's
         self._last_inner: Any = None
         self._layout = Float64MultiArray().layout
         self._layout.dim = [MultiArrayDimension(label=','.join(STATE_FIELDS),
@@ -511,11 +515,14 @@ class SmnacControllerNode(Node):
         backoffs = float(max(learned.backoffs))
         if backoffs > self._backoffs:
             bound = float(learned.bound_hits) > self._bound_hits
+            swing = float(learned.swing_hits) > self._swing_hits
             self._backoffs, self._bound_hits = backoffs, float(learned.bound_hits)
+            self._swing_hits = float(learned.swing_hits)
             self._diag.count('backoffs')
-            self.get_logger().warning(self._backoff_warning(t, bound, learned))
+            self.get_logger().warning(self._backoff_warning(t, bound, swing, learned))
         elif backoffs < self._backoffs:  # a reset
             self._backoffs, self._bound_hits = backoffs, float(learned.bound_hits)
+            self._swing_hits = float(learned.swing_hits)
         if inner is not None and inner.saturated:
             self._saturated += 1
         self._send(t_ns, cmd)
@@ -527,11 +534,20 @@ class SmnacControllerNode(Node):
 
     # -- outputs -------------------------------------------------------------------------------
 
-    def _backoff_warning(self, t: float, bound: bool, learned: Any) -> str:
+    def _backoff_warning(self, t: float, bound: bool, swing: bool, learned: Any) -> str:
         """Return the log line of a guard's back-off at ``t``: the bound guard's or the swing's."""
         cfg = self.controller.config
         limits = ('A base whose firmware limits its acceleration (a Pioneer: 0.3 m/s^2, 100 '
                   'deg/s^2) needs them as max_linear_acceleration and max_angular_acceleration')
+        if swing:  # g^ fell fast while the command swung against the base
+            g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
+            corr = ', '.join(f'{c:.2f}' for c in self.controller.band_correlation)
+            return (f'g^ fell below half its mean over the last second (g^ {g_hat}) at '
+                    f't={t:.3f} s while the command and the measured velocity moved against '
+                    f'each other (band_corr {corr}): a swing, not a heavier robot. The SMNAC '
+                    f'learns no more until reset and returns over {BOUND_RETURN:g} s to the '
+                    'nominal model, frozen (the bound guard; bound_guard: false turns it '
+                    f'off). {limits}, or estimate_acceleration_limits')
         if bound:  # g^ still at the bound: the return to the start begins with the next sample
             g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
             return (f'the data drove g^ down to {cfg.bound_guard_at:g} (bound_guard_g, or g_min '
@@ -577,7 +593,8 @@ class SmnacControllerNode(Node):
                   float(bool(inner is not None and inner.saturated)),
                   float(bool(inner is not None and inner.adapted)),
                   float(learned.eps2[0]), float(learned.eps2[1]), float(learned.limited),
-                  float(max(learned.latched)), *self.controller.acceleration_limits)
+                  float(max(learned.latched)), *self.controller.acceleration_limits,
+                  *self.controller.band_correlation)
         self._state_pub.publish(Float64MultiArray(layout=self._layout,
                                                   data=[float(v) for v in values]))
 

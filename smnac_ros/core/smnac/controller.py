@@ -66,7 +66,7 @@ _RESTART = {'t_prev': np.nan, 'u_prev': 0.0, 'int_e': 0.0, 'int_S': 0.0, 'has_x_
             'dx_ref': 0.0, 'x_ref_prev': 0.0}
 _FORGET = {**_RESTART, 'engaging': False, 'engage_u': 0.0, 'reg_y': 0.0, 'reg_xi': 0.0,
            'reg_u': 0.0, 'eps2': 0.0, 'eps2_start': 0.0, 'eps2_learned': 0.0, 'has_R': False,
-           'R': 0.0}
+           'R': 0.0, 'band_m': 0.0, 'learned_for': 0.0}
 
 
 class Learned(NamedTuple):
@@ -161,6 +161,18 @@ class Smnac:
     def f_hat(self, x: Any) -> np.ndarray:
         """Return the learned ``f^(x) = f_prior(x) + theta_f xi(x)`` at velocities ``x``."""
         return self.f_prior(x) + self.state.theta_f @ self.activations(x)
+
+    @property
+    def band_correlation(self) -> tuple[float, float]:
+        """
+        Return per channel how the command and the measured velocity move together.
+
+        :func:`.laws.band_correlation`, in the band of a swing (about 0.2-1 Hz): near +1 the
+        base follows the command; below :data:`.laws.SWING_CORR`, with g^ falling below half
+        its last second's mean, the bound guard fires (its swing trigger).
+        """
+        s = self.state
+        return (float(laws.band_correlation(s, 0)), float(laws.band_correlation(s, 1)))
 
     @property
     def acceleration_limits(self) -> tuple[float, float]:

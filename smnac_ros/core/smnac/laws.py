@@ -48,11 +48,11 @@ from smnac_ros.core.smnac.records import PREDICTION, SmnacOutput, TRACKING
 __all__ = ['sample', 'reference_sample', 'derivative', 'control_law', 'predict', 'track',
            'project', 'check', 'activations', 'gradients', 'f_nominal', 'forgetting',
            'filtered_derivative', 'quotient_noise', 'cholesky_solve', 'ramp', 'delayed_ramp',
-           'limit_bank',
-           'relearn', 'authority', 'reversals', 'back_off', 'toward_start', 'guard_bound',
-           'start_net', 'model_terms', 'bound_return', 'model_gap', 'clip', 'LAWS', 'BROKEN',
-           'BOUND_RETURN', 'CALM_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE',
-           'DERIVATIVE']
+           'limit_bank', 'relearn', 'authority', 'reversals', 'back_off', 'toward_start',
+           'guard_bound', 'start_net', 'model_terms', 'bound_return', 'model_gap', 'band',
+           'band_correlation', 'clip', 'LAWS', 'BROKEN', 'BOUND_RETURN', 'CALM_MEAN',
+           'SWING_FALL', 'RECENT', 'SWING_AGE', 'SWING_CORR', 'BAND_SLOW', 'BAND_FAST',
+           'BAND_MEAN', 'OK', 'SINGULAR', 'STEP', 'COMMAND', 'BOUNDS', 'FINITE', 'DERIVATIVE']
 
 #: how long (s, fading over ten limit_estimate_window) the measured acceleration may be beyond
 #: a candidate limit of the bank before that limit is ruled out: the base broke it
@@ -64,6 +64,20 @@ BOUND_RETURN = 1.0
 
 #: the time constant of the calm mean of what the learned model adds (:func:`model_gap`; s)
 CALM_MEAN = 1.0
+
+#: the swing trigger of the bound guard (:func:`guard_bound`, :func:`band`): a g^ that falls
+#: below SWING_FALL of its mean over RECENT s, once the SMNAC has learned for SWING_AGE s,
+#: while the command and the measured velocity move against each other in the band
+#: (:func:`band_correlation` below SWING_CORR)
+SWING_FALL = 0.5
+RECENT = 1.0
+SWING_AGE = 20.0
+SWING_CORR = -0.25
+#: the band of :func:`band`: what is slower than BAND_SLOW s is taken out, what is faster than
+#: BAND_FAST s smoothed away; the correlation's means are over BAND_MEAN s
+BAND_SLOW = 1.0
+BAND_FAST = 0.15
+BAND_MEAN = 2.0
 
 #: what a sample answers: taken, or why not
 OK, SINGULAR, STEP, COMMAND, BOUNDS, FINITE, DERIVATIVE = 0, 1, 2, 3, 4, 5, 6
@@ -498,20 +512,36 @@ def guard_bound(g, o, err):
     from then on the SMNAC is its frozen twin. Where the limits are told or estimated, the
     ramp model answers the same drift, and a g^ that low may be the truth (the P-only MuJoCo
     base with a payload).
+
+    The swing trigger fires the same guard sooner, on a swing: a g^ below
+    :data:`SWING_FALL` of its mean over the last :data:`RECENT` s (``g_recent``), once the
+    SMNAC has learned for :data:`SWING_AGE` s, while the command and the measured velocity
+    move against each other (:func:`band_correlation` below :data:`SWING_CORR`). A payload
+    takes g^ down as fast, but the base then follows the command (a first-order robot lags it
+    by less than a quarter period); in a swing against a rate-limited base, or one the
+    command's gain on the odometry's noise drives, the velocity moves against it, and those
+    data are no evidence of a heavier robot.
     """
     if not g.bound_guard or g.estimate_acceleration_limits or g.max_linear_acceleration > 0.0 \
             or g.max_angular_acceleration > 0.0:
         return
-    hit = False
+    hit = swing = False
     for i in range(2):
-        if err[i] != 0.0 and o.latched[i] == 0.0 and o.theta_g[i] <= g.guard_g:
+        if err[i] == 0.0 or o.latched[i] != 0.0:
+            continue
+        if o.theta_g[i] <= g.guard_g:
             hit = True
-    if not hit:
+        elif o.learned_for >= SWING_AGE and o.theta_g[i] < SWING_FALL * o.g_recent[i] \
+                and band_correlation(o, i) < SWING_CORR:
+            swing = True
+    if not (hit or swing):
         return
     for i in range(2):
         o.latched[i] = 1.0
         o.backoffs[i] += 1.0
     o.bound_hits += 1.0
+    if not hit:
+        o.swing_hits += 1.0
     o.bound_return = BOUND_RETURN
     o.return_left = 1.0
 
@@ -605,6 +635,62 @@ def model_gap(g, o, dt, xi, floor):
             o.gap_mean[i] = gap
         elif not o.saturated and abs(o.S[i]) <= g.boundary_layer[i]:
             o.gap_mean[i] += a * (gap - o.gap_mean[i])
+
+
+def band(o, dt, x0, x1, learn):
+    """
+    Update the band-passed command and velocity, their moments, ``g_recent`` and the time learned.
+
+    Called at the end of each sample with the new command ``u_prev`` and the measured ``x``.
+    Per channel each signal ``s`` (the command, the velocity) loses its mean over
+    :data:`BAND_SLOW` s (a first-order filter ``s_slow``) and the rest is smoothed over
+    :data:`BAND_FAST` s: ``b = lowpass(s - s_slow)``, the band of a swing (about 0.2-1 Hz),
+    without the path's slow changes and the odometry's sample-to-sample noise. The means of
+    ``b_u b_x``, ``b_u^2`` and ``b_x^2`` over :data:`BAND_MEAN` s make
+    :func:`band_correlation`; ``g_recent`` is g^ over :data:`RECENT` s (both first order).
+    ``learned_for`` grows by ``dt`` on a sample that ``learn``-ed. At a first sample or after a
+    gap (``dt`` 0) the filters start at this sample, ``g_recent`` at g^.
+    """
+    bf, bm = o.band_f, o.band_m
+    u = o.u_prev
+    if dt <= 0.0:
+        for i in range(2):
+            bf[i, 0], bf[i, 1] = u[i], 0.0
+            bf[i, 2], bf[i, 3] = (x0 if i == 0 else x1), 0.0
+            o.g_recent[i] = o.theta_g[i]
+        return
+    a_slow, a_fast = dt / (BAND_SLOW + dt), dt / (BAND_FAST + dt)
+    a_mean, a_g = dt / (BAND_MEAN + dt), dt / (RECENT + dt)
+    for i in range(2):
+        x = x0 if i == 0 else x1
+        bf[i, 0] += a_slow * (u[i] - bf[i, 0])
+        bf[i, 1] += a_fast * ((u[i] - bf[i, 0]) - bf[i, 1])
+        bf[i, 2] += a_slow * (x - bf[i, 2])
+        bf[i, 3] += a_fast * ((x - bf[i, 2]) - bf[i, 3])
+        bu, bx = bf[i, 1], bf[i, 3]
+        bm[i, 0] += a_mean * (bu * bx - bm[i, 0])
+        bm[i, 1] += a_mean * (bu * bu - bm[i, 1])
+        bm[i, 2] += a_mean * (bx * bx - bm[i, 2])
+        o.g_recent[i] += a_g * (o.theta_g[i] - o.g_recent[i])
+    if learn:
+        o.learned_for += dt
+
+
+def band_correlation(o, i):
+    """
+    Return the correlation of channel ``i``'s command and velocity in the band (:func:`band`).
+
+    ``mean(b_u b_x) / sqrt(mean(b_u^2) mean(b_x^2))`` over :data:`BAND_MEAN` s, in [-1, 1];
+    0 while either is still zero. Near +1 the base follows the command (a first-order robot,
+    its lag below a quarter period of the band); below 0 they move against each other: the
+    command swings against a base that lags it by more (a rate limit), or answers the
+    odometry's noise.
+    """
+    bm = o.band_m
+    den = bm[i, 1] * bm[i, 2]
+    if den <= 0.0:
+        return 0.0
+    return bm[i, 0] / math.sqrt(den)
 
 
 def derivative(g, o, t, xr0, xr1):
@@ -1086,6 +1172,7 @@ def _sample(g, o, control, learn, t, x0, x1, xr0, xr1, ua0, ua1):
         o.weight_norm = 0.0
         o.saturated = o.adapted = False
     model_gap(g, o, dt, xi, floor)
+    band(o, dt, x0, x1, learn)
     o.ua_prev[0], o.ua_prev[1] = ua0, ua1  # the servos see it early in the next interval
     # this sample is the start of the next interval's regression
     o.reg_ready = o.reg_ready and dt > 0.0
@@ -1116,6 +1203,6 @@ def reference_sample(gains, state, t, xr0, xr1):
 #: the laws that the two samples call: the compiled backend compiles them with the samples
 LAWS = (clip, f_nominal, _difference, activations, gradients, filtered_derivative, control_law,
         forgetting, quotient_noise, cholesky_solve, ramp, delayed_ramp, limit_bank, relearn,
-        authority, reversals, toward_start, back_off, derivative, _engage, guard_bound,
-        start_net, model_terms, bound_return, model_gap, predict, track, project, check,
-        _sample, _pair)
+        authority, reversals, toward_start, back_off, derivative, _engage, band_correlation,
+        guard_bound, start_net, model_terms, bound_return, model_gap, band, predict, track,
+        project, check, _sample, _pair)

@@ -141,6 +141,12 @@ STATE: tuple[tuple[str, tuple[Any, ...], str, str], ...] = (
      'bound_guard_at)'),
     ('bound_return', (), 'f8', 'the bound guard returns them to the start this much longer (s)'),
     ('return_left', (), 'f8', "the share of the bound guard's return still to go"),
+    ('swing_hits', (), 'f8', 'how many of bound_hits the swing trigger fired (laws.guard_bound)'),
+    ('band_f', (2, 4), 'f8', 'the band-pass of the command and of the measured velocity '
+     '(laws.band): the command slow, its band, the velocity slow, its band'),
+    ('band_m', (2, 3), 'f8', 'the means of band(u) band(x), band(u)^2 and band(x)^2'),
+    ('g_recent', (2,), 'f8', 'g^ over laws.RECENT s'),
+    ('learned_for', (), 'f8', 'how long the SMNAC has learned (s)'),
     # the bank of ramp models that estimates the acceleration limits (candidate 0: none)
     ('bank_ready', (), '?', "the bank's filters have a first value"),
     ('bank_set', (2, 'k'), 'f8', "each candidate ramp's setpoint, modelled"),
