@@ -28,7 +28,7 @@ LOADED = PIONEER_2DX.loaded(2.0)
 NOISE = (0.005, 0.01)
 T = 0.1
 #: the optional keys of the least squares
-LS_KEYS = ('R', 'eps2', 'eps2_start', 'eps2_learned', 'p0')
+LS_KEYS = ('R', 'eps2', 'eps2_start', 'eps2_learned', 'p0', 'learned_for', 'band_m')
 
 
 def _old_format(d):
@@ -109,6 +109,9 @@ def test_a_reloaded_controller_goes_on_bit_identically(tmp_path, evidence):
     assert np.array_equal(other.state.eps2, ctrl.state.eps2)
     assert np.array_equal(other.state.eps2_learned, ctrl.state.eps2_learned)
     assert np.array_equal(other.state.eps2_start, ctrl.state.eps2_start)
+    # and the swing trigger's time learned and band (laws.band): it would fire alike
+    assert other.state.learned_for == ctrl.state.learned_for > 30.0
+    assert np.array_equal(other.state.band_m, ctrl.state.band_m)
     assert np.all(ctrl.state.eps2_learned > 0.0) == evidence  # weighed only with it
     # it did learn meanwhile (g^ moved), so the identity is not that of two frozen ones
     assert np.abs(g[-1] - g[0]).max() > 1e-4
@@ -204,6 +207,11 @@ def _singular(R):
     ('eps2', lambda e: [0.0], "'eps2' has shape"),
     ('p0', lambda p: np.array(p)[:, :-1].tolist(), "'p0' has shape"),
     ('p0', lambda p: [[float('inf')] * 10] * 2, "'p0' holds a non-finite value"),
+    ('learned_for', lambda t: -1.0, "'learned_for' -1.0 must be >= 0"),
+    ('learned_for', lambda t: [t], "'learned_for' has shape"),
+    ('band_m', lambda b: [[0.0, -1.0, 1.0]] * 2, "'band_m' .* negative mean square"),
+    ('band_m', lambda b: [[float('nan')] * 3] * 2, "'band_m' holds a non-finite value"),
+    ('band_m', lambda b: 'many', "'band_m' is not an array of numbers"),
 ])
 def test_a_malformed_least_squares_is_refused_by_name(tmp_path, key, edit, match):
     ctrl, d = _good_state()
@@ -217,6 +225,18 @@ def test_a_malformed_least_squares_is_refused_by_name(tmp_path, key, edit, match
         other.load_state(path)
     # nothing of it was installed
     assert (json.dumps(other.state_dict()), other._state.tobytes()) == before
+
+
+def test_the_swing_triggers_time_without_its_band_is_refused():
+    _, d = _good_state()
+    assert d['learned_for'] > 0.0 and np.array(d['band_m']).shape == (2, 3)
+    del d['band_m']
+    with pytest.raises(StateFileError, match="missing 'band_m'"):
+        Smnac().load_state_dict(d)
+    del d['learned_for']  # a file of an earlier version: the trigger waits its 20 s again
+    other = Smnac()
+    other.load_state_dict(d)
+    assert other.state.learned_for == 0.0 and not other.state.band_m.any()
 
 
 def test_a_start_outside_the_bounds_is_projected():

@@ -224,7 +224,9 @@ class Smnac:
         estimate of the variable forgetting, ``eps2_start`` and ``eps2_learned``, the same
         error of the start and of what was learned over ``evidence_window`` (the evidence of
         ``evidence_authority``), and ``p0``, the start its prior and the leakage pull towards
-        (row i: ``theta_f,i`` then ``g_i``). With ``estimate_acceleration_limits``, once
+        (row i: ``theta_f,i`` then ``g_i``); with them ``learned_for`` and ``band_m``, how long
+        it has learned and the band's moments (the bound guard's swing trigger,
+        :func:`.laws.band`). With ``estimate_acceleration_limits``, once
         the bank of ramp models has judged, ``bank`` holds what it has estimated (its least
         squares, their errors, how long it judged, the limits it chose, and its grids), so that
         a controller started from the file chooses as this one did, without its 20 s again.
@@ -235,7 +237,8 @@ class Smnac:
                **{name: s[name].tolist() for name in LEARNED}}
         if s.has_R:
             out.update(R=s.R.tolist(), eps2=s.eps2.tolist(), eps2_start=s.eps2_start.tolist(),
-                       eps2_learned=s.eps2_learned.tolist(), p0=s.p0.tolist())
+                       eps2_learned=s.eps2_learned.tolist(), p0=s.p0.tolist(),
+                       learned_for=float(s.learned_for), band_m=s.band_m.tolist())
         if cfg.estimate_acceleration_limits and s.bank_time > 0.0:
             out['bank'] = {'time': float(s.bank_time), 'R': s.bank_R.tolist(),
                            'r': s.bank_r.tolist(), 'th': s.bank_th.tolist(),
@@ -255,7 +258,8 @@ class Smnac:
         file of an earlier version), what is loaded becomes the start that the least squares'
         prior pulls towards and the least squares starts from that prior, as a fresh one
         (without ``eps2_learned`` alone, a file of the last release, the evidence of what was
-        learned starts from nothing, as at the start of learning). With them, learning
+        learned starts from nothing, as at the start of learning; without ``learned_for`` and
+        ``band_m``, the swing trigger's time and band start afresh). With them, learning
         resumes where it stopped: the controller continues exactly as the one that wrote the
         state would have after :meth:`restart`. ``R`` must be symmetric and positive definite
         (a Cholesky factor exists), the three mean squares >= 0; ``p0`` is projected onto
@@ -293,6 +297,7 @@ class Smnac:
             if e2 is not None and np.any(e2 < 0.0):
                 raise StateFileError(f"{source}: '{name}' {e2.tolist()} must be >= 0 (a mean "
                                      'square error)')
+        swing = self._swing(d, source) if R is not None else None
         learned = self._projected(Learned(**arrays), everything=True)
         start = learned if p0 is None else self._projected(
             learned._replace(theta_f=p0[:, :m], theta_g=p0[:, m]), everything=False)
@@ -310,11 +315,32 @@ class Smnac:
             s['eps2_start'] = eps2_start
         if eps2_learned is not None:
             s['eps2_learned'] = eps2_learned
+        if swing is not None:
+            s['learned_for'], s['band_m'] = swing
         bank = self._bank(d.get('bank'), source)
         if bank is not None:
             for name, value in bank.items():
                 s[name] = value
         self._state = frozen(s)
+
+    def _swing(self, d: dict[str, Any], source: str) -> tuple[float, np.ndarray] | None:
+        """
+        Return a state file's ``learned_for`` and ``band_m``, or None where it has none.
+
+        A file of an earlier version has neither: the swing trigger then waits its
+        :data:`.laws.SWING_AGE` again and the band's means start from zero. One without the
+        other, a negative time, or a negative mean square raises StateFileError.
+        """
+        if 'learned_for' not in d and 'band_m' not in d:
+            return None
+        t = _state_array(d, 'learned_for', (), source, self.config.neurons)
+        band_m = _state_array(d, 'band_m', (2, 3), source, self.config.neurons)
+        if t < 0.0:
+            raise StateFileError(f"{source}: 'learned_for' {float(t)} must be >= 0 (a time)")
+        if np.any(band_m[:, 1:] < 0.0):
+            raise StateFileError(f"{source}: 'band_m' {band_m.tolist()} holds a negative mean "
+                                 'square (columns 2 and 3)')
+        return float(t), band_m
 
     def _bank(self, b: Any, source: str) -> dict[str, Any] | None:
         """
