@@ -110,10 +110,15 @@ def test_the_swing_trigger_fires_the_bound_guard_by_hand():
     assert laws.band_correlation(o, 0) == pytest.approx(-0.3)
     laws.guard_bound(g, o, (0.0, 0.1))  # that channel learned nothing this step
     assert o.bound_hits == 0.0
+    o.int_S[:] = (0.2, -0.1)
     laws.guard_bound(g, o, (0.1, 0.0))
     assert o.latched.tolist() == [1.0, 1.0] and o.backoffs.tolist() == [1.0, 1.0]
     assert o.bound_hits == 1.0 and o.swing_hits == 1.0
-    assert o.bound_return == laws.BOUND_RETURN and o.return_left == 1.0
+    # a swing under way: both channels back off (the oscillation guard's back_off): at the
+    # nominal start at once, the integrals cleared, the reference passing for guard_hold
+    assert o.bound_return == 0.0 and o.hold.tolist() == [g.guard_hold] * 2
+    assert o.theta_g.tolist() == list(PIONEER_2DX.g) and not o.theta_f.any()
+    assert not o.int_S.any()
 
 
 @pytest.mark.parametrize('spoil', ['in phase', 'young', 'not fallen', 'latched', 'guard off'])
@@ -130,12 +135,15 @@ def test_each_condition_of_the_swing_trigger_is_needed_by_hand(spoil):
     assert o.bound_hits == 0.0 and o.swing_hits == 0.0 and o.latched[1] == 0.0
 
 
-def test_a_g_at_the_bound_is_the_bound_guards_own_hit():
+@pytest.mark.parametrize('corr', [0.9, -0.9])
+def test_a_g_at_the_bound_is_the_bound_guards_own_hit(corr):
+    # at the bound the bumpless return, whatever the band says
     g, o = _record()
-    _falling(o, 0.9)
+    _falling(o, corr)
     o.theta_g[0] = 0.5
     laws.guard_bound(g, o, (0.1, 0.0))
     assert o.bound_hits == 1.0 and o.swing_hits == 0.0
+    assert o.bound_return == laws.BOUND_RETURN and o.hold.tolist() == [0.0, 0.0]
 
 
 def _final(scenario):
@@ -148,11 +156,12 @@ def test_it_fires_on_the_soft_base_runaway_and_not_on_an_eq2_payload(monkeypatch
     cfg = smnac_config(load_params('smnac_controller'))
     # the soft PI MuJoCo base's figure eight, seed 3: g^1 falls from 1.35 to 0.56 within
     # 0.8 s at about 99 s, the command swinging against the base; the trigger fires before
-    # g^ reaches the bound (3.85 mm steady without it, 1.87 with it, frozen 1.31)
+    # g^ reaches the bound and the SMNAC backs off (3.85 mm steady without it, 1.66 with it,
+    # frozen 1.31)
     case = next(c for c in cases(plant='mujoco') if c.key == 'mj-soft-pickup/figure8/0.1')
     res, st = _final(_scenario(case, cfg, seed=3))
-    assert st.swing_hits == 1.0 and st.bound_hits == 1.0
-    hit = res.t[np.argmax(np.diff(res.g_hat[:, 0]) > 0.3)]  # the return's first step
+    assert st.swing_hits == 1.0 and st.bound_hits == 1.0 and st.backoffs.tolist() == [1, 1]
+    hit = res.t[np.argmax(np.diff(res.g_hat[:, 0]) > 0.3)]  # the back-off's jump to g0
     assert 95.0 < hit < 101.0
     assert np.nanmin(res.g_hat[res.t < hit, 0]) > cfg.g_min + 0.05  # NaN before Sw1
     # the 2DX picking up four times its inertia halfway round the tight turns at 0.1 s, with

@@ -545,9 +545,10 @@ class SmnacControllerNode(Node):
             return (f'g^ fell below half its mean over the last second (g^ {g_hat}) at '
                     f't={t:.3f} s while the command and the measured velocity moved against '
                     f'each other (band_corr {corr}): a swing, not a heavier robot. The SMNAC '
-                    f'learns no more until reset and returns over {BOUND_RETURN:g} s to the '
-                    'nominal model, frozen (the bound guard; bound_guard: false turns it '
-                    f'off). {limits}, or estimate_acceleration_limits')
+                    f'backed off, dropping what it learned, passing the reference for '
+                    f'{cfg.guard_hold:g} s, and learns no more until reset (the bound guard; '
+                    f'bound_guard: false turns it off). {limits}, or '
+                    'estimate_acceleration_limits')
         if bound:  # g^ still at the bound: the return to the start begins with the next sample
             g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
             return (f'the data drove g^ down to {cfg.bound_guard_at:g} (bound_guard_g, or g_min '

@@ -513,14 +513,16 @@ def guard_bound(g, o, err):
     ramp model answers the same drift, and a g^ that low may be the truth (the P-only MuJoCo
     base with a payload).
 
-    The swing trigger fires the same guard sooner, on a swing: a g^ below
-    :data:`SWING_FALL` of its mean over the last :data:`RECENT` s (``g_recent``), once the
-    SMNAC has learned for :data:`SWING_AGE` s, while the command and the measured velocity
-    move against each other (:func:`band_correlation` below :data:`SWING_CORR`). A payload
-    takes g^ down as fast, but the base then follows the command (a first-order robot lags it
-    by less than a quarter period); in a swing against a rate-limited base, or one the
-    command's gain on the odometry's noise drives, the velocity moves against it, and those
-    data are no evidence of a heavier robot.
+    The swing trigger fires the guard sooner, on a swing: a g^ below :data:`SWING_FALL` of
+    its mean over the last :data:`RECENT` s (``g_recent``), once the SMNAC has learned for
+    :data:`SWING_AGE` s, while the command and the measured velocity move against each other
+    (:func:`band_correlation` below :data:`SWING_CORR`). A payload takes g^ down as fast, but
+    the base then follows the command (a first-order robot lags it by less than a quarter
+    period); in a swing against a rate-limited base, or one the command's gain on the
+    odometry's noise drives, the velocity moves against it, and those data are no evidence
+    of a heavier robot. The swing is under way then, and a return through blends of the two
+    models keeps it going: both channels back off (:func:`back_off`: the reference passes for
+    ``guard_hold``, then the nominal model, frozen until reset). ``swing_hits`` counts them.
     """
     if not g.bound_guard or g.estimate_acceleration_limits or g.max_linear_acceleration > 0.0 \
             or g.max_angular_acceleration > 0.0:
@@ -536,12 +538,15 @@ def guard_bound(g, o, err):
             swing = True
     if not (hit or swing):
         return
+    o.bound_hits += 1.0
+    if not hit:  # a swing under way: back off, as the oscillation guard does
+        o.swing_hits += 1.0
+        back_off(g, o, 0)
+        back_off(g, o, 1)
+        return
     for i in range(2):
         o.latched[i] = 1.0
         o.backoffs[i] += 1.0
-    o.bound_hits += 1.0
-    if not hit:
-        o.swing_hits += 1.0
     o.bound_return = BOUND_RETURN
     o.return_left = 1.0
 
