@@ -134,9 +134,23 @@ def test_the_bound_guard_fires_in_the_node_and_the_state_row_says_so():
         n._state_pub = states = Recorder()
         _drive(n, samples=600)
         assert n.controller.learned.bound_hits == 1.0 and n._bound_hits == 1.0
+        # at the bound (g^ drifting, not halving within a second): not the swing trigger
+        assert n.controller.learned.swing_hits == 0.0 and n._swing_hits == 0.0
         rows = [dict(zip(STATE_FIELDS, m.data)) for m in states.messages]
         assert rows[0]['backed_off'] == 0.0 and rows[-1]['backed_off'] == 1.0
         assert n._diag.counters.get('backoffs') == 1
+        # the rows carry the band's correlation, the controller's own
+        corr = [(r['band_corr1'], r['band_corr2']) for r in rows]
+        assert all(-1.0 <= c <= 1.0 for pair in corr for c in pair)
+        assert min(min(pair) for pair in corr) < -0.9  # a deaf base: the command answers it
+        assert corr[-1] == n.controller.band_correlation
+        # each trigger's warning says what it did
+        learned = n.controller.learned
+        bound = n._backoff_warning(12.5, True, False, learned)
+        swing = n._backoff_warning(12.5, True, True, learned)
+        assert 'drove g^ down to 0.5' in bound and 'returns over 1 s' in bound
+        assert 'band_corr' in swing and 'moved against each other' in swing
+        assert 'passing the reference for 2 s' in swing and 't=12.500 s' in swing
     finally:
         n.destroy_node()
         rclpy.try_shutdown(context=ctx)

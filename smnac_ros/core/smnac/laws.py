@@ -695,7 +695,7 @@ def band_correlation(o, i):
     den = bm[i, 1] * bm[i, 2]
     if den <= 0.0:
         return 0.0
-    return bm[i, 0] / math.sqrt(den)
+    return clip(bm[i, 0] / math.sqrt(den), -1.0, 1.0)  # the last bit of rounding
 
 
 def derivative(g, o, t, xr0, xr1):
