@@ -132,7 +132,12 @@ def test_the_bound_guard_fires_in_the_node_and_the_state_row_says_so():
                                                  Parameter('oscillation_guard', value=0.0)])
     try:
         n._state_pub = states = Recorder()
+        warned = []  # which warning the node chose: (bound, swing)
+        chosen = n._backoff_warning
+        n._backoff_warning = lambda t, b, s, learned: warned.append((b, s)) or chosen(
+            t, b, s, learned)
         _drive(n, samples=600)
+        assert warned == [(True, False)]
         assert n.controller.learned.bound_hits == 1.0 and n._bound_hits == 1.0
         # at the bound (g^ drifting, not halving within a second): not the swing trigger
         assert n.controller.learned.swing_hits == 0.0 and n._swing_hits == 0.0

@@ -539,8 +539,8 @@ class SmnacControllerNode(Node):
         cfg = self.controller.config
         limits = ('A base whose firmware limits its acceleration (a Pioneer: 0.3 m/s^2, 100 '
                   'deg/s^2) needs them as max_linear_acceleration and max_angular_acceleration')
+        g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
         if swing:  # g^ fell fast while the command swung against the base
-            g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
             corr = ', '.join(f'{c:.2f}' for c in self.controller.band_correlation)
             return (f'g^ fell below half its mean over the last second (g^ {g_hat}) at '
                     f't={t:.3f} s while the command and the measured velocity moved against '
@@ -550,7 +550,6 @@ class SmnacControllerNode(Node):
                     f'bound_guard: false turns it off). {limits}, or '
                     'estimate_acceleration_limits')
         if bound:  # g^ still at the bound: the return to the start begins with the next sample
-            g_hat = ', '.join(f'{g:.3g}' for g in learned.theta_g)
             return (f'the data drove g^ down to {cfg.bound_guard_at:g} (bound_guard_g, or g_min '
                     f'if higher; g^ {g_hat}) at '
                     f't={t:.3f} s: a base less responsive than the model can be, as one whose '
